@@ -1,0 +1,39 @@
+"""ptrmgeo: GRASS-exact geomorphons at scale and the Perceived Terrain Realism Metric.
+
+Public names are imported lazily, so ``import ptrmgeo`` (and the CLI's ``--help``)
+does not pay for numba, dask or matplotlib until they are used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from ptrmgeo.errors import InputError, ParameterError, PtrmgeoError
+
+__version__ = "0.1.0"
+
+#: public name -> module that defines it
+_LAZY: dict[str, str] = {
+    "open_dem": "ptrmgeo.io.dem",
+    "geomorphons": "ptrmgeo.geomorphon.api",
+    "explain": "ptrmgeo.geomorphon.explain",
+    "ptrm": "ptrmgeo.ptrm.api",
+    "ptrm_map": "ptrmgeo.ptrm.window",
+    "form_histogram": "ptrmgeo.ptrm.histogram",
+    "PTRMModel": "ptrmgeo.ptrm.model",
+    "synth": "ptrmgeo.synth.api",
+}
+
+__all__ = ["__version__", "PtrmgeoError", "InputError", "ParameterError", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ptrmgeo' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

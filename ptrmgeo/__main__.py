@@ -1,0 +1,7 @@
+"""``python -m ptrmgeo``."""
+
+import sys
+
+from ptrmgeo.cli import main
+
+sys.exit(main())

@@ -1,0 +1,72 @@
+"""The ``ptrmgeo`` command line: thin parsers that call the API.
+
+Each module in this package that defines ``register(subparsers)`` adds one or more
+subcommands; the parser it adds sets ``func`` (called with the parsed namespace,
+returning an exit code).  Modules import heavy dependencies inside their handlers so
+that ``ptrmgeo --help`` stays fast.  A :class:`ptrmgeo.errors.PtrmgeoError` is printed
+as one line, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+from ptrmgeo import __version__
+from ptrmgeo.errors import PtrmgeoError
+
+log = logging.getLogger("ptrmgeo")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser, with every subcommand found in this package."""
+    parser = argparse.ArgumentParser(
+        prog="ptrmgeo",
+        description="GRASS-exact geomorphons at scale and the Perceived Terrain Realism Metric.",
+    )
+    parser.add_argument("--version", action="version", version=f"ptrmgeo {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(sub)
+    return parser
+
+
+def _setup_logging(verbose: int, quiet: bool) -> None:
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if verbose < 2:
+        for noisy in ("distributed", "numba", "rasterio", "matplotlib", "fiona", "PIL"):
+            logging.getLogger(noisy).setLevel(logging.WARNING)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ptrmgeo`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _setup_logging(args.verbose, args.quiet)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except PtrmgeoError as exc:
+        print(f"ptrmgeo: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ptrmgeo: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""The one exception type users see, with messages they can act on."""
+
+from __future__ import annotations
+
+
+class PtrmgeoError(Exception):
+    """A problem with the user's input, parameters or files.
+
+    The message names the file (where there is one) and the problem; the CLI
+    prints it without a traceback.
+    """
+
+
+class ParameterError(PtrmgeoError, ValueError):
+    """A parameter is out of range or inconsistent with another one."""
+
+
+class InputError(PtrmgeoError):
+    """A file or raster cannot be used: unreadable, corrupt, empty, wrong CRS, too small."""
+
+
+def in_file(path: object, problem: str) -> InputError:
+    """Build an InputError whose message starts with the file's name."""
+    return InputError(f"{path}: {problem}")
