@@ -1,0 +1,81 @@
+"""``ptrmgeo render`` and ``ptrmgeo render-catalog``: study stimuli as PNG."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+log = logging.getLogger(__name__)
+
+
+def _add_settings(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--size", default="1024x768", help="image size WIDTHxHEIGHT (default 1024x768)")
+    p.add_argument("--exaggeration", type=float, default=1.5,
+                   help="vertical exaggeration over true metres (default 1.5)")
+    p.add_argument("--azimuth", type=float, default=45.0,
+                   help="compass direction from the terrain centre to the camera, degrees (45)")
+    p.add_argument("--elevation", type=float, default=45.0,
+                   help="camera elevation above the horizon, degrees (45)")
+    p.add_argument("--supersample", type=int, default=3,
+                   help="samples per pixel per axis (default 3 = 9 per pixel)")
+
+
+def _settings(args: argparse.Namespace):
+    from ptrmgeo.study.render import RenderSettings, parse_size
+
+    w, h = parse_size(args.size)
+    s = RenderSettings(width=w, height=h, exaggeration=args.exaggeration, azimuth=args.azimuth,
+                       elevation=args.elevation, supersample=args.supersample)
+    s.validate()
+    return s
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``render`` and ``render-catalog``."""
+    p = subparsers.add_parser("render", help="render one DEM as a study stimulus (PNG)",
+                              description="Perspective sky-lit rendering of a DEM, as in the "
+                              "PTRM study: same settings for every terrain, deterministic.")
+    p.add_argument("dem", help="DEM file (GeoTIFF, .hgt, .hgt.zip, ...)")
+    p.add_argument("out", help="output PNG")
+    _add_settings(p)
+    p.set_defaults(func=_render)
+
+    c = subparsers.add_parser("render-catalog", help="render every DEM of a catalog CSV",
+                              description="Render each catalog row (id,path,...; path relative "
+                              "to the catalog) to OUTDIR/<id>.png and write OUTDIR/stimuli.csv.")
+    c.add_argument("catalog", help="catalog CSV with columns id,path[,group,category,score]")
+    c.add_argument("outdir", help="output folder")
+    c.add_argument("--skip-existing", action="store_true", help="keep PNGs that already exist")
+    _add_settings(c)
+    c.set_defaults(func=_render_catalog)
+
+
+def _render(args: argparse.Namespace) -> int:
+    from ptrmgeo.study.render import render_file
+
+    out = render_file(args.dem, args.out, _settings(args))
+    print(out)
+    return 0
+
+
+def _render_catalog(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ptrmgeo.study.catalog import read_catalog
+    from ptrmgeo.study.render import render_file
+
+    settings = _settings(args)
+    cat = read_catalog(args.catalog)
+    outdir = Path(args.outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    images = []
+    for i, row in enumerate(cat.itertuples(index=False), 1):
+        png = outdir / f"{row.id}.png"
+        if not (args.skip_existing and png.exists()):
+            render_file(row.path, png, settings)
+        log.info("[%d/%d] %s -> %s", i, len(cat), row.id, png)
+        images.append(png.name)
+    table = cat.drop(columns=["path"]).assign(image=images, dem=cat["path"])
+    table.to_csv(outdir / "stimuli.csv", index=False)
+    print(f"{len(cat)} stimuli in {outdir} (index: {outdir / 'stimuli.csv'})")
+    return 0

@@ -1,0 +1,285 @@
+"""Study stimuli: one fixed, non-photorealistic perspective rendering for every DEM.
+
+Paper §8: camera about 45° above one corner, sky-dome light only (50 % grey at the
+horizon to white at the zenith), global illumination approximated here by sky
+visibility (horizon-based ambient occlusion), supersampling, and one colour map for all
+terrains (sand yellow = low & flat, grass green = mid & flat, stone grey = high or steep).
+Pure numpy + numba (a z-buffer triangle rasterizer in :mod:`ptrmgeo.study._raster`);
+the same DEM and settings always give the same pixels and the same PNG bytes.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ptrmgeo.errors import InputError, ParameterError, in_file
+from ptrmgeo.study import _raster
+
+log = logging.getLogger(__name__)
+
+#: albedos of the three material classes (sRGB 0..1)
+SAND = (0.89, 0.80, 0.55)
+GRASS = (0.45, 0.62, 0.30)
+STONE = (0.62, 0.62, 0.62)
+
+_EARTH_M_PER_DEG = 111_320.0  # metres per degree of latitude / of longitude at the equator
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Everything that decides how a stimulus looks; keep one instance for a whole study.
+
+    Sizes in pixels, angles in degrees, ``low``/``high`` in normalised height (0 = the
+    DEM's minimum, 1 = its maximum), ``steep`` in degrees of the rendered (exaggerated)
+    surface.
+    """
+
+    width: int = 1024
+    height: int = 768
+    exaggeration: float = 1.5  #: vertical exaggeration (z scale over x/y, true metres)
+    azimuth: float = 45.0  #: compass direction from the terrain centre to the camera
+    elevation: float = 45.0  #: camera elevation above the horizon, seen from the centre
+    distance: float = 1.8  #: camera distance from the centre, in terrain extents
+    supersample: int = 3  #: per axis (3 -> 9 samples per pixel, as in the paper)
+    max_cells: int = 512  #: DEMs larger than this (per side) are block-averaged first
+    low: float = 0.25  #: below: sand (if not steep)
+    high: float = 0.70  #: above: stone
+    steep: float = 35.0  #: slope above which the surface is stone
+    blend: float = 0.04  #: half-width of the colour transitions (normalised height)
+    sky_directions: int = 16
+    sky_radius: float = 48.0  #: horizon search radius, in cells of the rendered grid
+    margin: float = 0.04  #: empty border, fraction of the image size
+
+    def validate(self) -> None:
+        """Raise ParameterError for settings that cannot render."""
+        if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
+            raise ParameterError(
+                f"image size {self.width}x{self.height}: each side must be 16..8192"
+            )
+        if not (0 < self.exaggeration <= 100):
+            raise ParameterError(f"exaggeration {self.exaggeration}: must be in (0, 100]")
+        if not (5 <= self.elevation <= 85):
+            raise ParameterError(f"camera elevation {self.elevation}°: must be in [5, 85]")
+        if not (1 <= self.supersample <= 6):
+            raise ParameterError(f"supersample {self.supersample}: must be 1..6")
+        if self.distance <= 0.8:
+            raise ParameterError(f"camera distance {self.distance}: must exceed 0.8 extents")
+        if not (0 <= self.low < self.high <= 1):
+            raise ParameterError(
+                f"thresholds low={self.low}, high={self.high}: need 0 <= low < high <= 1"
+            )
+        if self.max_cells < 8:
+            raise ParameterError(f"max_cells {self.max_cells}: must be >= 8")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1024x768"`` -> (1024, 768)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ParameterError(f"image size {text!r}: expected WIDTHxHEIGHT, e.g. 1024x768") from None
+    return w, h
+
+
+def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
+    """Cell width and height in metres (geographic CRS converted at the centre latitude).
+
+    Without a CRS the transform's units are taken as metres.
+    """
+    try:
+        transform = dem.rio.transform()
+        crs = dem.rio.crs
+    except Exception:  # noqa: BLE001 - no georeference: unit cells
+        return 1.0, 1.0
+    cx, cy = abs(transform.a), abs(transform.e)
+    if crs is not None and crs.is_geographic:
+        lat = float(np.mean(dem["y"].values)) if "y" in dem.coords else 0.0
+        return cx * _EARTH_M_PER_DEG * math.cos(math.radians(lat)), cy * _EARTH_M_PER_DEG
+    return cx, cy
+
+
+def _block_mean(z: np.ndarray, factor: int) -> np.ndarray:
+    """NaN-aware block average by an integer factor (partial edge blocks kept)."""
+    rows, cols = z.shape
+    pr, pc = (-rows) % factor, (-cols) % factor
+    zp = np.pad(z, ((0, pr), (0, pc)), constant_values=np.nan)
+    blocks = zp.reshape(zp.shape[0] // factor, factor, zp.shape[1] // factor, factor)
+    valid = np.isfinite(blocks)
+    count = valid.sum(axis=(1, 3))
+    total = np.where(valid, blocks, 0.0).sum(axis=(1, 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = total / count
+    out[count == 0] = np.nan
+    return out
+
+
+def heightfield(dem: xr.DataArray, max_cells: int) -> tuple[np.ndarray, float, float]:
+    """The DEM as float64 heights (m) and cell sizes (m), at most ``max_cells`` a side."""
+    if dem.ndim != 2:
+        raise InputError(f"{dem.attrs.get('source', 'DEM')}: expected a 2-D raster, got {dem.dims}")
+    z = np.asarray(dem.values, dtype=np.float64)
+    z[~np.isfinite(z)] = np.nan
+    cx, cy = cell_size_m(dem)
+    factor = max(1, math.ceil(max(z.shape) / max_cells))
+    if factor > 1:
+        z = _block_mean(z, factor)
+        cx, cy = cx * factor, cy * factor
+    return z, cx, cy
+
+
+def _smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def normals_and_slope(z: np.ndarray, cx: float, cy: float) -> tuple[np.ndarray, ...]:
+    """Unit normals (x east, y north, z up) and slope (degrees) of a height array."""
+    zf = z.copy()
+    nan = ~np.isfinite(zf)
+    if nan.any():  # NaN neighbours: use the cell's own height (one-sided difference)
+        fill = np.nanmean(zf) if (~nan).any() else 0.0
+        zf[nan] = fill
+    dzdx = np.gradient(zf, cx, axis=1)
+    dzdy = -np.gradient(zf, cy, axis=0)  # rows run south
+    if nan.any():
+        # recompute near voids with the valid side only
+        dzdx = np.where(np.isfinite(dzdx), dzdx, 0.0)
+        dzdy = np.where(np.isfinite(dzdy), dzdy, 0.0)
+    norm = np.sqrt(dzdx**2 + dzdy**2 + 1.0)
+    nx, ny, nz = -dzdx / norm, -dzdy / norm, 1.0 / norm
+    slope = np.degrees(np.arctan(np.hypot(dzdx, dzdy)))
+    return nx, ny, nz, slope
+
+
+def albedo(hn: np.ndarray, slope: np.ndarray, s: RenderSettings) -> np.ndarray:
+    """Per-cell colour (rows, cols, 3) from normalised height and slope (degrees)."""
+    b = s.blend
+    w_stone = np.maximum(
+        _smoothstep(s.high - b, s.high + b, hn), _smoothstep(s.steep - 3.0, s.steep + 3.0, slope)
+    )
+    w_grass = _smoothstep(s.low - b, s.low + b, hn)
+    sand, grass, stone = (np.asarray(c) for c in (SAND, GRASS, STONE))
+    low = (1.0 - w_grass)[..., None] * sand + w_grass[..., None] * grass
+    return (1.0 - w_stone)[..., None] * low + w_stone[..., None] * stone
+
+
+def _camera_project(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, s: RenderSettings, w: int, h: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Perspective projection onto a ``w`` x ``h`` screen, framed to fit the terrain."""
+    az, el = math.radians(s.azimuth), math.radians(s.elevation)
+    cam = np.array([math.sin(az) * math.cos(el), math.cos(az) * math.cos(el), math.sin(el)])
+    cam *= s.distance
+    fwd = -cam / np.linalg.norm(cam)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    px, py, pz = x - cam[0], y - cam[1], z - cam[2]
+    xc = px * right[0] + py * right[1] + pz * right[2]
+    yc = px * up[0] + py * up[1] + pz * up[2]
+    zc = px * fwd[0] + py * fwd[1] + pz * fwd[2]
+    u, v = xc / zc, yc / zc
+    ok = np.isfinite(u) & np.isfinite(v)
+    umin, umax = float(u[ok].min()), float(u[ok].max())
+    vmin, vmax = float(v[ok].min()), float(v[ok].max())
+    scale = min(
+        w * (1 - 2 * s.margin) / max(umax - umin, 1e-12),
+        h * (1 - 2 * s.margin) / max(vmax - vmin, 1e-12),
+    )
+    sx = w / 2 + scale * (u - (umax + umin) / 2)
+    sy = h / 2 - scale * (v - (vmax + vmin) / 2)
+    return sx, sy, 1.0 / zc
+
+
+def _background(h: int) -> np.ndarray:
+    """Sky gradient per image row: pale blue at the top to white at the bottom."""
+    t = np.linspace(0.0, 1.0, h)[:, None]
+    top, bottom = np.array([0.82, 0.89, 0.98]), np.array([1.0, 1.0, 1.0])
+    return ((1 - t) * top + t * bottom).astype(np.float32)
+
+
+def render(dem: xr.DataArray, settings: RenderSettings | None = None) -> np.ndarray:
+    """Render a DEM (DataArray y/x, metres) into an sRGB uint8 image of shape (height, width, 3).
+
+    NaN cells are skipped (holes show the background).  Deterministic.
+    """
+    s = settings or RenderSettings()
+    s.validate()
+    src = dem.attrs.get("source", "DEM")
+    z, cx, cy = heightfield(dem, s.max_cells)
+    valid = np.isfinite(z)
+    if valid.sum() < 4 or min(z.shape) < 2:
+        raise in_file(src, "fewer than 2x2 valid cells: nothing to render")
+    zmin, zmax = float(np.nanmin(z)), float(np.nanmax(z))
+    relief = zmax - zmin
+    hn = (z - zmin) / relief if relief > 0 else np.zeros_like(z)
+    ze = (z - zmin) * s.exaggeration
+    nx, ny, nz, slope = normals_and_slope(ze, cx, cy)
+    light = _raster.sky_irradiance(
+        np.ascontiguousarray(ze), nx, ny, nz, cx, cy, s.sky_directions, s.sky_radius, 8
+    )
+    colour = albedo(np.nan_to_num(hn), slope, s) * np.clip(np.nan_to_num(light), 0, 1)[..., None]
+    rows, cols = z.shape
+    extent = max(cols * cx, rows * cy)
+    xs = (np.arange(cols) - (cols - 1) / 2) * cx / extent
+    ys = ((rows - 1) / 2 - np.arange(rows)) * cy / extent
+    X, Y = np.meshgrid(xs, ys)
+    Z = np.where(valid, ze - (np.nanmax(ze) / 2), 0.0) / extent
+    ss = s.supersample
+    W, H = s.width * ss, s.height * ss
+    sx, sy, inv_w = _camera_project(X, Y, Z, s, W, H)
+    img = _raster.rasterize(
+        np.ascontiguousarray(sx), np.ascontiguousarray(sy), np.ascontiguousarray(inv_w),
+        np.ascontiguousarray(colour), valid, W, H, _background(H),
+    )
+    img = img.reshape(s.height, ss, s.width, ss, 3).mean(axis=(1, 3))
+    srgb = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    log.debug("rendered %s: grid %s, cell %.1f x %.1f m", src, z.shape, cx, cy)
+    return srgb
+
+
+def write_png(image: np.ndarray, path: str | Path) -> Path:
+    """Write an RGB uint8 array as PNG without timestamps (same pixels -> same bytes)."""
+    from PIL import Image
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(image, mode="RGB").save(path, format="PNG", optimize=False, compress_level=6)
+    return path
+
+
+def open_dem_for_render(path: str | Path) -> xr.DataArray:
+    """Open a DEM with :func:`ptrmgeo.open_dem` (the project reader), as a numpy-backed array."""
+    import ptrmgeo
+
+    path = Path(path)
+    if not path.exists():
+        raise in_file(path, "file not found")
+    try:
+        open_dem = ptrmgeo.open_dem
+    except (ImportError, AttributeError):  # reader not installed yet: plain rioxarray
+        open_dem = None
+    if open_dem is not None:
+        return open_dem(path)
+    import rioxarray
+
+    try:
+        da = rioxarray.open_rasterio(path, masked=True).squeeze("band", drop=True)
+    except Exception as exc:  # noqa: BLE001 - GDAL errors become one message
+        raise in_file(path, f"cannot read as a raster ({exc})") from None
+    da = da.astype("float32").load()
+    da.attrs["source"] = str(path)
+    return da
+
+
+def render_file(dem_path: str | Path, out_png: str | Path, settings: RenderSettings | None = None
+                ) -> Path:
+    """Open, render and write one DEM as PNG; returns the PNG path."""
+    dem = open_dem_for_render(dem_path)
+    return write_png(render(dem, settings), out_png)
