@@ -1,0 +1,384 @@
+"""PTRM models: feature normalization + intercept + coefficients + scale + provenance.
+
+``PTRM = (intercept + sum_c coef_c * G_c) / scale`` where ``G_c`` is the normalized
+coverage of class ``c`` (paper names, see :mod:`ptrmgeo.forms`).  The coefficients
+mean nothing without the normalization they were fitted with, so a model stores all
+four together and round-trips through JSON.
+
+Normalization kinds:
+
+* ``"fraction"`` (alias ``"identity"``): ``G_c`` = coverage fraction in [0, 1].
+* ``"minmax"``: ``G_c = (f_c - lo_c) / (hi_c - lo_c)`` with per-class reference
+  values; clamped to [0, 1] when ``clip`` is true.
+* ``"logratio"``: ``G_c = ln((f_c + eps) / (f_ref + eps))`` for every class except
+  the reference class (additive log-ratio; removes the sum-to-one collinearity).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ptrmgeo.errors import InputError, ParameterError, in_file
+from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+
+log = logging.getLogger(__name__)
+
+FORMAT = "ptrmgeo.PTRMModel"
+FORMAT_VERSION = 1
+KINDS = ("fraction", "identity", "minmax", "logratio")
+#: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
+DEFAULT_GEOMORPHON: dict[str, Any] = {
+    "search": 3,
+    "skip": 0,
+    "flat": 1.0,
+    "dist": 0.0,
+    "comparison": "anglev1",
+    "units": "cells",
+    "extended": False,
+}
+#: package data file holding the presets' frozen min-max reference
+REFERENCE_FILE = "ptrm_reference.json"
+
+FRACTION_PREFIX = "frac_"
+FEATURE_PREFIX = "G_"
+
+
+def frac_col(name: str) -> str:
+    """Column name of a class's coverage fraction in score tables."""
+    return FRACTION_PREFIX + name
+
+
+def feat_col(name: str) -> str:
+    """Column name of a class's normalized feature in score tables."""
+    return FEATURE_PREFIX + name
+
+
+@dataclass
+class Normalization:
+    """How coverage fractions become the model's features."""
+
+    kind: str = "minmax"
+    lo: dict[str, float] | None = None  #: minmax: per-class fraction mapped to 0
+    hi: dict[str, float] | None = None  #: minmax: per-class fraction mapped to 1
+    clip: bool = True  #: minmax: clamp G to [0, 1]
+    reference_class: str | None = None  #: logratio: denominator class
+    eps: float = 1e-4  #: logratio: added to every fraction
+    reference: dict[str, Any] = field(default_factory=dict)  #: where lo/hi come from
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ParameterError(f"normalization kind must be one of {KINDS}, got {self.kind!r}")
+        if self.kind == "minmax":
+            if not self.lo or not self.hi:
+                raise ParameterError("minmax normalization needs per-class 'lo' and 'hi' values")
+            for name in PAPER_ORDER:
+                if name not in self.lo or name not in self.hi:
+                    raise ParameterError(f"minmax normalization lacks lo/hi for class {name!r}")
+                if not self.hi[name] > self.lo[name]:
+                    raise ParameterError(
+                        f"minmax normalization: hi ({self.hi[name]}) must exceed lo "
+                        f"({self.lo[name]}) for class {name!r}"
+                    )
+        if self.kind == "logratio":
+            if self.reference_class not in PAPER_ORDER:
+                raise ParameterError(
+                    f"logratio normalization needs reference_class among {PAPER_ORDER}, "
+                    f"got {self.reference_class!r}"
+                )
+            if not self.eps > 0:
+                raise ParameterError("logratio eps must be > 0")
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        """Classes that have a feature (paper names, paper order)."""
+        if self.kind == "logratio":
+            return tuple(n for n in PAPER_ORDER if n != self.reference_class)
+        return PAPER_ORDER
+
+    def apply(self, frac: np.ndarray) -> np.ndarray:
+        """Features from fractions; last axis: 10 classes in paper order -> feature_names."""
+        frac = np.asarray(frac, dtype=np.float64)
+        if self.kind in ("fraction", "identity"):
+            return frac.copy()
+        if self.kind == "minmax":
+            lo = np.array([self.lo[n] for n in PAPER_ORDER])
+            hi = np.array([self.hi[n] for n in PAPER_ORDER])
+            g = (frac - lo) / (hi - lo)
+            return np.clip(g, 0.0, 1.0) if self.clip else g
+        ref = PAPER_ORDER.index(self.reference_class)
+        keep = [i for i in range(len(PAPER_ORDER)) if i != ref]
+        return np.log((frac[..., keep] + self.eps) / (frac[..., ref : ref + 1] + self.eps))
+
+
+def _class_name(key: str) -> str | None:
+    k = str(key)
+    for prefix in (FRACTION_PREFIX, "f_"):
+        if k.startswith(prefix):
+            k = k[len(prefix) :]
+    form = BY_NAME.get(k)
+    return form.paper_name if form else None
+
+
+def fractions_matrix(fractions: Any) -> tuple[np.ndarray, pd.Index | None, bool]:
+    """Coerce fractions to an (n, 10) array in paper order.
+
+    Accepts a Series/dict keyed by paper or GRASS names (optionally ``frac_``
+    prefixed), a DataFrame with such columns (one row per DEM), a form-histogram
+    DataFrame (with a ``fraction`` column) or an array whose last axis has the 10
+    classes in paper order.  Returns (matrix, row index or None, single_row).
+    """
+    if isinstance(fractions, pd.DataFrame) and "fraction" in fractions.columns:
+        fractions = fractions["fraction"]
+    if isinstance(fractions, dict):
+        fractions = pd.Series(fractions, dtype=float)
+    if isinstance(fractions, pd.Series):
+        mapping = {_class_name(k): float(v) for k, v in fractions.items() if _class_name(k)}
+        missing = [n for n in PAPER_ORDER if n not in mapping]
+        if missing:
+            raise InputError(f"fractions lack classes {missing}")
+        return np.array([[mapping[n] for n in PAPER_ORDER]]), None, True
+    if isinstance(fractions, pd.DataFrame):
+        cols: dict[str, str] = {}
+        for c in fractions.columns:
+            name = _class_name(c)
+            if name and (name not in cols or str(c).startswith(FRACTION_PREFIX)):
+                cols[name] = c
+        missing = [n for n in PAPER_ORDER if n not in cols]
+        if missing:
+            raise InputError(
+                f"table lacks fraction columns for {missing} (expected e.g. {frac_col(missing[0])})"
+            )
+        mat = fractions[[cols[n] for n in PAPER_ORDER]].to_numpy(dtype=np.float64)
+        return mat, fractions.index, False
+    arr = np.asarray(fractions, dtype=np.float64)
+    if arr.shape[-1] != len(PAPER_ORDER):
+        raise InputError(f"fractions array needs 10 classes on its last axis, got {arr.shape}")
+    single = arr.ndim == 1
+    return arr.reshape(-1, len(PAPER_ORDER)), None, single
+
+
+@dataclass
+class PTRMModel:
+    """A complete PTRM model; see the module docstring for the formula."""
+
+    name: str
+    normalization: Normalization
+    intercept: float
+    coefficients: dict[str, float]  #: per paper class name; a class left out has weight 0
+    scale: float = 1.0  #: denominator
+    geomorphon: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_GEOMORPHON))
+    resolution: float = 200.0  #: metres per cell the model is calibrated at
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = [k for k in self.coefficients if k not in self.normalization.feature_names]
+        if unknown:
+            raise ParameterError(
+                f"model {self.name!r}: coefficients for {unknown} are not features of its "
+                f"{self.normalization.kind} normalization {self.normalization.feature_names}"
+            )
+        if not (math.isfinite(self.scale) and self.scale != 0):
+            raise ParameterError(f"model {self.name!r}: scale must be finite and non-zero")
+        self.coefficients = {k: float(v) for k, v in self.coefficients.items()}
+        self.intercept = float(self.intercept)
+        self.provenance.setdefault("created", datetime.now(UTC).isoformat(timespec="seconds"))
+
+    # -- evaluation -------------------------------------------------------------------
+    def _coef_vector(self) -> np.ndarray:
+        return np.array([self.coefficients.get(n, 0.0) for n in self.normalization.feature_names])
+
+    def features_array(self, frac: np.ndarray) -> np.ndarray:
+        """Normalized features; last axis 10 fractions (paper order) -> feature_names."""
+        return self.normalization.apply(frac)
+
+    def score_array(self, frac: np.ndarray) -> np.ndarray:
+        """PTRM for fractions whose last axis holds the 10 classes in paper order."""
+        g = self.features_array(frac)
+        return (self.intercept + g @ self._coef_vector()) / self.scale
+
+    def features(self, fractions: Any) -> pd.Series | pd.DataFrame:
+        """Normalized G: a Series (``G_<class>``) for one DEM, a DataFrame for a table."""
+        mat, index, single = fractions_matrix(fractions)
+        g = self.features_array(mat)
+        names = [feat_col(n) for n in self.normalization.feature_names]
+        if single:
+            return pd.Series(g[0], index=names, name="feature")
+        return pd.DataFrame(g, columns=names, index=index)
+
+    def score(self, fractions: Any) -> float | pd.Series:
+        """PTRM of one DEM's fractions (float) or of a table's rows (Series)."""
+        mat, index, single = fractions_matrix(fractions)
+        s = self.score_array(mat)
+        if single:
+            return float(s[0])
+        return pd.Series(s, index=index, name="ptrm")
+
+    # -- persistence ------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict (with a format tag)."""
+        d = asdict(self)
+        return {"format": FORMAT, "format_version": FORMAT_VERSION, **d}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], *, source: str = "model") -> PTRMModel:
+        """Inverse of :meth:`to_dict`; raises InputError naming ``source`` on bad content."""
+        if d.get("format") != FORMAT:
+            raise InputError(f"{source}: not a ptrmgeo PTRM model (format tag {d.get('format')!r})")
+        try:
+            norm = Normalization(**d["normalization"])
+            return cls(
+                name=d["name"],
+                normalization=norm,
+                intercept=d["intercept"],
+                coefficients=d["coefficients"],
+                scale=d.get("scale", 1.0),
+                geomorphon={**DEFAULT_GEOMORPHON, **d.get("geomorphon", {})},
+                resolution=float(d.get("resolution", 200.0)),
+                provenance=d.get("provenance", {}),
+            )
+        except (KeyError, TypeError) as exc:
+            raise InputError(f"{source}: incomplete PTRM model ({exc})") from exc
+        except ParameterError as exc:
+            raise InputError(f"{source}: {exc}") from exc
+
+    def to_json(self, path: str | Path) -> Path:
+        """Write the model as JSON; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=2, sort_keys=False) + "\n")
+        return path
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> PTRMModel:
+        """Read a model written by :meth:`to_json`."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError as exc:
+            raise in_file(path, "model file not found") from exc
+        except (OSError, json.JSONDecodeError) as exc:
+            raise in_file(path, f"cannot read model JSON ({exc})") from exc
+        return cls.from_dict(d, source=str(path))
+
+    # -- presets ----------------------------------------------------------------------
+    @classmethod
+    def preset(
+        cls, name: str, *, reference: dict[str, Any] | str | Path | None = None
+    ) -> PTRMModel:
+        """The paper's equations with the frozen min-max reference of this package.
+
+        ``"paper-eq1"`` (fit on all 599 images) or ``"paper-eq2"`` (mean of five 80/20
+        refits).  ``reference`` swaps in another reference (a dict as written by
+        :func:`ptrmgeo.ptrm.reference.build_reference` or the path to its JSON).
+        """
+        spec = PAPER_EQUATIONS.get(name)
+        if spec is None:
+            raise ParameterError(
+                f"unknown PTRM preset {name!r}; choose one of {list(PAPER_EQUATIONS)}"
+            )
+        ref = load_reference(reference)
+        norm = Normalization(
+            kind="minmax",
+            lo=dict(ref["lo"]),
+            hi=dict(ref["hi"]),
+            clip=True,
+            reference={k: ref[k] for k in ("name", "description", "recipe", "created") if k in ref},
+        )
+        return cls(
+            name=name,
+            normalization=norm,
+            intercept=spec["intercept"],
+            coefficients=dict(spec["coefficients"]),
+            scale=spec["scale"],
+            geomorphon={**DEFAULT_GEOMORPHON, **ref.get("recipe", {}).get("geomorphon", {})},
+            resolution=float(ref.get("recipe", {}).get("target_res", 200.0)),
+            provenance={
+                "source": spec["source"],
+                "reference_corpus": ref.get("description", ""),
+                "note": spec["note"],
+                "created": ref.get("created", ""),
+            },
+        )
+
+    @classmethod
+    def load(cls, spec: PTRMModel | str | Path) -> PTRMModel:
+        """A model from a preset name, a JSON path, or a model (returned as is)."""
+        if isinstance(spec, PTRMModel):
+            return spec
+        if str(spec) in PAPER_EQUATIONS:
+            return cls.preset(str(spec))
+        path = Path(spec)
+        if path.suffix.lower() == ".json" or path.exists():
+            return cls.from_json(path)
+        raise ParameterError(
+            f"model must be one of {list(PAPER_EQUATIONS)} or a model .json file, got {spec!r}"
+        )
+
+
+def load_reference(reference: dict[str, Any] | str | Path | None = None) -> dict[str, Any]:
+    """The presets' min-max reference: the packaged one (None), a dict, or a JSON file."""
+    if isinstance(reference, dict):
+        ref = reference
+        src = "reference dict"
+    elif reference is None:
+        src = f"package data {REFERENCE_FILE}"
+        try:
+            text = resources.files("ptrmgeo").joinpath("data", REFERENCE_FILE).read_text()
+        except (FileNotFoundError, ModuleNotFoundError) as exc:
+            raise InputError(
+                f"{src} is missing; rebuild it with 'ptrmgeo ptrm-reference' "
+                "(python -m ptrmgeo.ptrm.reference)"
+            ) from exc
+        ref = json.loads(text)
+    else:
+        src = str(reference)
+        try:
+            ref = json.loads(Path(reference).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise in_file(reference, f"cannot read reference JSON ({exc})") from exc
+    for key in ("lo", "hi"):
+        if not isinstance(ref.get(key), dict):
+            raise InputError(f"{src}: reference lacks per-class {key!r} values")
+    return ref
+
+
+_PAPER_NOTE = (
+    "Coefficients as printed in Rajasekaran et al., PTRM (arXiv 1909.04610). The paper's "
+    "per-class normalization ranges were never published; G here is min-max normalized "
+    "with this package's frozen reference corpus, so scores are NOT the paper's numbers "
+    "(see docs/ptrm.md). The printed denominators appear swapped between eq. 1 and eq. 2; "
+    "they are kept as printed."
+)
+
+PAPER_EQUATIONS: dict[str, dict[str, Any]] = {
+    "paper-eq1": {
+        "intercept": -38.02,
+        "coefficients": {
+            "depression": 3.55, "summit": 1.75, "flat": 25.12, "valley": 9.61, "ridge": 7.59,
+            "hollow": 6.71, "spur": 9.02, "shoulder": 7.31, "slope": 28.95, "footslope": 7.63,
+        },
+        "scale": 69.96,
+        "source": "Rajasekaran et al. 2019, eq. 1 (OLS on all 599 images)",
+        "note": _PAPER_NOTE,
+    },
+    "paper-eq2": {
+        "intercept": -38.44,
+        "coefficients": {
+            "depression": 3.61, "summit": 1.77, "flat": 25.40, "valley": 9.71, "ridge": 7.65,
+            "hollow": 6.77, "spur": 9.14, "shoulder": 7.40, "slope": 29.26, "footslope": 7.69,
+        },
+        "scale": 69.22,
+        "source": "Rajasekaran et al. 2019, eq. 2 (mean of five 80/20 cross-validation fits)",
+        "note": _PAPER_NOTE,
+    },
+}

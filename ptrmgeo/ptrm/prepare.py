@@ -1,0 +1,263 @@
+"""Bring a DEM to the scale PTRM is calibrated at (about 512 x 512 cells of 200 m).
+
+Policy (documented in docs/ptrm.md):
+
+* **Projection.** A DEM in a projected CRS whose scale at the DEM's centre is within
+  1 % of true (UTM, national grids, ...) keeps its CRS.  A geographic (lat-lon) DEM,
+  or one whose projection distorts distances by more than 1 % there (e.g. Web
+  Mercator away from the equator), is reprojected to an **azimuthal equidistant**
+  projection centred on the DEM (WGS84): distances from the centre are true, and over
+  100 km the scale error stays below 0.02 %; it works everywhere (no UTM zone edges,
+  poles included).  A DEM without a CRS is taken to be in metres (logged).
+* **Resampling.** Average when the target cell is coarser than the source cell
+  (downsampling, so every source cell contributes), bilinear when finer (upsampling).
+  No resampling when a projected DEM's cells are already within 1 % of the target.
+* **Nodata and sea.** Nodata (NaN) is excluded; averaging ignores it.  With
+  ``sea_level=z`` cells <= z are set to nodata *before* resampling, so sea neither
+  becomes "flat" nor is averaged into the coast.  Default ``None``: no sea masking.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+
+import numpy as np
+import rioxarray  # noqa: F401 - registers the .rio accessor
+import xarray as xr
+
+from ptrmgeo.errors import InputError, ParameterError
+
+log = logging.getLogger(__name__)
+
+#: the setting PTRM was calibrated in (paper: 512 x 512 cells at ~200 m)
+CALIBRATED_CELLS = 512
+CALIBRATED_RES_M = 200.0
+#: warn when a side is more than this factor away from the calibrated 512 cells
+EXTENT_TOLERANCE = 2.0
+
+
+class ScaleWarning(UserWarning):
+    """The DEM is far from the scale or extent PTRM was calibrated at."""
+
+
+def _source(dem: xr.DataArray) -> str:
+    return str(dem.attrs.get("source", dem.name or "DEM"))
+
+
+def _centre_lonlat(dem: xr.DataArray, crs) -> tuple[float, float]:
+    from pyproj import Transformer
+
+    x = float(dem.x.values[len(dem.x) // 2])
+    y = float(dem.y.values[len(dem.y) // 2])
+    if crs.is_geographic:
+        return x, y
+    t = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    lon, lat = t.transform(x, y)
+    return float(lon), float(lat)
+
+
+def _scale_error(crs, lon: float, lat: float) -> float:
+    """Largest relative departure from true scale of ``crs`` at (lon, lat)."""
+    from pyproj import Proj
+
+    try:
+        f = Proj(crs).get_factors(lon, lat)
+        return max(abs(f.meridional_scale - 1.0), abs(f.parallel_scale - 1.0))
+    except Exception:  # noqa: BLE001 - projections pyproj cannot evaluate: assume distorted
+        return math.inf
+
+
+def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
+    """Approximate ground cell size (dy, dx) in metres at the DEM's centre."""
+    res_x, res_y = (abs(float(r)) for r in dem.rio.resolution())
+    crs = dem.rio.crs
+    if crs is None:
+        return res_y, res_x
+    if crs.is_geographic:
+        _, lat = _centre_lonlat(dem, crs)
+        m_per_deg = 111_320.0
+        return res_y * m_per_deg, res_x * m_per_deg * math.cos(math.radians(lat))
+    factor = crs.linear_units_factor[1] if crs.linear_units_factor else 1.0
+    lon, lat = _centre_lonlat(dem, crs)
+    err = _scale_error(crs, lon, lat)
+    try:
+        from pyproj import Proj
+
+        f = Proj(crs).get_factors(lon, lat)
+        sy, sx = f.meridional_scale, f.parallel_scale
+    except Exception:  # noqa: BLE001
+        sy = sx = 1.0
+    if not math.isfinite(err):
+        sy = sx = 1.0
+    return res_y * factor / sy, res_x * factor / sx
+
+
+def mask_sea(dem: xr.DataArray, sea_level: float | None) -> xr.DataArray:
+    """Set cells <= ``sea_level`` to NaN (nodata); no-op for ``None``."""
+    if sea_level is None:
+        return dem
+    if not math.isfinite(float(sea_level)):
+        raise ParameterError(f"sea_level must be a finite number, got {sea_level!r}")
+    out = dem.where(~(dem <= float(sea_level)))
+    out.attrs = dict(dem.attrs)
+    return out
+
+
+def prepare_dem(
+    dem: xr.DataArray,
+    *,
+    target_res: float = CALIBRATED_RES_M,
+    sea_level: float | None = None,
+    min_cells: int = 16,
+) -> xr.DataArray:
+    """Resample (and if needed reproject) a DEM to ``target_res`` metres per cell.
+
+    Returns a numpy-backed float32 "elevation" DataArray (y, x) with the CRS written.
+    ``attrs`` record what was done: ``ptrm_prepare`` (one line), ``sea_level``,
+    ``target_res``, ``nodata_fraction``.  Warns (:class:`ScaleWarning`) when a side is
+    more than 2x away from the calibrated 512 cells.  Raises :class:`InputError` when
+    the result is smaller than ``min_cells`` on a side or has no valid cell.
+    """
+    from rasterio.crs import CRS
+    from rasterio.enums import Resampling
+    from rasterio.warp import calculate_default_transform, reproject
+
+    src_name = _source(dem)
+    if not (isinstance(target_res, int | float) and target_res > 0):
+        raise ParameterError(f"target_res must be a positive number of metres, got {target_res!r}")
+    if dem.ndim != 2:
+        raise InputError(f"{src_name}: DEM must be 2-D (y, x), got dims {dem.dims}")
+    dem = mask_sea(dem, sea_level)
+    crs = dem.rio.crs
+    dy, dx = cell_size_m(dem)
+    src_res_m = max(dy, dx)
+    steps: list[str] = []
+    if sea_level is not None:
+        steps.append(f"cells <= {sea_level:g} m masked as sea")
+
+    src = np.asarray(dem.values, dtype=np.float32)
+    transform = dem.rio.transform()
+    ny, nx = src.shape
+    placeholder = CRS.from_epsg(3857)
+    if crs is None:
+        log.info("%s: no CRS; cell size taken to be %.3g x %.3g metres", src_name, dy, dx)
+        src_crs = dst_crs = placeholder
+        steps.append("no CRS: map units taken as metres")
+        reproject_needed = False
+    else:
+        lon, lat = _centre_lonlat(dem, crs)
+        err = 0.0 if crs.is_geographic else _scale_error(crs, lon, lat)
+        reproject_needed = crs.is_geographic or err > 0.01
+        src_crs = crs
+        if reproject_needed:
+            dst_crs = CRS.from_proj4(
+                f"+proj=aeqd +lat_0={lat:.6f} +lon_0={lon:.6f} +datum=WGS84 +units=m +no_defs"
+            )
+            why = "geographic CRS" if crs.is_geographic else f"scale error {err:.1%}"
+            steps.append(f"reprojected ({why}) to azimuthal equidistant at {lat:.4f},{lon:.4f}")
+        else:
+            dst_crs = crs
+    same_res = (
+        not reproject_needed
+        and abs(dy - target_res) <= 0.01 * target_res
+        and abs(dx - target_res) <= 0.01 * target_res
+    )
+    method = Resampling.average if target_res >= src_res_m else Resampling.bilinear
+    if same_res:
+        out = src
+        dst_transform = transform
+        steps.append(f"kept {dx:.4g} x {dy:.4g} m cells (within 1% of {target_res:g} m)")
+    else:
+        left, bottom, right, top = dem.rio.bounds()
+        if reproject_needed:
+            dst_transform, w, h = calculate_default_transform(
+                src_crs, dst_crs, nx, ny, left, bottom, right, top, resolution=target_res
+            )
+        else:
+            # keep map units; size the cells so that they are target_res metres on the ground
+            ux = target_res * (right - left) / (nx * dx)
+            uy = target_res * (top - bottom) / (ny * dy)
+            w = max(1, int(round((right - left) / ux)))
+            h = max(1, int(round((top - bottom) / uy)))
+            from rasterio.transform import from_bounds
+
+            dst_transform = from_bounds(left, bottom, right, top, w, h)
+        out = np.full((h, w), np.nan, dtype=np.float32)
+        reproject(
+            src,
+            out,
+            src_transform=transform,
+            src_crs=src_crs,
+            src_nodata=np.nan,
+            dst_transform=dst_transform,
+            dst_crs=dst_crs,
+            dst_nodata=np.nan,
+            resampling=method,
+        )
+        steps.append(
+            f"resampled {dx:.4g} x {dy:.4g} m -> {target_res:g} m ({method.name}), "
+            f"{nx}x{ny} -> {w}x{h} cells"
+        )
+    h, w = out.shape
+    if h < min_cells or w < min_cells:
+        raise InputError(
+            f"{src_name}: only {w} x {h} cells at {target_res:g} m (need at least "
+            f"{min_cells} per side); PTRM is calibrated on {CALIBRATED_CELLS} x "
+            f"{CALIBRATED_CELLS} cells of {CALIBRATED_RES_M:g} m"
+        )
+    valid = np.isfinite(out)
+    if not valid.any():
+        raise InputError(f"{src_name}: no valid cells after nodata/sea masking")
+    result = _to_dataarray(out, dst_transform, None if crs is None else dst_crs, dem.attrs)
+    note = "; ".join(steps)
+    result.attrs.update(
+        {
+            "source": src_name,
+            "ptrm_prepare": note,
+            "target_res": float(target_res),
+            "sea_level": "none" if sea_level is None else float(sea_level),
+            "nodata_fraction": float(1.0 - valid.mean()),
+        }
+    )
+    log.info("%s: %s", src_name, note)
+    _warn_extent(src_name, w, h, target_res)
+    return result
+
+
+def extent_note(width: int, height: int, res: float = CALIBRATED_RES_M) -> str | None:
+    """A sentence saying how far ``width`` x ``height`` cells are from 512 x 512, or None."""
+    lo, hi = CALIBRATED_CELLS / EXTENT_TOLERANCE, CALIBRATED_CELLS * EXTENT_TOLERANCE
+    if lo <= width <= hi and lo <= height <= hi:
+        return None
+    area = width * height / CALIBRATED_CELLS**2
+    return (
+        f"{width} x {height} cells at {res:g} m ({width * res / 1000:.1f} x "
+        f"{height * res / 1000:.1f} km) is far from the calibrated {CALIBRATED_CELLS} x "
+        f"{CALIBRATED_CELLS} cells ({CALIBRATED_CELLS * CALIBRATED_RES_M / 1000:.1f} km square): "
+        f"{area:.3g}x the calibrated area"
+    )
+
+
+def _warn_extent(src_name: str, width: int, height: int, res: float) -> None:
+    note = extent_note(width, height, res)
+    if note:
+        warnings.warn(f"{src_name}: {note}", ScaleWarning, stacklevel=3)
+
+
+def _to_dataarray(values: np.ndarray, transform, crs, attrs: dict) -> xr.DataArray:
+    h, w = values.shape
+    xs = transform.c + transform.a * (np.arange(w) + 0.5)
+    ys = transform.f + transform.e * (np.arange(h) + 0.5)
+    da = xr.DataArray(
+        values.astype(np.float32),
+        dims=("y", "x"),
+        coords={"y": ys, "x": xs},
+        name="elevation",
+        attrs={k: v for k, v in attrs.items() if k not in ("_FillValue", "scale_factor")},
+    )
+    if crs is not None:
+        da = da.rio.write_crs(crs)
+    da = da.rio.write_transform(transform)
+    return da.rio.write_nodata(np.nan, encoded=False)

@@ -1,0 +1,263 @@
+"""Sliding-window PTRM maps over a forms raster.
+
+The output grid has one cell per ``step x step`` block of input cells (a coarse
+grid that tiles the input, same CRS, transform scaled by the step).  The value of
+an output cell is the PTRM of the ``window x window`` input cells centred on its
+block (to half a cell when ``window - step`` is odd); cells outside the raster
+count as NULL.  Windows whose valid (non-NULL) share of the window area is below
+``min_valid`` are NaN.
+
+Cost does not depend on the window size (integral images, see
+:mod:`ptrmgeo.ptrm.integral`).  Dask input stays lazy: the forms are rechunked to
+multiples of the step, given a halo of ``ceil((window - step) / 2)`` cells and
+reduced block by block, which gives exactly the numpy result for any chunking.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+from typing import Any
+
+import numpy as np
+import rioxarray  # noqa: F401 - registers the .rio accessor
+import xarray as xr
+
+from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.forms import PAPER_ORDER_CODES
+from ptrmgeo.ptrm.integral import N_FORMS, window_counts
+from ptrmgeo.ptrm.model import PTRMModel
+
+log = logging.getLogger(__name__)
+
+_LENGTH = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(km|m|cells?)?\s*$")
+
+
+def parse_length(value: int | float | str) -> tuple[float, str]:
+    """``"100km"`` -> (100000.0, "m"); ``"5000m"`` -> (5000.0, "m"); ``25``/``"25"`` -> cells."""
+    if isinstance(value, bool):
+        raise ParameterError(f"bad length {value!r}")
+    if isinstance(value, int | np.integer):
+        return float(value), "cells"
+    if isinstance(value, float):
+        if not value.is_integer():
+            raise ParameterError(f"a length in cells must be a whole number, got {value!r}")
+        return value, "cells"
+    m = _LENGTH.match(str(value))
+    if not m:
+        raise ParameterError(
+            f"bad length {value!r}: use cells (25) or metres/kilometres ('5000m', '100km')"
+        )
+    number, unit = float(m.group(1)), (m.group(2) or "cells")
+    if unit == "km":
+        return number * 1000.0, "m"
+    if unit == "m":
+        return number, "m"
+    if not number.is_integer():
+        raise ParameterError(f"a length in cells must be a whole number, got {value!r}")
+    return number, "cells"
+
+
+def to_cells(value: int | float | str, forms: xr.DataArray, what: str) -> tuple[int, int]:
+    """A length (cells or metres) as whole cells per axis (y, x), at least 1.
+
+    Metres use the ground cell size at the raster's centre (lat-lon grids included).
+    """
+    number, unit = parse_length(value)
+    if number <= 0:
+        raise ParameterError(f"{what} must be positive, got {value!r}")
+    if unit == "cells":
+        return int(number), int(number)
+    from ptrmgeo.ptrm.prepare import cell_size_m
+
+    cell_m = cell_size_m(forms)
+    return tuple(max(1, int(round(number / c))) for c in cell_m)  # type: ignore[return-value]
+
+
+def _block_counts(
+    block: np.ndarray,
+    *,
+    window: tuple[int, int],
+    step: tuple[int, int],
+    depth: tuple[int, int],
+    starts: tuple[np.ndarray, np.ndarray],
+    n_out: tuple[int, int],
+    block_info: dict | None = None,
+) -> np.ndarray:
+    loc = block_info[None]["chunk-location"]
+    ky0 = int(starts[0][loc[1]]) // step[0]
+    kx0 = int(starts[1][loc[2]]) // step[1]
+    out_chunks = block_info[None]["chunk-shape"]
+    origin = (int(starts[0][loc[1]]) - depth[0], int(starts[1][loc[2]]) - depth[1])
+    return window_counts(
+        block, window=window, step=step, k0=(ky0, kx0), n_out=out_chunks[1:], origin=origin
+    )
+
+
+def window_class_counts(
+    forms: xr.DataArray,
+    *,
+    window: int | str,
+    step: int | str,
+) -> xr.DataArray:
+    """Counts of the ten forms per window: int32 DataArray (form, y, x) on the step grid.
+
+    ``form`` holds GRASS codes 1..10.  Lazy when ``forms`` is dask-backed.
+    """
+    if forms.ndim != 2 or tuple(forms.dims) != ("y", "x"):
+        raise InputError(f"forms must be a 2-D (y, x) DataArray, got dims {forms.dims}")
+    if not np.issubdtype(forms.dtype, np.integer):
+        raise InputError(f"forms must be an integer raster (0 = NULL), got dtype {forms.dtype}")
+    win = to_cells(window, forms, "window")
+    stp = to_cells(step, forms, "step")
+    ny, nx = forms.shape
+    n_out = (-(-ny // stp[0]), -(-nx // stp[1]))
+    data = forms.data
+    if hasattr(data, "dask"):
+        counts = _dask_counts(data, win, stp, n_out)
+    else:
+        counts = window_counts(np.asarray(data), window=win, step=stp)
+    coords = _step_coords(forms, stp, n_out)
+    out = xr.DataArray(
+        counts,
+        dims=("form", "y", "x"),
+        coords={"form": np.arange(1, N_FORMS + 1), **coords},
+        name="counts",
+        attrs={
+            "window_cells": f"{win[0]} x {win[1]}",
+            "step_cells": f"{stp[0]} x {stp[1]}",
+            "window": str(window),
+            "step": str(step),
+        },
+    )
+    return _georef(out, forms, stp)
+
+
+def _dask_counts(data: Any, win: tuple[int, int], stp: tuple[int, int], n_out: tuple[int, int]):
+    import dask.array as da
+
+    want = [max(0, math.ceil((w - s) / 2)) for w, s in zip(win, stp, strict=True)]
+    chunks = []
+    depth_l = []
+    for axis in range(2):
+        size, s, d = data.shape[axis], stp[axis], want[axis]
+        target = max(np.median(data.chunks[axis]), d, 1)
+        m = max(1, int(round(target / s)))
+        if m * s < d:
+            m = -(-d // s)
+        c = [m * s] * (size // (m * s))
+        if size % (m * s):
+            c.append(size % (m * s))
+        if len(c) > 1 and c[-1] < d:  # fold a too-short edge chunk into its neighbour
+            last = c.pop()
+            c[-1] += last
+        chunks.append(tuple(c))
+        depth_l.append(d if len(c) > 1 else 0)  # one chunk: no neighbours, edges are NULL
+    depth = (depth_l[0], depth_l[1])
+    data = data.rechunk(tuple(chunks))
+    starts = tuple(np.cumsum((0,) + c[:-1]) for c in chunks)
+    out_chunks = tuple(tuple(-(-c // s) for c in ch) for ch, s in zip(chunks, stp, strict=True))
+    padded = da.overlap.overlap(
+        data, depth={0: depth[0], 1: depth[1]}, boundary={0: 0, 1: 0}, allow_rechunk=False
+    )
+    return da.map_blocks(
+        _block_counts,
+        padded,
+        window=win,
+        step=stp,
+        depth=depth,
+        starts=starts,
+        n_out=n_out,
+        dtype=np.int32,
+        chunks=((N_FORMS,), *out_chunks),
+        new_axis=0,
+        meta=np.empty((0, 0, 0), dtype=np.int32),
+    )
+
+
+def _step_coords(forms: xr.DataArray, stp: tuple[int, int], n_out: tuple[int, int]) -> dict:
+    coords = {}
+    for axis, dim in enumerate(("y", "x")):
+        c = np.asarray(forms[dim].values, dtype=np.float64)
+        d = (c[1] - c[0]) if c.size > 1 else 1.0
+        edge0 = c[0] - d / 2
+        k = np.arange(n_out[axis])
+        coords[dim] = edge0 + (k * stp[axis] + stp[axis] / 2) * d
+    return coords
+
+
+def _georef(out: xr.DataArray, forms: xr.DataArray, stp: tuple[int, int]) -> xr.DataArray:
+    crs = forms.rio.crs if hasattr(forms, "rio") else None
+    if crs is not None:
+        out = out.rio.write_crs(crs)
+    try:
+        t = forms.rio.transform()
+        from affine import Affine
+
+        out = out.rio.write_transform(Affine(t.a * stp[1], t.b, t.c, t.d, t.e * stp[0], t.f))
+    except Exception:  # noqa: BLE001 - grids without a usable transform keep their coords only
+        pass
+    return out
+
+
+def _score_block(counts: np.ndarray, *, model: PTRMModel, min_valid: float, area: int):
+    counts = np.asarray(counts, dtype=np.float64)
+    valid = counts.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = counts / valid
+    frac = np.moveaxis(frac[[c - 1 for c in PAPER_ORDER_CODES]], 0, -1)
+    score = model.score_array(frac)
+    score[(valid < min_valid * area) | (valid == 0)] = np.nan
+    return score.astype(np.float32)
+
+
+def ptrm_map(
+    forms: xr.DataArray,
+    *,
+    window: int | str = "100km",
+    step: int | str = "10km",
+    model: PTRMModel | str = "paper-eq1",
+    min_valid: float = 0.5,
+) -> xr.DataArray:
+    """Sliding-window PTRM on the step grid (float32, NaN where too little is valid).
+
+    ``window``/``step``: cells (int or "25") or metres ("5000m", "100km").
+    ``min_valid``: least share of the window area (0..1) that must be valid cells.
+    """
+    if not 0.0 <= float(min_valid) <= 1.0:
+        raise ParameterError(f"min_valid must be within 0..1, got {min_valid!r}")
+    mdl = PTRMModel.load(model)
+    counts = window_class_counts(forms, window=window, step=step)
+    wy, wx = (int(v) for v in counts.attrs["window_cells"].split(" x "))
+    area = wy * wx
+    data = counts.data
+    if hasattr(data, "dask"):
+        import dask.array as da
+
+        score = da.map_blocks(
+            _score_block,
+            data,
+            model=mdl,
+            min_valid=float(min_valid),
+            area=area,
+            drop_axis=0,
+            dtype=np.float32,
+            meta=np.empty((0, 0), dtype=np.float32),
+        )
+    else:
+        score = _score_block(data, model=mdl, min_valid=float(min_valid), area=area)
+    out = xr.DataArray(
+        score,
+        dims=("y", "x"),
+        coords={"y": counts.y.values, "x": counts.x.values},
+        name="ptrm",
+        attrs={
+            **counts.attrs,
+            "long_name": "Perceived Terrain Realism Metric (sliding window)",
+            "model": mdl.name,
+            "min_valid": float(min_valid),
+        },
+    )
+    out = _georef(out, forms, tuple(int(v) for v in counts.attrs["step_cells"].split(" x ")))
+    return out.rio.write_nodata(np.nan, encoded=False)
