@@ -1,0 +1,318 @@
+"""Dask deployment and progress (ptrmgeo.parallel): real LocalCluster, real job scripts."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import logging
+import re
+import socket
+import sys
+import time
+
+import dask
+import dask.array as da
+import numpy as np
+import pytest
+import xarray as xr
+
+from ptrmgeo import parallel
+from ptrmgeo.errors import ParameterError, PtrmgeoError
+from ptrmgeo.parallel import ClusterOptions
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    parallel.add_cluster_arguments(parser)
+    return parser.parse_args(argv)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def client():
+    """One in-process LocalCluster (1 worker x 2 threads) shared by this module's tests."""
+    with parallel.compute_context(workers=1, threads_per_worker=2, dashboard_address=":0") as c:
+        yield c
+
+
+# --------------------------------------------------------------------------- options
+
+
+def test_cli_options_map_to_cluster_options():
+    args = _parse(["--cluster", "slurm", "--workers", "4", "--threads-per-worker", "8",
+                   "--memory-limit", "32GB", "--no-progress", "--dry-run"])
+    o = ClusterOptions.from_any(args)
+    assert (o.cluster, o.workers, o.threads_per_worker, o.memory_limit) == ("slurm", 4, 8, "32GB")
+    assert o.progress is False and o.dry_run is True and o.scheduler is None
+    defaults = ClusterOptions.from_any(_parse([]))
+    assert defaults == ClusterOptions()
+    assert defaults.cluster == "local" and defaults.progress and not defaults.dry_run
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"cluster": "kubernetes"}, "unknown cluster kind 'kubernetes'"),
+        ({"scheduler": "tcp://h:8786", "cluster": "slurm"}, "exclude each other"),
+        ({"workers": 0}, "--workers must be at least 1"),
+        ({"threads_per_worker": -2}, "--threads-per-worker must be at least 1"),
+        ({"memory_limit": "lots"}, "--memory-limit 'lots' is not a memory size"),
+        ({"cluster": "none", "performance_report": "r.html"}, "--cluster none"),
+        ({"performance_report": "/no/such/folder/r.html"}, "/no/such/folder does not exist"),
+    ],
+)
+def test_bad_options_are_parameter_errors(kwargs, words):
+    with pytest.raises(ParameterError, match=re.escape(words)):
+        ClusterOptions(**kwargs)
+
+
+def test_unknown_cluster_kind_from_cli_is_refused():
+    with pytest.raises(SystemExit):
+        _parse(["--cluster", "k8s"])
+
+
+# --------------------------------------------------------------------------- dry run
+
+
+def test_slurm_dry_run_prints_job_script_with_requested_resources():
+    from dask.utils import parse_bytes
+
+    out = io.StringIO()
+    args = _parse(["--cluster", "slurm", "--workers", "3", "--threads-per-worker", "8",
+                   "--memory-limit", "24GB", "--dry-run"])
+    assert parallel.dry_run(args, out=out) == 0
+    script = out.getvalue()
+    assert "#SBATCH" in script
+    assert "#SBATCH --cpus-per-task=8" in script
+    mem = re.search(r"#SBATCH --mem=(\d+)G", script)
+    assert mem is not None, script
+    assert abs(int(mem.group(1)) * 2**30 - parse_bytes("24GB")) < 2**30
+    assert "--nthreads 8" in script and "3 job(s)" in script
+    assert parallel.PLACEHOLDER_ADDRESS in script
+
+
+def test_pbs_dry_run_through_the_cli(capsys):
+    from ptrmgeo.cli import main
+
+    code = main(["cluster", "--cluster", "pbs", "--threads-per-worker", "4",
+                 "--memory-limit", "8GB", "--dry-run"])
+    assert code == 0
+    script = capsys.readouterr().out
+    found = re.search(r"#PBS -l select=1:ncpus=4:mem=(\d+)(MB|GB)", script)
+    assert found, script
+    mebibytes = int(found.group(1)) * (1024 if found.group(2) == "GB" else 1)
+    assert abs(mebibytes * 2**20 - 8e9) < 0.05 * 8e9  # 8GB asked, in the scheduler's units
+
+
+def test_dry_run_uses_the_users_jobqueue_config():
+    pytest.importorskip("dask_jobqueue")
+    site = {"jobqueue.slurm.cores": 6, "jobqueue.slurm.memory": "12GB",
+            "jobqueue.slurm.queue": "bigmem", "jobqueue.slurm.account": "geo42"}
+    with dask.config.set(site):
+        script = parallel.job_script(ClusterOptions(cluster="slurm"))
+    assert "#SBATCH -p bigmem" in script and "#SBATCH -A geo42" in script
+    assert "#SBATCH --cpus-per-task=6" in script
+
+
+def test_jobqueue_without_cores_or_memory_says_how_to_fix():
+    pytest.importorskip("dask_jobqueue")
+    with dask.config.set({"jobqueue.slurm.cores": None, "jobqueue.slurm.memory": None}):
+        with pytest.raises(ParameterError, match="--threads-per-worker and --memory-limit"):
+            parallel.job_script(ClusterOptions(cluster="slurm"))
+
+
+def test_missing_dask_jobqueue_is_a_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask_jobqueue", None)
+    with pytest.raises(PtrmgeoError, match="needs the dask-jobqueue package"):
+        parallel.job_script(ClusterOptions(cluster="pbs", threads_per_worker=2,
+                                           memory_limit="4GB"))
+
+
+def test_no_dry_run_returns_none_and_context_refuses_dry_run():
+    assert parallel.dry_run(_parse([])) is None
+    with pytest.raises(ParameterError, match="--dry-run"):
+        with parallel.compute_context(dry_run=True):
+            pass  # pragma: no cover
+
+
+# --------------------------------------------------------------------------- scheduler
+
+
+def test_unreachable_scheduler_fails_quickly_naming_the_address():
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    started = time.perf_counter()
+    with pytest.raises(PtrmgeoError, match=re.escape(address)):
+        with parallel.compute_context(scheduler=address, connect_timeout=1):
+            pass  # pragma: no cover
+    assert time.perf_counter() - started < 5
+
+
+def test_unreachable_scheduler_through_the_cli(capsys):
+    from ptrmgeo.cli import main
+
+    port = _free_port()
+    code = main(["cluster", "--scheduler", f"127.0.0.1:{port}", "--connect-timeout", "0.5"])
+    assert code == 2
+    assert f"127.0.0.1:{port}" in capsys.readouterr().err
+
+
+def test_missing_scheduler_file_is_an_input_error(tmp_path):
+    with pytest.raises(PtrmgeoError, match="scheduler file does not exist"):
+        with parallel.compute_context(scheduler=str(tmp_path / "scheduler.json")):
+            pass  # pragma: no cover
+
+
+# --------------------------------------------------------------------------- local cluster
+
+
+def test_local_cluster_computes_a_sum(client):
+    info = client.scheduler_info()["workers"]
+    assert len(info) == 1 and next(iter(info.values()))["nthreads"] == 2
+    x = da.arange(1_000_000, chunks=100_000, dtype="int64")
+    out = io.StringIO()
+    total = parallel.run_with_progress(x.sum(), description="sum", client=client, stream=out)
+    assert int(total) == 999_999 * 1_000_000 // 2
+    assert "100% Completed" in out.getvalue()
+
+
+def test_existing_scheduler_address_connects():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                      dashboard_address=":0") as cluster:
+        address = cluster.scheduler_address
+        with parallel.compute_context(_parse(["--scheduler", address])) as c:
+            assert c.scheduler.address == address
+            assert int(parallel.run_with_progress(da.ones(8, chunks=4).sum(),
+                                                  description="remote", show=False)) == 8
+        assert c.status == "closed"
+        assert cluster.status.name == "running"  # we close only what we opened
+
+
+def test_progress_summary_reports_cells_and_rate(client, caplog):
+    dem = xr.DataArray(da.ones((300, 400), chunks=100, dtype="float32"), dims=("y", "x"))
+    with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+        result = parallel.run_with_progress(dem * 2, description="forms", client=client,
+                                            show=False)
+    assert isinstance(result, xr.DataArray) and float(result.sum()) == 2 * 120_000
+    line = [r.getMessage() for r in caplog.records if r.getMessage().startswith("forms:")]
+    assert len(line) == 1
+    assert re.fullmatch(r"forms: computed 120,000 cells in \d+\.\d\d s \(\d+\.\d\d Mcells/s\)",
+                        line[0]), line
+
+
+def test_progress_with_explicit_cells_and_several_collections(client, caplog):
+    a, b = da.ones(10, chunks=5), da.zeros(4, chunks=2)
+    with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+        ra, rb = parallel.run_with_progress((a, b), description="pair", client=client,
+                                            show=False, cells=777)
+    np.testing.assert_array_equal(ra, np.ones(10))
+    np.testing.assert_array_equal(rb, np.zeros(4))
+    assert any("777 cells in" in r.getMessage() for r in caplog.records)
+
+
+def test_persist_keeps_a_dask_collection(client):
+    x = da.ones((100, 100), chunks=50)
+    kept = parallel.run_with_progress(x + 1, description="persist", client=client,
+                                      persist=True, show=False)
+    assert dask.is_dask_collection(kept)
+    assert float(kept.sum().compute()) == 20_000
+
+
+def test_task_errors_reach_the_caller(client):
+    def boom(block):
+        raise ValueError("bad block")
+
+    x = da.ones(10, chunks=5).map_blocks(boom, dtype=float)
+    with pytest.raises(ValueError, match="bad block"):
+        parallel.run_with_progress(x, description="boom", client=client, show=False)
+
+
+def test_warm_workers_runs_once_per_worker_now_and_for_new_workers(client, tmp_path):
+    log_file = tmp_path / "warm.log"
+
+    def warm(value):
+        with open(log_file, "a") as f:  # a file: the plugin's copy of fn runs unpickled
+            f.write(f"{value}\n")
+        return value * 2
+
+    def calls() -> int:
+        return len(log_file.read_text().split()) if log_file.exists() else 0
+
+    results = parallel.warm_workers(client, warm, 21)
+    assert list(results.values()) == [42]
+    assert set(results) == set(client.scheduler_info()["workers"])
+    before = calls()
+    assert before >= 1
+    client.cluster.scale(2)
+    try:
+        client.wait_for_workers(2, timeout=20)
+        deadline = time.time() + 10
+        while calls() <= before and time.time() < deadline:
+            time.sleep(0.05)
+        assert calls() > before, "a worker that joined later was not warmed"
+    finally:
+        client.cluster.scale(1)
+
+
+# --------------------------------------------------------------------------- no cluster
+
+
+def test_cluster_none_uses_dasks_threaded_scheduler(caplog, monkeypatch):
+    monkeypatch.setattr(parallel, "PROGRESS_MINIMUM_S", 0.0)
+    x = da.ones((200, 50), chunks=50)
+    out = io.StringIO()
+    with parallel.compute_context(cluster="none", threads_per_worker=2) as c:
+        assert c is None
+        assert dask.config.get("scheduler") == "threads"
+        assert dask.config.get("num_workers") == 2
+        with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+            doubled = parallel.run_with_progress(x * 2, description="local", stream=out)
+        assert parallel.warm_workers(None, lambda: 7) == {"local": 7}
+    assert isinstance(doubled, np.ndarray) and float(doubled.sum()) == 20_000
+    assert "100% Completed" in out.getvalue()
+    assert any("local: computed 10,000 cells" in r.getMessage() for r in caplog.records)
+
+
+def test_non_dask_input_passes_through():
+    arr = np.arange(6).reshape(2, 3)
+    assert parallel.run_with_progress(arr, description="eager", show=False) is arr
+
+
+# --------------------------------------------------------------------------- formatting
+
+
+def test_throughput_summary_format():
+    text = parallel.throughput_summary(2_500_000, 2.0)
+    assert text == "2,500,000 cells in 2.00 s (1.25 Mcells/s)"
+    assert parallel.throughput_summary(10, 0.0).endswith("(inf Mcells/s)")
+
+
+def test_timer_measures_wall_time():
+    with parallel.Timer() as t:
+        time.sleep(0.05)
+    assert 0.04 < t.seconds < 1.0
+    assert t.summary(1_000).startswith("1,000 cells in 0.0")
+
+
+# --------------------------------------------------------------------------- whole command
+
+
+def test_cluster_command_checks_a_local_cluster_and_writes_a_report(tmp_path, capsys):
+    pytest.importorskip("bokeh", reason="Dask's performance report needs bokeh")
+    from ptrmgeo.cli import main
+
+    report = tmp_path / "report.html"
+    code = main(["-q", "cluster", "--threads-per-worker", "2", "--dashboard-address", ":0",
+                 "--test-size", "512", "--performance-report", str(report), "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert re.search(r"workers\s+1 \(2 threads", out)
+    assert "numba     compiled and ran on 1/1 worker(s)" in out
+    assert "test sum  ok: 262,144 cells" in out
+    assert report.is_file() and "Dask Performance Report" in report.read_text()
