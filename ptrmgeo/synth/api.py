@@ -1,0 +1,297 @@
+"""``synth()``: the six procedural terrain categories of the PTRM study, by paper code.
+
+=====  =====================================================================
+code   generator
+=====  =====================================================================
+SP     Perlin gradient noise summed over octaves (fBm of Perlin noise)
+SR     Musgrave ridged multifractal of Perlin noise
+SM     fBm surface by spectral synthesis, P(k) ∝ k^-beta, beta = 2 H + 2
+ST     thermal erosion (talus-angle transport, Musgrave 1989) of an SP terrain
+SF     fluvial (hydraulic, droplet) erosion of an SP terrain
+SC     coastal erosion: hydraulic erosion in a band around sea level of an SP terrain
+=====  =====================================================================
+
+Every DEM is the DEM contract of :func:`ptrmgeo.open_dem` (float32 "elevation", metres,
+dims y/x, cell-centre coords, EPSG:3857 centred on the origin — see
+:mod:`ptrmgeo.synth.grid`).  The noise kinds are rescaled exactly onto ``relief``; the
+eroded kinds rescale their base terrain onto ``relief`` and then erode it (mass moves,
+so their range ends up slightly inside it).  Same kind, size, cell, seed, relief and
+parameters give identical bits on any machine.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from ptrmgeo.errors import ParameterError
+from ptrmgeo.synth import fbm, noise
+from ptrmgeo.synth.grid import rescale as _rescale
+from ptrmgeo.synth.grid import to_dataarray
+from ptrmgeo.synth.hydraulic import DEFAULTS as _HYD
+from ptrmgeo.synth.hydraulic import hydraulic_erode
+from ptrmgeo.synth.params import Param, validate
+from ptrmgeo.synth.rng import check_seed
+from ptrmgeo.synth.thermal import thermal_erode
+
+log = logging.getLogger(__name__)
+
+#: default relief range (lo, hi) in metres
+DEFAULT_RELIEF = (0.0, 2000.0)
+MIN_SIZE, MAX_SIZE = 16, 8192
+#: estimated run times above this are logged as a warning
+WARN_SECONDS = 60.0
+
+_NOISE = (
+    Param("wavelength", 25600.0, 0.0, 1e8, "m",
+          "wavelength of the first (coarsest) octave; at least 2 cells", lo_open=True),
+    Param("octaves", 8, 1, 16, "1", "number of octaves", integer=True),
+    Param("lacunarity", 2.0, 1.5, 4.0, "1", "frequency ratio between octaves"),
+)
+_PERSIST = Param("persistence", 0.5, 0.05, 0.95, "1", "amplitude ratio between octaves")
+_SP = (*_NOISE, _PERSIST)
+_SR = (
+    *_NOISE,
+    Param("h", 1.0, 0.0, 2.0, "1", "fractal increment H: octave weight is frequency**-H"),
+    Param("offset", 1.0, 0.5, 1.5, "1", "ridge offset (signal = (offset - |noise|)**2)"),
+    Param("gain", 2.0, 0.5, 4.0, "1", "weight of each octave by the previous signal"),
+)
+_SM = (
+    Param("hurst", 0.7, 0.0, 1.0, "1", "Hurst exponent H (beta = 2 H + 2); ignored if beta given"),
+    Param("beta", None, 1.0, 5.0, "1", "spectral exponent of P(k) ∝ k^-beta (overrides hurst)"),
+    Param("max_wavelength", None, 0.0, 1e9, "m",
+          "longest wavelength with power-law power (flat below that frequency)", lo_open=True),
+)
+_ST = (
+    *_SP,
+    Param("talus", None, 0.0, 89.0, "deg",
+          "talus angle; default: relative, from talus_quantile", lo_open=True),
+    Param("talus_quantile", 0.5, 0.05, 0.99, "1",
+          "tan(talus) = this quantile of the input's slopes (scales with cell size and relief)"),
+    Param("iterations", 500, 1, 100000, "1", "thermal iterations", integer=True),
+    Param("rate", 0.5, 0.0, 0.5, "1", "fraction of the excess drop moved per iteration",
+          lo_open=True),
+)
+_HYDRAULIC = (
+    Param("rain", _HYD["rain"], 0.0, 50.0, "droplets/cell", "droplets per cell", lo_open=True),
+    Param("lifetime", _HYD["lifetime"], 2, 1024, "steps", "steps (≈ cells) per droplet",
+          integer=True),
+    Param("inertia", _HYD["inertia"], 0.0, 0.99, "1", "share of the previous direction kept"),
+    Param("capacity", _HYD["capacity"], 0.0, 100.0, "1",
+          "sediment capacity factor (× slope × speed × water)", lo_open=True),
+    Param("min_slope", _HYD["min_slope"], 0.0, 1.0, "1", "slope floor of the capacity"),
+    Param("erosion", _HYD["erosion"], 0.0, 1.0, "1", "share of free capacity eroded per step",
+          lo_open=True),
+    Param("deposition", _HYD["deposition"], 0.0, 1.0, "1",
+          "share of excess sediment deposited per step", lo_open=True),
+    Param("evaporation", _HYD["evaporation"], 0.0, 0.5, "1", "share of water lost per step"),
+    Param("gravity", _HYD["gravity"], 0.0, 100.0, "1", "speed gain per unit drop", lo_open=True),
+    Param("max_speed", _HYD["max_speed"], 0.0, 100.0, "1", "speed cap", lo_open=True),
+    Param("radius", _HYD["radius"], 0, 8, "cells", "erosion brush radius", integer=True),
+)
+_SF = (*_SP, *_HYDRAULIC)
+_SC = (
+    *_SF,
+    Param("sea_quantile", 0.35, 0.01, 0.99, "1",
+          "sea level = this quantile of the base terrain's elevations"),
+    Param("band", 0.08, 0.0, 1.0, "1",
+          "half-width (1/e) of the erosion band around sea level, as a share of the relief",
+          lo_open=True),
+)
+
+
+@dataclass(frozen=True)
+class Kind:
+    """One generator category."""
+
+    code: str
+    title: str
+    params: tuple[Param, ...]
+    make: Callable[[tuple[int, int], float, int, tuple[float, float], dict], np.ndarray]
+    cost: Callable[[int, dict], float]  #: estimated seconds for (cells, params)
+
+    def describe(self) -> str:
+        """Multi-line text: title and each parameter with default, range and unit."""
+        lines = [f"{self.code}: {self.title}"]
+        for p in self.params:
+            default = "off" if p.default is None else f"{p.default:g}"
+            lines.append(f"  {p.name:<15} default {default:<8} {p.range_text():<22} "
+                         f"{p.unit:<14} {p.doc}")
+        return "\n".join(lines)
+
+
+def _sp(shape, cell, seed, relief, p) -> np.ndarray:
+    z = noise.perlin_fbm(shape, cell, seed, wavelength=p["wavelength"], octaves=p["octaves"],
+                         persistence=p["persistence"], lacunarity=p["lacunarity"])
+    return _rescale(z, relief)
+
+
+def _sr(shape, cell, seed, relief, p) -> np.ndarray:
+    z = noise.ridged_multifractal(shape, cell, seed, wavelength=p["wavelength"],
+                                  octaves=p["octaves"], lacunarity=p["lacunarity"], h=p["h"],
+                                  offset=p["offset"], gain=p["gain"])
+    return _rescale(z, relief)
+
+
+def _sm(shape, cell, seed, relief, p) -> np.ndarray:
+    beta = p["beta"] if p["beta"] is not None else fbm.beta_from_hurst(p["hurst"])
+    z = fbm.spectral_fbm(shape, cell, seed, beta=beta, max_wavelength=p["max_wavelength"])
+    return _rescale(z, relief)
+
+
+def _base(shape, cell, seed, relief, p) -> xr.DataArray:
+    z = _sp(shape, cell, seed, relief, p)
+    return to_dataarray(z, cell, kind="SP", seed=seed, params={}, relief=relief)
+
+
+def _st(shape, cell, seed, relief, p) -> np.ndarray:
+    out = thermal_erode(_base(shape, cell, seed, relief, p), talus=p["talus"],
+                        talus_quantile=p["talus_quantile"], iterations=p["iterations"],
+                        rate=p["rate"])
+    p["talus_used_deg"] = round(float(out.attrs["talus_deg"]), 4)
+    return out.values
+
+
+def _hyd_params(p: dict) -> dict:
+    return {k: p[k] for k in _HYD}
+
+
+def _sf(shape, cell, seed, relief, p) -> np.ndarray:
+    out = hydraulic_erode(_base(shape, cell, seed, relief, p), seed=seed, **_hyd_params(p))
+    return out.values
+
+
+def _sc(shape, cell, seed, relief, p) -> np.ndarray:
+    base = _base(shape, cell, seed, relief, p)
+    sea = float(np.quantile(base.values, p["sea_quantile"]))
+    band = p["band"] * (relief[1] - relief[0])
+    p["sea_level_m"] = round(sea, 3)
+    out = hydraulic_erode(base, seed=seed, sea_level=sea, band=band, **_hyd_params(p))
+    return out.values
+
+
+# --- cost model: seconds per unit of work, measured with benchmarks/synth_bench.py (one core)
+_S_NOISE = 1.5e-8  # per cell and octave
+_S_RIDGED = 4.0e-8  # per cell and octave
+_S_FFT = 1.0e-8  # per cell and log2(cells)
+_S_THERMAL = 1.5e-8  # per cell and iteration
+_S_DROP = 1.0e-8  # per droplet step and brush cell
+
+
+def _cost_sp(n: int, p: dict) -> float:
+    return _S_NOISE * n * p["octaves"]
+
+
+def _cost_drop(n: int, p: dict) -> float:
+    brush = (2 * p["radius"] + 1) ** 2
+    return _cost_sp(n, p) + _S_DROP * n * p["rain"] * p["lifetime"] * (brush + 4)
+
+
+KINDS: dict[str, Kind] = {
+    k.code: k
+    for k in (
+        Kind("SP", "Perlin gradient noise with octaves (fBm)", _SP, _sp, _cost_sp),
+        Kind("SR", "ridged multifractal (Musgrave) of Perlin noise", _SR, _sr,
+             lambda n, p: _S_RIDGED * n * p["octaves"]),
+        Kind("SM", "fBm surface by spectral synthesis (Hurst H or spectral exponent beta)", _SM,
+             _sm, lambda n, p: _S_FFT * n * math.log2(max(n, 2))),
+        Kind("ST", "thermal erosion (Musgrave talus transport) of an SP terrain", _ST, _st,
+             lambda n, p: _cost_sp(n, p) + _S_THERMAL * n * p["iterations"]),
+        Kind("SF", "fluvial hydraulic (droplet) erosion of an SP terrain", _SF, _sf, _cost_drop),
+        Kind("SC", "coastal hydraulic erosion (band around sea level) of an SP terrain", _SC, _sc,
+             _cost_drop),
+    )
+}
+
+
+def _shape(size: int | Sequence[int]) -> tuple[int, int]:
+    dims = (size, size) if isinstance(size, int | np.integer) else tuple(size)
+    if len(dims) != 2 or any(isinstance(d, bool) or not isinstance(d, int | np.integer)
+                              for d in dims):
+        raise ParameterError(f"size: expected an integer or (rows, cols), got {size!r}")
+    if not all(MIN_SIZE <= d <= MAX_SIZE for d in dims):
+        raise ParameterError(f"size = {size}: each side must be in [{MIN_SIZE}, {MAX_SIZE}] cells")
+    return int(dims[0]), int(dims[1])
+
+
+def _relief(relief: float | Sequence[float] | None) -> tuple[float, float]:
+    if relief is None:
+        return DEFAULT_RELIEF
+    if isinstance(relief, int | float | np.number):
+        lo, hi = 0.0, float(relief)
+    else:
+        try:
+            lo, hi = (float(v) for v in relief)
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"relief: expected hi or (lo, hi) in metres, got {relief!r}"
+            ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not hi > lo or hi - lo > 20000:
+        raise ParameterError(
+            f"relief = ({lo:g}, {hi:g}) m: need finite lo < hi with hi - lo <= 20000 m"
+        )
+    return lo, hi
+
+
+def estimate_seconds(kind: str, *, size: int | Sequence[int] = 512, **params: object) -> float:
+    """Rough run time in seconds of ``synth(kind, size=size, **params)`` on one core."""
+    spec = _kind(kind)
+    ny, nx = _shape(size)
+    return spec.cost(ny * nx, validate(spec.code, spec.params, params))
+
+
+def _kind(kind: str) -> Kind:
+    spec = KINDS.get(str(kind).upper())
+    if spec is None:
+        raise ParameterError(f"kind {kind!r} is unknown; choose one of {', '.join(KINDS)}")
+    return spec
+
+
+def synth(
+    kind: str,
+    *,
+    size: int | Sequence[int] = 512,
+    cell: float = 200.0,
+    seed: int = 0,
+    relief: float | Sequence[float] | None = None,
+    max_seconds: float = 3600.0,
+    **params: object,
+) -> xr.DataArray:
+    """A synthetic DEM of category ``kind`` (SP, SR, SM, ST, SF, SC; see :data:`KINDS`).
+
+    ``size`` cells per side (or (rows, cols)), ``cell`` in metres (1..10000), ``seed`` an
+    integer ≥ 0, ``relief`` hi or (lo, hi) in metres (default 0..2000 m).  ``params`` are
+    the kind's documented parameters (``KINDS[kind].describe()``); bad values raise
+    ParameterError naming the parameter and its allowed range.  A run estimated above
+    ``max_seconds`` is refused (ParameterError with the estimate); above 60 s it is logged.
+    """
+    spec = _kind(kind)
+    shape = _shape(size)
+    if isinstance(cell, bool) or not isinstance(cell, int | float | np.number) \
+            or not 1.0 <= float(cell) <= 10000.0:
+        raise ParameterError(f"cell = {cell!r}: cell size must be in [1, 10000] m")
+    cell = float(cell)
+    seed = check_seed(seed)
+    lohi = _relief(relief)
+    p = validate(spec.code, spec.params, params)
+    if "wavelength" in p and p["wavelength"] < 2 * cell:
+        raise ParameterError(
+            f"{spec.code} parameter 'wavelength' = {p['wavelength']:g} m is shorter than 2 cells "
+            f"({2 * cell:g} m)"
+        )
+    est = spec.cost(shape[0] * shape[1], p)
+    if est > max_seconds:
+        raise ParameterError(
+            f"{spec.code} at {shape[0]}x{shape[1]} with these parameters would take about "
+            f"{est / 60:.0f} min (limit {max_seconds / 60:.0f} min); use a smaller size or "
+            f"fewer iterations/droplets, or raise max_seconds"
+        )
+    if est > WARN_SECONDS:
+        log.warning("%s at %dx%d: estimated %.0f s", spec.code, shape[0], shape[1], est)
+    z = spec.make(shape, cell, seed, lohi, p)
+    return to_dataarray(z, cell, kind=spec.code, seed=seed, params=p, relief=lohi)

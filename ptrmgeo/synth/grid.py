@@ -1,0 +1,62 @@
+"""The synthetic grid: a DEM-contract DataArray for an array of elevations.
+
+Synthetic DEMs live on EPSG:3857 (Web Mercator) centred on (0 m, 0 m), i.e. on the
+equator at 0° longitude, where Web Mercator's scale factor is 1: the nominal cell size in
+metres is the true ground distance (to better than 0.2 % within ±300 km of the origin),
+and every GIS recognises the CRS as projected metres.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import xarray as xr
+
+#: CRS of every synthetic DEM
+CRS = "EPSG:3857"
+
+
+def to_dataarray(
+    z: np.ndarray, cell: float, *, kind: str, seed: int, params: dict, relief: tuple[float, float]
+) -> xr.DataArray:
+    """Wrap elevations ``z`` (metres, row 0 = north) as the DEM-contract DataArray.
+
+    float32, named "elevation", dims (y, x), cell-centre coords (y descending), CRS and
+    transform set; attrs: kind, seed, params (JSON), relief (requested "lo,hi" in metres),
+    cell_size (m), units, source.
+    """
+    import rioxarray  # noqa: F401  (registers .rio)
+
+    ny, nx = z.shape
+    x = (np.arange(nx) - nx / 2 + 0.5) * cell
+    y = (ny / 2 - 0.5 - np.arange(ny)) * cell
+    da = xr.DataArray(
+        np.ascontiguousarray(z, dtype=np.float32),
+        dims=("y", "x"),
+        coords={"y": y, "x": x},
+        name="elevation",
+        attrs={
+            "kind": kind,
+            "category": kind,
+            "seed": int(seed),
+            "params": json.dumps(params, sort_keys=True),
+            "relief": f"{relief[0]:g},{relief[1]:g}",
+            "cell_size": float(cell),
+            "units": "m",
+            "long_name": "synthetic elevation",
+            "source": f"synth:{kind}:seed={int(seed)}",
+        },
+    )
+    da = da.rio.write_crs(CRS)
+    da = da.rio.write_transform(da.rio.transform(recalc=True))
+    return da.rio.write_nodata(np.nan, encoded=False)
+
+
+def rescale(z: np.ndarray, relief: tuple[float, float]) -> np.ndarray:
+    """Affinely map ``z`` onto [lo, hi] metres (float64); a constant array maps to lo."""
+    lo, hi = relief
+    zmin, zmax = float(np.min(z)), float(np.max(z))
+    if zmax - zmin <= 0:
+        return np.full(z.shape, lo, dtype=np.float64)
+    return lo + (z - zmin) * ((hi - lo) / (zmax - zmin))
