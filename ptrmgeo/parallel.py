@@ -253,12 +253,29 @@ def job_script(options: ClusterOptions | argparse.Namespace | Mapping[str, Any])
     o = ClusterOptions.from_any(options)
     if o.kind not in JOBQUEUE_CLASSES:
         raise ParameterError(f"a job script exists only for --cluster slurm or pbs, not {o.kind}")
+    return str(_make_job(o).job_script())
+
+
+def _make_job(o: ClusterOptions) -> Any:
+    """The jobqueue Job the cluster would submit, built without starting a scheduler."""
     cls = _jobqueue_class(o.kind)
     try:
-        job = cls.job_cls(PLACEHOLDER_ADDRESS, name="dummy-name", **_jobqueue_kwargs(o))
+        return cls.job_cls(PLACEHOLDER_ADDRESS, name="dummy-name", **_jobqueue_kwargs(o))
     except (ValueError, TypeError) as exc:
         raise _jobqueue_error(o.kind, exc) from exc
-    return str(job.job_script())
+
+
+def _check_submit_command(o: ClusterOptions, job: Any) -> None:
+    """PtrmgeoError unless the batch system's submit command is on PATH."""
+    import shlex
+    import shutil
+
+    command = shlex.split(str(job.submit_command))[0]
+    if shutil.which(command) is None:
+        raise PtrmgeoError(
+            f"--cluster {o.kind}: the batch submit command {command!r} is not on PATH; run "
+            "this on a login node of the cluster (add --dry-run to see the job script)"
+        )
 
 
 def describe(options: ClusterOptions | argparse.Namespace | Mapping[str, Any]) -> str:
@@ -411,6 +428,7 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
         return client
     if o.kind in JOBQUEUE_CLASSES:
         cls = _jobqueue_class(o.kind)
+        _check_submit_command(o, _make_job(o))
         kwargs = _jobqueue_kwargs(o)
         if o.dashboard_address is not None:
             kwargs["scheduler_options"] = {"dashboard_address": o.dashboard_address}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import io
 import logging
+import os
 import re
 import socket
 import sys
@@ -137,6 +138,52 @@ def test_no_dry_run_returns_none_and_context_refuses_dry_run():
     assert parallel.dry_run(_parse([])) is None
     with pytest.raises(ParameterError, match="--dry-run"):
         with parallel.compute_context(dry_run=True):
+            pass  # pragma: no cover
+
+
+def _fake_batch_system(bin_dir, log_dir):
+    """``sbatch`` that records each job script and prints a job id; ``scancel`` that logs."""
+    bin_dir.mkdir()
+    sbatch = bin_dir / "sbatch"
+    sbatch.write_text(  # job id = this sbatch's pid, so concurrent submissions differ
+        "#!/bin/sh\n"
+        f'cp "$1" "{log_dir}/job$$.sh"\n'
+        'echo "Submitted batch job $$"\n'
+    )
+    scancel = bin_dir / "scancel"
+    scancel.write_text(f'#!/bin/sh\necho "$@" >> "{log_dir}/cancelled"\n')
+    for f in (sbatch, scancel):
+        f.chmod(0o755)
+
+
+def test_slurm_cluster_submits_jobs_and_cancels_them_even_on_error(tmp_path, monkeypatch):
+    pytest.importorskip("dask_jobqueue")
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    _fake_batch_system(tmp_path / "bin", logs)
+    monkeypatch.setenv("PATH", f"{tmp_path / 'bin'}:{os.environ['PATH']}")
+    opts = _parse(["--cluster", "slurm", "--workers", "2", "--threads-per-worker", "3",
+                   "--memory-limit", "6GB", "--dashboard-address", ":0"])
+    with pytest.raises(RuntimeError, match="user code failed"), \
+            parallel.compute_context(opts) as c:
+        deadline = time.time() + 15
+        while len(list(logs.glob("job*.sh"))) < 2 and time.time() < deadline:
+            time.sleep(0.1)
+        scripts = sorted(logs.glob("job*.sh"))
+        assert len(scripts) == 2
+        text = scripts[0].read_text()
+        assert "#SBATCH --cpus-per-task=3" in text and "--nthreads 3" in text
+        assert c.scheduler.address.split("://")[1].split(":")[0] in text  # the real scheduler
+        raise RuntimeError("user code failed")  # the jobs must still be cancelled
+    cancelled = (logs / "cancelled").read_text().split()
+    assert sorted(cancelled) == sorted(p.stem.removeprefix("job") for p in scripts)
+
+
+def test_slurm_without_sbatch_says_so(tmp_path, monkeypatch):
+    pytest.importorskip("dask_jobqueue")
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(PtrmgeoError, match="'sbatch' is not on PATH"):
+        with parallel.compute_context(cluster="slurm", threads_per_worker=1, memory_limit="1GB"):
             pass  # pragma: no cover
 
 
