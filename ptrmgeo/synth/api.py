@@ -50,20 +50,20 @@ WARN_SECONDS = 60.0
 _NOISE = (
     Param("wavelength", 25600.0, 0.0, 1e8, "m",
           "wavelength of the first (coarsest) octave; at least 2 cells", lo_open=True),
-    Param("octaves", 8, 1, 16, "1", "number of octaves", integer=True),
-    Param("lacunarity", 2.0, 1.5, 4.0, "1", "frequency ratio between octaves"),
+    Param("octaves", 8, 1, 16, "", "number of octaves", integer=True),
+    Param("lacunarity", 2.0, 1.5, 4.0, "", "frequency ratio between octaves"),
 )
-_PERSIST = Param("persistence", 0.5, 0.05, 0.95, "1", "amplitude ratio between octaves")
+_PERSIST = Param("persistence", 0.5, 0.05, 0.95, "", "amplitude ratio between octaves")
 _SP = (*_NOISE, _PERSIST)
 _SR = (
     *_NOISE,
-    Param("h", 1.0, 0.0, 2.0, "1", "fractal increment H: octave weight is frequency**-H"),
-    Param("offset", 1.0, 0.5, 1.5, "1", "ridge offset (signal = (offset - |noise|)**2)"),
-    Param("gain", 2.0, 0.5, 4.0, "1", "weight of each octave by the previous signal"),
+    Param("h", 1.0, 0.0, 2.0, "", "fractal increment H: octave weight is frequency**-H"),
+    Param("offset", 1.0, 0.5, 1.5, "", "ridge offset (signal = (offset - |noise|)**2)"),
+    Param("gain", 2.0, 0.5, 4.0, "", "weight of each octave by the previous signal"),
 )
 _SM = (
-    Param("hurst", 0.7, 0.0, 1.0, "1", "Hurst exponent H (beta = 2 H + 2); ignored if beta given"),
-    Param("beta", None, 1.0, 5.0, "1", "spectral exponent of P(k) ∝ k^-beta (overrides hurst)"),
+    Param("hurst", 0.7, 0.0, 1.0, "", "Hurst exponent H (beta = 2 H + 2); ignored if beta given"),
+    Param("beta", None, 1.0, 5.0, "", "spectral exponent of P(k) ∝ k^-beta (overrides hurst)"),
     Param("max_wavelength", None, 0.0, 1e9, "m",
           "longest wavelength with power-law power (flat below that frequency)", lo_open=True),
 )
@@ -71,35 +71,35 @@ _ST = (
     *_SP,
     Param("talus", None, 0.0, 89.0, "deg",
           "talus angle; default: relative, from talus_quantile", lo_open=True),
-    Param("talus_quantile", 0.5, 0.05, 0.99, "1",
+    Param("talus_quantile", 0.5, 0.05, 0.99, "",
           "tan(talus) = this quantile of the input's slopes (scales with cell size and relief)"),
-    Param("iterations", 500, 1, 100000, "1", "thermal iterations", integer=True),
-    Param("rate", 0.5, 0.0, 0.5, "1", "fraction of the excess drop moved per iteration",
+    Param("iterations", 500, 1, 100000, "", "thermal iterations", integer=True),
+    Param("rate", 0.5, 0.0, 0.5, "", "fraction of the excess drop moved per iteration",
           lo_open=True),
 )
 _HYDRAULIC = (
     Param("rain", _HYD["rain"], 0.0, 50.0, "droplets/cell", "droplets per cell", lo_open=True),
     Param("lifetime", _HYD["lifetime"], 2, 1024, "steps", "steps (≈ cells) per droplet",
           integer=True),
-    Param("inertia", _HYD["inertia"], 0.0, 0.99, "1", "share of the previous direction kept"),
-    Param("capacity", _HYD["capacity"], 0.0, 100.0, "1",
+    Param("inertia", _HYD["inertia"], 0.0, 0.99, "", "share of the previous direction kept"),
+    Param("capacity", _HYD["capacity"], 0.0, 100.0, "",
           "sediment capacity factor (× slope × speed × water)", lo_open=True),
-    Param("min_slope", _HYD["min_slope"], 0.0, 1.0, "1", "slope floor of the capacity"),
-    Param("erosion", _HYD["erosion"], 0.0, 1.0, "1", "share of free capacity eroded per step",
+    Param("min_slope", _HYD["min_slope"], 0.0, 1.0, "", "slope floor of the capacity"),
+    Param("erosion", _HYD["erosion"], 0.0, 1.0, "", "share of free capacity eroded per step",
           lo_open=True),
-    Param("deposition", _HYD["deposition"], 0.0, 1.0, "1",
+    Param("deposition", _HYD["deposition"], 0.0, 1.0, "",
           "share of excess sediment deposited per step", lo_open=True),
-    Param("evaporation", _HYD["evaporation"], 0.0, 0.5, "1", "share of water lost per step"),
-    Param("gravity", _HYD["gravity"], 0.0, 100.0, "1", "speed gain per unit drop", lo_open=True),
-    Param("max_speed", _HYD["max_speed"], 0.0, 100.0, "1", "speed cap", lo_open=True),
+    Param("evaporation", _HYD["evaporation"], 0.0, 0.5, "", "share of water lost per step"),
+    Param("gravity", _HYD["gravity"], 0.0, 100.0, "", "speed gain per unit drop", lo_open=True),
+    Param("max_speed", _HYD["max_speed"], 0.0, 100.0, "", "speed cap", lo_open=True),
     Param("radius", _HYD["radius"], 0, 8, "cells", "erosion brush radius", integer=True),
 )
 _SF = (*_SP, *_HYDRAULIC)
 _SC = (
     *_SF,
-    Param("sea_quantile", 0.35, 0.01, 0.99, "1",
+    Param("sea_quantile", 0.35, 0.01, 0.99, "",
           "sea level = this quantile of the base terrain's elevations"),
-    Param("band", 0.08, 0.0, 1.0, "1",
+    Param("band", 0.08, 0.0, 1.0, "",
           "half-width (1/e) of the erosion band around sea level, as a share of the relief",
           lo_open=True),
 )
@@ -121,7 +121,7 @@ class Kind:
         for p in self.params:
             default = "off" if p.default is None else f"{p.default:g}"
             lines.append(f"  {p.name:<15} default {default:<8} {p.range_text():<22} "
-                         f"{p.unit:<14} {p.doc}")
+                         f"{p.unit or '-':<14} {p.doc}")
         return "\n".join(lines)
 
 

@@ -22,7 +22,7 @@ class Param:
     default: float | int | None  #: None = optional (off unless given)
     lo: float  #: smallest allowed value
     hi: float  #: largest allowed value
-    unit: str  #: "m", "deg", "cells", "1" (dimensionless), ...
+    unit: str  #: "m", "deg", "cells", ... ("" = dimensionless)
     doc: str
     integer: bool = False
     lo_open: bool = False  #: lo itself is not allowed
@@ -33,6 +33,10 @@ class Param:
         kind = "integer in " if self.integer else ""
         return f"{kind}{left}{self.lo:g}, {self.hi:g}]"
 
+    def allowed(self) -> str:
+        """Range with its unit, e.g. "(0, 89] deg"."""
+        return f"{self.range_text()} {self.unit}".rstrip()
+
     def check(self, value: object, kind: str) -> float | int:
         """``value`` (number or CLI string) converted and range-checked."""
         where = f"{kind} parameter {self.name!r}"
@@ -41,7 +45,7 @@ class Param:
                 value = float(value)
             except ValueError:
                 raise ParameterError(
-                    f"{where}: {value!r} is not a number (allowed: {self.range_text()} {self.unit})"
+                    f"{where}: {value!r} is not a number (allowed: {self.allowed()})"
                 ) from None
         if isinstance(value, bool) or not isinstance(value, int | float):
             try:
@@ -59,7 +63,7 @@ class Param:
         bad_lo = value <= self.lo if self.lo_open else value < self.lo
         if bad_lo or value > self.hi:
             raise ParameterError(
-                f"{where} = {value:g} is out of range; allowed {self.range_text()} {self.unit}"
+                f"{where} = {value:g} is out of range; allowed {self.allowed()}"
             )
         return value
 

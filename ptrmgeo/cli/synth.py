@@ -1,0 +1,129 @@
+"""``ptrmgeo synth`` and ``ptrmgeo synth-set``: synthetic DEMs of the six PTRM categories."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+_KINDS = ("SP", "SR", "SM", "ST", "SF", "SC")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``synth``, ``synth-set`` and ``synth-kinds`` subcommands."""
+    p = subparsers.add_parser(
+        "synth",
+        help="generate one synthetic DEM (GeoTIFF)",
+        description="Generate one synthetic DEM of a PTRM category and write it as a Float32 "
+        "GeoTIFF (DEFLATE, tiled). Kinds: SP Perlin noise, SR ridged multifractal, SM spectral "
+        "fBm, ST thermal erosion, SF fluvial erosion, SC coastal erosion. "
+        "See `ptrmgeo synth-kinds` for each kind's parameters.",
+    )
+    p.add_argument("kind", type=str.upper, choices=_KINDS, help="category code")
+    p.add_argument("out", type=Path, help="output GeoTIFF")
+    _common(p)
+    p.add_argument("--seed", type=int, default=0, help="random seed (integer >= 0; default 0)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", default=[],
+                   help="a generator parameter (repeatable), e.g. --param hurst=0.8")
+    p.set_defaults(func=_synth)
+
+    s = subparsers.add_parser(
+        "synth-set",
+        help="generate N synthetic DEMs per category plus catalog.csv",
+        description="Write N DEMs of every synthetic category (SP SR SM ST SF SC) into OUTDIR "
+        "and OUTDIR/catalog.csv (id,path,group,category,score; the format `ptrmgeo score` "
+        "reads) plus OUTDIR/synth-set.json with each DEM's seed and parameters.",
+    )
+    s.add_argument("outdir", type=Path, help="output folder (created)")
+    s.add_argument("--per-category", type=int, default=25, metavar="N",
+                   help="DEMs per category (default 25, as in the paper)")
+    s.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    s.add_argument("--kinds", type=lambda v: [k.strip().upper() for k in v.split(",")],
+                   default=list(_KINDS), help="comma-separated subset of categories")
+    _common(s)
+    s.set_defaults(func=_synth_set)
+
+    k = subparsers.add_parser("synth-kinds", help="list synthetic kinds and their parameters")
+    k.set_defaults(func=_kinds)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
+    p.add_argument("--cell", type=float, default=200.0, help="cell size in m (default 200)")
+    p.add_argument("--relief", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="elevation range in m (default 0 2000)")
+
+
+def _write(dem, path: Path) -> None:
+    from ptrmgeo.errors import in_file
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tile = min(256, (min(dem.shape) // 16) * 16)
+        opts = {"tiled": True, "blockxsize": tile, "blockysize": tile} if tile >= 16 else {}
+        dem.rio.to_raster(path, dtype="float32", compress="DEFLATE", predictor=3, **opts)
+    except OSError as exc:
+        raise in_file(path, f"cannot write GeoTIFF ({exc})") from None
+
+
+def _synth(args: argparse.Namespace) -> int:
+    from ptrmgeo.synth.api import synth
+    from ptrmgeo.synth.params import parse_assignments
+
+    dem = synth(args.kind, size=args.size, cell=args.cell, seed=args.seed,
+                relief=args.relief, **parse_assignments(args.param))
+    _write(dem, args.out)
+    print(f"{args.out}: {args.kind} {dem.shape[0]}x{dem.shape[1]} at {args.cell:g} m, "
+          f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m")
+    return 0
+
+
+def _synth_set(args: argparse.Namespace) -> int:
+    import csv
+    import json
+
+    from ptrmgeo.errors import ParameterError, in_file
+    from ptrmgeo.synth.api import KINDS, synth
+    from ptrmgeo.synth.rng import check_seed, derive_seed
+
+    bad = [k for k in args.kinds if k not in KINDS]
+    if bad:
+        raise ParameterError(f"--kinds: unknown {', '.join(bad)}; choose from {', '.join(KINDS)}")
+    if not 1 <= args.per_category <= 10000:
+        raise ParameterError(f"--per-category = {args.per_category}: must be in [1, 10000]")
+    master = check_seed(args.seed)
+    out: Path = args.outdir
+    if out.exists() and not out.is_dir():
+        raise in_file(out, "exists and is not a folder")
+    rows, meta = [], []
+    for ci, kind in enumerate(KINDS):
+        if kind not in args.kinds:
+            continue
+        for i in range(args.per_category):
+            seed = derive_seed(master, ci, i)
+            ident = f"{kind}_{i:03d}"
+            rel = f"{kind}/{ident}.tif"
+            dem = synth(kind, size=args.size, cell=args.cell, seed=seed, relief=args.relief)
+            _write(dem, out / rel)
+            rows.append({"id": ident, "path": rel, "group": "synthetic", "category": kind,
+                         "score": ""})
+            meta.append({"id": ident, "kind": kind, "seed": seed,
+                         "params": json.loads(dem.attrs["params"]), "relief": dem.attrs["relief"],
+                         "size": list(dem.shape), "cell": args.cell})
+            print(f"{out / rel}")
+    with open(out / "catalog.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["id", "path", "group", "category", "score"])
+        w.writeheader()
+        w.writerows(rows)
+    with open(out / "synth-set.json", "w") as fh:
+        json.dump({"master_seed": master, "dems": meta}, fh, indent=1)
+    print(f"{out / 'catalog.csv'}: {len(rows)} DEMs")
+    return 0
+
+
+def _kinds(args: argparse.Namespace) -> int:
+    from ptrmgeo.synth.api import KINDS
+
+    for kind in KINDS.values():
+        print(kind.describe())
+        print()
+    return 0
