@@ -62,8 +62,8 @@ def test_assignments_distinct_viewers_and_balanced_loads():
     assert (per_pair["count"] == 5).all() and (per_pair["nunique"] == 5).all()
     load = a.groupby("participant").size()
     assert len(load) == 13 and load.max() - load.min() <= 1
-    trials = a.groupby("participant")["trial"].apply(lambda t: sorted(t) == list(range(1, len(t) + 1)))
-    assert trials.all()
+    for _, t in a.groupby("participant")["trial"]:
+        assert sorted(t) == list(range(1, len(t) + 1))
 
 
 def test_seeded_and_image_dir():

@@ -114,8 +114,9 @@ def design_pairs(
                 f"{abs(na - nb)} {a_role if na > nb else b_role} image(s)); any k from 1 to {m} "
                 "then works")
         if k > na:
-            raise ParameterError(f"pair type {ptype}: k={k} different partners per image needs at "
-                                 f"least {k} images per role; there are {na} (use --k {na} or less)")
+            raise ParameterError(
+                f"pair type {ptype}: k={k} different partners per image needs at least {k} "
+                f"images per role; there are {na} (use --k {na} or less)")
         for a, b in _regular_bipartite(na, k, rng):
             ia, ib = a_idx[a], b_idx[b]
             if rng.random() < 0.5:

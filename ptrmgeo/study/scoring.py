@@ -112,8 +112,9 @@ def clean_responses(
     if len(rej_df):
         kinds = rej_df["reason"].str.extract(r"^(unknown pair_id|missing participant|bad choice|"
                                              r"duplicate response|.* was not assigned)")[0]
+        counts = kinds.fillna("other").value_counts()
         log.warning("rejected %d of %d response rows: %s", len(rej_df), len(responses),
-                    ", ".join(f"{v} x {k}" for k, v in kinds.fillna("other").value_counts().items()))
+                    ", ".join(f"{v} x {k}" for k, v in counts.items()))
     return valid_df, rej_df
 
 
