@@ -1,0 +1,81 @@
+"""``ptrmgeo map``: sliding-window PTRM map of a DEM or a forms raster."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    from ptrmgeo.cli.score import add_geomorphon_options
+
+    p = subparsers.add_parser(
+        "map",
+        help="sliding-window PTRM map (GeoTIFF or Zarr)",
+        description=(
+            "PTRM of every window x window block on a grid with step spacing. IN is a DEM "
+            "(resampled to the model's 200 m and turned into forms first) or a uint8 forms "
+            "raster (used as is). Lengths: cells (25) or metres ('5000m', '100km')."
+        ),
+    )
+    p.add_argument("input", metavar="IN", help="DEM or forms GeoTIFF")
+    p.add_argument("output", metavar="OUT", help="output .tif or .zarr")
+    p.add_argument("--window", default="100km", help="window size (default 100km)")
+    p.add_argument("--step", default="10km", help="output spacing (default 10km)")
+    p.add_argument("--model", default="paper-eq1", help="paper-eq1, paper-eq2 or a model .json")
+    p.add_argument("--min-valid", type=float, default=0.5,
+                   help="least valid share of a window's cells, else NaN (default 0.5)")
+    p.add_argument("--target-res", type=float, default=None, help="DEM: metres per cell")
+    p.add_argument("--no-resample", action="store_true", help="DEM: keep its own resolution")
+    p.add_argument("--sea-level", type=float, default=None, help="DEM: cells <= Z are nodata")
+    p.add_argument("--chunks", type=int, default=None,
+                   help="process lazily in blocks of this many cells per side (dask)")
+    add_geomorphon_options(p)
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from ptrmgeo.cli.score import geomorphon_overrides
+    from ptrmgeo.errors import ParameterError
+    from ptrmgeo.ptrm.api import compute_forms, geomorphon_params, is_forms_file, open_forms
+    from ptrmgeo.ptrm.model import PTRMModel
+    from ptrmgeo.ptrm.window import ptrm_map
+
+    out = Path(args.output)
+    if out.suffix.lower() not in (".tif", ".tiff", ".zarr"):
+        raise ParameterError(f"{out}: output must end in .tif or .zarr")
+    model = PTRMModel.load(args.model)
+    chunks = {"y": args.chunks, "x": args.chunks} if args.chunks else None
+    if is_forms_file(args.input):
+        forms = open_forms(args.input, chunks=chunks)
+    else:
+        from ptrmgeo.io.dem import open_dem
+        from ptrmgeo.ptrm.prepare import mask_sea, prepare_dem
+
+        dem = open_dem(args.input)
+        if args.no_resample:
+            dem = mask_sea(dem, args.sea_level)
+        else:
+            res = args.target_res or model.resolution
+            dem = prepare_dem(dem, target_res=res, sea_level=args.sea_level)
+        if chunks:
+            dem = dem.chunk(chunks)
+        forms = compute_forms(dem, geomorphon_params(model, geomorphon_overrides(args)))
+    result = ptrm_map(forms, window=args.window, step=args.step, model=model,
+                      min_valid=args.min_valid)
+    result.attrs["source"] = str(args.input)
+    if out.suffix.lower() == ".zarr":
+        result.to_dataset(name="ptrm").to_zarr(out, mode="w", consolidated=False)
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        result.compute().rio.to_raster(out, dtype="float32", nodata=np.nan)
+    valid = np.isfinite(np.asarray(result.values))
+    vals = np.asarray(result.values)[valid]
+    summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"
+    print(f"PTRM map {result.shape[1]}x{result.shape[0]} ({result.attrs['window_cells']} cell "
+          f"windows, step {result.attrs['step_cells']}): {summary} -> {out}")
+    return 0

@@ -1,0 +1,79 @@
+"""``ptrmgeo plot forms|histogram|ptrm-map``: PNG figures."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("plot", help="figures: forms map, class histogram, PTRM map")
+    sub = p.add_subparsers(dest="plot_kind", metavar="KIND", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--dpi", type=int, default=100, help="dots per inch (default 100)")
+    common.add_argument("--title", default=None)
+    f = sub.add_parser("forms", parents=[common], help="forms raster in GRASS colours")
+    f.add_argument("input", metavar="FORMS.tif")
+    f.add_argument("output", metavar="OUT.png")
+    f.set_defaults(func=_forms)
+    h = sub.add_parser("histogram", parents=[common],
+                       help="10-class histogram of a forms raster (or of a DEM's forms)")
+    h.add_argument("input", metavar="FORMS.tif")
+    h.add_argument("output", metavar="OUT.png")
+    h.add_argument("--reference", metavar="FORMS2.tif", help="a second forms raster to compare")
+    h.set_defaults(func=_histogram)
+    m = sub.add_parser("ptrm-map", parents=[common], help="PTRM map (from 'ptrmgeo map')")
+    m.add_argument("input", metavar="PTRM.tif|PTRM.zarr")
+    m.add_argument("output", metavar="OUT.png")
+    m.add_argument("--vmin", type=float, default=None)
+    m.add_argument("--vmax", type=float, default=None)
+    m.set_defaults(func=_ptrm_map)
+
+
+def _forms(args: argparse.Namespace) -> int:
+    from ptrmgeo.plot import plot_forms
+    from ptrmgeo.ptrm.api import open_forms
+
+    out = plot_forms(open_forms(args.input), args.output, title=args.title, dpi=args.dpi)
+    print(f"wrote {out}")
+    return 0
+
+
+def _histogram(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ptrmgeo.plot import plot_histogram
+    from ptrmgeo.ptrm.api import open_forms
+    from ptrmgeo.ptrm.histogram import form_histogram
+
+    hist = form_histogram(open_forms(args.input))
+    ref = form_histogram(open_forms(args.reference)) if args.reference else None
+    out = plot_histogram(hist, args.output, reference=ref, label=Path(args.input).stem,
+                         reference_label=Path(args.reference).stem if args.reference else "",
+                         title=args.title, dpi=args.dpi)
+    print(f"wrote {out}")
+    return 0
+
+
+def _ptrm_map(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ptrmgeo.errors import InputError
+    from ptrmgeo.plot import plot_ptrm_map
+
+    src = Path(args.input)
+    if not src.exists():
+        raise InputError(f"{src}: file not found")
+    if src.suffix.lower() == ".zarr":
+        import xarray as xr
+
+        data = xr.open_zarr(src, consolidated=False)["ptrm"].load()
+    else:
+        import rioxarray
+
+        data = rioxarray.open_rasterio(src, masked=True).squeeze("band", drop=True)
+        data.attrs.setdefault("window", "")
+    out = plot_ptrm_map(data, args.output, title=args.title, vmin=args.vmin, vmax=args.vmax,
+                        dpi=args.dpi)
+    print(f"wrote {out}")
+    return 0

@@ -1,0 +1,315 @@
+"""DEM catalogs (CSV, STAC) and results tables (CSV/Parquet) with resume bookkeeping.
+
+CSV catalog columns: ``id``, ``path`` (relative to the catalog file, or absolute),
+``group`` (real | synthetic | transfer), ``category`` (RA RC RF RG RS SP SR SM ST SF
+SC R2S S2R or free text), optional ``score`` (perception score).  STAC: an Item, a
+Collection or a Catalog JSON; each item's asset with key or role ``data`` (else its
+first GeoTIFF asset) is the DEM; ``group``/``category``/``score`` come from the
+item's properties (``ptrm:group`` or ``group``, ...).
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ptrmgeo.errors import InputError, in_file
+
+log = logging.getLogger(__name__)
+
+REQUIRED_COLUMNS = ("id", "path")
+OPTIONAL_COLUMNS = ("group", "category", "score")
+GROUPS = ("real", "synthetic", "transfer")
+CATEGORIES = ("RA", "RC", "RF", "RG", "RS", "SP", "SR", "SM", "ST", "SF", "SC", "R2S", "S2R")
+
+
+@dataclass(frozen=True)
+class CatalogItem:
+    """One DEM to score."""
+
+    id: str
+    path: str  #: resolved path or URL
+    group: str = ""
+    category: str = ""
+    score: float = math.nan  #: perception score, NaN if unknown
+
+
+def _float(value: Any, where: str) -> float:
+    if value is None or (isinstance(value, str) and value.strip() == ""):
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}: score {value!r} is not a number") from exc
+
+
+def read_csv_catalog(path: str | Path) -> list[CatalogItem]:
+    """Items of a CSV catalog; raises InputError listing every bad row."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            rows = list(reader)
+    except FileNotFoundError as exc:
+        raise in_file(path, "catalog not found") from exc
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise in_file(path, f"cannot read CSV catalog ({exc})") from exc
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        raise in_file(path, f"missing column(s) {missing}; found {header}")
+    base = path.parent
+    problems: list[str] = []
+    items: list[CatalogItem] = []
+    seen: dict[str, int] = {}
+    for lineno, raw in enumerate(rows, start=2):
+        row = {(k or "").strip(): (v or "").strip() for k, v in raw.items() if k is not None}
+        where = f"{path}: line {lineno}"
+        ident, rel = row.get("id", ""), row.get("path", "")
+        if not ident:
+            problems.append(f"line {lineno}: empty id")
+            continue
+        if ident in seen:
+            problems.append(f"line {lineno}: duplicate id {ident!r} (first on line {seen[ident]})")
+            continue
+        seen[ident] = lineno
+        if not rel:
+            problems.append(f"line {lineno}: id {ident!r} has no path")
+            continue
+        try:
+            score = _float(row.get("score"), where)
+        except InputError as exc:
+            problems.append(f"line {lineno}: {str(exc).split(': ', 2)[-1]}")
+            continue
+        group = row.get("group", "")
+        if group and group not in GROUPS:
+            log.warning("%s: group %r is not one of %s", where, group, GROUPS)
+        resolved = rel if "://" in rel or os.path.isabs(rel) else str(base / rel)
+        items.append(CatalogItem(ident, resolved, group, row.get("category", ""), score))
+    if problems:
+        raise in_file(path, "bad catalog rows:\n  " + "\n  ".join(problems))
+    if not items:
+        raise in_file(path, "catalog has no rows")
+    return items
+
+
+def _stac_asset_href(item: Any) -> str | None:
+    assets = item.assets
+    if "data" in assets:
+        return assets["data"].get_absolute_href()
+    for asset in assets.values():
+        if "data" in (asset.roles or []):
+            return asset.get_absolute_href()
+    for asset in assets.values():
+        mt = (asset.media_type or "").lower()
+        href = asset.href.lower()
+        if "geotiff" in mt or "image/tiff" in mt or href.endswith((".tif", ".tiff")):
+            return asset.get_absolute_href()
+    return None
+
+
+def read_stac_catalog(path: str | Path) -> list[CatalogItem]:
+    """Items of a STAC Item/Collection/Catalog JSON file (read with pystac)."""
+    import pystac
+
+    path = Path(path)
+    if not path.exists():
+        raise in_file(path, "STAC file not found")
+    try:
+        obj = pystac.read_file(str(path))
+    except Exception as exc:  # noqa: BLE001 - pystac raises many types for bad JSON
+        raise in_file(path, f"cannot read STAC JSON ({exc})") from exc
+    if isinstance(obj, pystac.Item):
+        stac_items: Iterable[Any] = [obj]
+    else:
+        stac_items = obj.get_items(recursive=True)
+    items: list[CatalogItem] = []
+    problems: list[str] = []
+    seen: set[str] = set()
+    for it in stac_items:
+        props = it.properties
+        href = _stac_asset_href(it)
+        if href is None:
+            problems.append(f"item {it.id!r}: no 'data' or GeoTIFF asset")
+            continue
+        if it.id in seen:
+            problems.append(f"duplicate item id {it.id!r}")
+            continue
+        seen.add(it.id)
+        if href.startswith("file://"):
+            href = href[len("file://") :]
+
+        def prop(name: str, props: dict = props) -> Any:
+            return props.get(f"ptrm:{name}", props.get(name, ""))
+
+        try:
+            score = _float(prop("score"), f"{path}: item {it.id}")
+        except InputError as exc:
+            problems.append(str(exc))
+            continue
+        items.append(CatalogItem(it.id, href, str(prop("group")), str(prop("category")), score))
+    if problems:
+        raise in_file(path, "bad STAC items:\n  " + "\n  ".join(problems))
+    if not items:
+        raise in_file(path, "STAC file has no items")
+    return items
+
+
+def read_catalog(path: str | Path) -> list[CatalogItem]:
+    """A CSV (``.csv``) or STAC (``.json``) catalog."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        return read_csv_catalog(path)
+    if suffix == ".json":
+        return read_stac_catalog(path)
+    raise in_file(path, "catalog must be a .csv or a STAC .json file")
+
+
+def items_from_args(sources: Sequence[str]) -> list[CatalogItem]:
+    """Catalog files and DEM paths given on a command line, as one list of items.
+
+    A DEM path becomes an item with its file name (without suffix) as id.
+    """
+    items: list[CatalogItem] = []
+    for src in sources:
+        low = src.lower()
+        if low.endswith((".csv", ".json")):
+            items.extend(read_catalog(src))
+        else:
+            name = Path(src).name
+            for suffix in (".hgt.zip", ".tif", ".tiff", ".hgt", ".vrt"):
+                if name.lower().endswith(suffix):
+                    name = name[: -len(suffix)]
+                    break
+            items.append(CatalogItem(name, src))
+    ids = [it.id for it in items]
+    dups = sorted({i for i in ids if ids.count(i) > 1})
+    if dups:
+        raise InputError(f"duplicate ids across the inputs: {dups}")
+    return items
+
+
+class ResultsTable:
+    """A results table on disk (``.csv`` or ``.parquet``), one row per item id.
+
+    Rows are written as they come: CSV rows are appended and flushed; Parquet files
+    are rewritten atomically (temp file + rename).  On reading, the last row of an
+    id wins, so a retried item replaces its failure.  ``done`` holds the ids whose
+    last row has ``status == "ok"``; a rerun skips them.
+    """
+
+    def __init__(self, path: str | Path, columns: Sequence[str]):
+        self.path = Path(path)
+        self.kind = _kind(self.path)
+        self.columns = list(columns)
+        self.rows: list[dict[str, Any]] = []
+        if self.path.exists() and self.path.stat().st_size > 0:
+            old = read_results(self.path)
+            for c in old.columns:
+                if c not in self.columns:
+                    self.columns.append(c)
+            self.rows = old.to_dict("records")
+        self._csv_header_ok = False
+        if self.rows:
+            self._rewrite()  # normalise the header to the full column list
+
+    @property
+    def done(self) -> set[str]:
+        """Ids whose last row is ok."""
+        last: dict[str, str] = {}
+        for r in self.rows:
+            last[str(r.get("id"))] = str(r.get("status"))
+        return {k for k, v in last.items() if v == "ok"}
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Add one row and persist it now."""
+        extra = [k for k in row if k not in self.columns]
+        self.rows.append(row)
+        if extra:
+            self.columns.extend(extra)
+            self._rewrite()
+            return
+        if self.kind == "csv":
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            new = not self._csv_header_ok
+            frame = pd.DataFrame([row], columns=self.columns)
+            with open(self.path, "a" if not new else "w", newline="", encoding="utf-8") as fh:
+                frame.to_csv(fh, header=new, index=False)
+                fh.flush()
+                os.fsync(fh.fileno())
+            self._csv_header_ok = True
+        else:
+            self._rewrite()
+
+    def frame(self) -> pd.DataFrame:
+        """The table (last row per id), in the order ids were first seen."""
+        return _dedup(pd.DataFrame(self.rows, columns=self.columns))
+
+    def _rewrite(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        df = pd.DataFrame(self.rows, columns=self.columns)
+        if self.kind == "csv":
+            df.to_csv(tmp, index=False)
+        else:
+            _to_parquet(df, tmp)
+        os.replace(tmp, self.path)
+        self._csv_header_ok = self.kind == "csv"
+
+
+def _kind(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return "csv"
+    if suffix in (".parquet", ".pq"):
+        return "parquet"
+    raise in_file(path, "results table must end in .csv or .parquet")
+
+
+def _to_parquet(df: pd.DataFrame, path: Path) -> None:
+    df = df.copy()
+    for c in df.columns:
+        if df[c].dtype == object:
+            df[c] = df[c].map(_str_or_none)
+    df.to_parquet(path, index=False)
+
+
+def _str_or_none(v: Any) -> str | None:
+    if v is None or (isinstance(v, float) and np.isnan(v)):
+        return None
+    return str(v)
+
+
+def _dedup(df: pd.DataFrame) -> pd.DataFrame:
+    if "id" not in df.columns or df.empty:
+        return df.reset_index(drop=True)
+    df = df.copy()
+    df["id"] = df["id"].astype(str)
+    order = {k: i for i, k in enumerate(dict.fromkeys(df["id"]))}
+    last = df.drop_duplicates("id", keep="last")
+    return last.sort_values("id", key=lambda s: s.map(order)).reset_index(drop=True)
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """A results table written by :class:`ResultsTable` (last row per id)."""
+    path = Path(path)
+    kind = _kind(path)
+    try:
+        if kind == "csv":
+            df = pd.read_csv(path, dtype={"id": str})
+        else:
+            df = pd.read_parquet(path)
+    except FileNotFoundError as exc:
+        raise in_file(path, "results table not found") from exc
+    except Exception as exc:  # noqa: BLE001 - pandas/pyarrow parse errors
+        raise in_file(path, f"cannot read results table ({exc})") from exc
+    return _dedup(df)

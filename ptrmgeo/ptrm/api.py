@@ -1,0 +1,225 @@
+"""``ptrm()``: the PTRM score of one DEM (or forms raster), with everything behind it."""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.ptrm.histogram import form_histogram
+from ptrmgeo.ptrm.model import PTRMModel, feat_col, frac_col
+from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare_dem
+
+log = logging.getLogger(__name__)
+
+#: geomorphon keyword arguments ptrm() passes on
+GEOMORPHON_KEYS = ("search", "skip", "flat", "dist", "comparison", "units", "extended")
+
+
+@dataclass
+class PTRMResult:
+    """Score of one DEM: PTRM, the 10 fractions and features, and how they were made."""
+
+    score: float
+    fractions: pd.Series  #: coverage fraction per class (paper names, paper order)
+    counts: pd.Series  #: valid cells per class
+    features: pd.Series  #: normalized G per feature class (``G_<class>``)
+    model: str
+    parameters: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  #: scale warnings and the like
+
+    def to_row(self) -> dict[str, Any]:
+        """Flat dict for a results table (``frac_<class>``, ``G_<class>``, ``ptrm``, ...)."""
+        row: dict[str, Any] = {frac_col(n): float(self.fractions[n]) for n in PAPER_ORDER}
+        for n in PAPER_ORDER:
+            key = feat_col(n)
+            row[key] = float(self.features[key]) if key in self.features.index else np.nan
+        row["ptrm"] = self.score
+        row["model"] = self.model
+        row.update({k: v for k, v in self.parameters.items() if not isinstance(v, dict)})
+        row["notes"] = " | ".join(self.notes)
+        return row
+
+    def __repr__(self) -> str:
+        return f"PTRMResult(score={self.score:.4f}, model={self.model!r}, n_valid={self.parameters.get('n_valid')})"  # noqa: E501
+
+
+def _is_forms(arr: xr.DataArray) -> bool:
+    return np.issubdtype(arr.dtype, np.integer)
+
+
+def _open(dem_or_forms: Any) -> xr.DataArray:
+    if isinstance(dem_or_forms, xr.DataArray):
+        return dem_or_forms
+    if isinstance(dem_or_forms, str | Path):
+        from ptrmgeo.io.dem import open_dem
+
+        return open_dem(str(dem_or_forms))
+    raise InputError(
+        f"ptrm() needs a DEM or forms DataArray or a DEM path, got {type(dem_or_forms).__name__}"
+    )
+
+
+def geomorphon_params(model: PTRMModel, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The model's calibrated geomorphon parameters with user overrides (logged)."""
+    unknown = sorted(set(overrides) - set(GEOMORPHON_KEYS))
+    if unknown:
+        raise ParameterError(f"unknown geomorphon parameters {unknown}; known: {GEOMORPHON_KEYS}")
+    params = {k: model.geomorphon[k] for k in GEOMORPHON_KEYS if k in model.geomorphon}
+    changed = {k: v for k, v in overrides.items() if v is not None and params.get(k) != v}
+    if changed:
+        log.warning(
+            "geomorphon parameters %s differ from those model %r is calibrated at (%s)",
+            changed, model.name, {k: params.get(k) for k in changed},
+        )
+    params.update({k: v for k, v in overrides.items() if v is not None})
+    return params
+
+
+def compute_forms(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
+    """Forms of a (prepared) DEM with :func:`ptrmgeo.geomorphons`."""
+    from ptrmgeo.geomorphon.api import geomorphons
+
+    return geomorphons(dem, outputs=("forms",), **params)
+
+
+def ptrm(
+    dem_or_forms: xr.DataArray | str | Path,
+    *,
+    model: PTRMModel | str = "paper-eq1",
+    resample: bool = True,
+    target_res: float | None = None,
+    sea_level: float | None = None,
+    **geomorphon_params_: Any,
+) -> PTRMResult:
+    """PTRM of one DEM or forms raster.
+
+    ``dem_or_forms``: a float DEM DataArray (or a DEM path), or an integer forms raster
+    (codes 1..10, 0 = NULL; used as is).  A DEM is resampled to ``target_res`` metres
+    (default: the model's calibrated resolution) with :func:`prepare_dem` unless
+    ``resample=False``; ``sea_level`` masks cells <= that height first.  Forms are
+    computed at the model's geomorphon parameters; keyword arguments (``search``,
+    ``skip``, ``flat``, ``dist``, ...) override them (with a logged warning).
+    """
+    mdl = PTRMModel.load(model)
+    arr = _open(dem_or_forms)
+    source = str(arr.attrs.get("source", getattr(dem_or_forms, "name", None) or "array"))
+    notes: list[str] = []
+    params: dict[str, Any] = {"source": source}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ScaleWarning)
+        if _is_forms(arr):
+            if sea_level is not None:
+                raise ParameterError("sea_level applies to DEMs; forms rasters have no heights")
+            forms = arr
+            params["input"] = "forms"
+            _check_forms_scale(forms, mdl, source)
+        else:
+            res = float(target_res if target_res is not None else mdl.resolution)
+            dem = arr
+            if resample:
+                dem = prepare_dem(arr, target_res=res, sea_level=sea_level)
+                params["prepare"] = dem.attrs.get("ptrm_prepare", "")
+            else:
+                from ptrmgeo.ptrm.prepare import mask_sea
+
+                dem = mask_sea(arr, sea_level)
+                _check_forms_scale(dem, mdl, source)
+            gparams = geomorphon_params(mdl, geomorphon_params_)
+            forms = compute_forms(dem, gparams)
+            params.update({"input": "dem", **gparams})
+            params["target_res"] = res if resample else np.nan
+            params["sea_level"] = np.nan if sea_level is None else float(sea_level)
+    for w in caught:
+        if issubclass(w.category, ScaleWarning):
+            notes.append(str(w.message))
+            log.warning("%s", w.message)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    hist = form_histogram(forms)
+    n_valid = int(hist.attrs["n_valid"])
+    if n_valid == 0:
+        raise InputError(f"{source}: no valid geomorphon cells (all NULL)")
+    fractions = hist["fraction"].astype(float)
+    features = mdl.features(fractions)
+    score = float(mdl.score(fractions))
+    params.update(
+        {
+            "rows": int(forms.shape[0]),
+            "cols": int(forms.shape[1]),
+            "n_valid": n_valid,
+            "valid_fraction": n_valid / float(forms.size),
+        }
+    )
+    return PTRMResult(
+        score=score,
+        fractions=fractions.rename("fraction"),
+        counts=hist["count"].rename("count"),
+        features=features,
+        model=mdl.name,
+        parameters=params,
+        notes=notes,
+    )
+
+
+def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None:
+    try:
+        dy, dx = cell_size_m(arr)
+    except Exception:  # noqa: BLE001 - arrays without georeference: cannot judge the scale
+        return
+    res = max(dy, dx)
+    if abs(res - model.resolution) > 0.1 * model.resolution:
+        warnings.warn(
+            f"{source}: cells are about {res:.4g} m but model {model.name!r} is calibrated "
+            f"at {model.resolution:g} m (not resampled)",
+            ScaleWarning,
+            stacklevel=3,
+        )
+    note = extent_note(int(arr.shape[1]), int(arr.shape[0]), res)
+    if note:
+        warnings.warn(f"{source}: {note}", ScaleWarning, stacklevel=3)
+
+
+def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
+    """Read a forms GeoTIFF (integer codes 1..10; its nodata, if any, becomes 0 = NULL)."""
+    import rasterio
+    import rioxarray
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: file not found")
+    try:
+        raw = rioxarray.open_rasterio(path, chunks=chunks, masked=False)
+    except (rasterio.errors.RasterioIOError, OSError) as exc:
+        raise InputError(f"{path}: cannot read raster ({exc})") from exc
+    if "band" in raw.dims:
+        raw = raw.isel(band=0, drop=True)
+    if not np.issubdtype(raw.dtype, np.integer):
+        raise InputError(f"{path}: not a forms raster (dtype {raw.dtype}, expected integer codes)")
+    nodata = raw.rio.nodata
+    forms = raw
+    if nodata is not None and nodata != 0:
+        forms = raw.where(raw != nodata, 0)
+    forms = forms.astype(np.uint8)
+    forms.name = "forms"
+    forms.attrs = {"source": str(path)}
+    return forms.rio.write_crs(raw.rio.crs) if raw.rio.crs else forms
+
+
+def is_forms_file(path: str | Path) -> bool:
+    """True when the raster's first band has an integer data type of at most 8 bits."""
+    import rasterio
+
+    try:
+        with rasterio.open(str(path)) as src:
+            return np.dtype(src.dtypes[0]).kind in "ui" and np.dtype(src.dtypes[0]).itemsize == 1
+    except Exception:  # noqa: BLE001 - not readable as a plain raster (e.g. .hgt.zip): a DEM
+        return False

@@ -1,0 +1,386 @@
+"""Refit a PTRM model on perceptual data: statsmodels OLS, VIFs, k random 80/20 splits.
+
+Coverage fractions sum to 1, so under any per-class affine normalization the design
+``[1, G_1 .. G_10]`` has rank 10 of 11: OLS on all ten classes is not identifiable
+(infinite VIFs).  The fit handles this explicitly (``collinearity``):
+
+* ``"drop:<class>"`` (default ``drop:slope``, the most common class): leave that
+  class out; the other coefficients are then effects *relative to it*.
+* ``"logratio"``: features ``ln((f_c + eps)/(f_slope + eps))`` for the nine other
+  classes (additive log-ratio), which lifts the constraint.
+* ``"ridge"`` or ``"ridge:<alpha>"``: all ten classes with an L2 penalty (intercept
+  unpenalised); no standard errors or CIs.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.ptrm.model import (
+    DEFAULT_GEOMORPHON,
+    Normalization,
+    PTRMModel,
+    feat_col,
+    fractions_matrix,
+    load_reference,
+)
+
+log = logging.getLogger(__name__)
+
+NORMALIZATIONS = ("minmax-data", "reference", "fraction")
+DEFAULT_COLLINEARITY = "drop:slope"
+
+
+@dataclass
+class FitResult:
+    """Everything a refit produced."""
+
+    model: PTRMModel  #: fit on all rows
+    cv_model: PTRMModel | None  #: mean of the split fits (paper eq. 2 style)
+    coefficients: pd.DataFrame  #: coef, std_err, t, p, ci_low, ci_high, vif (+ const)
+    stats: dict[str, float]  #: n, r2, adj_r2, f, f_pvalue, df_model, df_resid, se, cond
+    cv: pd.DataFrame  #: one row per split: n_train, n_test, r2_test, rmse_test
+    observed: np.ndarray
+    fitted: np.ndarray
+    cv_pred: pd.DataFrame  #: held-out predictions: split, row, observed, predicted
+    notes: list[str] = field(default_factory=list)
+
+
+def parse_collinearity(spec: str) -> tuple[str, Any]:
+    """``drop:<class>`` -> ("drop", class); ``logratio``; ``ridge[:alpha]`` -> ("ridge", a)."""
+    s = (spec or DEFAULT_COLLINEARITY).strip()
+    if s.startswith("drop:"):
+        name = s[5:]
+        if name not in PAPER_ORDER:
+            raise ParameterError(
+                f"--collinearity drop:<class>: {name!r} is not one of {PAPER_ORDER}"
+            )
+        return "drop", name
+    if s == "logratio":
+        return "logratio", "slope"
+    if s.startswith("logratio:"):
+        name = s[9:]
+        if name not in PAPER_ORDER:
+            raise ParameterError(f"logratio reference {name!r} is not one of {PAPER_ORDER}")
+        return "logratio", name
+    if s == "ridge" or s.startswith("ridge:"):
+        alpha = 1e-3
+        if ":" in s:
+            try:
+                alpha = float(s.split(":", 1)[1])
+            except ValueError as exc:
+                raise ParameterError(f"bad ridge alpha in {spec!r}") from exc
+        if not alpha > 0:
+            raise ParameterError("ridge alpha must be > 0")
+        return "ridge", alpha
+    raise ParameterError(
+        f"--collinearity must be drop:<class>, logratio[:<class>] or ridge[:<alpha>], got {spec!r}"
+    )
+
+
+def _normalization(kind: str, frac: np.ndarray, how: tuple[str, Any]) -> Normalization:
+    if how[0] == "logratio":
+        return Normalization(kind="logratio", reference_class=how[1],
+                             reference={"description": "additive log-ratio, no reference data"})
+    if kind == "fraction":
+        return Normalization(kind="fraction")
+    if kind == "reference":
+        ref = load_reference(None)
+        return Normalization(kind="minmax", lo=dict(ref["lo"]), hi=dict(ref["hi"]), clip=True,
+                             reference={k: ref[k] for k in ("name", "description") if k in ref})
+    if kind == "minmax-data":
+        lo = frac.min(axis=0)
+        hi = frac.max(axis=0)
+        flat = [PAPER_ORDER[i] for i in range(len(PAPER_ORDER)) if not hi[i] > lo[i]]
+        if flat:
+            raise InputError(
+                f"classes {flat} have the same coverage in every row: min-max normalization "
+                "is undefined (use --normalization fraction)"
+            )
+        return Normalization(
+            kind="minmax",
+            lo={n: float(v) for n, v in zip(PAPER_ORDER, lo, strict=True)},
+            hi={n: float(v) for n, v in zip(PAPER_ORDER, hi, strict=True)},
+            clip=False,
+            reference={"description": f"per-class min/max over the {len(frac)} training rows"},
+        )
+    raise ParameterError(f"normalization must be one of {NORMALIZATIONS}, got {kind!r}")
+
+
+def _design(norm: Normalization, frac: np.ndarray, how: tuple[str, Any]) -> tuple[np.ndarray, list[str]]:  # noqa: E501
+    g = norm.apply(frac)
+    names = list(norm.feature_names)
+    if how[0] == "drop":
+        keep = [i for i, n in enumerate(names) if n != how[1]]
+        g = g[:, keep]
+        names = [names[i] for i in keep]
+    return g, names
+
+
+def _ols(y: np.ndarray, g: np.ndarray, how: tuple[str, Any]):
+    import statsmodels.api as sm
+
+    x = sm.add_constant(g, has_constant="add")
+    if how[0] == "ridge":
+        alpha = np.full(x.shape[1], how[1])
+        alpha[0] = 0.0
+        res = sm.OLS(y, x).fit_regularized(method="elastic_net", alpha=alpha, L1_wt=0.0)
+        return res, np.asarray(res.params)
+    res = sm.OLS(y, x).fit()
+    return res, np.asarray(res.params)
+
+
+def _r2(y: np.ndarray, pred: np.ndarray) -> float:
+    sst = float(((y - y.mean()) ** 2).sum())
+    return 1.0 - float(((y - pred) ** 2).sum()) / sst if sst > 0 else math.nan
+
+
+def fit_ptrm(
+    table: pd.DataFrame,
+    target: str,
+    *,
+    normalization: str = "minmax-data",
+    collinearity: str = DEFAULT_COLLINEARITY,
+    splits: int = 5,
+    seed: int = 0,
+    test_fraction: float = 0.2,
+    name: str = "refit",
+    source: str = "",
+) -> FitResult:
+    """OLS of ``table[target]`` on the normalized coverage of the ten classes.
+
+    ``table``: a scores table (``frac_<class>`` columns; rows with ``status`` other
+    than ``ok`` or a NaN target are left out).  ``normalization``: ``minmax-data``
+    (per-class min/max of these rows, stored in the model), ``reference`` (the
+    packaged reference of the presets) or ``fraction``.
+    """
+    how = parse_collinearity(collinearity)
+    if target not in table.columns:
+        raise InputError(f"target column {target!r} not in the table (columns: {list(table.columns)})")  # noqa: E501
+    df = table
+    notes: list[str] = []
+    if "status" in df.columns:
+        bad = int((df["status"] != "ok").sum())
+        if bad:
+            notes.append(f"{bad} rows with status != ok left out")
+        df = df[df["status"] == "ok"]
+    y_all = pd.to_numeric(df[target], errors="coerce")
+    frac_all, _, _ = fractions_matrix(df)
+    keep = y_all.notna().to_numpy() & np.isfinite(frac_all).all(axis=1)
+    if (~keep).sum():
+        notes.append(f"{int((~keep).sum())} rows with a missing target or fractions left out")
+    y = y_all.to_numpy(dtype=np.float64)[keep]
+    frac = frac_all[keep]
+    n = len(y)
+    norm = _normalization(normalization, frac, how)
+    g, names = _design(norm, frac, how)
+    p = g.shape[1] + 1
+    if n < p + 2:
+        raise InputError(f"too few rows to fit: {n} usable rows for {p} parameters (need >= {p + 2})")  # noqa: E501
+    if float(np.ptp(y)) == 0.0:
+        raise InputError(f"target {target!r} is constant ({y[0]!r}): nothing to fit")
+    if how[0] == "drop":
+        notes.append(
+            f"fractions sum to 1, so the ten classes are exactly collinear with the intercept; "
+            f"class {how[1]!r} was dropped: the other coefficients are relative to it"
+        )
+    elif how[0] == "logratio":
+        notes.append(f"features are log-ratios against {how[1]!r} (eps={norm.eps})")
+    else:
+        notes.append(f"ridge (L2) penalty alpha={how[1]} on all ten classes; no CIs")
+    res, params = _ols(y, g, how)
+    fitted = params[0] + g @ params[1:]
+    coef = _coef_table(res, params, names, g, how)
+    stats = _stats(res, y, fitted, n, p, how, g)
+    model = _model(name, norm, params, names, stats, target, how, normalization, source, n)
+    cv, cv_pred, cv_model = _cross_validate(
+        y, g, names, norm, how, splits, seed, test_fraction, name, target, normalization, source
+    )
+    if splits and cv_model is None:
+        notes.append("cross-validation skipped: too few rows for the requested splits")
+    return FitResult(model, cv_model, coef, stats, cv, y, fitted, cv_pred, notes)
+
+
+def _coef_table(res, params, names, g, how) -> pd.DataFrame:
+    rows = ["const", *names]
+    out = pd.DataFrame({"coef": params}, index=rows)
+    if how[0] != "ridge":
+        ci = np.asarray(res.conf_int(0.05))
+        out["std_err"] = np.asarray(res.bse)
+        out["t"] = np.asarray(res.tvalues)
+        out["p"] = np.asarray(res.pvalues)
+        out["ci_low"], out["ci_high"] = ci[:, 0], ci[:, 1]
+    out["vif"] = [np.nan, *vifs(g)]
+    return out
+
+
+def vifs(g: np.ndarray) -> list[float]:
+    """Variance inflation factor of each column of ``g`` (with an intercept)."""
+    import statsmodels.api as sm
+    from statsmodels.stats.outliers_influence import variance_inflation_factor
+
+    x = sm.add_constant(g, has_constant="add")
+    out = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(1, x.shape[1]):
+            try:
+                out.append(float(variance_inflation_factor(x, i)))
+            except (np.linalg.LinAlgError, ZeroDivisionError):
+                out.append(math.inf)
+    return out
+
+
+def _stats(res, y, fitted, n, p, how, g) -> dict[str, float]:
+    r2 = _r2(y, fitted)
+    dfm, dfr = p - 1, n - p
+    se = math.sqrt(float(((y - fitted) ** 2).sum()) / dfr) if dfr > 0 else math.nan
+    x = np.column_stack([np.ones(len(g)), g])
+    stats = {
+        "n": float(n), "r2": r2, "adj_r2": 1 - (1 - r2) * (n - 1) / dfr if dfr > 0 else math.nan,
+        "df_model": float(dfm), "df_resid": float(dfr), "se": se,
+        "rmse": math.sqrt(float(((y - fitted) ** 2).mean())),
+        "condition_number": float(np.linalg.cond(x)),
+    }
+    if how[0] != "ridge":
+        stats["f"] = float(res.fvalue)
+        stats["f_pvalue"] = float(res.f_pvalue)
+        stats["condition_number"] = float(res.condition_number)
+    else:
+        stats["f"] = stats["f_pvalue"] = math.nan
+    return stats
+
+
+def _model(name, norm, params, names, stats, target, how, normalization, source, n,
+           kind="full") -> PTRMModel:
+    return PTRMModel(
+        name=name,
+        normalization=norm,
+        intercept=float(params[0]),
+        coefficients={nm: float(v) for nm, v in zip(names, params[1:], strict=True)},
+        scale=1.0,
+        geomorphon=dict(DEFAULT_GEOMORPHON),
+        resolution=200.0,
+        provenance={
+            "source": f"ptrmgeo fit of {target!r} on {source or 'a scores table'} "
+            f"({n} rows, {kind})",
+            "reference_corpus": norm.reference.get("description", norm.kind),
+            "collinearity": f"{how[0]}:{how[1]}",
+            "normalization": normalization,
+            "r2": stats.get("r2"),
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        },
+    )
+
+
+def _cross_validate(y, g, names, norm, how, splits, seed, test_fraction, name, target,
+                    normalization, source):
+    n = len(y)
+    n_test = int(round(test_fraction * n))
+    p = g.shape[1] + 1
+    empty = pd.DataFrame(columns=["split", "n_train", "n_test", "r2_test", "rmse_test"])
+    if splits <= 0 or n_test < 2 or n - n_test < p + 1:
+        return empty, pd.DataFrame(columns=["split", "row", "observed", "predicted"]), None
+    rng = np.random.default_rng(seed)
+    rows, preds, params_all = [], [], []
+    for s in range(splits):
+        perm = rng.permutation(n)
+        test, train = perm[:n_test], perm[n_test:]
+        _, prm = _ols(y[train], g[train], how)
+        pred = prm[0] + g[test] @ prm[1:]
+        rows.append({
+            "split": s, "n_train": len(train), "n_test": len(test),
+            "r2_test": _r2(y[test], pred),
+            "rmse_test": math.sqrt(float(((y[test] - pred) ** 2).mean())),
+        })
+        preds.append(
+            pd.DataFrame({"split": s, "row": test, "observed": y[test], "predicted": pred})
+        )
+        params_all.append(prm)
+    mean = np.mean(params_all, axis=0)
+    cv_model = _model(f"{name}-cv-mean", norm, mean, names, {"r2": math.nan}, target, how,
+                      normalization, source, n, kind=f"mean of {splits} 80/20 splits")
+    return pd.DataFrame(rows), pd.concat(preds, ignore_index=True), cv_model
+
+
+def write_report(result: FitResult, path: str | Path, *, target: str, title: str = "") -> list[Path]:  # noqa: E501
+    """Markdown report with tables and two PNG figures next to it; returns the files."""
+    from ptrmgeo.plot import plot_coefficients, plot_observed_predicted
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stem = path.with_suffix("")
+    fig1 = Path(f"{stem}_observed_vs_predicted.png")
+    fig2 = Path(f"{stem}_coefficients.png")
+    plot_observed_predicted(result.observed, result.fitted, fig1, cv=result.cv_pred, target=target)
+    plot_coefficients(result.coefficients, fig2)
+    s = result.stats
+    lines = [
+        f"# {title or 'PTRM refit'}",
+        "",
+        f"OLS of `{target}` on the normalized coverage of the ten geomorphon classes "
+        f"(normalization `{result.model.provenance.get('normalization')}`, collinearity "
+        f"`{result.model.provenance.get('collinearity')}`).",
+        "",
+        *[f"- {n}" for n in result.notes],
+        "",
+        "## Fit (all rows)",
+        "",
+        "| n | R² | adj. R² | F | p(F) | df model | df resid | std. error | condition number |",
+        "|---|---|---|---|---|---|---|---|---|",
+        f"| {int(s['n'])} | {s['r2']:.4f} | {s['adj_r2']:.4f} | {s['f']:.3f} | {s['f_pvalue']:.3g} "
+        f"| {int(s['df_model'])} | {int(s['df_resid'])} | {s['se']:.4f} | {s['condition_number']:.3g} |",  # noqa: E501
+        "",
+        "## Coefficients",
+        "",
+        _md_table(result.coefficients),
+        "",
+        "## Cross-validation (random 80/20 splits)",
+        "",
+    ]
+    if len(result.cv):
+        lines += [
+            _md_table(result.cv.set_index("split")),
+            "",
+            f"Mean held-out R² {result.cv['r2_test'].mean():.4f}, "
+            f"mean held-out RMSE {result.cv['rmse_test'].mean():.4f}.",
+            "",
+        ]
+        if result.cv_model is not None:
+            cm = result.cv_model
+            terms = " ".join(f"{v:+.4g}·G_{k}" for k, v in cm.coefficients.items())
+            lines += [f"Mean model: `PTRM = {cm.intercept:.4g} {terms}`", ""]
+    else:
+        lines += ["Skipped (too few rows).", ""]
+    lines += [f"![observed vs predicted]({fig1.name})", "", f"![coefficients]({fig2.name})", ""]
+    path.write_text("\n".join(lines))
+    return [path, fig1, fig2]
+
+
+def _md_table(df: pd.DataFrame) -> str:
+    cols = [str(c) for c in df.columns]
+    out = ["| | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for idx, row in df.iterrows():
+        cells = []
+        for v in row:
+            if isinstance(v, float | np.floating):
+                cells.append(f"{v:.4g}")
+            else:
+                cells.append(str(v))
+        out.append(f"| {idx} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def model_summary(model: PTRMModel) -> str:
+    """One line: the model's formula."""
+    terms = " ".join(f"{v:+.4g}*{feat_col(k)}" for k, v in model.coefficients.items())
+    return f"PTRM = ({model.intercept:.4g} {terms}) / {model.scale:.4g}"
