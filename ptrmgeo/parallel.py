@@ -23,7 +23,6 @@ This module imports only the standard library at import time, so CLI modules can
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import logging
 import os
@@ -316,6 +315,8 @@ def _check_scheduler_file(path: Path) -> None:
 
 def _probe(address: str, timeout: float) -> None:
     """Open and close one comm to ``address``; PtrmgeoError naming it if that fails."""
+    import asyncio
+
     from distributed.comm import connect
 
     async def attempt() -> None:
@@ -466,6 +467,8 @@ class _DropFeedCancelled(logging.Filter):
     """
 
     def filter(self, record: logging.LogRecord) -> bool:
+        import asyncio
+
         exc = record.exc_info[1] if record.exc_info else None
         return not (isinstance(exc, asyncio.CancelledError) and not record.getMessage().strip())
 

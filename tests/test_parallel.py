@@ -10,6 +10,7 @@ import re
 import socket
 import sys
 import time
+from pathlib import Path
 
 import dask
 import dask.array as da
@@ -20,6 +21,8 @@ import xarray as xr
 from ptrmgeo import parallel
 from ptrmgeo.errors import ParameterError, PtrmgeoError
 from ptrmgeo.parallel import ClusterOptions
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -363,3 +366,19 @@ def test_cluster_command_checks_a_local_cluster_and_writes_a_report(tmp_path, ca
     assert "numba     compiled and ran on 1/1 worker(s)" in out
     assert "test sum  ok: 262,144 cells" in out
     assert report.is_file() and "Dask Performance Report" in report.read_text()
+
+
+def test_jobqueue_config_example_in_the_docs_works():
+    pytest.importorskip("dask_jobqueue")
+    import yaml
+
+    doc = (REPO / "docs" / "cluster.md").read_text()
+    example = yaml.safe_load(re.search(r"```yaml\n(.*?)```", doc, re.S).group(1))
+    flat = {f"jobqueue.{kind}.{k}": v for kind, conf in example["jobqueue"].items()
+            for k, v in conf.items()}
+    with dask.config.set(flat):
+        slurm = parallel.job_script(ClusterOptions(cluster="slurm"))
+        pbs = parallel.job_script(ClusterOptions(cluster="pbs", threads_per_worker=4))
+    assert "#SBATCH -p normal" in slurm and "#SBATCH --cpus-per-task=16" in slurm
+    assert "source ~/venvs/ptrmgeo/bin/activate" in slurm
+    assert "#PBS -q workq" in pbs and "ncpus=4" in pbs  # the option beats the config
