@@ -1,0 +1,89 @@
+"""Statistics: summaries by hand, Welch t, and a simulated study whose truth is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as sps
+
+from ptrmgeo.errors import ParameterError
+from ptrmgeo.study.catalog import role_of
+from ptrmgeo.study.design import design_study
+from ptrmgeo.study.scoring import score_responses
+from ptrmgeo.study.simulate import latent_by_category, simulate_responses
+from ptrmgeo.study.stats import category_summary, study_stats, to_markdown, welch_t
+
+#: truth: RA > RB > SA > SB = SC (SB and SC equally realistic)
+TRUTH = {"RA": 0.80, "RB": 0.60, "SA": 0.40, "SB": 0.20, "SC": 0.20}
+SIZES = {"RA": 30, "RB": 30, "SA": 20, "SB": 20, "SC": 20}
+
+
+def test_category_summary_by_hand():
+    df = pd.DataFrame({"id": list("abcdef"), "score": [1, 2, 2, 3, 5, 7.0],
+                       "category": ["X"] * 4 + ["Y"] * 2, "role": ["R"] * 4 + ["S"] * 2})
+    s = category_summary(df).set_index("category")
+    x = s.loc["X"]
+    assert (x["n"], x["mean"], x["median"], x["mode"], x["range"]) == (4, 2.0, 2.0, 2.0, 2.0)
+    assert x["std"] == pytest.approx(np.std([1, 2, 2, 3], ddof=1))
+    assert x["sem"] == pytest.approx(x["std"] / 2)
+    half = sps.t.ppf(0.975, 3) * x["sem"]
+    assert (x["ci95_low"], x["ci95_high"]) == pytest.approx((2 - half, 2 + half))
+    assert list(s.index) == ["X", "Y"]  # sorted by mean
+    assert "| category |" in to_markdown(s.reset_index())
+
+
+def test_welch_matches_scipy():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(0, 1, 40), rng.normal(0.5, 2, 25)
+    t, dof, p = welch_t(a, b)
+    ref = sps.ttest_ind(a, b, equal_var=False)
+    assert (t, p) == pytest.approx((ref.statistic, ref.pvalue))
+    assert 25 < dof < 63
+
+
+@pytest.fixture(scope="module")
+def simulated_study(tmp_path_factory):
+    rows = []
+    for cat, n in SIZES.items():
+        group = "real" if cat.startswith("R") else "synthetic"
+        rows += [{"id": f"{cat}{i:02d}", "path": "x.tif", "group": group, "category": cat}
+                 for i in range(n)]
+    catalog = pd.DataFrame(rows)
+    catalog["role"] = [role_of(g, c) for g, c in zip(catalog["group"], catalog["category"],
+                                                     strict=True)]
+    d = design_study(catalog, k=5, viewers=5, seed=11)
+    latent = latent_by_category(catalog, TRUTH, sd=0.03, seed=11)
+    resp = simulate_responses(d.pairs, d.assignments, latent, scale=0.15, seed=11)
+    scores, rejects = score_responses(resp, d.pairs)
+    assert rejects.empty
+    out = tmp_path_factory.mktemp("stats")
+    return catalog, scores, out
+
+
+@pytest.mark.parametrize("column", ["score", "bt_strength"])
+def test_simulated_study_recovers_order_and_significance(simulated_study, column):
+    catalog, scores, out = simulated_study
+    res = study_stats(scores, catalog, out / column, column=column)
+    order = list(res["summary"]["category"])
+    # truth order, with the tied SB/SC in either order
+    assert order[2:] == ["SA", "RB", "RA"] and set(order[:2]) == {"SB", "SC"}
+    sig = res["significance"]
+    for a in TRUTH:
+        for b in TRUTH:
+            if a != b:
+                assert (sig.loc[a, b] < 0.05) == (TRUTH[a] != TRUTH[b]), (a, b, sig.loc[a, b])
+    tt = res["ttests"].set_index(["a", "b"]).loc[("R", "S")]
+    assert tt["t"] > 5 and tt["p"] < 1e-6
+    assert res["anova"]["p"] < 1e-10 and res["anova"]["df_between"] == 4
+    for name in ("category_stats.csv", "ttests.csv", "anova.csv", "tukey_categories.csv",
+                 "significance_matrix.csv", "report.md", "boxplot.png"):
+        assert (out / column / name).stat().st_size > 0
+    report = (out / column / "report.md").read_text()
+    assert "SA < RB < RA" in report
+
+
+def test_missing_column_is_a_clear_error(simulated_study, tmp_path):
+    catalog, scores, _ = simulated_study
+    with pytest.raises(ParameterError, match="lacks column"):
+        study_stats(scores, catalog, tmp_path, column="nope")
