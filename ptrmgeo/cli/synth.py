@@ -58,9 +58,9 @@ def _write(dem, path: Path) -> None:
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tile = min(256, (min(dem.shape) // 16) * 16)
-        opts = {"tiled": True, "blockxsize": tile, "blockysize": tile} if tile >= 16 else {}
-        dem.rio.to_raster(path, dtype="float32", compress="DEFLATE", predictor=3, **opts)
+        tile = min(256, max(16, (min(dem.shape) // 2) // 16 * 16))  # GeoTIFF: multiple of 16
+        dem.rio.to_raster(path, dtype="float32", compress="DEFLATE", predictor=3, tiled=True,
+                          blockxsize=tile, blockysize=tile)
     except OSError as exc:
         raise in_file(path, f"cannot write GeoTIFF ({exc})") from None
 

@@ -1,0 +1,79 @@
+"""ptrmgeo synth / synth-set / synth-kinds, called in-process."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import rasterio
+
+from ptrmgeo.cli import main
+from ptrmgeo.synth.api import synth
+
+
+def test_synth_writes_tiled_deflate_float32_geotiff(tmp_path, capsys):
+    out = tmp_path / "sm.tif"
+    rc = main(["synth", "SM", str(out), "--size", "64", "--cell", "100", "--seed", "4",
+               "--param", "hurst=0.9", "--relief", "10", "510"])
+    assert rc == 0 and "SM 64x64" in capsys.readouterr().out
+    with rasterio.open(out) as src:
+        assert src.dtypes == ("float32",) and src.crs.to_epsg() == 3857
+        assert src.compression.name.lower() == "deflate"
+        assert src.block_shapes == [(32, 32)]  # tiled
+        assert src.res == (100.0, 100.0)
+        z = src.read(1)
+    expect = synth("SM", size=64, cell=100.0, seed=4, hurst=0.9, relief=(10, 510)).values
+    np.testing.assert_array_equal(z, expect)
+
+
+def test_synth_bad_param_is_one_line_error(tmp_path, capsys):
+    rc = main(["synth", "ST", str(tmp_path / "x.tif"), "--size", "32", "--param", "talus=120"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "talus" in err and "(0, 89]" in err and "Traceback" not in err
+    rc = main(["synth", "ST", str(tmp_path / "x.tif"), "--param", "talus"])
+    assert rc == 2 and "NAME=VALUE" in capsys.readouterr().err
+    assert not (tmp_path / "x.tif").exists()
+
+
+def test_synth_set_writes_catalog_score_can_read(tmp_path):
+    out = tmp_path / "set"
+    rc = main(["synth-set", str(out), "--per-category", "2", "--seed", "9", "--size", "32",
+               "--kinds", "SP,SM,SF"])
+    assert rc == 0
+    with open(out / "catalog.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["id", "path", "group", "category", "score"]
+    assert [r["category"] for r in rows] == ["SP", "SP", "SM", "SM", "SF", "SF"]
+    assert {r["group"] for r in rows} == {"synthetic"} and {r["score"] for r in rows} == {""}
+    for r in rows:
+        with rasterio.open(out / r["path"]) as src:  # relative to the catalog
+            assert src.shape == (32, 32)
+    meta = json.loads((out / "synth-set.json").read_text())
+    seeds = [d["seed"] for d in meta["dems"]]
+    assert len(set(seeds)) == len(seeds)
+    # the set is reproducible from its master seed
+    rc = main(["synth-set", str(tmp_path / "again"), "--per-category", "2", "--seed", "9",
+               "--size", "32", "--kinds", "SP,SM,SF"])
+    with rasterio.open(out / rows[4]["path"]) as a, \
+            rasterio.open(tmp_path / "again" / rows[4]["path"]) as b:
+        assert a.read().tobytes() == b.read().tobytes()
+
+
+def test_synth_set_rejects_unknown_kind(tmp_path, capsys):
+    assert main(["synth-set", str(tmp_path), "--kinds", "SP,RF", "--size", "32"]) == 2
+    assert "RF" in capsys.readouterr().err
+
+
+def test_synth_kinds_lists_every_parameter(capsys):
+    assert main(["synth-kinds"]) == 0
+    text = capsys.readouterr().out
+    words = ("SP:", "SR:", "SM:", "ST:", "SF:", "SC:", "hurst", "talus_quantile", "sea_quantile")
+    for word in words:
+        assert word in text
+
+
+@pytest.mark.parametrize("kind", ["sp", "SC"])
+def test_synth_kind_case_insensitive(tmp_path, kind):
+    assert main(["synth", kind, str(tmp_path / "a.tif"), "--size", "32"]) == 0

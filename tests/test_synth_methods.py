@@ -1,0 +1,147 @@
+"""Statistics that identify each generator: spectra, talus slopes, mass, drainage."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from ptrmgeo.synth import diagnostics as dg
+from ptrmgeo.synth.api import synth
+from ptrmgeo.synth.hydraulic import hydraulic_erode
+from ptrmgeo.synth.thermal import thermal_erode
+
+
+@pytest.mark.parametrize(("kwargs", "beta"), [({"hurst": 0.7}, 3.4), ({"hurst": 0.2}, 2.4),
+                                             ({"beta": 3.0}, 3.0)])
+def test_fbm_spectrum_slope_matches_parameter(kwargs, beta):
+    fitted = [dg.spectral_slope(synth("SM", size=256, seed=s, **kwargs).values)
+              for s in (1, 2)]
+    assert np.mean(fitted) == pytest.approx(beta, abs=0.15)
+
+
+def test_spectral_slope_tells_noise_from_fbm_parameters():
+    """A rougher fBm (lower H) has a clearly flatter spectrum than a smoother one."""
+    rough = dg.spectral_slope(synth("SM", size=128, seed=4, hurst=0.1).values)
+    smooth = dg.spectral_slope(synth("SM", size=128, seed=4, hurst=0.9).values)
+    assert smooth - rough > 1.2
+
+
+def test_ridged_noise_has_sharp_crests_perlin_does_not():
+    """Ridged multifractal: crests are creases, so the highest cells are much sharper
+    (larger negative Laplacian) than the lowest; Perlin fBm is symmetric."""
+
+    def crest_ratio(z):
+        lap = (np.roll(z, 1, 0) + np.roll(z, -1, 0) + np.roll(z, 1, 1) + np.roll(z, -1, 1)
+               - 4 * z)[2:-2, 2:-2]
+        inner = z[2:-2, 2:-2]
+        hi, lo = inner > np.quantile(inner, 0.9), inner < np.quantile(inner, 0.1)
+        return -lap[hi].mean() / lap[lo].mean()
+
+    sr = crest_ratio(synth("SR", size=128, seed=2).values.astype(float))
+    sp = crest_ratio(synth("SP", size=128, seed=2).values.astype(float))
+    assert sr > 2.0 * sp
+
+
+def test_thermal_conserves_mass_and_brings_slopes_to_talus():
+    base = synth("SP", size=128, seed=7)
+    z0 = base.values.astype(float)
+    out = thermal_erode(base, talus_quantile=0.5, iterations=800)
+    talus = math.tan(math.radians(out.attrs["talus_deg"]))
+    z1 = out.values.astype(float)
+    assert abs(z1.sum() - z0.sum()) / z0.sum() < 1e-6
+    s0, s1 = dg.slope_tan(z0, 200.0), dg.slope_tan(z1, 200.0)
+    assert (s0 > 1.1 * talus).mean() > 0.3
+    assert (s1 > 1.1 * talus).mean() < 0.03
+    assert s1.max() < s0.max()
+
+
+def test_thermal_talus_is_relative_to_cell_and_relief():
+    """The default talus follows the terrain's own slopes; a fixed 35° does nothing at 200 m."""
+    flat = synth("ST", size=64, seed=1, relief=500.0, iterations=10)
+    steep = synth("ST", size=64, seed=1, relief=4000.0, iterations=10)
+    import json
+
+    t_flat = json.loads(flat.attrs["params"])["talus_used_deg"]
+    t_steep = json.loads(steep.attrs["params"])["talus_used_deg"]
+    assert t_steep > 3 * t_flat
+
+
+def test_fixed_steep_talus_warns_and_moves_nothing(caplog):
+    base = synth("SP", size=256, seed=1)  # 51 km, 2000 m relief: steepest cell < 30°
+    with caplog.at_level(logging.WARNING, logger="ptrmgeo.synth.thermal"):
+        out = thermal_erode(base, talus=35.0, iterations=20)
+    assert "nothing will move" in caplog.text
+    np.testing.assert_array_equal(out.values, base.values)
+
+
+def _fluvial(seed=3, size=128):
+    base = synth("SP", size=size, seed=seed)
+    return base, hydraulic_erode(base, seed=seed)
+
+
+def test_hydraulic_conserves_mass_with_exported_sediment():
+    base, out = _fluvial()
+    cell = 200.0
+    before = base.values.astype(float).sum()
+    after = out.values.astype(float).sum() + out.attrs["sediment_exported_m3"] / cell**2
+    assert out.attrs["sediment_exported_m3"] >= 0
+    assert abs(after - before) / before < 1e-6
+    change = np.abs(out.values - base.values)
+    assert change.mean() > 5.0  # metres: it really erodes
+
+
+def test_hydraulic_concentrates_flow():
+    base, out = _fluvial()
+    a0, a1 = dg.flow_accumulation(base.values), dg.flow_accumulation(out.values)
+    assert a1.max() > 1.5 * a0.max()
+    assert a1.mean() > 1.3 * a0.mean()  # longer connected flow paths
+    assert dg.gini(a1) > dg.gini(a0)
+
+
+def test_coastal_erosion_stays_near_sea_level():
+    import json
+
+    sf = synth("SP", size=128, seed=9)
+    sc = synth("SC", size=128, seed=9, band=0.05)
+    p = json.loads(sc.attrs["params"])
+    sea, band = p["sea_level_m"], 0.05 * 2000.0
+    z0 = sf.values.astype(float)
+    d = np.abs(sc.values.astype(float) - z0)
+    near = np.abs(z0 - sea) < band
+    high = z0 > sea + 4 * band
+    assert d[near].mean() > 1.0
+    assert d[high].mean() < 0.05 * d[near].mean()
+
+
+@pytest.mark.parametrize("kind", ["SP", "SR", "SM", "ST", "SF", "SC"])
+def test_no_nan_or_inf_and_no_flat_noise(kind):
+    z = synth(kind, size=64, seed=21).values
+    assert np.isfinite(z).all()
+    if kind in ("SP", "SR", "SM"):
+        assert (dg.slope_tan(z, 200.0) > 0).mean() > 0.8
+
+
+def test_diagnostics_on_known_surfaces():
+    y, x = np.mgrid[0:32, 0:32].astype(float)
+    plane = 10.0 * x  # 10 m per 100 m cell, falls towards x = 0
+    s = dg.slope_tan(plane, 100.0)
+    assert np.allclose(s[:, 1:], 0.1)
+    acc = dg.flow_accumulation(plane)
+    assert np.allclose(acc[:, 0], 32) and np.allclose(acc[:, -1], 1)
+    assert dg.gini(np.ones(10)) == 0.0 and dg.gini(np.r_[np.zeros(99), 1.0]) > 0.9
+
+
+def test_fluvial_erosion_adds_valleys_and_footslopes():
+    """Drainage channels and alluvial fills show up as geomorphon valleys + footslopes."""
+    api = pytest.importorskip("ptrmgeo.geomorphon.api")
+    base, out = _fluvial(seed=4, size=160)
+
+    def share(dem):
+        forms = np.asarray(api.geomorphons(dem).values)
+        valid = forms > 0
+        return np.isin(forms[valid], (8, 9)).mean()
+
+    assert share(out) > share(base) + 0.02
