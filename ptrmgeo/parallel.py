@@ -308,9 +308,21 @@ def dry_run(args: ClusterOptions | argparse.Namespace | Mapping[str, Any],
     return 0
 
 
-def _check_scheduler_file(path: Path) -> None:
+def _address_in_scheduler_file(path: Path) -> str:
+    """The ``address`` a scheduler wrote to its ``--scheduler-file`` JSON."""
+    import json
+
     if not path.is_file():
         raise InputError(f"{path}: scheduler file does not exist")
+    try:
+        address = json.loads(path.read_text())["address"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(
+            f"{path}: not a Dask scheduler file (JSON with an 'address'): {exc}"
+        ) from exc
+    if not isinstance(address, str) or not address:
+        raise InputError(f"{path}: the scheduler file's 'address' is empty")
+    return address
 
 
 def _probe(address: str, timeout: float) -> None:
@@ -331,42 +343,43 @@ def _probe(address: str, timeout: float) -> None:
         return
     try:
         asyncio.run(asyncio.wait_for(attempt(), timeout + 1.0))
-    except Exception as exc:  # refused, timed out, not a dask scheduler ...
+    except OSError as exc:  # refused, unroutable, timed out, closed during the handshake
         raise PtrmgeoError(
             f"cannot reach the Dask scheduler at {address} within {timeout:g} s: "
-            f"{exc or type(exc).__name__}"
+            f"{str(exc) or type(exc).__name__}"
+        ) from exc
+    except Exception as exc:  # something answered, but not in Dask's protocol
+        raise PtrmgeoError(
+            f"{address} answered, but not as a Dask scheduler "
+            f"({type(exc).__name__}: {str(exc)[:200]}); check the host and port"
         ) from exc
 
 
 def _connect(o: ClusterOptions) -> Any:
+    """A Client on the scheduler at ``o.scheduler`` (an address or a scheduler file)."""
     from distributed import Client
+    from distributed.comm import parse_address
 
-    address = str(o.scheduler)
-    maybe_file = Path(address).expanduser()
-    if address.endswith(".json") or maybe_file.is_file():
-        _check_scheduler_file(maybe_file)
-        try:
-            return Client(scheduler_file=str(maybe_file), timeout=o.connect_timeout)
-        except (OSError, ValueError, TimeoutError) as exc:
-            raise PtrmgeoError(
-                f"{maybe_file}: cannot reach the Dask scheduler named in this scheduler file "
-                f"within {o.connect_timeout:g} s: {exc}"
-            ) from exc
-    if "://" not in address:
-        address = f"tcp://{address}"
+    given = str(o.scheduler)
+    as_file = Path(given).expanduser()
+    source = ""
+    if given.endswith(".json") or as_file.is_file():
+        address, source = _address_in_scheduler_file(as_file), f"{as_file}: "
+    else:
+        address = given if "://" in given else f"tcp://{given}"
     try:
-        from distributed.comm import parse_address
-
         parse_address(address)
     except ValueError as exc:
-        raise ParameterError(f"--scheduler {o.scheduler!r} is not a scheduler address: {exc}") \
-            from exc
-    _probe(address, o.connect_timeout)
+        raise ParameterError(f"{source}{given!r} is not a scheduler address: {exc}") from exc
     try:
+        _probe(address, o.connect_timeout)
         return Client(address, timeout=o.connect_timeout)
-    except (OSError, ValueError, TimeoutError) as exc:
+    except PtrmgeoError as exc:
+        raise PtrmgeoError(f"{source}{exc}") from exc
+    except (OSError, ValueError) as exc:
         raise PtrmgeoError(
-            f"cannot reach the Dask scheduler at {address} within {o.connect_timeout:g} s: {exc}"
+            f"{source}cannot reach the Dask scheduler at {address} within "
+            f"{o.connect_timeout:g} s: {exc}"
         ) from exc
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import logging
 import os
@@ -230,7 +231,9 @@ def test_local_cluster_computes_a_sum(client):
     assert "100% Completed" in out.getvalue()
 
 
-def test_existing_scheduler_address_connects():
+def test_existing_scheduler_by_address_and_by_scheduler_file(tmp_path):
+    import json
+
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
@@ -242,6 +245,39 @@ def test_existing_scheduler_address_connects():
                                                   description="remote", show=False)) == 8
         assert c.status == "closed"
         assert cluster.status.name == "running"  # we close only what we opened
+        scheduler_file = tmp_path / "scheduler.json"
+        scheduler_file.write_text(json.dumps({"type": "Scheduler", "address": address}))
+        with parallel.compute_context(scheduler=str(scheduler_file)) as c:
+            assert c.scheduler.address == address
+
+
+def test_something_that_is_not_a_scheduler_is_named(tmp_path):
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+
+    def answer_http():
+        with contextlib.suppress(OSError):
+            conn, _ = server.accept()
+            conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n" * 8)
+            time.sleep(0.5)
+            conn.close()
+
+    threading.Thread(target=answer_http, daemon=True).start()
+    try:
+        with pytest.raises(PtrmgeoError, match=f"127.0.0.1:{port}"):
+            with parallel.compute_context(scheduler=f"127.0.0.1:{port}", connect_timeout=1):
+                pass  # pragma: no cover
+    finally:
+        server.close()
+    bad = tmp_path / "scheduler.json"
+    bad.write_text("{not json")
+    with pytest.raises(PtrmgeoError, match="not a Dask scheduler file"):
+        with parallel.compute_context(scheduler=str(bad)):
+            pass  # pragma: no cover
 
 
 def test_progress_summary_reports_cells_and_rate(client, caplog):
