@@ -176,10 +176,10 @@ def _sc(shape, cell, seed, relief, p) -> np.ndarray:
 
 
 # --- cost model: seconds per unit of work, measured with benchmarks/synth_bench.py (one core)
-_S_NOISE = 1.5e-8  # per cell and octave
-_S_RIDGED = 4.0e-8  # per cell and octave
+_S_NOISE = 3.0e-8  # per cell and octave
+_S_RIDGED = 6.0e-8  # per cell and octave
 _S_FFT = 1.0e-8  # per cell and log2(cells)
-_S_THERMAL = 1.5e-8  # per cell and iteration
+_S_THERMAL = 2.5e-8  # per cell and iteration
 _S_DROP = 1.0e-8  # per droplet step and brush cell
 
 
