@@ -43,8 +43,8 @@ def test_fraction_columns_accept_paper_grass_and_prefixed_names():
 
 def test_tsne_is_seeded_and_separates_groups():
     df = table()
-    a = tsne_embedding(df, seed=0)
-    b = tsne_embedding(df, seed=0)
+    a = tsne_embedding(df, seed=0, max_iter=300)
+    b = tsne_embedding(df, seed=0, max_iter=300)
     np.testing.assert_array_equal(a[["tsne_x", "tsne_y"]], b[["tsne_x", "tsne_y"]])
     xy = a[["tsne_x", "tsne_y"]].to_numpy()
     d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
@@ -56,7 +56,7 @@ def test_tsne_is_seeded_and_separates_groups():
 
 def test_plots_are_written(tmp_path):
     df = table()
-    emb = tsne_plot(df, tmp_path / "tsne.png")
+    emb = tsne_plot(df, tmp_path / "tsne.png", max_iter=250)
     assert len(emb) == len(df)
     class_distribution_plot(df, tmp_path / "classes.png", by="category")
     for name in ("tsne.png", "classes.png"):

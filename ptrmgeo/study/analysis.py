@@ -48,7 +48,7 @@ def fractions(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def tsne_embedding(table: pd.DataFrame, *, by: str = "group", seed: int = 0,
-                   perplexity: float | None = None) -> pd.DataFrame:
+                   perplexity: float | None = None, max_iter: int = 1000) -> pd.DataFrame:
     """2-D t-SNE (scikit-learn, seeded, PCA init) of the fraction vectors.
 
     Returns id (if present), ``by`` and tsne_x, tsne_y for each complete row.
@@ -61,7 +61,7 @@ def tsne_embedding(table: pd.DataFrame, *, by: str = "group", seed: int = 0,
         raise ParameterError(f"t-SNE needs at least 5 DEMs with all 10 fractions; have {n}")
     perp = perplexity if perplexity is not None else float(min(30.0, (n - 1) / 3))
     emb = TSNE(n_components=2, perplexity=perp, random_state=seed, init="pca",
-               learning_rate="auto").fit_transform(f.to_numpy())
+               learning_rate="auto", max_iter=max(250, max_iter)).fit_transform(f.to_numpy())
     out = table.loc[f.index, [c for c in ("id", by, "category") if c in table.columns]].copy()
     out["tsne_x"], out["tsne_y"] = emb[:, 0], emb[:, 1]
     return out.reset_index(drop=True)
@@ -76,12 +76,12 @@ def _plt():
     return plt
 
 
-def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed: int = 0
-              ) -> pd.DataFrame:
+def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed: int = 0,
+              max_iter: int = 1000) -> pd.DataFrame:
     """Scatter of the t-SNE embedding coloured by ``by``; saved as PNG; returns the embedding."""
     if by not in table.columns:
         raise ParameterError(f"grouping column {by!r} not in the table")
-    emb = tsne_embedding(table, by=by, seed=seed)
+    emb = tsne_embedding(table, by=by, seed=seed, max_iter=max_iter)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 5), dpi=120)
     for i, (g, grp) in enumerate(emb.groupby(by)):
