@@ -60,6 +60,8 @@ def _open(dem_or_forms: Any) -> xr.DataArray:
     if isinstance(dem_or_forms, xr.DataArray):
         return dem_or_forms
     if isinstance(dem_or_forms, str | Path):
+        if is_forms_file(dem_or_forms):
+            return open_forms(dem_or_forms)
         from ptrmgeo.io.dem import open_dem
 
         return open_dem(str(dem_or_forms))
@@ -103,11 +105,12 @@ def ptrm(
     """PTRM of one DEM or forms raster.
 
     ``dem_or_forms``: a float DEM DataArray (or a DEM path), or an integer forms raster
-    (codes 1..10, 0 = NULL; used as is).  A DEM is resampled to ``target_res`` metres
-    (default: the model's calibrated resolution) with :func:`prepare_dem` unless
-    ``resample=False``; ``sea_level`` masks cells <= that height first.  Forms are
-    computed at the model's geomorphon parameters; keyword arguments (``search``,
-    ``skip``, ``flat``, ``dist``, ...) override them (with a logged warning).
+    (codes 1..10, 0 = NULL; used as is; a path to a uint8 GeoTIFF is read as forms).
+    A DEM is resampled to ``target_res`` metres (default: the model's calibrated
+    resolution) with :func:`prepare_dem` unless ``resample=False``; ``sea_level``
+    masks cells <= that height first.  Forms are computed at the model's geomorphon
+    parameters; keyword arguments (``search``, ``skip``, ``flat``, ``dist``, ...)
+    override them (with a logged warning).
     """
     mdl = PTRMModel.load(model)
     arr = _open(dem_or_forms)

@@ -190,6 +190,7 @@ class PTRMModel:
         if not (math.isfinite(self.scale) and self.scale != 0):
             raise ParameterError(f"model {self.name!r}: scale must be finite and non-zero")
         self.coefficients = {k: float(v) for k, v in self.coefficients.items()}
+        self.geomorphon = {**DEFAULT_GEOMORPHON, **self.geomorphon}
         self.intercept = float(self.intercept)
         self.provenance.setdefault("created", datetime.now(UTC).isoformat(timespec="seconds"))
 

@@ -1,0 +1,99 @@
+"""Sliding-window PTRM maps: brute force equality, chunk invariance, lengths, nodata rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rioxarray  # noqa: F401
+import xarray as xr
+from affine import Affine
+
+from ptrmgeo.errors import ParameterError
+from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
+from ptrmgeo.ptrm.model import Normalization, PTRMModel
+from ptrmgeo.ptrm.window import parse_length, ptrm_map, window_class_counts
+
+
+def _forms(values, res=200.0) -> xr.DataArray:
+    ny, nx = values.shape
+    x0, y0 = 300000.0, 4000000.0
+    f = xr.DataArray(values.astype(np.uint8), dims=("y", "x"),
+                     coords={"y": y0 - res * (np.arange(ny) + 0.5),
+                             "x": x0 + res * (np.arange(nx) + 0.5)}, name="forms")
+    return f.rio.write_crs("EPSG:32611").rio.write_transform(Affine(res, 0, x0, 0, -res, y0))
+
+
+def _brute(forms: np.ndarray, w: int, s: int) -> np.ndarray:
+    """Window of output (i, j): w cells centred on the step block's centre, floor-aligned."""
+    ny, nx = forms.shape
+    out = np.zeros((10, -(-ny // s), -(-nx // s)), dtype=np.int64)
+    for i in range(out.shape[1]):
+        for j in range(out.shape[2]):
+            r0 = int(np.floor(i * s + s / 2 - w / 2))
+            c0 = int(np.floor(j * s + s / 2 - w / 2))
+            for r in range(max(r0, 0), min(r0 + w, ny)):
+                for c in range(max(c0, 0), min(c0 + w, nx)):
+                    if forms[r, c]:
+                        out[forms[r, c] - 1, i, j] += 1
+    return out
+
+
+MODEL = PTRMModel(
+    "test", Normalization(kind="minmax", lo={n: 0.0 for n in PAPER_ORDER},
+                          hi={n: 0.6 for n in PAPER_ORDER}),
+    -1.0, {n: 0.3 * (i + 1) for i, n in enumerate(PAPER_ORDER)}, scale=2.0,
+)
+
+
+@pytest.mark.parametrize("w,s", [(7, 3), (8, 3), (4, 6), (1, 1), (25, 4)])
+def test_counts_equal_brute_force(rng, w, s):
+    values = rng.integers(0, 11, size=(37, 29))
+    got = window_class_counts(_forms(values), window=w, step=s)
+    np.testing.assert_array_equal(got.values, _brute(values, w, s))
+
+
+def test_map_equals_per_window_score_and_keeps_crs(rng):
+    values = rng.integers(0, 11, size=(40, 50))
+    values[:15, :15] = 0  # a nodata corner
+    result = ptrm_map(_forms(values), window=9, step=5, model=MODEL, min_valid=0.6)
+    counts = _brute(values, 9, 5)
+    assert result.shape == counts.shape[1:]
+    for i in range(counts.shape[1]):
+        for j in range(counts.shape[2]):
+            c = counts[:, i, j]
+            valid = c.sum()
+            if valid < 0.6 * 81:
+                assert np.isnan(result.values[i, j])
+                continue
+            frac = {n: c[code - 1] / valid for n, code in zip(PAPER_ORDER, PAPER_ORDER_CODES,
+                                                              strict=True)}
+            assert result.values[i, j] == pytest.approx(MODEL.score(frac), abs=1e-6)
+    assert np.isnan(result.values[0, 0]) and np.isfinite(result.values[4, 5])
+    assert result.rio.crs.to_epsg() == 32611
+    assert result.rio.resolution() == pytest.approx((1000.0, -1000.0))
+    assert float(result.x[0]) == pytest.approx(300000.0 + 500.0)
+
+
+def test_dask_map_is_lazy_and_identical_for_any_chunking(rng):
+    values = rng.integers(0, 11, size=(90, 70))
+    forms = _forms(values)
+    eager = ptrm_map(forms, window=21, step=4, model=MODEL)
+    for chunks in ((16, 16), (45, 70), (7, 33)):
+        lazy = ptrm_map(forms.chunk({"y": chunks[0], "x": chunks[1]}), window=21, step=4,
+                        model=MODEL)
+        assert hasattr(lazy.data, "dask")
+        np.testing.assert_array_equal(lazy.values, eager.values)
+
+
+def test_lengths_in_metres_and_cells():
+    assert parse_length("100km") == (100000.0, "m")
+    assert parse_length("5000m") == (5000.0, "m")
+    assert parse_length(25) == (25.0, "cells")
+    assert parse_length("25") == (25.0, "cells")
+    with pytest.raises(ParameterError):
+        parse_length("ten km")
+    forms = _forms(np.full((60, 60), 6))
+    counts = window_class_counts(forms, window="2km", step="1000m")
+    assert counts.attrs["window_cells"] == "10 x 10" and counts.attrs["step_cells"] == "5 x 5"
+    with pytest.raises(ParameterError, match="min_valid"):
+        ptrm_map(forms, window=5, step=5, model=MODEL, min_valid=1.5)
