@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import logging
 import os
 import sys
@@ -47,6 +48,8 @@ DEFAULT_CONNECT_TIMEOUT: float = 5.0
 PLACEHOLDER_ADDRESS = "tcp://<insert-scheduler-address-here>:8786"
 #: local progress bars appear only for computations longer than this (seconds)
 PROGRESS_MINIMUM_S: float = 0.5
+#: when progress goes to a file (a batch job's log), one line at most this often (seconds)
+PROGRESS_FILE_EVERY_S: float = 10.0
 
 
 # --------------------------------------------------------------------------- options
@@ -605,10 +608,15 @@ def _distributed_client_for(objs: list[Any]) -> Any:
 
 def _infer_cells(obj: Any) -> int | None:
     """Cells of one raster (last two dims of a DataArray or dask array); None if not one."""
-    shape = getattr(obj, "shape", None)
-    if shape is None or len(shape) < 2:
+    from dask.delayed import Delayed
+
+    shape = None if isinstance(obj, Delayed) else getattr(obj, "shape", None)
+    if not isinstance(shape, tuple) or len(shape) < 2:
         return None
-    return int(shape[-2] * shape[-1])
+    try:
+        return int(shape[-2] * shape[-1])
+    except (TypeError, ValueError):  # unknown (NaN) chunk sizes
+        return None
 
 
 def run_with_progress(obj: Any, *, description: str, client: Any = None, show: bool = True,
@@ -651,11 +659,52 @@ def run_with_progress(obj: Any, *, description: str, client: Any = None, show: b
     return objs[0]
 
 
+def _bar_stream(out: IO[str]) -> IO[str]:
+    """``out`` itself on a terminal; else a :class:`_LogLines` writer over it."""
+    try:
+        tty = out.isatty()
+    except (AttributeError, ValueError):
+        tty = False
+    return out if tty else _LogLines(out, PROGRESS_FILE_EVERY_S)
+
+
+class _LogLines(io.TextIOBase):
+    """Turns a redrawn ``\\r`` progress bar into a line every ``every`` seconds.
+
+    A batch job's log otherwise gains a redraw ten times a second. The first state, the
+    100 % state and one state per ``every`` seconds are written, each on its own line.
+    """
+
+    def __init__(self, out: IO[str], every: float) -> None:
+        self.out, self.every = out, every
+        self.last: float | None = None
+        self.finished = False
+
+    def write(self, text: str) -> int:
+        line = text.replace("\x1b[2K", "").replace("\r", "").strip()
+        if not line or self.finished:
+            return len(text)
+        now = time.monotonic()
+        final = "100%" in line
+        if final or self.last is None or now - self.last >= self.every:
+            self.out.write(line + "\n")
+            self.out.flush()
+            self.last, self.finished = now, final
+        return len(text)
+
+    def flush(self) -> None:
+        self.out.flush()
+
+    def writable(self) -> bool:
+        return True
+
+
 def _run_local(todo: list[Any], *, persist: bool, show: bool, out: IO[str]) -> list[Any]:
     import dask
     from dask.diagnostics import ProgressBar
 
-    bar = ProgressBar(out=out, minimum=PROGRESS_MINIMUM_S) if show else contextlib.nullcontext()
+    bar = ProgressBar(out=_bar_stream(out), minimum=PROGRESS_MINIMUM_S) if show \
+        else contextlib.nullcontext()
     with bar:
         return list(dask.persist(*todo) if persist else dask.compute(*todo))
 
@@ -669,7 +718,7 @@ def _run_distributed(client: Any, todo: list[Any], *, persist: bool, show: bool,
     else:
         handles = client.compute(todo)
     if show:
-        with contextlib.redirect_stdout(out):
+        with contextlib.redirect_stdout(_bar_stream(out)):
             progress(handles, notebook=False)
     if persist:
         wait(handles)

@@ -365,6 +365,18 @@ def test_cluster_none_uses_dasks_threaded_scheduler(caplog, monkeypatch):
     assert any("local: computed 10,000 cells" in r.getMessage() for r in caplog.records)
 
 
+def test_progress_into_a_log_file_is_a_few_whole_lines(monkeypatch, tmp_path):
+    monkeypatch.setattr(parallel, "PROGRESS_MINIMUM_S", 0.0)
+    slow = dask.delayed(time.sleep)(0.6)
+    log_path = tmp_path / "job.log"
+    with dask.config.set(scheduler="threads"), open(log_path, "w") as log_file:
+        parallel.run_with_progress(slow, description="slow", stream=log_file)
+    lines = log_path.read_text().splitlines()
+    assert 1 <= len(lines) <= 3, lines  # not one redraw per 0.1 s
+    assert "\r" not in log_path.read_text()
+    assert "100% Completed" in lines[-1]
+
+
 def test_non_dask_input_passes_through():
     arr = np.arange(6).reshape(2, 3)
     assert parallel.run_with_progress(arr, description="eager", show=False) is arr
