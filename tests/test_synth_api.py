@@ -123,3 +123,11 @@ def test_hours_long_runs_refused_with_estimate(caplog):
     with caplog.at_level(logging.WARNING):
         with pytest.raises(ParameterError):
             synth("ST", size=4096, iterations=100000, max_seconds=10.0)
+
+
+def test_public_name_callable_repeatedly():
+    import ptrmgeo
+
+    first = ptrmgeo.synth("SP", size=32, seed=2)
+    second = ptrmgeo.synth("SP", size=32, seed=2)  # after the subpackage has been imported
+    assert first.values.tobytes() == second.values.tobytes()

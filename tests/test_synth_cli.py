@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,6 +60,17 @@ def test_synth_set_writes_catalog_score_can_read(tmp_path):
     with rasterio.open(out / rows[4]["path"]) as a, \
             rasterio.open(tmp_path / "again" / rows[4]["path"]) as b:
         assert a.read().tobytes() == b.read().tobytes()
+
+
+def test_synth_set_catalog_reads_with_project_reader(tmp_path):
+    catalog = pytest.importorskip("ptrmgeo.io.catalog")
+    out = tmp_path / "set"
+    assert main(["synth-set", str(out), "--per-category", "1", "--size", "32",
+                 "--kinds", "SR,SC"]) == 0
+    items = catalog.read_csv_catalog(out / "catalog.csv")
+    assert [(i.id, i.group, i.category) for i in items] == [
+        ("SR_000", "synthetic", "SR"), ("SC_000", "synthetic", "SC")]
+    assert all(Path(i.path).is_file() for i in items)
 
 
 def test_synth_set_rejects_unknown_kind(tmp_path, capsys):

@@ -1,0 +1,139 @@
+"""PTRM of synthetic terrains (six procedural categories) versus the bundled real DEMs.
+
+    python examples/synthetic_vs_real.py [--per-category 3] [--size 512] [--seed 0]
+                                         [--out examples/output]
+
+Generates ``--per-category`` DEMs of each synthetic category (SP SR SM ST SF SC) with
+:func:`ptrmgeo.synth`, scores them and the real DEMs of ``catalogs/dems`` with
+:func:`ptrmgeo.ptrm.api.ptrm` (model "paper-eq1"; real DEMs are resampled to 200 m by
+ptrm), and writes ``synthetic_vs_real.csv`` and ``synthetic_vs_real.png`` (PTRM per
+category, real vs synthetic).  Real categories come from MANIFEST.csv's terrain guess
+(glacial → RG, fluvial → RF, coastal → RC; others are skipped).  Sea is excluded from
+the geomorphon histogram: cells at or below 0 m for real coastal DEMs and below the
+generator's sea level for SC.  The paper's claim to compare against: every real category
+scores above every synthetic one (its normalization is unpublished, see spec §3, §11).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ptrmgeo.errors import PtrmgeoError  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+DEMS = REPO / "catalogs" / "dems"
+SYNTH = ("SR", "SC", "SF", "SM", "SP", "ST")  # paper order, least to most realistic
+REAL = ("RC", "RF", "RG")
+_GUESS = (("coastal", "RC"), ("glacial", "RG"), ("fluvial", "RF"))
+log = logging.getLogger("synthetic_vs_real")
+
+
+def real_items() -> list[tuple[str, Path, str]]:
+    """(id, path, category) of the bundled real DEMs with a usable category guess."""
+    out = []
+    with open(DEMS / "MANIFEST.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            guess = row["terrain_type_guess"].lower()
+            cat = next((c for word, c in _GUESS if guess.startswith(word)), None)
+            if cat:
+                out.append((Path(row["file"]).name.split(".")[0], DEMS / row["file"], cat))
+    return out
+
+
+def score_all(per_category: int, size: int, seed: int) -> list[dict]:
+    """PTRM rows (id, group, category, ptrm, seconds) for synthetic and real DEMs."""
+    from ptrmgeo.io.dem import open_dem
+    from ptrmgeo.ptrm.api import ptrm
+    from ptrmgeo.synth import synth
+    from ptrmgeo.synth.rng import derive_seed
+
+    rows = []
+    for ci, kind in enumerate(SYNTH):
+        for i in range(per_category):
+            t0 = time.perf_counter()
+            dem = synth(kind, size=size, seed=derive_seed(seed, ci, i))
+            sea = json.loads(dem.attrs["params"]).get("sea_level_m")
+            res = ptrm(dem, model="paper-eq1", sea_level=sea)
+            rows.append({"id": f"{kind}_{i:03d}", "group": "synthetic", "category": kind,
+                         "ptrm": res.score, "seconds": time.perf_counter() - t0})
+            log.info("%s_%03d: PTRM %.3f", kind, i, res.score)
+    for ident, path, cat in real_items():
+        t0 = time.perf_counter()
+        try:
+            res = ptrm(open_dem(str(path)), model="paper-eq1",
+                       sea_level=0.0 if cat == "RC" else None)
+        except PtrmgeoError as exc:  # e.g. too small once resampled to 200 m
+            log.warning("skipped %s: %s", ident, exc)
+            continue
+        rows.append({"id": ident, "group": "real", "category": cat, "ptrm": res.score,
+                     "seconds": time.perf_counter() - t0})
+        log.info("%s (%s): PTRM %.3f", ident, cat, res.score)
+    return rows
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    """Strip plot + category means of PTRM, synthetic (paper order) then real."""
+    cats = [c for c in (*SYNTH, *REAL) if any(r["category"] == c for r in rows)]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    rng = np.random.default_rng(0)  # jitter only
+    for x, cat in enumerate(cats):
+        vals = np.array([r["ptrm"] for r in rows if r["category"] == cat])
+        real = cat in REAL
+        colour = "tab:green" if real else "tab:orange"
+        ax.scatter(x + rng.uniform(-0.12, 0.12, vals.size), vals, s=22, color=colour,
+                   alpha=0.8, label=("real" if real else "synthetic"))
+        ax.hlines(vals.mean(), x - 0.3, x + 0.3, color="k", lw=1.5)
+    handles, labels = ax.get_legend_handles_labels()
+    uniq = dict(zip(labels, handles, strict=False))
+    ax.legend(uniq.values(), uniq.keys(), loc="best")
+    ax.set_xticks(range(len(cats)), cats)
+    ax.set_ylabel("PTRM (paper eq. 1)")
+    ax.set_title("PTRM per category: synthetic generators vs bundled real DEMs\n"
+                 "(bars: category mean; sea excluded)", fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--per-category", type=int, default=3)
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=REPO / "examples" / "output")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    rows = score_all(args.per_category, args.size, args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with open(args.out / "synthetic_vs_real.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["id", "group", "category", "ptrm", "seconds"])
+        w.writeheader()
+        w.writerows(rows)
+    plot(rows, args.out / "synthetic_vs_real.png")
+    print(f"{'category':<9} {'n':>3} {'mean PTRM':>10}")
+    for cat in (*SYNTH, *REAL):
+        vals = [r["ptrm"] for r in rows if r["category"] == cat]
+        if vals:
+            print(f"{cat:<9} {len(vals):>3} {np.mean(vals):>10.3f}")
+    real = [r["ptrm"] for r in rows if r["group"] == "real"]
+    synth_means = [np.mean([r["ptrm"] for r in rows if r["category"] == c]) for c in SYNTH]
+    if real:
+        print(f"lowest real PTRM {min(real):.3f} vs highest synthetic category mean "
+              f"{max(synth_means):.3f}")
+    print(f"wrote {args.out / 'synthetic_vs_real.csv'} and {args.out / 'synthetic_vs_real.png'}")
+
+
+if __name__ == "__main__":
+    main()
