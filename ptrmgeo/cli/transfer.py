@@ -52,6 +52,8 @@ def register(subparsers: Any) -> None:
     t.add_argument("--cell-size", type=float, default=200.0, metavar="M",
                    help="resample DEMs to this cell size in metres (default 200; 0 = native)")
     t.add_argument("--no-augment", action="store_true", help="no random rotations/flips")
+    t.add_argument("--threads", type=int, default=None,
+                   help="CPU threads for torch (default: torch's choice)")
     t.set_defaults(func=_train)
 
     a = sub.add_parser("apply", help="translate a DEM with a trained CycleGAN",
@@ -73,13 +75,28 @@ def register(subparsers: Any) -> None:
                    help="tile size in cells (default: max(training size, 256))")
     a.add_argument("--overlap", type=int, default=None,
                    help="tile overlap in cells (default: a quarter of the tile)")
+    a.add_argument("--resample", action="store_true",
+                   help="first resample the DEM to the model's training cell size (200 m); "
+                        "the output is then on that grid instead of the input's")
+    a.add_argument("--threads", type=int, default=None,
+                   help="CPU threads for torch (default: torch's choice)")
     a.set_defaults(func=_apply)
 
 
-def _train(args: argparse.Namespace) -> int:
+def _torch(args: argparse.Namespace) -> None:
+    """Import torch (clear error if absent) and apply --threads."""
+    from ptrmgeo.errors import ParameterError
     from ptrmgeo.transfer import require_torch
 
-    require_torch()
+    torch = require_torch()
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ParameterError(f"--threads must be >= 1, got {args.threads}")
+        torch.set_num_threads(args.threads)
+
+
+def _train(args: argparse.Namespace) -> int:
+    _torch(args)
     from ptrmgeo.transfer.model import ModelConfig
     from ptrmgeo.transfer.train import TrainConfig, device_name, train
 
@@ -105,13 +122,12 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _apply(args: argparse.Namespace) -> int:
-    from ptrmgeo.transfer import require_torch
-
-    require_torch()
+    _torch(args)
     from ptrmgeo.transfer.apply import DIRECTIONS, translate_file
 
     dem, out, ckpt = translate_file(args.ckpt, args.dem, args.out, args.direction,
-                                    device=args.device, tile=args.tile, overlap=args.overlap)
+                                    device=args.device, tile=args.tile, overlap=args.overlap,
+                                    resample=args.resample)
     print(f"wrote {args.out} ({out.shape[0]}×{out.shape[1]} cells, {DIRECTIONS[args.direction]}, "
           f"checkpoint epoch {ckpt['epoch']})")
     if args.report:

@@ -6,7 +6,8 @@ set back to NaN afterwards, and DEMs larger than the tile are processed as overl
 tiles blended with feathered (linear-ramp) weights, so no seams appear at tile edges.
 Heights are restored to the input's range; the output keeps the input's grid and CRS.
 The model was trained at its checkpoint's cell size (``cell_m``, usually 200 m); a DEM at a
-very different cell size is translated anyway, with a warning.
+very different cell size is translated anyway, with a warning, unless ``resample`` asks to
+bring it to that cell size first (the output is then on the resampled grid).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import torch
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
-from ptrmgeo.transfer.data import cell_size_m, denormalize, load_dem
+from ptrmgeo.transfer.data import cell_size_m, denormalize, load_dem, prepare_dem
 from ptrmgeo.transfer.model import CycleGAN
 from ptrmgeo.transfer.train import load_checkpoint, model_from_checkpoint, select_device
 
@@ -125,7 +126,7 @@ def translate(dem: xr.DataArray, model: CycleGAN, direction: str, *, tile: int =
         ratio = max(cx, cy) / train_cell_m
         if not 0.5 <= ratio <= 2.0:
             log.warning("%s: cell size %.0f m is far from the %.0f m the model was trained at; "
-                        "resample the DEM first for meaningful results", src, max(cx, cy),
+                        "resample it first (ptrmgeo transfer apply --resample)", src, max(cx, cy),
                         train_cell_m)
     lo, hi = float(values[~mask].min()), float(values[~mask].max())
     span = hi - lo
@@ -146,12 +147,14 @@ def translate(dem: xr.DataArray, model: CycleGAN, direction: str, *, tile: int =
 
 def translate_file(ckpt: str | Path, dem_path: str | Path, out_path: str | Path,
                    direction: str, *, device: str = "auto", tile: int | None = None,
-                   overlap: int | None = None, batch: int = 4
+                   overlap: int | None = None, batch: int = 4, resample: bool = False
                    ) -> tuple[xr.DataArray, xr.DataArray, dict[str, Any]]:
     """Load a checkpoint and a DEM, translate, write ``out_path`` (GeoTIFF).
 
     Returns (input DEM, translated DEM, checkpoint dict).  ``tile`` defaults to the larger of
-    the training tile size and 256.
+    the training tile size and 256.  With ``resample`` the DEM is first brought to the
+    checkpoint's training cell size (as for training), and the output is on that grid;
+    the returned input DEM is then the resampled one.
     """
     dev = select_device(device)
     loaded = load_checkpoint(ckpt, map_location=dev)
@@ -159,6 +162,9 @@ def translate_file(ckpt: str | Path, dem_path: str | Path, out_path: str | Path,
     cfg = loaded["train_config"]
     dem = load_dem(dem_path)
     dem.attrs.setdefault("source", str(dem_path))
+    if resample and cfg.get("cell_m"):
+        dem = prepare_dem(dem, float(cfg["cell_m"]))
+        dem.attrs.setdefault("source", str(dem_path))
     tile = tile or max(int(cfg["size"]), 256)
     out = translate(dem, model, direction, tile=tile, overlap=overlap, batch=batch, device=dev,
                     train_cell_m=cfg.get("cell_m"))
