@@ -167,6 +167,12 @@ def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | P
     ax.set_xticks(range(1, len(order) + 1), order)
     for patch, role in zip(bp["boxes"], summary["role"], strict=True):
         patch.set_facecolor(palette.get(str(role), "#aaaaaa"))
+    from matplotlib.patches import Patch
+
+    present = [r for r in palette if r in set(summary["role"].astype(str))]
+    if present:
+        ax.legend(handles=[Patch(facecolor=palette[r], label=r) for r in present],
+                  title="role", fontsize=8, loc="best")
     ax.set_ylabel(column)
     ax.set_xlabel("category (sorted by mean)")
     ax.set_title(f"Perception {column} per category")
