@@ -520,39 +520,77 @@ def _performance_report(filename: str) -> contextlib.AbstractContextManager[Any]
 
 
 def warm_workers(client: Any, fn: Callable[..., Any], *args: Any,
-                 future_workers: bool = True) -> dict[str, Any]:
-    """Run ``fn(*args)`` once on every worker (e.g. to compile numba kernels there).
+                 future_workers: bool = True, **kwargs: Any) -> dict[str, Any]:
+    """Run ``fn(*args, **kwargs)`` once on every worker (e.g. to compile numba kernels).
 
     Returns ``{worker address: result}`` (``{"local": result}`` when ``client`` is None,
     for the threaded scheduler, where one run warms the whole process). With
     ``future_workers`` the same call is also registered as a worker plugin, so workers
     that join later (batch jobs still queued) warm up before they take work.
     """
+    import functools
+
     started = time.perf_counter()
+    call = functools.partial(fn, *args, **kwargs)
     if client is None:
-        results = {"local": fn(*args)}
+        results = {"local": call()}
     else:
-        results = client.run(fn, *args)
+        results = client.run(call)
         if future_workers:
-            client.register_plugin(_warmup_plugin(fn, args),
-                                   name=f"ptrmgeo-warmup-{getattr(fn, '__name__', 'fn')}")
+            from dask.base import tokenize
+
+            name = getattr(fn, "__qualname__", "fn")
+            client.register_plugin(_warmup_plugin(call),
+                                   name=f"ptrmgeo-warmup-{name}-{tokenize(args, kwargs)}")
     log.info("warmed %d worker(s) with %s in %.2f s", len(results),
              getattr(fn, "__name__", repr(fn)), time.perf_counter() - started)
     return results
 
 
-def _warmup_plugin(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
-    """A WorkerPlugin that calls ``fn(*args)`` when a worker starts."""
+def warm_geomorphons(**params: Any) -> float:
+    """Compile the geomorphon kernels in this process; returns the seconds it took.
+
+    Computes :func:`ptrmgeo.geomorphons` (numpy path) on a small synthetic DEM in a
+    projected CRS, with ``params`` (its keyword options; the grid grows to fit ``search``).
+    Meant for :func:`warm_workers`: ``warm_workers(client, warm_geomorphons, search=10)``.
+    """
+    import math
+
+    import numpy as np
+    import rioxarray  # noqa: F401  (registers .rio)
+    import xarray as xr
+
+    from ptrmgeo import geomorphons
+
+    cell = 30.0  # m
+    search = float(params.get("search", 3))
+    reach = search if params.get("units", "cells") == "cells" else search / cell
+    n = max(24, 2 * math.ceil(reach) + 9)
+    i = np.arange(n, dtype="float64")
+    z = (40.0 * np.add.outer(np.sin(i / 3.0), np.cos(i / 4.0)) + 5.0 * np.add.outer(i, i % 3))
+    dem = xr.DataArray(
+        z.astype("float32"), dims=("y", "x"), name="elevation",
+        coords={"y": (n - 1 - i) * cell + cell / 2, "x": i * cell + cell / 2},
+    ).rio.write_crs("EPSG:32633")
+    started = time.perf_counter()
+    result = geomorphons(dem, **params)
+    if hasattr(result, "values"):
+        result.values  # noqa: B018  (make sure nothing stays lazy)
+    return time.perf_counter() - started
+
+
+def _warmup_plugin(call: Callable[[], Any]) -> Any:
+    """A WorkerPlugin that calls ``call()`` when a worker starts."""
     from distributed.diagnostics.plugin import WorkerPlugin
 
     class WarmUp(WorkerPlugin):
         idempotent = True
 
         def __init__(self) -> None:
-            self.fn, self.args = fn, args
+            self.call = call
 
         def setup(self, worker: Any) -> None:
-            self.fn(*self.args)
+            self.call()
 
     return WarmUp()
 
