@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import time
 from typing import Any
 
@@ -43,7 +44,8 @@ def register(subparsers: Any) -> None:
                    help="resample to this many metres per cell (default: the model's, 200)")
     p.add_argument("--no-resample", action="store_true", help="use DEMs at their own resolution")
     p.add_argument("--sea-level", type=float, default=None,
-                   help="treat cells <= this height as nodata (default: no sea masking)")
+                   help="treat cells <= this height as nodata (default: no sea masking; a "
+                        "catalog's sea_level column overrides it per DEM)")
     p.add_argument("--rescore", action="store_true", help="score again DEMs already ok in --out")
     add_geomorphon_options(p)
     p.set_defaults(func=handler)
@@ -56,7 +58,7 @@ def _columns() -> list[str]:
     return [
         "id", "path", "group", "category", "score",
         *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
-        "ptrm", "model", "search", "skip", "flat", "dist", "comparison", "units", "extended",
+        "ptrm", "model", "input", "search", "skip", "flat", "dist", "comparison", "units", "extended",
         "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
         "status", "error", "notes", "seconds",
     ]
@@ -83,14 +85,14 @@ def handler(args: argparse.Namespace) -> int:
         base = {"id": item.id, "path": item.path, "group": item.group,
                 "category": item.category, "score": item.score}
         t0 = time.perf_counter()
+        sea = item.sea_level if math.isfinite(item.sea_level) else args.sea_level
         try:
             res = ptrm(
                 item.path, model=model, resample=not args.no_resample,
-                target_res=args.target_res, sea_level=args.sea_level, **overrides,
+                target_res=args.target_res, sea_level=sea, **overrides,
             )
             row = {**base, **res.to_row(), "status": "ok", "error": ""}
             row.pop("source", None)
-            row.pop("input", None)
             row.pop("prepare", None)
             n_ok += 1
             log.info("%d/%d %s ptrm=%.4f", k, n, item.id, res.score)

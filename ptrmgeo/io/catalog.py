@@ -2,7 +2,8 @@
 
 CSV catalog columns: ``id``, ``path`` (relative to the catalog file, or absolute),
 ``group`` (real | synthetic | transfer), ``category`` (RA RC RF RG RS SP SR SM ST SF
-SC R2S S2R or free text), optional ``score`` (perception score).  STAC: an Item, a
+SC R2S S2R or free text), optional ``score`` (perception score) and ``sea_level``
+(cells <= it are nodata for this DEM; empty = the command's ``--sea-level``).  STAC: an Item, a
 Collection or a Catalog JSON; each item's asset with key or role ``data`` (else its
 first GeoTIFF asset) is the DEM; ``group``/``category``/``score`` come from the
 item's properties (``ptrm:group`` or ``group``, ...).
@@ -27,7 +28,7 @@ from ptrmgeo.errors import InputError, in_file
 log = logging.getLogger(__name__)
 
 REQUIRED_COLUMNS = ("id", "path")
-OPTIONAL_COLUMNS = ("group", "category", "score")
+OPTIONAL_COLUMNS = ("group", "category", "score", "sea_level")
 GROUPS = ("real", "synthetic", "transfer")
 CATEGORIES = ("RA", "RC", "RF", "RG", "RS", "SP", "SR", "SM", "ST", "SF", "SC", "R2S", "S2R")
 
@@ -41,15 +42,16 @@ class CatalogItem:
     group: str = ""
     category: str = ""
     score: float = math.nan  #: perception score, NaN if unknown
+    sea_level: float = math.nan  #: per-DEM sea level, NaN = not set
 
 
-def _float(value: Any, where: str) -> float:
+def _float(value: Any, where: str, what: str = "score") -> float:
     if value is None or (isinstance(value, str) and value.strip() == ""):
         return math.nan
     try:
         return float(value)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{where}: score {value!r} is not a number") from exc
+        raise InputError(f"{where}: {what} {value!r} is not a number") from exc
 
 
 def read_csv_catalog(path: str | Path) -> list[CatalogItem]:
@@ -87,6 +89,7 @@ def read_csv_catalog(path: str | Path) -> list[CatalogItem]:
             continue
         try:
             score = _float(row.get("score"), where)
+            sea = _float(row.get("sea_level"), where, "sea_level")
         except InputError as exc:
             problems.append(f"line {lineno}: {str(exc).split(': ', 2)[-1]}")
             continue
@@ -94,7 +97,7 @@ def read_csv_catalog(path: str | Path) -> list[CatalogItem]:
         if group and group not in GROUPS:
             log.warning("%s: group %r is not one of %s", where, group, GROUPS)
         resolved = rel if "://" in rel or os.path.isabs(rel) else str(base / rel)
-        items.append(CatalogItem(ident, resolved, group, row.get("category", ""), score))
+        items.append(CatalogItem(ident, resolved, group, row.get("category", ""), score, sea))
     if problems:
         raise in_file(path, "bad catalog rows:\n  " + "\n  ".join(problems))
     if not items:
@@ -153,10 +156,13 @@ def read_stac_catalog(path: str | Path) -> list[CatalogItem]:
 
         try:
             score = _float(prop("score"), f"{path}: item {it.id}")
+            sea = _float(prop("sea_level"), f"{path}: item {it.id}", "sea_level")
         except InputError as exc:
             problems.append(str(exc))
             continue
-        items.append(CatalogItem(it.id, href, str(prop("group")), str(prop("category")), score))
+        items.append(
+            CatalogItem(it.id, href, str(prop("group")), str(prop("category")), score, sea)
+        )
     if problems:
         raise in_file(path, "bad STAC items:\n  " + "\n  ".join(problems))
     if not items:

@@ -189,6 +189,12 @@ def fit_ptrm(
         raise InputError(f"too few rows to fit: {n} usable rows for {p} parameters (need >= {p + 2})")  # noqa: E501
     if float(np.ptp(y)) == 0.0:
         raise InputError(f"target {target!r} is constant ({y[0]!r}): nothing to fit")
+    if how[0] != "logratio":
+        full = np.column_stack([np.ones(n), norm.apply(frac)])
+        notes.append(
+            f"the full design [1, G_1..G_10] has rank {np.linalg.matrix_rank(full)} of "
+            f"{full.shape[1]} (fractions sum to 1)"
+        )
     if how[0] == "drop":
         notes.append(
             f"fractions sum to 1, so the ten classes are exactly collinear with the intercept; "

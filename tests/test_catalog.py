@@ -1,0 +1,154 @@
+"""Catalogs (CSV, STAC), results tables, and `ptrmgeo score` batches with failures and resume."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import rasterio
+from rasterio.transform import from_origin
+
+from ptrmgeo.cli import main
+from ptrmgeo.errors import InputError
+from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.io.catalog import ResultsTable, read_catalog, read_results
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _forms_tif(path: Path, seed: int, size: int = 512) -> Path:
+    """A uint8 forms GeoTIFF at 200 m (the calibrated scale), 0 = NULL."""
+    rng = np.random.default_rng(seed)
+    values = rng.choice(np.arange(1, 11), p=rng.dirichlet(np.ones(10)), size=(size, size))
+    with rasterio.open(path, "w", driver="GTiff", width=size, height=size, count=1,
+                       dtype="uint8", crs="EPSG:32633", nodata=0,
+                       transform=from_origin(400000, 5000000, 200, 200)) as dst:
+        dst.write(values.astype(np.uint8), 1)
+    return path
+
+
+def _catalog(tmp_path: Path, rows: list[str], header: str = "id,path,group,category,score"):
+    path = tmp_path / "cat.csv"
+    path.write_text("\n".join([header, *rows]) + "\n")
+    return path
+
+
+def test_csv_catalog_paths_relative_to_the_file(tmp_path):
+    sub = tmp_path / "dems"
+    sub.mkdir()
+    cat = _catalog(tmp_path, ["a,dems/a.tif,real,RG,0.7", "b,/abs/b.tif,synthetic,SR,"])
+    items = read_catalog(cat)
+    assert items[0].path == str(tmp_path / "dems" / "a.tif") and items[0].score == 0.7
+    assert items[1].path == "/abs/b.tif" and math.isnan(items[1].score)
+    assert items[1].group == "synthetic" and items[1].category == "SR"
+
+
+def test_csv_catalog_bad_rows_are_all_reported(tmp_path):
+    cat = _catalog(tmp_path, ["a,x.tif,real,RG,", "a,y.tif,real,RG,", "c,,real,RF,",
+                              "d,z.tif,real,RF,high"])
+    with pytest.raises(InputError) as err:
+        read_catalog(cat)
+    msg = str(err.value)
+    assert "cat.csv" in msg and "line 3: duplicate id 'a' (first on line 2)" in msg
+    assert "line 4: id 'c' has no path" in msg and "line 5" in msg and "'high'" in msg
+    with pytest.raises(InputError, match=r"missing column\(s\) \['path'\]"):
+        read_catalog(_catalog(tmp_path, ["a,real"], header="id,group"))
+
+
+def test_stac_collection_and_item(tmp_path):
+    import pystac
+
+    coll = pystac.Collection("dems", "test DEMs", pystac.Extent(
+        pystac.SpatialExtent([[-180, -90, 180, 90]]), pystac.TemporalExtent([[None, None]])))
+    for i, role in enumerate(("data", None)):
+        item = pystac.Item(f"dem{i}", None, None, pd.Timestamp("2020-01-01").to_pydatetime(),
+                           {"ptrm:group": "real", "ptrm:category": "RF", "ptrm:score": 0.5 + i})
+        key = "data" if role else "elevation"
+        item.add_asset(key, pystac.Asset(f"./dem{i}.tif", media_type=pystac.MediaType.GEOTIFF))
+        coll.add_item(item)
+    coll.normalize_hrefs(str(tmp_path / "stac"))
+    coll.save(pystac.CatalogType.SELF_CONTAINED)
+    items = read_catalog(tmp_path / "stac" / "collection.json")
+    assert [it.id for it in items] == ["dem0", "dem1"]
+    assert items[0].path.endswith("dem0/dem0.tif") and Path(items[0].path).is_absolute()
+    assert items[1].score == 1.5 and items[1].category == "RF"
+    one = read_catalog(tmp_path / "stac" / "dem1" / "dem1.json")
+    assert len(one) == 1 and one[0].id == "dem1"
+
+
+def test_bundled_sample_catalogs_are_valid():
+    items = read_catalog(REPO / "catalogs" / "sample.csv")
+    assert len(items) >= 8 and all(Path(it.path).exists() for it in items)
+    assert {it.group for it in items} == {"real"}
+    assert {"RG", "RF", "RC"} <= {it.category for it in items}
+    stac = read_catalog(REPO / "catalogs" / "stac" / "collection.json")
+    assert len(stac) == 2 and all(Path(it.path).exists() for it in stac)
+
+
+def test_results_table_resume_bookkeeping(tmp_path):
+    for name in ("r.csv", "r.parquet"):
+        path = tmp_path / name
+        t = ResultsTable(path, ["id", "status", "ptrm", "error"])
+        t.append({"id": "a", "status": "ok", "ptrm": 0.5, "error": ""})
+        t.append({"id": "b", "status": "error", "ptrm": np.nan, "error": "boom"})
+        again = ResultsTable(path, ["id", "status", "ptrm", "error"])
+        assert again.done == {"a"}
+        again.append({"id": "b", "status": "ok", "ptrm": 0.25, "error": ""})
+        df = read_results(path)
+        assert list(df["id"]) == ["a", "b"] and list(df["status"]) == ["ok", "ok"]
+        assert df.loc[1, "ptrm"] == 0.25
+    with pytest.raises(InputError, match=r"\.csv or \.parquet"):
+        ResultsTable(tmp_path / "r.xlsx", ["id"])
+
+
+def test_score_batch_failure_rows_and_resume(tmp_path, capsys, caplog):
+    _forms_tif(tmp_path / "f1.tif", 1)
+    _forms_tif(tmp_path / "f2.tif", 2)
+    (tmp_path / "corrupt.tif").write_bytes(b"II*\x00 this is not a GeoTIFF" * 10)
+    cat = _catalog(tmp_path, ["one,f1.tif,real,RF,0.8", "gone,missing.tif,real,RG,0.6",
+                              "bad,corrupt.tif,synthetic,SR,0.1", "two,f2.tif,synthetic,SP,0.3"])
+    out = tmp_path / "scores.csv"
+    caplog.set_level("INFO", logger="ptrmgeo")
+    rc = main(["score", str(cat), "--out", str(out)])
+    assert rc == 1  # some rows failed, the batch went on
+    df = read_results(out)
+    assert list(df["id"]) == ["one", "gone", "bad", "two"]
+    assert list(df["status"]) == ["ok", "error", "error", "ok"]
+    assert "missing.tif" in df.loc[1, "error"] and "corrupt.tif" in df.loc[2, "error"]
+    ok = df[df["status"] == "ok"]
+    fr = ok[[f"frac_{n}" for n in PAPER_ORDER]].to_numpy()
+    np.testing.assert_allclose(fr.sum(axis=1), 1.0)
+    assert ok["ptrm"].notna().all() and ok[[f"G_{n}" for n in PAPER_ORDER]].notna().all().all()
+    assert list(ok["score"]) == [0.8, 0.3] and list(ok["category"]) == ["RF", "SP"]
+    assert (ok["input"] == "forms").all() and (ok["model"] == "paper-eq1").all()
+    assert ok["search"].isna().all()  # forms given: their parameters are unknown
+    assert any("1/4 one ptrm=" in r.getMessage() for r in caplog.records)
+    # rerun: ok rows are skipped, failures retried; fixing a file turns its row ok
+    _forms_tif(tmp_path / "missing.tif", 3)
+    caplog.clear()
+    rc = main(["score", str(cat), "--out", str(out)])
+    df2 = read_results(out)
+    assert list(df2["status"]) == ["ok", "ok", "error", "ok"]
+    assert df2.loc[0, "ptrm"] == df.loc[0, "ptrm"]
+    assert "2 already done" in capsys.readouterr().out
+    assert not any(" one ptrm=" in r.getMessage() for r in caplog.records)
+
+
+def test_score_with_fitted_model_and_parquet(tmp_path):
+    paths = [_forms_tif(tmp_path / f"f{i}.tif", i, size=128) for i in range(20)]
+    rng = np.random.default_rng(0)
+    rows = [f"d{i},{p.name},real,RF,{rng.random():.3f}" for i, p in enumerate(paths)]
+    cat = _catalog(tmp_path, rows)
+    scores = tmp_path / "scores.parquet"
+    main(["-q", "score", str(cat), "--out", str(scores)])
+    model = tmp_path / "m.json"
+    assert main(["fit", str(scores), "--target", "score", "--out", str(model),
+                 "--splits", "0"]) == 0
+    rescored = tmp_path / "rescored.csv"
+    assert main(["-q", "score", str(cat), "--out", str(rescored), "--model", str(model)]) == 0
+    df = read_results(rescored)
+    assert (df["model"] == "m").all() and df["ptrm"].notna().all()
+    assert read_results(scores)["ptrm"].dtype.kind == "f"
