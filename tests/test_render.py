@@ -155,3 +155,13 @@ def test_cli_render_catalog(tmp_path, dems):
     assert Image.open(out / "lux.png").size == (96, 64)
     index = pd.read_csv(out / "stimuli.csv")
     assert list(index["image"]) == ["volcano.png", "lux.png"]
+    assert list(index["status"]) == ["ok", "ok"]
+    # a missing DEM is reported in the index and the exit code, the others still render
+    pd.DataFrame({"id": ["gone", "volcano2"],
+                  "path": ["nowhere.tif", str(dems / "r_volcano_maungawhau.tif")]}).to_csv(
+        cat, index=False)
+    rc = main(["render-catalog", str(cat), str(out), "--size", "96x64", "--supersample", "1"])
+    assert rc == 1
+    index = pd.read_csv(out / "stimuli.csv", keep_default_na=False)
+    assert "not found" in index.loc[0, "status"] and index.loc[1, "status"] == "ok"
+    assert (out / "volcano2.png").exists()

@@ -61,6 +61,7 @@ def _render(args: argparse.Namespace) -> int:
 def _render_catalog(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from ptrmgeo.errors import PtrmgeoError
     from ptrmgeo.study.catalog import read_catalog
     from ptrmgeo.study.render import render_file
 
@@ -68,14 +69,22 @@ def _render_catalog(args: argparse.Namespace) -> int:
     cat = read_catalog(args.catalog)
     outdir = Path(args.outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    images = []
+    images, status = [], []
     for i, row in enumerate(cat.itertuples(index=False), 1):
         png = outdir / f"{row.id}.png"
-        if not (args.skip_existing and png.exists()):
-            render_file(row.path, png, settings)
-        log.info("[%d/%d] %s -> %s", i, len(cat), row.id, png)
-        images.append(png.name)
-    table = cat.drop(columns=["path"]).assign(image=images, dem=cat["path"])
+        try:
+            if not (args.skip_existing and png.exists()):
+                render_file(row.path, png, settings)
+            images.append(png.name)
+            status.append("ok")
+            log.info("[%d/%d] %s -> %s", i, len(cat), row.id, png)
+        except PtrmgeoError as exc:  # one bad DEM must not stop the batch
+            images.append("")
+            status.append(f"error: {exc}")
+            log.error("[%d/%d] %s: %s", i, len(cat), row.id, exc)
+    table = cat.drop(columns=["path"]).assign(image=images, dem=cat["path"], status=status)
     table.to_csv(outdir / "stimuli.csv", index=False)
-    print(f"{len(cat)} stimuli in {outdir} (index: {outdir / 'stimuli.csv'})")
-    return 0
+    n_bad = sum(s != "ok" for s in status)
+    print(f"{len(cat) - n_bad} stimuli in {outdir}, {n_bad} failed "
+          f"(index: {outdir / 'stimuli.csv'})")
+    return 0 if n_bad == 0 else 1

@@ -140,17 +140,17 @@ def _smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
 
 def normals_and_slope(z: np.ndarray, cx: float, cy: float) -> tuple[np.ndarray, ...]:
     """Unit normals (x east, y north, z up) and slope (degrees) of a height array."""
-    zf = z.copy()
-    nan = ~np.isfinite(zf)
-    if nan.any():  # NaN neighbours: use the cell's own height (one-sided difference)
-        fill = np.nanmean(zf) if (~nan).any() else 0.0
-        zf[nan] = fill
+    zf = z
+    nan = ~np.isfinite(z)
+    if nan.any() and (~nan).any():  # voids take their nearest valid height: no false cliffs
+        from scipy.ndimage import distance_transform_edt
+
+        idx = distance_transform_edt(nan, return_distances=False, return_indices=True)
+        zf = z[tuple(idx)]
+    elif nan.all():
+        zf = np.zeros_like(z)
     dzdx = np.gradient(zf, cx, axis=1)
     dzdy = -np.gradient(zf, cy, axis=0)  # rows run south
-    if nan.any():
-        # recompute near voids with the valid side only
-        dzdx = np.where(np.isfinite(dzdx), dzdx, 0.0)
-        dzdy = np.where(np.isfinite(dzdy), dzdy, 0.0)
     norm = np.sqrt(dzdx**2 + dzdy**2 + 1.0)
     nx, ny, nz = -dzdx / norm, -dzdy / norm, 1.0 / norm
     slope = np.degrees(np.arctan(np.hypot(dzdx, dzdy)))
