@@ -382,7 +382,8 @@ def test_report_tables_forms_in_paper_order_and_ptrm_change():
     res = {"before": Side(heights, fb, 0.42), "after": Side(dict(heights, max_m=12.0), fa, 0.61),
            "missing": None, "model": "paper-eq1"}
     text = render_markdown(res, title="T", meta={"input": "a.tif"})
-    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and ") |" in ln]
+    rows = [ln for ln in text.splitlines()
+            if ln.startswith("| ") and ") |" in ln and not ln.startswith("| form")]
     assert [r.split()[1] for r in rows] == list(PAPER_ORDER)
     assert "| valley (valley) | 0.1000 | 0.1500 | +0.0500 |" in text
     assert "| max_m | 10.00 | 12.00 | 2.00 |" in text
