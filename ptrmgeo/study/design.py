@@ -11,6 +11,8 @@ Rules, per pair type A-B of the experiment:
 The pairing of a pair type is a random ``k``-regular bipartite graph built as a circulant
 (A image i meets B image (i + s) mod n for ``k`` distinct random shifts s) over random
 permutations of both sets; everything is driven by one seeded ``numpy`` generator.
+E2 builds its R-S pair type first, so with the same seed its R-S pairs are exactly
+the E1 pairs (reused, as in the paper).
 """
 
 from __future__ import annotations
