@@ -645,9 +645,15 @@ def _distributed_client_for(objs: list[Any]) -> Any:
 
 
 def _infer_cells(obj: Any) -> int | None:
-    """Cells of one raster (last two dims of a DataArray or dask array); None if not one."""
+    """Cells of one raster: y x x of a DataArray/Dataset, else the last two dims of an array.
+
+    None when ``obj`` is not a raster (a reduction, a delayed object, unknown sizes).
+    """
     from dask.delayed import Delayed
 
+    sizes = getattr(obj, "sizes", None)
+    if isinstance(sizes, Mapping) and "y" in sizes and "x" in sizes:
+        return int(sizes["y"]) * int(sizes["x"])
     shape = None if isinstance(obj, Delayed) else getattr(obj, "shape", None)
     if not isinstance(shape, tuple) or len(shape) < 2:
         return None
@@ -666,8 +672,9 @@ def run_with_progress(obj: Any, *, description: str, client: Any = None, show: b
     tuple of them; the result has the same shape (a list for a list). Non-dask objects
     pass through. The bar goes to ``stream`` (default stderr): ``distributed.progress``
     when a distributed client runs the work, ``dask.diagnostics.ProgressBar`` otherwise.
-    ``cells`` (grid cells processed, for Mcells/s) defaults to the last two dims of a
-    single array. Returns the computed (or persisted) object(s).
+    ``cells`` (grid cells processed, for Mcells/s) defaults to y x x of a single
+    DataArray/Dataset (last two dims of a plain array). Returns the computed (or
+    persisted) object(s).
     """
     import dask
 

@@ -302,6 +302,15 @@ def test_progress_with_explicit_cells_and_several_collections(client, caplog):
     assert any("777 cells in" in r.getMessage() for r in caplog.records)
 
 
+def test_dataset_summary_counts_cells_of_the_grid(client, caplog):
+    grid = (("y", "x"), da.ones((30, 70), chunks=10))
+    ds = xr.Dataset({"forms": grid, "intensity": grid})
+    with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+        parallel.run_with_progress(ds, description="outputs", client=client, show=False)
+    assert any(r.getMessage().startswith("outputs: computed 2,100 cells in")
+               for r in caplog.records)
+
+
 def test_persist_keeps_a_dask_collection(client):
     x = da.ones((100, 100), chunks=50)
     kept = parallel.run_with_progress(x + 1, description="persist", client=client,
