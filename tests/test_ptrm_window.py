@@ -97,3 +97,27 @@ def test_lengths_in_metres_and_cells():
     assert counts.attrs["window_cells"] == "10 x 10" and counts.attrs["step_cells"] == "5 x 5"
     with pytest.raises(ParameterError, match="min_valid"):
         ptrm_map(forms, window=5, step=5, model=MODEL, min_valid=1.5)
+
+
+def test_map_cli_zarr_chunked_equals_tif(tmp_path, rng):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    from ptrmgeo.cli import main
+
+    tif = tmp_path / "forms.tif"
+    values = rng.integers(0, 11, size=(130, 110)).astype(np.uint8)
+    with rasterio.open(tif, "w", driver="GTiff", width=110, height=130, count=1, dtype="uint8",
+                       crs="EPSG:32633", nodata=0, transform=from_origin(0, 26000, 200, 200)) as d:
+        d.write(values, 1)
+    assert main(["-q", "map", str(tif), str(tmp_path / "m.tif"), "--window", "5km",
+                 "--step", "2km"]) == 0
+    assert main(["-q", "map", str(tif), str(tmp_path / "m.zarr"), "--window", "5km",
+                 "--step", "2km", "--chunks", "40"]) == 0
+    with rasterio.open(tmp_path / "m.tif") as src:
+        a = src.read(1)
+        assert src.crs.to_epsg() == 32633 and src.res == (2000.0, 2000.0)
+    b = xr.open_zarr(tmp_path / "m.zarr", consolidated=False)["ptrm"].values
+    np.testing.assert_array_equal(a, b)
+    direct = ptrm_map(_forms(values), window="5km", step="2km", model="paper-eq1")
+    np.testing.assert_allclose(a, direct.values, rtol=0, atol=0)

@@ -1,0 +1,71 @@
+"""ptrm(): forms in, score and fractions out; DEMs through prepare + geomorphons."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import rioxarray  # noqa: F401
+import xarray as xr
+from affine import Affine
+
+from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.ptrm.api import ptrm
+from ptrmgeo.ptrm.model import PTRMModel
+
+HAVE_GEOMORPHONS = importlib.util.find_spec("ptrmgeo.geomorphon.api") is not None
+DEMS = Path(__file__).resolve().parents[1] / "catalogs" / "dems"
+
+
+def _forms(values, res=200.0):
+    ny, nx = values.shape
+    f = xr.DataArray(np.asarray(values, dtype=np.uint8), dims=("y", "x"),
+                     coords={"y": 1e6 - res * (np.arange(ny) + 0.5),
+                             "x": res * (np.arange(nx) + 0.5)})
+    return f.rio.write_crs("EPSG:32633").rio.write_transform(Affine(res, 0, 0, 0, -res, 1e6))
+
+
+def test_ptrm_of_forms_matches_model_on_fractions(rng):
+    values = rng.integers(0, 11, size=(512, 512))
+    res = ptrm(_forms(values), model="paper-eq1")
+    counts = np.bincount(values.ravel(), minlength=11)[1:]
+    assert res.parameters["n_valid"] == counts.sum()
+    assert res.fractions["slope"] == pytest.approx(counts[5] / counts.sum())
+    model = PTRMModel.preset("paper-eq1")
+    assert res.score == pytest.approx(model.score(res.fractions))
+    assert list(res.fractions.index) == list(PAPER_ORDER)
+    row = res.to_row()
+    assert row["ptrm"] == res.score and row["frac_valley"] == res.fractions["valley"]
+    assert res.notes == []  # 512 x 512 at 200 m: the calibrated setting
+
+
+def test_ptrm_warns_in_notes_off_scale_and_rejects_bad_input(rng):
+    res = ptrm(_forms(rng.integers(1, 11, size=(50, 50)), res=30.0))
+    assert any("calibrated at 200 m" in n for n in res.notes)
+    assert any("far from the calibrated" in n for n in res.notes)
+    with pytest.raises(ParameterError, match="sea_level"):
+        ptrm(_forms(np.ones((20, 20))), sea_level=0.0)
+    with pytest.raises(InputError, match="no valid"):
+        ptrm(_forms(np.zeros((20, 20))))
+    with pytest.raises(InputError):
+        ptrm(np.zeros((3, 3)))
+
+
+@pytest.mark.skipif(not HAVE_GEOMORPHONS, reason="ptrmgeo.geomorphons not available yet")
+def test_ptrm_of_a_real_dem_end_to_end():
+    res = ptrm(DEMS / "srtm3_jacksboro_fault_tennessee.tif")
+    assert res.parameters["input"] == "dem" and res.parameters["search"] == 3
+    assert "azimuthal equidistant" in res.parameters["prepare"]
+    assert res.fractions.sum() == pytest.approx(1.0)
+    # same forms -> same fractions as the frozen reference member built from this DEM
+    from ptrmgeo.ptrm.model import load_reference
+
+    member = next(m for m in load_reference()["members"]
+                  if m["id"] == "srtm3_jacksboro_fault_tennessee")
+    np.testing.assert_allclose(res.fractions.to_numpy(),
+                               pd.Series(member["fractions"])[list(PAPER_ORDER)].to_numpy(),
+                               atol=1e-12)
