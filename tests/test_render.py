@@ -137,6 +137,9 @@ def test_cli_render_errors(tmp_path, capsys):
     assert "not found" in capsys.readouterr().err
     assert main(["render", str(tmp_path / "none.tif"), str(tmp_path / "x.png"),
                  "--size", "big"]) == 2
+    assert main(["render", str(tmp_path / "none.tif"), str(tmp_path / "x.png"),
+                 "--low", "0.8", "--high", "0.5"]) == 2
+    assert "low < high" in capsys.readouterr().err
 
 
 def test_cli_render_catalog(tmp_path, dems):

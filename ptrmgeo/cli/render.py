@@ -18,6 +18,12 @@ def _add_settings(p: argparse.ArgumentParser) -> None:
                    help="camera elevation above the horizon, degrees (45)")
     p.add_argument("--supersample", type=int, default=3,
                    help="samples per pixel per axis (default 3 = 9 per pixel)")
+    p.add_argument("--low", type=float, default=0.25,
+                   help="normalised height below which flat ground is sand (default 0.25)")
+    p.add_argument("--high", type=float, default=0.70,
+                   help="normalised height above which ground is stone (default 0.70)")
+    p.add_argument("--steep", type=float, default=35.0,
+                   help="slope in degrees (rendered surface) above which ground is stone (35)")
 
 
 def _settings(args: argparse.Namespace):
@@ -25,7 +31,8 @@ def _settings(args: argparse.Namespace):
 
     w, h = parse_size(args.size)
     s = RenderSettings(width=w, height=h, exaggeration=args.exaggeration, azimuth=args.azimuth,
-                       elevation=args.elevation, supersample=args.supersample)
+                       elevation=args.elevation, supersample=args.supersample, low=args.low,
+                       high=args.high, steep=args.steep)
     s.validate()
     return s
 
