@@ -213,6 +213,22 @@ def test_catalog_errors_name_the_file(tmp_path, dems):
     rel.write_text("id,path,group,category,score\ns,../s.tif,synthetic,SP,0.4\n")
     (item,) = read_catalog(rel)
     assert item.path == (tmp_path / "s.tif").resolve() and item.score == 0.4
+    assert item.sea_level is None
+    rel.write_text("id,path,score\ns,../s.tif,high\n")
+    with pytest.raises(InputError, match="line 2: score 'high'"):
+        read_catalog(rel)
+
+
+def test_sea_level_column_masks_sea_out_of_the_tiles(tmp_path):
+    dem = _write_synthetic(tmp_path / "s.tif", n=64)
+    z = load_dem(dem).values
+    sea = float(np.quantile(z, 0.3))
+    cat = tmp_path / "c.csv"
+    cat.write_text(f"id,path,sea_level\ns,s.tif,{sea}\n")
+    src = build_source(cat, "real", 16)
+    (arr,) = src.arrays
+    assert np.isnan(arr).mean() == pytest.approx(0.3, abs=0.01)
+    assert np.nanmin(arr) > sea
 
 
 def test_tile_size_too_large_is_a_clear_error(tmp_path):
@@ -351,6 +367,8 @@ def test_cli_train_then_apply_writes_a_georeferenced_geotiff(dems, tmp_path, cap
     assert after.shape == before.shape and after.rio.crs == before.rio.crs
     np.testing.assert_allclose(tuple(after.rio.transform()), tuple(before.rio.transform()))
     assert np.isfinite(after.values).all()
+    reread = load_dem(out_tif)  # what `ptrmgeo score` reads
+    assert reread.dtype == np.float32 and reread.shape == before.shape
     text = report.read_text()
     assert "## Heights" in text and "mean_slope_deg" in text
     assert ("**PTRM:** before" in text) or ("Not computed:" in text)

@@ -43,10 +43,22 @@ class CatalogItem:
     group: str = ""
     category: str = ""
     score: float | None = None
+    sea_level: float | None = None  #: cells at or below this height (m) are sea -> nodata
+
+
+def _number(path: Path, line: int, row: dict, key: str) -> float | None:
+    text = (row.get(key) or "").strip()
+    try:
+        return float(text) if text else None
+    except ValueError:
+        raise in_file(path, f"line {line}: {key} {text!r} is not a number") from None
 
 
 def read_catalog(path: str | Path) -> list[CatalogItem]:
-    """Read a CSV catalog (columns id,path,group,category,score; path relative to the CSV)."""
+    """Read a CSV catalog (columns id,path,group,category,score; path relative to the CSV).
+
+    An optional ``sea_level`` column (metres) marks cells at or below it as sea (nodata).
+    """
     path = Path(path)
     if not path.is_file():
         raise in_file(path, "catalog not found")
@@ -65,17 +77,13 @@ def read_catalog(path: str | Path) -> list[CatalogItem]:
         dem = Path(rel) if Path(rel).is_absolute() else (path.parent / rel)
         if not dem.exists():
             raise in_file(path, f"line {i}: DEM {rel!r} not found (looked at {dem})")
-        score_txt = (row.get("score") or "").strip()
-        try:
-            score = float(score_txt) if score_txt else None
-        except ValueError:
-            raise in_file(path, f"line {i}: score {score_txt!r} is not a number") from None
         items.append(CatalogItem(
             id=(row.get("id") or "").strip() or dem.stem,
             path=dem.resolve(),
             group=(row.get("group") or "").strip(),
             category=(row.get("category") or "").strip(),
-            score=score,
+            score=_number(path, i, row, "score"),
+            sea_level=_number(path, i, row, "sea_level"),
         ))
     return items
 
@@ -153,13 +161,18 @@ def resample_dem(dem: xr.DataArray, cell_m: float = PTRM_CELL_M) -> xr.DataArray
     return out
 
 
-def prepare_dem(dem: xr.DataArray, cell_m: float | None = PTRM_CELL_M) -> xr.DataArray:
-    """Resample to the PTRM scale (``cell_m``; None keeps the native grid).
+def prepare_dem(dem: xr.DataArray, cell_m: float | None = PTRM_CELL_M,
+                sea_level: float | None = None) -> xr.DataArray:
+    """Mask sea (cells <= ``sea_level`` m, if given), resample to ``cell_m`` (None: native).
 
     Uses the PTRM scoring's own preparation (``ptrmgeo.ptrm.prepare.prepare_dem``: lat-lon
     grids reprojected to a local azimuthal equidistant projection) where it is installed,
     so training tiles match what ``ptrmgeo score`` sees; else :func:`resample_dem`.
     """
+    if sea_level is not None:  # before resampling, so sea is not averaged into the coast
+        attrs = dict(dem.attrs)
+        dem = dem.where(~(dem <= float(sea_level)))
+        dem.attrs = attrs
     if cell_m is None:
         return dem
     try:
@@ -275,7 +288,7 @@ def build_source(catalog: str | Path, name: str, size: int,
         raise ParameterError(f"tile size must be a multiple of 4 and >= 8, got {size}")
     src = TileSource(name=name, size=size, cell_m=cell_m)
     for item in read_catalog(catalog):
-        dem = prepare_dem(load_dem(item.path), cell_m)
+        dem = prepare_dem(load_dem(item.path), cell_m, item.sea_level)
         src.add(dem.values, item.id)
     if not src.arrays:
         raise in_file(catalog, f"no DEM in the {name} catalog has a {size}×{size} crop without "
