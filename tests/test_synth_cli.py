@@ -89,3 +89,11 @@ def test_synth_kinds_lists_every_parameter(capsys):
 @pytest.mark.parametrize("kind", ["sp", "SC"])
 def test_synth_kind_case_insensitive(tmp_path, kind):
     assert main(["synth", kind, str(tmp_path / "a.tif"), "--size", "32"]) == 0
+
+
+def test_unwritable_output_names_the_file(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    rc = main(["synth", "SP", str(blocker / "x.tif"), "--size", "32"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "x.tif" in err and "Traceback" not in err

@@ -145,3 +145,20 @@ def test_fluvial_erosion_adds_valleys_and_footslopes():
         return np.isin(forms[valid], (8, 9)).mean()
 
     assert share(out) > share(base) + 0.02
+
+
+@pytest.mark.grass
+def test_fluvial_erosion_adds_valleys_and_footslopes_grass(grass_oracle, tmp_path):
+    """Same claim, checked with real GRASS r.geomorphon (search 3, flat 1°)."""
+    from ptrmgeo.synth.grid import write_geotiff
+
+    base, out = _fluvial(seed=4, size=160)
+
+    def share(dem, name):
+        tif = tmp_path / f"{name}.tif"
+        write_geotiff(dem, tif)
+        forms = grass_oracle(tif, tmp_path / name)["forms"]
+        valid = forms > 0
+        return np.isin(forms[valid], (8, 9)).mean()
+
+    assert share(out, "sf") > share(base, "sp") + 0.02

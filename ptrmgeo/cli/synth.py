@@ -53,25 +53,14 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="elevation range in m (default 0 2000)")
 
 
-def _write(dem, path: Path) -> None:
-    from ptrmgeo.errors import in_file
-
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tile = min(256, max(16, (min(dem.shape) // 2) // 16 * 16))  # GeoTIFF: multiple of 16
-        dem.rio.to_raster(path, dtype="float32", compress="DEFLATE", predictor=3, tiled=True,
-                          blockxsize=tile, blockysize=tile)
-    except OSError as exc:
-        raise in_file(path, f"cannot write GeoTIFF ({exc})") from None
-
-
 def _synth(args: argparse.Namespace) -> int:
     from ptrmgeo.synth.api import synth
+    from ptrmgeo.synth.grid import write_geotiff
     from ptrmgeo.synth.params import parse_assignments
 
     dem = synth(args.kind, size=args.size, cell=args.cell, seed=args.seed,
                 relief=args.relief, **parse_assignments(args.param))
-    _write(dem, args.out)
+    write_geotiff(dem, args.out)
     print(f"{args.out}: {args.kind} {dem.shape[0]}x{dem.shape[1]} at {args.cell:g} m, "
           f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m")
     return 0
@@ -83,6 +72,7 @@ def _synth_set(args: argparse.Namespace) -> int:
 
     from ptrmgeo.errors import ParameterError, in_file
     from ptrmgeo.synth.api import KINDS, synth
+    from ptrmgeo.synth.grid import write_geotiff
     from ptrmgeo.synth.rng import check_seed, derive_seed
 
     bad = [k for k in args.kinds if k not in KINDS]
@@ -103,7 +93,7 @@ def _synth_set(args: argparse.Namespace) -> int:
             ident = f"{kind}_{i:03d}"
             rel = f"{kind}/{ident}.tif"
             dem = synth(kind, size=args.size, cell=args.cell, seed=seed, relief=args.relief)
-            _write(dem, out / rel)
+            write_geotiff(dem, out / rel)
             rows.append({"id": ident, "path": rel, "group": "synthetic", "category": kind,
                          "score": ""})
             meta.append({"id": ident, "kind": kind, "seed": seed,

@@ -9,6 +9,7 @@ and every GIS recognises the CRS as projected metres.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
@@ -60,3 +61,20 @@ def rescale(z: np.ndarray, relief: tuple[float, float]) -> np.ndarray:
     if zmax - zmin <= 0:
         return np.full(z.shape, lo, dtype=np.float64)
     return lo + (z - zmin) * ((hi - lo) / (zmax - zmin))
+
+
+def write_geotiff(dem: xr.DataArray, path: str | Path) -> None:
+    """Write ``dem`` as a Float32 GeoTIFF (DEFLATE, floating-point predictor, tiled).
+
+    Raises :class:`ptrmgeo.errors.InputError` naming the file if it cannot be written.
+    """
+    from ptrmgeo.errors import in_file
+
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tile = min(256, max(16, (min(dem.shape) // 2) // 16 * 16))  # GeoTIFF: multiple of 16
+        dem.rio.to_raster(path, dtype="float32", compress="DEFLATE", predictor=3, tiled=True,
+                          blockxsize=tile, blockysize=tile)
+    except OSError as exc:
+        raise in_file(path, f"cannot write GeoTIFF ({exc})") from None

@@ -30,7 +30,7 @@ _STREAM_RAIN = 3
 DEFAULTS: dict[str, float | int] = {
     "rain": 1.0, "lifetime": 64, "inertia": 0.05, "capacity": 1.5, "min_slope": 0.01,
     "erosion": 0.3, "deposition": 0.3, "evaporation": 0.01, "gravity": 4.0,
-    "max_speed": 4.0, "radius": 2,
+    "max_speed": 4.0, "radius": 1,
 }
 
 
