@@ -180,8 +180,14 @@ def main(argv: list[str] | None = None) -> int:
         "cuda": torch.version.cuda, "cudnn": torch.backends.cudnn.version()
         if torch.cuda.is_available() else None,
         "cuda_available": torch.cuda.is_available(), "host_cpus": os.cpu_count(),
+        "gpu_memory_gib": round(torch.cuda.get_device_properties(0).total_memory / 2**30, 1)
+        if torch.cuda.is_available() else None,
         "budget_s": args.budget_s, "runs": [],
     }
+    if not args.quick and args.device != "cuda" and not torch.cuda.is_available():
+        log.warning("no CUDA GPU visible: full-size networks on the CPU, 3 iterations per "
+                    "epoch only (use --quick for the CPU smoke test)")
+        plans = [(n + "-cpu", s, b, e, 3, m, c) for n, s, b, e, _, m, c in plans]
     for name, size, batch, epochs, steps, model_kw, cell_m in plans:
         if time.perf_counter() > deadline:
             result["runs"].append({"name": name, "skipped": "time budget spent"})
