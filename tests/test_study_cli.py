@@ -86,3 +86,15 @@ def test_errors_are_one_line(tmp_path, catalog, capsys):
     pd.DataFrame({"a": [1]}).to_csv(nocols, index=False)
     assert main(["study", "design", str(nocols), "--out", str(tmp_path / "p.csv")]) == 2
     assert "missing column" in capsys.readouterr().err
+
+
+def test_design_from_a_stimuli_index(tmp_path, catalog):
+    """render-catalog's stimuli.csv (id, image, group, category; no path) can be designed on."""
+    cat = pd.read_csv(catalog)
+    index = tmp_path / "stimuli.csv"
+    cat.drop(columns=["path"]).assign(image=[f"{i}.png" for i in cat["id"]]).to_csv(
+        index, index=False)
+    pairs = tmp_path / "pairs.csv"
+    assert main(["study", "design", str(index), "--out", str(pairs), "--k", "3"]) == 0
+    p = pd.read_csv(pairs)
+    assert p["left_path"].str.fullmatch(r"(RF|RG|SP|SR)\d+\.png").all()

@@ -87,7 +87,7 @@ def _design(args: argparse.Namespace) -> int:
     from ptrmgeo.study.catalog import read_catalog
     from ptrmgeo.study.design import design_study
 
-    cat = read_catalog(args.catalog)
+    cat = read_catalog(args.catalog, require=("id",))
     d = design_study(cat, experiment=args.experiment, k=args.k, viewers=args.viewers,
                      participants=args.participants, seed=args.seed, image_dir=args.images)
     out = Path(args.out)

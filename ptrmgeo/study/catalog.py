@@ -57,8 +57,8 @@ def read_catalog(path: str | Path, *, require: tuple[str, ...] = ("id", "path"))
     for col in ("group", "category"):
         if col not in cat.columns:
             cat[col] = pd.NA
+    base = path.parent
     if "path" in cat.columns:
-        base = path.parent
         cat["path"] = [
             str(p if Path(p).is_absolute() else (base / p)) for p in cat["path"].astype(str)
         ]

@@ -55,6 +55,8 @@ def _image_paths(catalog: pd.DataFrame, image_dir: str | None, image_ext: str) -
                          index=catalog.index)
     if "image" in catalog.columns:
         return catalog["image"].astype(str)
+    if "path" not in catalog.columns:
+        raise ParameterError("the catalog needs an image or path column (or give an image folder)")
     return catalog["path"].astype(str)
 
 
