@@ -30,41 +30,45 @@ def thermal(h: np.ndarray, talus: float, cell: float, iterations: int, rate: flo
     is conserved exactly (no flux leaves the grid).
     """
     ny, nx = h.shape
-    z = h.astype(np.float64).copy()
-    delta = np.zeros((ny, nx))
+    # padded by a ring of +inf: no cell ever sends across the border, and no bounds checks
+    z = np.full((ny + 2, nx + 2), np.inf)
+    z[1:-1, 1:-1] = h
+    delta = np.zeros((ny + 2, nx + 2))
     thr = np.empty(8)
     for k in range(8):
         thr[k] = talus * cell * _DD[k]
     e = np.empty(8)
     for _ in range(iterations):
         delta[:, :] = 0.0
-        for i in range(ny):
-            for j in range(nx):
+        moved = False
+        for i in range(1, ny + 1):
+            for j in range(1, nx + 1):
                 zc = z[i, j]
                 emax = 0.0
                 esum = 0.0
                 for k in range(8):
-                    ii = i + _DI[k]
-                    jj = j + _DJ[k]
-                    ek = 0.0
-                    if 0 <= ii < ny and 0 <= jj < nx:
-                        ek = zc - z[ii, jj] - thr[k]
-                        if ek > 0.0:
-                            esum += ek
-                            if ek > emax:
-                                emax = ek
-                        else:
-                            ek = 0.0
+                    ek = zc - z[i + _DI[k], j + _DJ[k]] - thr[k]
+                    if ek > 0.0:
+                        esum += ek
+                        if ek > emax:
+                            emax = ek
+                    else:
+                        ek = 0.0
                     e[k] = ek
                 if esum > 0.0:
+                    moved = True
                     move = rate * emax / esum
                     for k in range(8):
                         if e[k] > 0.0:
                             amt = move * e[k]
                             delta[i + _DI[k], j + _DJ[k]] += amt
                             delta[i, j] -= amt
-        z += delta
-    return z
+        if not moved:
+            break
+        for i in range(1, ny + 1):
+            for j in range(1, nx + 1):
+                z[i, j] += delta[i, j]
+    return z[1:-1, 1:-1].copy()
 
 
 @numba.njit(nogil=True, cache=True)
