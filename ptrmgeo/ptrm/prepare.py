@@ -70,7 +70,12 @@ def _scale_error(crs, lon: float, lat: float) -> float:
 
 
 def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
-    """Approximate ground cell size (dy, dx) in metres at the DEM's centre."""
+    """Cell size (dy, dx) in metres at the DEM's centre.
+
+    Lat-lon: ground size (spherical, 111.32 km per degree).  Projected: map units times
+    the metres-per-unit factor; when the projection's scale there is off by more than
+    1 % (e.g. Web Mercator), the true ground size instead.  No CRS: map units.
+    """
     res_x, res_y = (abs(float(r)) for r in dem.rio.resolution())
     crs = dem.rio.crs
     if crs is None:
@@ -81,15 +86,14 @@ def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
         return res_y * m_per_deg, res_x * m_per_deg * math.cos(math.radians(lat))
     factor = crs.linear_units_factor[1] if crs.linear_units_factor else 1.0
     lon, lat = _centre_lonlat(dem, crs)
-    err = _scale_error(crs, lon, lat)
+    if _scale_error(crs, lon, lat) <= 0.01:
+        return res_y * factor, res_x * factor
     try:
         from pyproj import Proj
 
         f = Proj(crs).get_factors(lon, lat)
         sy, sx = f.meridional_scale, f.parallel_scale
-    except Exception:  # noqa: BLE001
-        sy = sx = 1.0
-    if not math.isfinite(err):
+    except Exception:  # noqa: BLE001 - projections pyproj cannot evaluate: map units
         sy = sx = 1.0
     return res_y * factor / sy, res_x * factor / sx
 
@@ -176,14 +180,15 @@ def prepare_dem(
                 src_crs, dst_crs, nx, ny, left, bottom, right, top, resolution=target_res
             )
         else:
-            # keep map units; size the cells so that they are target_res metres on the ground
+            # keep the CRS: square cells of target_res metres from the top-left corner
+            # (right/bottom edges move by less than half a cell)
             ux = target_res * (right - left) / (nx * dx)
             uy = target_res * (top - bottom) / (ny * dy)
             w = max(1, int(round((right - left) / ux)))
             h = max(1, int(round((top - bottom) / uy)))
-            from rasterio.transform import from_bounds
+            from rasterio.transform import from_origin
 
-            dst_transform = from_bounds(left, bottom, right, top, w, h)
+            dst_transform = from_origin(left, top, ux, uy)
         out = np.full((h, w), np.nan, dtype=np.float32)
         reproject(
             src,
