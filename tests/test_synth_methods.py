@@ -162,3 +162,21 @@ def test_fluvial_erosion_adds_valleys_and_footslopes_grass(grass_oracle, tmp_pat
         return np.isin(forms[valid], (8, 9)).mean()
 
     assert share(out, "sf") > share(base, "sp") + 0.02
+
+
+def test_erosion_functions_validate_their_parameters():
+    from ptrmgeo.errors import InputError, ParameterError
+
+    base = synth("SP", size=32)
+    with pytest.raises(ParameterError, match=r"capacity.*\(0, 100\]"):
+        hydraulic_erode(base, capacity=-1.0)
+    with pytest.raises(ParameterError, match="lifetim"):
+        hydraulic_erode(base, lifetim=10)
+    with pytest.raises(ParameterError, match="talus_quantile"):
+        thermal_erode(base, talus_quantile=1.5)
+    holes = base.where(base > 500.0)
+    with pytest.raises(InputError, match="NaN"):
+        thermal_erode(holes)
+    latlon = base.rio.write_crs("EPSG:4326")
+    with pytest.raises(InputError, match="projected"):
+        hydraulic_erode(latlon)

@@ -33,11 +33,10 @@ from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth import fbm, noise
 from ptrmgeo.synth.grid import rescale as _rescale
 from ptrmgeo.synth.grid import to_dataarray
-from ptrmgeo.synth.hydraulic import DEFAULTS as _HYD
-from ptrmgeo.synth.hydraulic import hydraulic_erode
+from ptrmgeo.synth.hydraulic import HYDRAULIC_PARAMS, hydraulic_erode
 from ptrmgeo.synth.params import Param, validate
 from ptrmgeo.synth.rng import check_seed
-from ptrmgeo.synth.thermal import thermal_erode
+from ptrmgeo.synth.thermal import THERMAL_PARAMS, thermal_erode
 
 log = logging.getLogger(__name__)
 
@@ -69,32 +68,9 @@ _SM = (
 )
 _ST = (
     *_SP,
-    Param("talus", None, 0.0, 89.0, "deg",
-          "talus angle; default: relative, from talus_quantile", lo_open=True),
-    Param("talus_quantile", 0.5, 0.05, 0.99, "",
-          "tan(talus) = this quantile of the input's slopes (scales with cell size and relief)"),
-    Param("iterations", 500, 1, 100000, "", "thermal iterations", integer=True),
-    Param("rate", 0.5, 0.0, 0.5, "", "fraction of the excess drop moved per iteration",
-          lo_open=True),
+    *THERMAL_PARAMS,
 )
-_HYDRAULIC = (
-    Param("rain", _HYD["rain"], 0.0, 50.0, "droplets/cell", "droplets per cell", lo_open=True),
-    Param("lifetime", _HYD["lifetime"], 2, 1024, "steps", "steps (≈ cells) per droplet",
-          integer=True),
-    Param("inertia", _HYD["inertia"], 0.0, 0.99, "", "share of the previous direction kept"),
-    Param("capacity", _HYD["capacity"], 0.0, 100.0, "",
-          "sediment capacity factor (× slope × speed × water)", lo_open=True),
-    Param("min_slope", _HYD["min_slope"], 0.0, 1.0, "", "slope floor of the capacity"),
-    Param("erosion", _HYD["erosion"], 0.0, 1.0, "", "share of free capacity eroded per step",
-          lo_open=True),
-    Param("deposition", _HYD["deposition"], 0.0, 1.0, "",
-          "share of excess sediment deposited per step", lo_open=True),
-    Param("evaporation", _HYD["evaporation"], 0.0, 0.5, "", "share of water lost per step"),
-    Param("gravity", _HYD["gravity"], 0.0, 100.0, "", "speed gain per unit drop", lo_open=True),
-    Param("max_speed", _HYD["max_speed"], 0.0, 100.0, "", "speed cap", lo_open=True),
-    Param("radius", _HYD["radius"], 0, 8, "cells", "erosion brush radius", integer=True),
-)
-_SF = (*_SP, *_HYDRAULIC)
+_SF = (*_SP, *HYDRAULIC_PARAMS)
 _SC = (
     *_SF,
     Param("sea_quantile", 0.35, 0.01, 0.99, "",
@@ -158,7 +134,7 @@ def _st(shape, cell, seed, relief, p) -> np.ndarray:
 
 
 def _hyd_params(p: dict) -> dict:
-    return {k: p[k] for k in _HYD}
+    return {q.name: p[q.name] for q in HYDRAULIC_PARAMS}
 
 
 def _sf(shape, cell, seed, relief, p) -> np.ndarray:

@@ -22,16 +22,28 @@ import xarray as xr
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth import erosion_kernels
 from ptrmgeo.synth._dem import cell_size, heights, like
+from ptrmgeo.synth.params import Param, validate
 from ptrmgeo.synth.rng import generator
 
 _STREAM_RAIN = 3
 
-#: defaults of :func:`hydraulic_erode` (also the documented defaults of SF and SC)
-DEFAULTS: dict[str, float | int] = {
-    "rain": 1.0, "lifetime": 64, "inertia": 0.05, "capacity": 1.5, "min_slope": 0.01,
-    "erosion": 0.3, "deposition": 0.3, "evaporation": 0.01, "gravity": 4.0,
-    "max_speed": 4.0, "radius": 1,
-}
+#: parameters of :func:`hydraulic_erode` (and of the SF and SC kinds)
+HYDRAULIC_PARAMS: tuple[Param, ...] = (
+    Param("rain", 1.0, 0.0, 50.0, "droplets/cell", "droplets per cell", lo_open=True),
+    Param("lifetime", 64, 2, 1024, "steps", "steps (≈ cells) per droplet", integer=True),
+    Param("inertia", 0.05, 0.0, 0.99, "", "share of the previous direction kept"),
+    Param("capacity", 1.5, 0.0, 100.0, "",
+          "sediment capacity factor (× slope × speed × water)", lo_open=True),
+    Param("min_slope", 0.01, 0.0, 1.0, "", "slope floor of the capacity"),
+    Param("erosion", 0.3, 0.0, 1.0, "", "share of free capacity eroded per step", lo_open=True),
+    Param("deposition", 0.3, 0.0, 1.0, "", "share of excess sediment deposited per step",
+          lo_open=True),
+    Param("evaporation", 0.01, 0.0, 0.5, "", "share of water lost per step"),
+    Param("gravity", 4.0, 0.0, 100.0, "", "speed gain per unit drop", lo_open=True),
+    Param("max_speed", 4.0, 0.0, 100.0, "", "speed cap", lo_open=True),
+    Param("radius", 1, 0, 8, "cells", "erosion brush radius (1: channels 3 cells wide)",
+          integer=True),
+)
 
 
 def brush(radius: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -53,14 +65,11 @@ def hydraulic_erode(
 ) -> xr.DataArray:
     """Droplet-erode ``dem`` (projected, metres, no NaN); returns a float32 DEM on its grid.
 
-    ``params`` override :data:`DEFAULTS` (validated by :mod:`ptrmgeo.synth.api` for the
-    SF/SC kinds).  With ``sea_level`` (m) and ``band`` (m, > 0) the erosion is coastal.
+    ``params`` are those of :data:`HYDRAULIC_PARAMS` (defaults filled in, bad values raise
+    ParameterError).  With ``sea_level`` (m) and ``band`` (m, > 0) the erosion is coastal.
     attrs gain ``sediment_exported_m3``.
     """
-    unknown = set(params) - set(DEFAULTS)
-    if unknown:
-        raise ParameterError(f"hydraulic_erode: unknown parameter(s) {', '.join(sorted(unknown))}")
-    p = {**DEFAULTS, **params}
+    p = validate("hydraulic erosion", HYDRAULIC_PARAMS, params)
     coastal = sea_level is not None
     if coastal and (band is None or band <= 0):
         raise ParameterError(f"band = {band}; coastal erosion needs a band > 0 m")

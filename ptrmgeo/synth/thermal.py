@@ -15,11 +15,22 @@ import math
 import numpy as np
 import xarray as xr
 
-from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth import erosion_kernels
 from ptrmgeo.synth._dem import cell_size, heights, like
+from ptrmgeo.synth.params import Param, validate
 
 log = logging.getLogger(__name__)
+
+#: parameters of :func:`thermal_erode` (and of the ST kind)
+THERMAL_PARAMS: tuple[Param, ...] = (
+    Param("talus", None, 0.0, 89.0, "deg",
+          "talus angle; default: relative, from talus_quantile", lo_open=True),
+    Param("talus_quantile", 0.5, 0.05, 0.99, "",
+          "tan(talus) = this quantile of the input's slopes (scales with cell size and relief)"),
+    Param("iterations", 500, 1, 100000, "", "thermal iterations", integer=True),
+    Param("rate", 0.5, 0.0, 0.5, "", "fraction of the excess drop moved per iteration",
+          lo_open=True),
+)
 
 
 def talus_tan(z: np.ndarray, cell: float, talus: float | None, quantile: float) -> float:
@@ -48,22 +59,16 @@ def thermal_erode(
 ) -> xr.DataArray:
     """Thermally erode ``dem`` (projected, metres, no NaN); returns a float32 DEM on its grid.
 
-    ``talus`` in degrees (0, 89] or None; ``talus_quantile`` in [0.05, 0.99]; ``rate`` is
-    the fraction (0, 0.5] of the excess drop moved per iteration.  Mass is conserved.
+    Parameters as in :data:`THERMAL_PARAMS` (``talus`` degrees or None, ``talus_quantile``,
+    ``iterations``, ``rate``); bad values raise ParameterError.  Mass is conserved.
     attrs gain ``talus_deg`` (the angle used).
     """
-    if talus is not None and not 0 < talus <= 89:
-        raise ParameterError(f"talus = {talus:g} is out of range; allowed (0, 89] deg")
-    if not 0.05 <= talus_quantile <= 0.99:
-        raise ParameterError(f"talus_quantile = {talus_quantile:g}; allowed [0.05, 0.99]")
-    if not 0 < rate <= 0.5:
-        raise ParameterError(f"rate = {rate:g} is out of range; allowed (0, 0.5]")
-    if int(iterations) < 0:
-        raise ParameterError(f"iterations = {iterations}; must be >= 0")
+    p = validate("thermal erosion", THERMAL_PARAMS, {
+        "talus": talus, "talus_quantile": talus_quantile, "iterations": iterations, "rate": rate})
     cell = cell_size(dem)
     z = heights(dem)
-    t = talus_tan(z, cell, talus, talus_quantile)
+    t = talus_tan(z, cell, p["talus"], p["talus_quantile"])
     log.debug("thermal erosion: talus %.2f° over %d iterations", math.degrees(math.atan(t)),
-              iterations)
-    out = erosion_kernels.thermal(z, t, cell, int(iterations), float(rate))
+              p["iterations"])
+    out = erosion_kernels.thermal(z, t, cell, p["iterations"], p["rate"])
     return like(dem, out, talus_deg=math.degrees(math.atan(t)))
