@@ -70,7 +70,7 @@ class CorpusMember:
     path: str | None = None
     synth: dict[str, Any] | None = None  #: kwargs of ptrmgeo.synth.api.synth
     sea_level: float | None = None
-    sha256: str | None = field(default=None, repr=False)
+    sha256: str | None = field(default=None, repr=False)  #: file, or generated float32 heights
 
 
 def default_corpus(dems: Path = BUNDLED_DEMS) -> list[CorpusMember]:
@@ -103,6 +103,9 @@ def _load(member: CorpusMember) -> xr.DataArray:
         spec = dict(member.synth)
         dem = synth(spec.pop("kind"), **spec)
         dem.attrs["source"] = member.id
+        # hash of the generated heights: shows when a generator's output has changed
+        values = np.ascontiguousarray(dem.values, dtype=np.float32)
+        member.sha256 = hashlib.sha256(values.tobytes()).hexdigest()
         return dem
     if member.path is None:
         raise ParameterError(f"corpus member {member.id!r} has neither a path nor a synth recipe")
@@ -196,7 +199,8 @@ def build_reference(
             "geomorphon": params,
             "engine": engine,
             "prepare": "ptrmgeo.ptrm.prepare.prepare_dem (AEQD for lat-lon, average/bilinear)",
-            "synth": "ptrmgeo.synth.api.synth(kind, size=512, cell=200, seed=s), defaults",
+            "synth": "ptrmgeo.synth.api.synth(kind, size=512, cell=200, seed=s), defaults; "
+            "a member's sha256 hashes its generated float32 heights (generators may change)",
         },
         "members": rows,
     }
