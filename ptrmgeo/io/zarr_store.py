@@ -1,0 +1,385 @@
+"""Resumable Zarr v3 result stores: one store, one variable per output, CRS kept.
+
+Layout of a store written by :func:`write_zarr` (a local folder):
+
+- one array per output (``forms`` uint8 fill 0, ``ternary``/``positive``/``negative``
+  uint16 fill 65535, others float32 fill NaN: the GeoTIFF encodings of
+  :mod:`ptrmgeo.io.write`), dims ``(y, x)``, plus the ``y``/``x`` coordinates and the CF
+  grid-mapping variable ``spatial_ref`` (``crs_wkt``, ``GeoTransform``) that rioxarray
+  reads back. rioxarray (0.19 here) does not write the GeoZarr ``proj:``/``spatial:``
+  attributes; only CF is written.
+- Zarr chunks equal the (regular) dask chunks; irregular dask chunks are rechunked to
+  the largest chunk size first, so dask chunks are always whole Zarr chunks.
+- chunks holding only the fill value are not written (``write_empty_chunks=False``).
+- root attrs ``ptrmgeo:params`` (the caller's parameters) and ``ptrmgeo:layout``.
+- a group ``_ptrmgeo`` with the array ``regions_done``: one chunk per region (a band of
+  whole chunk rows); chunk *i* is set to 1 after region *i*'s chunk files are written
+  and fsynced. A rerun with the same params writes only the regions not marked, so an
+  interrupted run (even by SIGKILL) resumes and ends identical to an uninterrupted one.
+- consolidated metadata is off by default (it is not part of the Zarr v3 spec);
+  ``consolidated=True`` writes it at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import shutil
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ptrmgeo.errors import ParameterError, in_file
+from ptrmgeo.io.write import output_encoding
+
+log = logging.getLogger(__name__)
+
+PARAMS_ATTR = "ptrmgeo:params"
+LAYOUT_ATTR = "ptrmgeo:layout"
+MARKER_GROUP = "_ptrmgeo"
+MARKER_ARRAY = "regions_done"
+#: Zarr chunk size per axis for numpy-backed input
+DEFAULT_CHUNK = 1024
+
+
+def _normalize(params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` as it reads back from JSON (tuples -> lists, numpy -> Python)."""
+    if not isinstance(params, dict):
+        raise ParameterError(f"write_zarr: params must be a dict, got {type(params).__name__}")
+
+    def default(o: Any) -> Any:
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return str(o)
+
+    return json.loads(json.dumps(params, sort_keys=True, default=default))
+
+
+def _root_attrs(store: Path) -> dict[str, Any] | None:
+    meta = store / "zarr.json"
+    if not meta.is_file():
+        return None
+    try:
+        return json.loads(meta.read_text()).get("attributes", {})
+    except (OSError, ValueError) as exc:
+        raise in_file(store, f"unreadable Zarr metadata ({exc})") from None
+
+
+def _as_dataset(obj: xr.Dataset | xr.DataArray) -> xr.Dataset:
+    if isinstance(obj, xr.DataArray):
+        return obj.to_dataset(name=obj.name if obj.name is not None else "forms")
+    if not obj.data_vars:
+        raise ParameterError("write_zarr: the Dataset has no variables to write")
+    return obj
+
+
+def _regular(sizes: tuple[int, ...]) -> bool:
+    return all(s == sizes[0] for s in sizes[:-1]) and sizes[-1] <= sizes[0]
+
+
+def _prepare(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]], tuple[int, int]]:
+    """Encoded, dask-backed, regularly chunked dataset; Zarr encodings; (chunk_y, chunk_x)."""
+    import rioxarray  # noqa: F401  (registers .rio)
+
+    for name, var in ds.data_vars.items():
+        if set(var.dims) != {"y", "x"}:
+            raise ParameterError(f"write_zarr: {name} must have dims (y, x), got {var.dims}")
+    crs = ds.rio.crs
+    out = {}
+    for name, var in ds.data_vars.items():
+        dtype, nodata = output_encoding(str(name), var.dtype)
+        v = var.transpose("y", "x")
+        if dtype.kind in "ui" and v.dtype.kind == "f":
+            v = v.fillna(nodata)
+        v = v.astype(dtype)
+        v.attrs = {k: a for k, a in var.attrs.items() if k not in ("_FillValue", "grid_mapping")}
+        v.encoding = {}
+        out[name] = v
+    new = xr.Dataset(out, attrs=dict(ds.attrs))
+    if crs is not None:
+        new = new.rio.write_crs(crs)
+    if "spatial_ref" in ds.coords and "GeoTransform" in ds.spatial_ref.attrs:
+        new = new.rio.write_transform(ds.rio.transform())
+    if all(v.chunks is None for v in new.data_vars.values()):
+        new = new.chunk({d: min(DEFAULT_CHUNK, new.sizes[d]) for d in ("y", "x")})
+    else:
+        new = new.chunk({})  # numpy variables join the dask ones
+        new = new.unify_chunks()
+        want = {}
+        for dim in ("y", "x"):
+            sizes = new.chunks[dim]
+            if not _regular(sizes):
+                want[dim] = max(sizes)
+        if want:
+            log.info("rechunking %s to regular chunks (whole Zarr chunks)", want)
+            new = new.chunk(want)
+    cy, cx = new.chunks["y"][0], new.chunks["x"][0]
+    if "spatial_ref" in new.coords:  # CF: each output names its grid mapping
+        for v in new.data_vars.values():
+            v.attrs["grid_mapping"] = "spatial_ref"
+    enc = {}
+    for name, v in new.data_vars.items():
+        _, nodata = output_encoding(str(name), v.dtype)
+        enc[name] = {"chunks": (cy, cx), "fill_value": nodata}
+    return new, enc, (cy, cx)
+
+
+def _layout(ds: xr.Dataset, chunks: tuple[int, int], region_rows: int) -> dict[str, Any]:
+    return {
+        "variables": {str(k): str(v.dtype) for k, v in sorted(ds.data_vars.items())},
+        "shape": [ds.sizes["y"], ds.sizes["x"]],
+        "chunks": list(chunks),
+        "region_rows": region_rows,
+    }
+
+
+def _diff(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    return sorted(k for k in set(a) | set(b) if a.get(k, object()) != b.get(k, object()))
+
+
+def _markers(store: Path, mode: str = "r+") -> Any | None:
+    """The ``regions_done`` array, or None where the template was never completed."""
+    import zarr
+
+    path = store / MARKER_GROUP / MARKER_ARRAY
+    if not (path / "zarr.json").is_file():
+        return None
+    return zarr.open_array(path, mode=mode)
+
+
+def _done_regions(markers: Any, n: int) -> set[int]:
+    """Indices of the regions marked done (a marker chunk that cannot be read is not done)."""
+    try:
+        values = markers[:]
+        return {int(i) for i in np.flatnonzero(values == 1)}
+    except Exception:  # a chunk file cut short by a kill: check them one by one
+        done = set()
+        for i in range(n):
+            try:
+                if markers[i] == 1:
+                    done.add(i)
+            except Exception:
+                log.warning("region %d marker unreadable; the region will be rewritten", i)
+        return done
+
+
+def _fsync_tree(paths: list[Path]) -> None:
+    for path in paths:
+        if not path.is_dir():
+            continue
+        for root, _, files in os.walk(path):
+            for name in files:
+                fd = os.open(os.path.join(root, name), os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+            fd = os.open(root, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
+               _written: Any = None) -> int:
+    """Make region ``index``'s chunk files durable, then set its marker (runs as a task)."""
+    import zarr
+
+    root = Path(store)
+    _fsync_tree([root / n / "c" / str(r) for n in names for r in chunk_rows])
+    markers = zarr.open_array(root / MARKER_GROUP / MARKER_ARRAY, mode="r+")
+    markers[index] = 1
+    _fsync_tree([root / MARKER_GROUP / MARKER_ARRAY / "c"])
+    return index
+
+
+def _active_client() -> Any | None:
+    try:
+        from distributed import get_client
+
+        return get_client()
+    except (ImportError, ValueError):
+        return None
+
+
+def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Path, n_regions: int,
+                     consolidated: bool) -> None:
+    import zarr
+
+    if store.exists():
+        shutil.rmtree(store)
+    ds.to_zarr(store, mode="w", compute=False, zarr_format=3, consolidated=False,
+               encoding=enc, write_empty_chunks=False)
+    group = zarr.open_group(store / MARKER_GROUP, mode="w", zarr_format=3)
+    group.attrs["description"] = "ptrmgeo resume bookkeeping: regions_done[i] = 1 when written"
+    group.create_array(MARKER_ARRAY, shape=(n_regions,), chunks=(1,), dtype="uint8",
+                       fill_value=0, config={"write_empty_chunks": False})
+    log.debug("created Zarr template %s (%d regions, consolidated=%s)", store, n_regions,
+              consolidated)
+
+
+def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
+               params: dict[str, Any], overwrite: bool = False, progress: bool = True,
+               consolidated: bool = False, region_rows: int | None = None) -> dict[str, Any]:
+    """Write ``ds`` (outputs on one y/x grid) to a resumable Zarr v3 store (a local folder).
+
+    ``params``: what produced ``ds`` (JSON-able); kept in the store attrs. A rerun with the
+    same params (and the same grid/variables/chunks) writes only the regions an earlier,
+    interrupted run left unmarked. A store made with other params raises ParameterError
+    naming the differing keys, unless ``overwrite=True`` (the store is then replaced).
+    ``region_rows``: rows per region (rounded to whole chunk rows; default one chunk row).
+    ``progress``: a progress bar on stderr (``distributed.progress`` under a Client).
+    ``consolidated``: also write consolidated metadata (not part of the Zarr v3 spec).
+
+    Returns ``{"store", "regions", "written", "skipped", "seconds"}``.
+    """
+    store = Path(store)
+    if store.exists() and not store.is_dir():
+        raise in_file(store, "exists and is a regular file, not a Zarr store (a folder)")
+    wanted = _normalize(params)
+    dsx, enc, (cy, cx) = _prepare(_as_dataset(ds))
+    rows = cy if region_rows is None else max(cy, -(-int(region_rows) // cy) * cy)
+    height = dsx.sizes["y"]
+    n_regions = math.ceil(height / rows)
+    layout = _layout(dsx, (cy, cx), rows)
+    dsx.attrs[PARAMS_ATTR] = wanted
+    dsx.attrs[LAYOUT_ATTR] = layout
+
+    attrs = _root_attrs(store) if store.is_dir() else None
+    markers = None
+    if store.is_dir() and attrs is None and any(store.iterdir()):
+        raise in_file(store, "folder exists and is not a Zarr store; not touching it")
+    if attrs is not None:
+        if PARAMS_ATTR not in attrs and not overwrite:
+            raise ParameterError(f"{store}: a Zarr store not written by ptrmgeo (no params); "
+                                 "use overwrite=True to replace it")
+        keys = _diff(attrs.get(PARAMS_ATTR, {}), wanted)
+        if keys and not overwrite:
+            raise ParameterError(f"{store}: exists with different parameters "
+                                 f"({', '.join(keys)}); use overwrite=True to replace it")
+        lkeys = _diff(attrs.get(LAYOUT_ATTR, {}), layout)
+        if lkeys and not keys and not overwrite:
+            raise ParameterError(f"{store}: exists with a different layout ({', '.join(lkeys)}) "
+                                 "for the same parameters; use overwrite=True to replace it")
+        if not overwrite:
+            markers = _markers(store)
+
+    t0 = time.perf_counter()
+    if markers is None:  # new store, overwrite, or a template cut short
+        _create_template(dsx, enc, store, n_regions, consolidated)
+        markers = _markers(store)
+        done: set[int] = set()
+    else:
+        done = _done_regions(markers, n_regions)
+    todo = [i for i in range(n_regions) if i not in done]
+    if done:
+        log.info("%s: resuming, %d of %d regions already written", store, len(done), n_regions)
+
+    names = [str(n) for n in dsx.data_vars]
+    data = dsx[names].drop_vars(list(dsx.coords))
+    tasks = []
+    import dask
+
+    for i in todo:
+        r0, r1 = i * rows, min(height, (i + 1) * rows)
+        region = data.isel(y=slice(r0, r1))
+        written = region.to_zarr(store, region={"y": slice(r0, r1), "x": slice(None)},
+                                 mode="r+", compute=False, zarr_format=3, consolidated=False,
+                                 write_empty_chunks=False)
+        chunk_rows = list(range(r0 // cy, -(-r1 // cy)))
+        tasks.append(dask.delayed(_mark_done, pure=False)(str(store), names, chunk_rows, i,
+                                                          written))
+    if tasks:
+        _run(tasks, progress)
+    if consolidated:
+        import zarr
+
+        with warnings.catch_warnings():  # "not part of the v3 spec": the caller chose it
+            warnings.filterwarnings("ignore", message="Consolidated metadata")
+            zarr.consolidate_metadata(store, zarr_format=3)
+    seconds = time.perf_counter() - t0
+    log.info("%s: wrote %d region(s), skipped %d already written, %d x %d cells, %d output(s) "
+             "(%s) in %.1f s", store, len(todo), len(done), height, dsx.sizes["x"], len(names),
+             ", ".join(names), seconds)
+    return {"store": str(store), "regions": n_regions, "written": len(todo),
+            "skipped": len(done), "seconds": seconds}
+
+
+def _run(tasks: list[Any], progress: bool) -> None:
+    """Compute ``tasks`` with a progress display fitting the active scheduler."""
+    import dask
+
+    client = _active_client()
+    if client is not None:
+        futures = client.compute(tasks)
+        if progress:
+            from distributed import progress as dprogress
+
+            dprogress(futures)
+        client.gather(futures)
+        return
+    if progress:
+        from dask.diagnostics import ProgressBar
+
+        with ProgressBar(out=sys.stderr, minimum=1.0):
+            dask.compute(*tasks)
+    else:
+        dask.compute(*tasks)
+
+
+def _is_consolidated(store: Path) -> bool:
+    try:
+        meta = json.loads((store / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return bool(meta.get("consolidated_metadata"))
+
+
+def open_result(store: str | os.PathLike) -> xr.Dataset:
+    """A store written by :func:`write_zarr` as a lazy Dataset, CRS restored (``.rio.crs``).
+
+    Integer outputs keep their nodata codes (forms 0, ternary 65535); floats use NaN.
+    ``attrs["ptrmgeo:complete"]`` says whether every region was written (a warning is
+    logged when not).
+    """
+    import rioxarray  # noqa: F401  (registers .rio)
+
+    store = Path(store)
+    if not store.exists():
+        raise in_file(store, "Zarr store not found")
+    attrs = _root_attrs(store) if store.is_dir() else None
+    if attrs is None:
+        raise in_file(store, "not a Zarr v3 store (no zarr.json)")
+    consolidated = _is_consolidated(store)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Consolidated metadata")
+        ds = xr.open_zarr(store, zarr_format=3, consolidated=consolidated, decode_coords="all")
+    if "spatial_ref" in ds.coords:
+        sr = ds.spatial_ref.attrs
+        if sr.get("crs_wkt"):
+            ds = ds.rio.write_crs(sr["crs_wkt"])
+        if sr.get("GeoTransform"):
+            from affine import Affine
+
+            gt = [float(v) for v in sr["GeoTransform"].split()]
+            ds = ds.rio.write_transform(Affine.from_gdal(*gt))
+    markers = _markers(store, mode="r")
+    complete = markers is not None
+    if markers is not None:
+        total = markers.shape[0]
+        got = len(_done_regions(markers, total))
+        complete = got == total
+        if not complete:
+            log.warning("%s: incomplete store, %d of %d regions written", store, got, total)
+    ds.attrs["ptrmgeo:complete"] = complete
+    return ds
