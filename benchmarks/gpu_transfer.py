@@ -185,9 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         "budget_s": args.budget_s, "runs": [],
     }
     if not args.quick and args.device != "cuda" and not torch.cuda.is_available():
-        log.warning("no CUDA GPU visible: full-size networks on the CPU, 3 iterations per "
+        log.warning("no CUDA GPU visible: full-size networks on the CPU, 1 iteration per "
                     "epoch only (use --quick for the CPU smoke test)")
-        plans = [(n + "-cpu", s, b, e, 3, m, c) for n, s, b, e, _, m, c in plans]
+        plans = [(n + "-cpu", s, b, e, 1, m, c) for n, s, b, e, _, m, c in plans]
     for name, size, batch, epochs, steps, model_kw, cell_m in plans:
         if time.perf_counter() > deadline:
             result["runs"].append({"name": name, "skipped": "time budget spent"})
