@@ -6,12 +6,15 @@
 Generates ``--per-category`` DEMs of each synthetic category (SP SR SM ST SF SC) with
 :func:`ptrmgeo.synth`, scores them and the real DEMs of ``catalogs/dems`` with
 :func:`ptrmgeo.ptrm.api.ptrm` (model "paper-eq1"; real DEMs are resampled to 200 m by
-ptrm), and writes ``synthetic_vs_real.csv`` and ``synthetic_vs_real.png`` (PTRM per
-category, real vs synthetic).  Real categories come from MANIFEST.csv's terrain guess
-(glacial → RG, fluvial → RF, coastal → RC; others are skipped).  Sea is excluded from
-the geomorphon histogram: cells at or below 0 m for real coastal DEMs and below the
-generator's sea level for SC.  The paper's claim to compare against: every real category
-scores above every synthetic one (its normalization is unpublished, see spec §3, §11).
+ptrm), and writes ``synthetic_vs_real.csv`` (PTRM and the ten class shares per DEM) and
+``synthetic_vs_real.png`` (PTRM per category, real vs synthetic; slope vs valley+ridge).
+Real categories come from MANIFEST.csv's terrain guess (glacial → RG, fluvial → RF,
+coastal → RC; others are skipped).  Sea is excluded from the geomorphon histogram: cells
+at or below 0 m for real coastal DEMs and below the generator's sea level for SC.
+Several bundled DEMs are far smaller or larger than the calibrated 512 x 512 cells at
+200 m once resampled; ptrm() logs a note for each.  The paper's claim to compare against:
+every real category scores above every synthetic one (but its feature normalization is
+unpublished, see spec §3 and §11, so absolute values differ).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ptrmgeo.errors import PtrmgeoError  # noqa: E402
+from ptrmgeo.forms import PAPER_ORDER  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DEMS = REPO / "catalogs" / "dems"
@@ -51,6 +55,11 @@ def real_items() -> list[tuple[str, Path, str]]:
     return out
 
 
+def _fractions(res) -> dict[str, float]:
+    """Coverage fraction per geomorphon class (paper names), from a PTRMResult."""
+    return {name: float(res.fractions[name]) for name in PAPER_ORDER}
+
+
 def score_all(per_category: int, size: int, seed: int) -> list[dict]:
     """PTRM rows (id, group, category, ptrm, seconds) for synthetic and real DEMs."""
     from ptrmgeo.io.dem import open_dem
@@ -66,7 +75,8 @@ def score_all(per_category: int, size: int, seed: int) -> list[dict]:
             sea = json.loads(dem.attrs["params"]).get("sea_level_m")
             res = ptrm(dem, model="paper-eq1", sea_level=sea)
             rows.append({"id": f"{kind}_{i:03d}", "group": "synthetic", "category": kind,
-                         "ptrm": res.score, "seconds": time.perf_counter() - t0})
+                         "ptrm": res.score, "seconds": time.perf_counter() - t0,
+                         **_fractions(res)})
             log.info("%s_%03d: PTRM %.3f", kind, i, res.score)
     for ident, path, cat in real_items():
         t0 = time.perf_counter()
@@ -77,31 +87,40 @@ def score_all(per_category: int, size: int, seed: int) -> list[dict]:
             log.warning("skipped %s: %s", ident, exc)
             continue
         rows.append({"id": ident, "group": "real", "category": cat, "ptrm": res.score,
-                     "seconds": time.perf_counter() - t0})
+                     "seconds": time.perf_counter() - t0, **_fractions(res)})
         log.info("%s (%s): PTRM %.3f", ident, cat, res.score)
     return rows
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    """Strip plot + category means of PTRM, synthetic (paper order) then real."""
+    """Left: PTRM per category (synthetic in paper order, then real) with category means.
+    Right: the class shares that separate real from synthetic terrain (spec §11)."""
     cats = [c for c in (*SYNTH, *REAL) if any(r["category"] == c for r in rows)]
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 4.8), width_ratios=(3, 2))
     rng = np.random.default_rng(0)  # jitter only
+    colour = {"real": "tab:green", "synthetic": "tab:orange"}
     for x, cat in enumerate(cats):
         vals = np.array([r["ptrm"] for r in rows if r["category"] == cat])
-        real = cat in REAL
-        colour = "tab:green" if real else "tab:orange"
-        ax.scatter(x + rng.uniform(-0.12, 0.12, vals.size), vals, s=22, color=colour,
-                   alpha=0.8, label=("real" if real else "synthetic"))
+        group = "real" if cat in REAL else "synthetic"
+        ax.scatter(x + rng.uniform(-0.12, 0.12, vals.size), vals, s=22, color=colour[group],
+                   alpha=0.8, label=group)
         ax.hlines(vals.mean(), x - 0.3, x + 0.3, color="k", lw=1.5)
     handles, labels = ax.get_legend_handles_labels()
     uniq = dict(zip(labels, handles, strict=False))
     ax.legend(uniq.values(), uniq.keys(), loc="best")
     ax.set_xticks(range(len(cats)), cats)
     ax.set_ylabel("PTRM (paper eq. 1)")
-    ax.set_title("PTRM per category: synthetic generators vs bundled real DEMs\n"
-                 "(bars: category mean; sea excluded)", fontsize=10)
+    ax.set_title("PTRM per category (bars: mean; sea excluded)", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
+    for r in rows:
+        bx.scatter(r["slope"], r["valley"] + r["ridge"], s=22, color=colour[r["group"]],
+                   alpha=0.8)
+        bx.annotate(r["category"], (r["slope"], r["valley"] + r["ridge"]), fontsize=6,
+                    xytext=(2, 2), textcoords="offset points")
+    bx.set_xlabel("slope share")
+    bx.set_ylabel("valley + ridge share")
+    bx.set_title("geomorphon shares per DEM", fontsize=10)
+    bx.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -118,7 +137,8 @@ def main() -> None:
     rows = score_all(args.per_category, args.size, args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / "synthetic_vs_real.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["id", "group", "category", "ptrm", "seconds"])
+        w = csv.DictWriter(fh, fieldnames=["id", "group", "category", "ptrm", "seconds",
+                                           *PAPER_ORDER])
         w.writeheader()
         w.writerows(rows)
     plot(rows, args.out / "synthetic_vs_real.png")
