@@ -152,3 +152,21 @@ def test_score_with_fitted_model_and_parquet(tmp_path):
     df = read_results(rescored)
     assert (df["model"] == "m").all() and df["ptrm"].notna().all()
     assert read_results(scores)["ptrm"].dtype.kind == "f"
+
+
+def test_score_with_swapped_reference(tmp_path):
+    import json
+
+    _forms_tif(tmp_path / "f.tif", 5, size=128)
+    ref = tmp_path / "ref.json"
+    ref.write_text(json.dumps({"lo": {n: 0.0 for n in PAPER_ORDER},
+                               "hi": {n: 1.0 for n in PAPER_ORDER}}))
+    out = tmp_path / "s.csv"
+    assert main(["-q", "score", str(tmp_path / "f.tif"), "--out", str(out),
+                 "--reference", str(ref)]) == 0
+    row = read_results(out).iloc[0]
+    fr = np.array([row[f"frac_{n}"] for n in PAPER_ORDER])
+    eq1 = np.array([3.55, 1.75, 25.12, 9.61, 7.59, 6.71, 9.02, 7.31, 28.95, 7.63])
+    assert row["ptrm"] == pytest.approx((-38.02 + fr @ eq1) / 69.96)
+    assert main(["-q", "score", str(tmp_path / "f.tif"), "--out", str(out), "--reference",
+                 str(ref), "--model", str(ref)]) == 2

@@ -7,7 +7,7 @@ from typing import Any
 
 
 def register(subparsers: Any) -> None:
-    from ptrmgeo.cli.score import add_geomorphon_options
+    from ptrmgeo.cli.score import add_geomorphon_options, add_model_options
 
     p = subparsers.add_parser(
         "map",
@@ -22,7 +22,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("output", metavar="OUT", help="output .tif or .zarr")
     p.add_argument("--window", default="100km", help="window size (default 100km)")
     p.add_argument("--step", default="10km", help="output spacing (default 10km)")
-    p.add_argument("--model", default="paper-eq1", help="paper-eq1, paper-eq2 or a model .json")
+    add_model_options(p)
     p.add_argument("--min-valid", type=float, default=0.5,
                    help="least valid share of a window's cells, else NaN (default 0.5)")
     p.add_argument("--target-res", type=float, default=None, help="DEM: metres per cell")
@@ -39,16 +39,15 @@ def handler(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from ptrmgeo.cli.score import geomorphon_overrides
+    from ptrmgeo.cli.score import geomorphon_overrides, load_model
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.ptrm.api import compute_forms, geomorphon_params, is_forms_file, open_forms
-    from ptrmgeo.ptrm.model import PTRMModel
     from ptrmgeo.ptrm.window import ptrm_map
 
     out = Path(args.output)
     if out.suffix.lower() not in (".tif", ".tiff", ".zarr"):
         raise ParameterError(f"{out}: output must end in .tif or .zarr")
-    model = PTRMModel.load(args.model)
+    model = load_model(args)
     chunks = {"y": args.chunks, "x": args.chunks} if args.chunks else None
     if is_forms_file(args.input):
         forms = open_forms(args.input, chunks=chunks)

@@ -27,6 +27,27 @@ def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 
+def add_model_options(p: argparse.ArgumentParser) -> None:
+    """--model and --reference."""
+    p.add_argument("--model", default="paper-eq1", help="paper-eq1, paper-eq2 or a model .json")
+    p.add_argument("--reference", default=None, metavar="REF.json",
+                   help="with a paper preset: use this min-max reference instead of the "
+                        "packaged one (see 'ptrmgeo reference')")
+
+
+def load_model(args: argparse.Namespace) -> Any:
+    """The model the options name."""
+    from ptrmgeo.errors import ParameterError
+    from ptrmgeo.ptrm.model import PAPER_EQUATIONS, PTRMModel
+
+    if args.reference:
+        if args.model not in PAPER_EQUATIONS:
+            raise ParameterError("--reference applies to the paper presets only; a model .json "
+                                 "carries its own normalization")
+        return PTRMModel.preset(args.model, reference=args.reference)
+    return PTRMModel.load(args.model)
+
+
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "score",
@@ -39,7 +60,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("inputs", nargs="+", metavar="CATALOG|DEM", help=".csv/.json catalogs or DEMs")
     p.add_argument("--out", required=True, help="results table (.csv or .parquet)")
-    p.add_argument("--model", default="paper-eq1", help="paper-eq1, paper-eq2 or a model .json")
+    add_model_options(p)
     p.add_argument("--target-res", type=float, default=None,
                    help="resample to this many metres per cell (default: the model's, 200)")
     p.add_argument("--no-resample", action="store_true", help="use DEMs at their own resolution")
@@ -58,7 +79,8 @@ def _columns() -> list[str]:
     return [
         "id", "path", "group", "category", "score",
         *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
-        "ptrm", "model", "input", "search", "skip", "flat", "dist", "comparison", "units", "extended",
+        "ptrm", "model", "input",
+        "search", "skip", "flat", "dist", "comparison", "units", "extended",
         "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
         "status", "error", "notes", "seconds",
     ]
@@ -68,9 +90,8 @@ def handler(args: argparse.Namespace) -> int:
     from ptrmgeo.errors import PtrmgeoError
     from ptrmgeo.io.catalog import ResultsTable, items_from_args
     from ptrmgeo.ptrm.api import ptrm
-    from ptrmgeo.ptrm.model import PTRMModel
 
-    model = PTRMModel.load(args.model)
+    model = load_model(args)
     items = items_from_args(args.inputs)
     table = ResultsTable(args.out, _columns())
     done = set() if args.rescore else table.done
