@@ -324,7 +324,11 @@ def test_mosaic_of_two_srtm_tiles_shares_edge(tmp_path, dems):
     data = np.fromfile(dems / "N42E001.hgt", dtype=">i2").reshape(1201, 1201)
     shifted = np.concatenate([data[:, 1200:], data[:, :1200]], axis=1)  # col 0 = west's col 1200
     shifted.astype(">i2").tofile(east)
+    with zipfile.ZipFile(tmp_path / "N42E002.hgt.zip", "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.write(east, "N42E002.hgt")  # the east tile zipped, as SRTM is distributed
+    east.unlink()
     da = open_dem(tmp_path, chunks=(1201, 1201))
+    assert [os.path.basename(t) for t in da.attrs["tiles"]] == ["N42E001.hgt", "N42E002.hgt.zip"]
     assert da.shape == (1201, 2401)
     assert da.chunks == ((1201,), (1201, 1200))
     ref = np.where(data == -32768, np.nan, data).astype(np.float32)
@@ -376,3 +380,15 @@ def test_dem_from_array_affine_dask_and_errors():
         dem_from_array(np.zeros((2, 2)), transform=Affine(1, 0, 0, 0, 1, 0))
     with pytest.raises(ParameterError, match="cell size"):
         dem_from_array(np.zeros((2, 2)), transform=(0, 0, -1))
+
+
+def test_mosaic_with_void_tiles(tmp_path):
+    t = from_origin(0, 4, 1, 1)
+    void = np.full((4, 4), -32768, np.int16)
+    pa = _write(tmp_path / "a.tif", np.ones((4, 4), np.int16), t, nodata=-32768)
+    pb = _write(tmp_path / "b.tif", void, t @ Affine.translation(4, 0), nodata=-32768)
+    da = open_dem([pa, pb])
+    assert da.shape == (4, 8) and np.isnan(da.values[:, 4:]).all()
+    pc = _write(tmp_path / "c.tif", void, t @ Affine.translation(0, 4), nodata=-32768)
+    with pytest.raises(InputError, match="all tiles hold nodata only"):
+        open_dem([pb, pc])

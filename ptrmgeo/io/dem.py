@@ -25,6 +25,7 @@ import os
 import warnings
 import zipfile
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -366,7 +367,7 @@ def _vrt_xml(tiles: list[_Raster]) -> tuple[str, tuple[int, int], Any]:
         nodata = "" if t.nodata is None else f"<NODATA>{t.nodata!r}</NODATA>"
         parts.append(
             "<ComplexSource>"
-            f'<SourceFilename relativeToVRT="0">{escape(os.path.abspath(t.gdal_path))}'
+            f'<SourceFilename relativeToVRT="0">{escape(_absolute(t.gdal_path))}'
             "</SourceFilename><SourceBand>1</SourceBand>"
             f'<SrcRect xOff="0" yOff="0" xSize="{cols}" ySize="{rows}"/>'
             f'<DstRect xOff="{col}" yOff="{row}" xSize="{cols}" ySize="{rows}"/>'
@@ -374,6 +375,11 @@ def _vrt_xml(tiles: list[_Raster]) -> tuple[str, tuple[int, int], Any]:
         )
     parts.append("</VRTRasterBand></VRTDataset>")
     return "\n".join(p for p in parts if p), (height, width), Affine(a, 0, x0, 0, e, y0)
+
+
+def _absolute(gdal_path: str) -> str:
+    """An absolute GDAL name (``/vsizip/`` names already are; normpath would break them)."""
+    return gdal_path if gdal_path.startswith("/vsi") else os.path.abspath(gdal_path)
 
 
 def _cache_dir() -> Path:
@@ -401,6 +407,18 @@ def _check_compatible(ref: _Raster, t: _Raster) -> None:
                           f"{ref.path}; tiles must be aligned to one grid")
 
 
+def _check_tile(path: str) -> tuple[_Raster | None, bool, InputError | None]:
+    """(header, holds nodata only, problem) of one tile; header None when unreadable."""
+    try:
+        r = _inspect(path)
+        _probe(r)
+    except _NoData:
+        return r, True, None
+    except InputError as exc:
+        return None, False, exc
+    return r, False, None
+
+
 def _open_mosaic(paths: list[str], chunks: Chunks, source: str) -> xr.DataArray:
     """Several tiles as one lazy dask-backed mosaic through a VRT in the cache folder."""
     import rioxarray
@@ -408,18 +426,17 @@ def _open_mosaic(paths: list[str], chunks: Chunks, source: str) -> xr.DataArray:
     tiles: list[_Raster] = []
     skipped: list[str] = []
     n_void = 0
-    for p in paths:
-        try:
-            r = _inspect(p)
-            _probe(r)
-            _check_grid(r)
-        except _NoData as exc:
-            log.info("%s", exc)  # an all-void tile is legitimate inside a mosaic
-            n_void += 1
-        except InputError as exc:
-            log.warning("skipping tile %s", exc)
+    with ThreadPoolExecutor(max_workers=min(8, len(paths))) as pool:  # GDAL frees the GIL
+        checked = list(pool.map(_check_tile, paths))
+    for p, (r, void, problem) in zip(paths, checked, strict=True):
+        if r is None:
+            log.warning("skipping tile %s", problem)
             skipped.append(p)
             continue
+        if void:
+            log.info("%s: tile holds nodata only", p)  # legitimate inside a mosaic
+            n_void += 1
+        _check_grid(r)
         if tiles:
             _check_compatible(tiles[0], r)
         if r.count > 1:
