@@ -406,3 +406,19 @@ def test_report_tables_forms_in_paper_order_and_ptrm_change():
     assert "| valley (valley) | 0.1000 | 0.1500 | +0.0500 |" in text
     assert "| max_m | 10.00 | 12.00 | 2.00 |" in text
     assert "before 0.420, after 0.610, change +0.190" in text
+
+
+def test_report_scores_both_dems_with_geomorphons_and_ptrm(trained_ckpt, tmp_path):
+    pytest.importorskip("ptrmgeo.geomorphon.api", reason="ptrmgeo.geomorphons not available")
+    from ptrmgeo.transfer.apply import translate_file
+    from ptrmgeo.transfer.report import write_report
+
+    src = _write_synthetic(tmp_path / "s.tif", n=96, seed=3)
+    dem, out, _ = translate_file(trained_ckpt, src, tmp_path / "o.tif", "s2r", device="cpu")
+    res = write_report(tmp_path / "r.md", dem, out, meta={"input": str(src)})
+    assert res["missing"] is None
+    for side in (res["before"], res["after"]):
+        assert sum(side.fractions.values()) == pytest.approx(1.0)
+        assert np.isfinite(side.ptrm)
+    text = (tmp_path / "r.md").read_text()
+    assert "**PTRM:** before" in text and "| valley (valley) |" in text

@@ -352,10 +352,10 @@ class Trainer:
         self.pool_s.images = [t.to(self.device) for t in ckpt["pools"]["S"]]
         rng = ckpt["rng"]
         self.rng.bit_generator.state = rng["numpy"]
-        torch.set_rng_state(rng["torch"])
+        torch.set_rng_state(rng["torch"].cpu())  # map_location may have moved it to a GPU
         random.setstate((rng["python_version"], tuple(rng["python"]), rng["python_gauss"]))
         if "cuda" in rng and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(rng["cuda"])
+            torch.cuda.set_rng_state_all([s.cpu() for s in rng["cuda"]])
         self.epoch = int(ckpt["epoch"])
         self.history = list(ckpt["history"])
 
