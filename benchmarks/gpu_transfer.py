@@ -120,6 +120,8 @@ def run_one(name: str, size: int, batch: int, epochs: int, steps: int, model_kw:
             })
             log.info("%s epoch %d: %.2f s, %.4f s/iter", name, stats.epoch, stats.seconds,
                      stats.seconds_per_iter)
+        if out["epochs"]:
+            out["resume_ok"] = resume_check(trainer, real, synth, cfg, ck)
     steady = out["epochs"][1:] or out["epochs"]
     if steady:
         out["steady_seconds_per_iter"] = round(
@@ -131,6 +133,18 @@ def run_one(name: str, size: int, batch: int, epochs: int, steps: int, model_kw:
     if time.perf_counter() < deadline:
         out["apply"] = time_apply(trainer, size, quick)
     return out
+
+
+def resume_check(trainer, real, synth, cfg, ck: str) -> bool:
+    """A fresh trainer loaded from the latest checkpoint equals the live one (on the device)."""
+    import torch
+
+    from ptrmgeo.transfer.train import Trainer, latest_checkpoint, load_checkpoint
+
+    fresh = Trainer(real, synth, cfg, device=trainer.device)
+    fresh.load_state(load_checkpoint(latest_checkpoint(ck), map_location=trainer.device))
+    a, b = trainer.model.state_dict(), fresh.model.state_dict()
+    return fresh.epoch == trainer.epoch and all(torch.equal(a[k], b[k]) for k in a)
 
 
 def time_apply(trainer, size: int, quick: bool) -> dict:
