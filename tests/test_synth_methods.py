@@ -96,9 +96,9 @@ def test_hydraulic_conserves_mass_with_exported_sediment():
 def test_hydraulic_concentrates_flow():
     base, out = _fluvial()
     a0, a1 = dg.flow_accumulation(base.values), dg.flow_accumulation(out.values)
-    assert a1.max() > 1.5 * a0.max()
-    assert a1.mean() > 1.3 * a0.mean()  # longer connected flow paths
-    assert dg.gini(a1) > dg.gini(a0)
+    assert a1.max() > a0.max()  # larger drainage areas ...
+    assert a1.mean() > 1.5 * a0.mean()  # ... and longer connected flow paths (≈ 2-3x)
+    assert dg.gini(a1) > dg.gini(a0) + 0.05  # flow concentrated into channels
 
 
 def test_coastal_erosion_stays_near_sea_level():

@@ -7,6 +7,8 @@ arrays; :func:`ptrmgeo.synth.api.synth` maps them onto the requested relief.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ptrmgeo.synth import noise_kernels
@@ -15,17 +17,32 @@ from ptrmgeo.synth.rng import generator
 _STREAM_NOISE = 1  # SeedSequence key of the noise-lattice stream
 
 
+def _unit_vectors(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` random unit vectors, float64[n, 2], from uniform draws by rejection.
+
+    Only IEEE-exact operations (no sin/cos, whose last bits differ between CPUs' SIMD
+    code paths), so the gradients are the same bits on every machine.
+    """
+    out = np.empty((0, 2))
+    while out.shape[0] < n:
+        v = rng.uniform(-1.0, 1.0, size=(2 * n, 2))
+        r2 = v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1]
+        v = v[(r2 > 1e-4) & (r2 <= 1.0)]
+        out = np.concatenate([out, v / np.sqrt(r2[(r2 > 1e-4) & (r2 <= 1.0)])[:, None]])
+    return out[:n]
+
+
 def _lattices(seed: int, octaves: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-octave permutation tables int64[oct, 512], gradients float64[oct, 256, 2], offsets."""
     rng = generator(seed, _STREAM_NOISE)
     perms = np.empty((octaves, 512), dtype=np.int64)
+    grads = np.empty((octaves, 256, 2))
     for o in range(octaves):
         p = rng.permutation(256).astype(np.int64)
         perms[o] = np.concatenate([p, p])
-    angles = rng.uniform(0.0, 2.0 * np.pi, size=(octaves, 256))
-    grads = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+        grads[o] = _unit_vectors(rng, 256)
     offsets = rng.uniform(0.0, 256.0, size=(octaves, 2))
-    return perms, np.ascontiguousarray(grads), offsets
+    return perms, grads, offsets
 
 
 def perlin_fbm(
@@ -59,6 +76,8 @@ def ridged_multifractal(
 ) -> np.ndarray:
     """Musgrave ridged multifractal of Perlin noise; first-octave ``wavelength`` in metres."""
     perms, grads, offsets = _lattices(seed, octaves)
+    weights = np.array([math.pow(lacunarity, -h * o) for o in range(octaves)])
     return noise_kernels.ridged_perlin(
-        shape[0], shape[1], cell / wavelength, lacunarity, h, offset, gain, perms, grads, offsets
+        shape[0], shape[1], cell / wavelength, lacunarity, weights, offset, gain, perms, grads,
+        offsets,
     )

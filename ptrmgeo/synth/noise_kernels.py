@@ -88,7 +88,7 @@ def ridged_perlin(
     nx: int,
     step: float,
     lacunarity: float,
-    h: float,
+    weights: np.ndarray,
     offset: float,
     gain: float,
     perms: np.ndarray,
@@ -98,7 +98,8 @@ def ridged_perlin(
     """Musgrave's ridged multifractal (Ebert et al., *Texturing & Modeling*) of Perlin noise.
 
     signal = (offset - |noise|)**2, each octave weighted by the previous octave's signal
-    times ``gain`` (clamped to [0, 1]) and by frequency**(-h).  float64, unscaled.
+    times ``gain`` (clamped to [0, 1]) and by ``weights[o]`` (frequency**-H, computed by
+    the caller).  float64, unscaled.
     """
     out = np.empty((ny, nx))
     noct = perms.shape[0]
@@ -114,7 +115,7 @@ def ridged_perlin(
                 signal = offset - abs(n)
                 signal *= signal
                 signal *= weight
-                result += signal * freq ** (-h)
+                result += signal * weights[o]
                 weight = signal * gain
                 if weight > 1.0:
                     weight = 1.0
