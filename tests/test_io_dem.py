@@ -311,6 +311,9 @@ def test_mosaic_skips_unreadable_tile(tiled, tmp_path, caplog):
     assert da.attrs["skipped_tiles"] == [str(broken)]
     assert "broken.tif" in caplog.text
     np.testing.assert_array_equal(da.values, raw.astype(np.float32))
+    one_left = open_dem([paths[0], broken])
+    assert isinstance(one_left.data, dsa.Array) and one_left.attrs["skipped_tiles"] == [str(broken)]
+    assert isinstance(open_dem([paths[0]]).data, np.ndarray)  # a list of one file = that file
     missing = tmp_path / "gone.tif"
     with pytest.raises(InputError, match="none of the 2 tiles"):
         open_dem([broken, missing])

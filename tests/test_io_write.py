@@ -208,3 +208,16 @@ def test_stale_sidecar_removed_and_bad_targets(tmp_path, dems):
         write_geotiff(dem, tmp_path)
     with pytest.raises(ParameterError, match="no variables"):
         write_geotiff(xr.Dataset(), out)
+
+
+def test_write_under_distributed_client(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    vals = np.random.default_rng(1).integers(1, 11, size=(700, 600)).astype(np.uint8)
+    da = dem_from_array(vals, transform=(0, 700, 1), crs="EPSG:32633").astype(np.uint8)
+    da = da.rename("forms").chunk(250)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2,
+                            dashboard_address=None):
+        write_geotiff(da, tmp_path / "d.tif", cog=True)
+    got, prof, _, _ = _read(tmp_path / "d.tif")
+    np.testing.assert_array_equal(got, vals)
+    assert prof["blockxsize"] == 512 and prof["nodata"] == 0

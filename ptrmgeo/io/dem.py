@@ -446,8 +446,10 @@ def _open_mosaic(paths: list[str], chunks: Chunks, source: str) -> xr.DataArray:
         tiles.append(r)
     if not tiles:
         raise in_file(source, f"none of the {len(paths)} tiles could be read")
-    if len(tiles) == 1 and not skipped:
-        return _open_one(tiles[0], chunks or "auto")
+    if len(tiles) == 1:  # one readable tile (others skipped): that file, still lazy
+        out = _open_one(tiles[0], chunks or "auto")
+        out.attrs.update(tiles=[tiles[0].path], skipped_tiles=skipped, mosaic_of=source)
+        return out
     xml, shape, _ = _vrt_xml(tiles)
     digest = hashlib.sha256(xml.encode()).hexdigest()[:20]
     vrt = _cache_dir() / f"mosaic-{digest}.vrt"
@@ -488,7 +490,8 @@ def open_dem(source: Any, *, chunks: Chunks = None) -> xr.DataArray:
     ``(rows, cols)`` or ``{"y": rows, "x": cols}`` (cells; -1 = whole axis). Several tiles
     always give a lazy dask-backed mosaic (``"auto"`` when ``chunks`` is None) read
     through a VRT written to ``$PTRMGEO_CACHE/vrt`` (default ``~/.cache/ptrmgeo/vrt``);
-    SRTM's shared edge rows/columns are read once and gaps between tiles are NaN.
+    SRTM's shared edge rows/columns are read once and gaps between tiles are NaN. A
+    directory, glob or list naming just one file opens that file like its path.
     Unreadable tiles are skipped with a warning and listed in ``attrs["skipped_tiles"]``.
 
     Raises InputError for a missing, unreadable or corrupt file, a nodata-only raster,
@@ -496,7 +499,7 @@ def open_dem(source: Any, *, chunks: Chunks = None) -> xr.DataArray:
     """
     paths, is_set = _expand(source)
     label = os.fspath(source) if isinstance(source, (str, os.PathLike)) else "; ".join(paths)
-    if is_set:
+    if is_set and len(paths) > 1:
         return _open_mosaic(paths, chunks, label)
     return _open_one(_inspect(paths[0]), chunks)
 
