@@ -550,8 +550,9 @@ def warm_workers(client: Any, fn: Callable[..., Any], *args: Any,
 def warm_geomorphons(**params: Any) -> float:
     """Compile the geomorphon kernels in this process; returns the seconds it took.
 
-    Computes :func:`ptrmgeo.geomorphons` (numpy path) on a small synthetic DEM in a
-    projected CRS, with ``params`` (its keyword options; the grid grows to fit ``search``).
+    Computes :func:`ptrmgeo.geomorphons` (numpy path, one thread unless ``threads`` is
+    given) on a small synthetic DEM in a projected CRS, with ``params`` (its keyword
+    options; the grid grows to fit ``search``).
     Meant for :func:`warm_workers`: ``warm_workers(client, warm_geomorphons, search=10)``.
     """
     import math
@@ -573,7 +574,7 @@ def warm_geomorphons(**params: Any) -> float:
         coords={"y": (n - 1 - i) * cell + cell / 2, "x": i * cell + cell / 2},
     ).rio.write_crs("EPSG:32633")
     started = time.perf_counter()
-    result = geomorphons(dem, **params)
+    result = geomorphons(dem, **{"threads": 1, **params})
     if hasattr(result, "values"):
         result.values  # noqa: B018  (make sure nothing stays lazy)
     return time.perf_counter() - started

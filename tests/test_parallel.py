@@ -355,6 +355,16 @@ def test_warm_workers_runs_once_per_worker_now_and_for_new_workers(client, tmp_p
         client.cluster.scale(1)
 
 
+def test_warm_geomorphons_compiles_the_kernels_on_each_worker(client):
+    pytest.importorskip("ptrmgeo.geomorphon.api", reason="geomorphons() not in this checkout")
+    seconds = parallel.warm_workers(client, parallel.warm_geomorphons, search=5,
+                                    outputs=("forms", "intensity"), future_workers=False)
+    assert set(seconds) == set(client.scheduler_info()["workers"])
+    assert all(isinstance(s, float) and s > 0 for s in seconds.values())
+    with pytest.raises(ParameterError):
+        parallel.warm_geomorphons(comparison="no-such-mode")
+
+
 # --------------------------------------------------------------------------- no cluster
 
 
@@ -421,6 +431,7 @@ def test_cluster_command_checks_a_local_cluster_and_writes_a_report(tmp_path, ca
     assert code == 0, out
     assert re.search(r"workers\s+1 \(2 threads", out)
     assert "numba     compiled and ran on 1/1 worker(s)" in out
+    assert re.search(r"kernels   geomorphon kernels (ready on 1 worker|not available)", out)
     assert "test sum  ok: 262,144 cells" in out
     assert report.is_file() and "Dask Performance Report" in report.read_text()
 

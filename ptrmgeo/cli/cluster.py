@@ -34,6 +34,20 @@ def _numba_probe() -> int:
     return int(add_one(1))
 
 
+def _warm_kernels(client: object) -> str:
+    """Compile the geomorphon kernels on every worker; a one-line report."""
+    from ptrmgeo import parallel
+
+    try:
+        import ptrmgeo.geomorphon.api  # noqa: F401
+    except ImportError as exc:
+        return f"geomorphon kernels not available here ({exc})"
+    seconds = parallel.warm_workers(client, parallel.warm_geomorphons)
+    slowest = max(seconds.values(), default=0.0)
+    return (f"geomorphon kernels ready on {len(seconds)} worker(s) "
+            f"(slowest warm-up {slowest:.2f} s)")
+
+
 def _describe_client(client: object) -> str:
     info = client.scheduler_info()  # type: ignore[attr-defined]
     workers = info.get("workers", {})
@@ -76,6 +90,7 @@ def handler(args: argparse.Namespace) -> int:
         print(f"numba     compiled and ran on {len(warmed) - len(bad)}/{len(warmed)} worker(s)")
         if bad:
             return 1
+        print(f"kernels   {_warm_kernels(client)}")
         n = args.test_size
         if n:
             ones = da.ones((n, n), chunks=max(1, -(-n // 4)), dtype="float32")
