@@ -1,0 +1,315 @@
+"""``geomorphons()``: the public function (xarray in, xarray out).
+
+Validates the DEM and the parameters, derives GRASS's region and constants once for
+the whole raster, then runs the kernel either on the in-memory array (rows split over
+threads) or per dask chunk with a halo computed from the parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+import xarray as xr
+
+from ptrmgeo import forms as forms_table
+from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.geomorphon.blocks import (
+    ALL_OUTPUTS,
+    FLOAT_OUTPUTS,
+    INT_OUTPUTS,
+    Plan,
+    make_plan,
+    run_block,
+    run_whole,
+)
+from ptrmgeo.geomorphon.grid import (
+    WGS84_A,
+    WGS84_E2,
+    Region,
+    derive_constants,
+    min_rows,
+    region_from_grid,
+)
+
+log = logging.getLogger(__name__)
+
+#: units of the float outputs (m: metres of height; m2: area ratio is unitless)
+_UNITS = {
+    "intensity": "m", "exposition": "m", "range": "m", "variance": "m2",
+    "elongation": "1", "azimuth": "degree", "extend": "1", "width": "m",
+    "ternary": "1", "positive": "1", "negative": "1",
+}
+_LONG_NAMES = {
+    "forms": "geomorphon landform",
+    "ternary": "geomorphon ternary pattern code (rotation/mirror invariant)",
+    "positive": "geomorphon positive pattern code (GRASS 8.2.1 index-sum quirk)",
+    "negative": "geomorphon negative pattern code (GRASS 8.2.1 index-sum quirk)",
+    "intensity": "mean relative height of the visible neighbourhood (negated)",
+    "exposition": "largest absolute relative height (negated)",
+    "range": "range of relative heights of the visible neighbourhood",
+    "variance": "variance of relative heights of the visible neighbourhood",
+    "elongation": "elongation of the geomorphon octagon",
+    "azimuth": "azimuth of the geomorphon octagon",
+    "extend": "area of the geomorphon octagon relative to the search octagon",
+    "width": "width of the geomorphon octagon",
+}
+
+
+def _source(dem: xr.DataArray) -> str:
+    return str(dem.attrs.get("source") or dem.name or "DEM")
+
+
+def _normalise_outputs(outputs: str | Iterable[str]) -> tuple[str, ...]:
+    if isinstance(outputs, str):
+        outputs = [o.strip() for o in outputs.split(",") if o.strip()]
+    outs = tuple(dict.fromkeys(outputs))
+    if not outs:
+        raise ParameterError("at least one output is needed")
+    bad = [o for o in outs if o not in ALL_OUTPUTS]
+    if bad:
+        raise ParameterError(
+            f"unknown output(s) {', '.join(bad)}; choose from {', '.join(ALL_OUTPUTS)}"
+        )
+    return outs
+
+
+def _as_2d(dem: xr.DataArray) -> xr.DataArray:
+    if not isinstance(dem, xr.DataArray):
+        raise ParameterError("dem must be an xarray.DataArray (see ptrmgeo.open_dem)")
+    if "band" in dem.dims:
+        if dem.sizes["band"] != 1:
+            raise InputError(f"{_source(dem)}: has {dem.sizes['band']} bands; pick one")
+        dem = dem.squeeze("band", drop=True)
+    if dem.ndim != 2:
+        raise InputError(f"{_source(dem)}: a DEM must be 2-D, got dims {dem.dims}")
+    return dem
+
+
+def region_of(dem: xr.DataArray, *, units: str = "cells") -> Region:
+    """The GRASS region of a DEM DataArray (from its transform and CRS)."""
+    src = _source(dem)
+    crs = None
+    try:
+        crs = dem.rio.crs
+    except Exception:  # pragma: no cover - rioxarray missing accessor data
+        crs = None
+    try:
+        transform = dem.rio.transform(recalc=True)
+    except Exception as exc:
+        raise InputError(f"{src}: cannot determine the grid (x/y coordinates): {exc}") from exc
+    if transform.e > 0:
+        raise InputError(f"{src}: the raster is south-up (rows must run north to south)")
+    if transform.b != 0 or transform.d != 0:
+        raise InputError(f"{src}: rotated rasters are not supported")
+    latlon = False
+    mpu = 1.0
+    ellipsoid = (WGS84_A, WGS84_E2)
+    if crs is None:
+        if units != "cells":
+            raise InputError(
+                f"{src}: has no CRS; units='meters' needs one (cell sizes in metres)"
+            )
+        log.warning("%s: no CRS; treating the grid as projected with metre units", src)
+    else:
+        latlon = bool(crs.is_geographic)
+        if latlon:
+            try:
+                from pyproj import CRS as PyCRS
+
+                ell = PyCRS.from_wkt(crs.to_wkt()).ellipsoid
+                f = 1.0 / ell.inverse_flattening if ell.inverse_flattening else 0.0
+                ellipsoid = (ell.semi_major_metre, 2 * f - f * f)
+            except Exception:  # pragma: no cover - pyproj always there with rioxarray
+                pass
+            if ellipsoid[0] == WGS84_A and abs(ellipsoid[1] - WGS84_E2) < 1e-15:
+                ellipsoid = (WGS84_A, WGS84_E2)
+        else:
+            try:
+                name, factor = crs.linear_units_factor
+                mpu = float(factor)
+            except Exception:
+                mpu = 1.0
+    return region_from_grid(
+        transform, (dem.sizes[dem.dims[0]], dem.sizes[dem.dims[1]]), latlon=latlon,
+        meters_per_unit=mpu, ellipsoid=ellipsoid,
+    )
+
+
+def _fit_chunks(chunks: Sequence[int], depth: int) -> tuple[int, ...]:
+    """Merge chunks smaller than the halo into their neighbours (dask needs depth <= chunk)."""
+    out = list(chunks)
+    i = 0
+    while len(out) > 1 and i < len(out):
+        if out[i] < depth:
+            j = i - 1 if i == len(out) - 1 else i + 1
+            out[j] += out[i]
+            del out[i]
+            i = 0
+            continue
+        i += 1
+    return tuple(out)
+
+
+def _dask_outputs(data, plan: Plan) -> dict[str, object]:
+    import dask.array as da
+
+    depth_r, depth_c = plan.depth
+    ch_r = _fit_chunks(data.chunks[0], depth_r)
+    ch_c = _fit_chunks(data.chunks[1], depth_c)
+    if (ch_r, ch_c) != data.chunks:
+        log.info("merging chunks smaller than the halo (%d x %d cells): %s -> %s",
+                 depth_r, depth_c, data.chunks, (ch_r, ch_c))
+        data = data.rechunk((ch_r, ch_c))
+    starts_r = np.concatenate([[0], np.cumsum(ch_r)])
+    starts_c = np.concatenate([[0], np.cumsum(ch_c)])
+    # an axis in one chunk has no neighbour to borrow from
+    depth = {0: depth_r if len(ch_r) > 1 else 0, 1: depth_c if len(ch_c) > 1 else 0}
+    overlapped = da.overlap.overlap(
+        data, depth=depth, boundary="none", allow_rechunk=False
+    )
+    want_ints = any(o in INT_OUTPUTS for o in plan.outputs)
+    want_floats = any(o in FLOAT_OUTPUTS for o in plan.outputs)
+    n_stack = 1 + (3 if want_ints else 0) + (8 if want_floats else 0)
+
+    def block(z: np.ndarray, block_info=None) -> np.ndarray:
+        bi, bj = block_info[0]["chunk-location"]
+        r0, r1 = int(starts_r[bi]), int(starts_r[bi + 1])
+        c0, c1 = int(starts_c[bj]), int(starts_c[bj + 1])
+        gr0 = r0 - depth[0] if bi > 0 else 0
+        gc0 = c0 - depth[1] if bj > 0 else 0
+        f, ints, floats = run_block(z, plan, (gr0, gc0), (r0, r1, c0, c1))
+        if n_stack == 1:
+            return f
+        parts = [f[None].astype(np.float32)]
+        if want_ints:
+            parts.append(ints.astype(np.float32))
+        if want_floats:
+            parts.append(floats)
+        return np.concatenate(parts, axis=0)
+
+    if n_stack == 1:
+        forms = da.map_blocks(
+            block, overlapped, chunks=(ch_r, ch_c), dtype=np.uint8,
+            meta=np.empty((0, 0), dtype=np.uint8), name="geomorphon-forms",
+        )
+        return {"forms": forms}
+    stack = da.map_blocks(
+        block, overlapped, chunks=((n_stack,), ch_r, ch_c), new_axis=0, dtype=np.float32,
+        meta=np.empty((0, 0, 0), dtype=np.float32), name="geomorphon-stack",
+    )
+    out: dict[str, object] = {"forms": stack[0].astype(np.uint8)}
+    k = 1
+    if want_ints:
+        for name in INT_OUTPUTS:
+            out[name] = stack[k].astype(np.uint16)
+            k += 1
+    if want_floats:
+        for name in FLOAT_OUTPUTS:
+            out[name] = stack[k]
+            k += 1
+    return out
+
+
+def _attrs(name: str, params: dict) -> dict:
+    attrs: dict = {"long_name": _LONG_NAMES[name]}
+    if name == "forms":
+        attrs.update(forms_table.cf_attrs())
+        attrs["_FillValue"] = np.uint8(forms_table.FORMS_NODATA)
+    elif name in INT_OUTPUTS:
+        attrs["units"] = _UNITS[name]
+        attrs["_FillValue"] = np.uint16(65535)
+    else:
+        attrs["units"] = _UNITS[name]
+    attrs["grass_module"] = "r.geomorphon (GRASS GIS 8.2.1 semantics)"
+    attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
+    return attrs
+
+
+def geomorphons(
+    dem: xr.DataArray,
+    *,
+    search: int = 3,
+    skip: int = 0,
+    flat: float = 1.0,
+    dist: float = 0.0,
+    comparison: str = "anglev1",
+    units: str = "cells",
+    extended: bool = False,
+    outputs: str | Iterable[str] = ("forms",),
+    threads: int | None = None,
+) -> xr.DataArray | xr.Dataset:
+    """Geomorphons of a DEM, cell for cell as GRASS GIS 8.2.1 ``r.geomorphon``.
+
+    Parameters follow r.geomorphon: ``search`` outer radius and ``skip`` inner radius
+    (cells, or metres with ``units="meters"``), ``flat`` flatness threshold (degrees),
+    ``dist`` flatness distance (cells or metres, 0 = off), ``comparison`` one of
+    ``anglev1``/``anglev2``/``anglev2_distance``, ``extended`` the ``-e`` correction.
+    ``outputs``: any of forms, ternary, positive, negative, intensity, exposition, range,
+    variance, elongation, azimuth, extend, width.
+
+    Returns a DataArray for one output, a Dataset for several, on the DEM's grid with its
+    CRS.  ``forms`` is uint8 1..10 with 0 = NULL (``ptrmgeo.forms``); ternary/positive/
+    negative are uint16 with 65535 = NULL; the others float32 with NaN = NULL.  Dask input
+    gives lazy dask output, identical to the in-memory result for any chunking.
+    ``threads`` (in-memory input only) defaults to all cores.
+    """
+    outs = _normalise_outputs(outputs)
+    dem = _as_2d(dem)
+    src = _source(dem)
+    region = region_of(dem, units=units)
+    try:
+        constants = derive_constants(
+            region, search=search, skip=skip, flat=flat, dist=dist, comparison=comparison,
+            units=units, extended=extended,
+        )
+    except ParameterError as exc:
+        raise ParameterError(f"{src}: {exc}") from None
+    need = min_rows(constants)
+    if region.rows < need:
+        raise InputError(
+            f"{src}: {region.rows} rows is too small for search={search}"
+            f"{' m' if units != 'cells' else ''}: r.geomorphon needs at least {need} rows"
+        )
+    if region.cols < 2 * (constants.skip_cells + 1) + 1:
+        raise InputError(f"{src}: {region.cols} columns is too small: every cell would be NULL")
+    if extended and not constants.extended:
+        log.info("%s: -e correction inactive: search distance %.3f m is not above 10 cells",
+                 src, constants.search_distance)
+    params = {
+        "search": search, "skip": skip, "flat": float(flat), "dist": float(dist),
+        "comparison": comparison, "units": units, "extended": bool(extended),
+    }
+    plan = make_plan(region, constants, outs)
+    data = dem.data
+    is_dask = hasattr(data, "dask")
+    if is_dask:
+        import dask.array as da
+
+        if data.dtype != np.float32:
+            data = data.astype(np.float32)
+        results = _dask_outputs(da.asarray(data), plan)
+    else:
+        z = np.asarray(data, dtype=np.float32)
+        if not np.isfinite(z).any():
+            raise InputError(f"{src}: every cell is nodata")
+        results = run_whole(z, plan, threads=threads)
+
+    coords = {k: v for k, v in dem.coords.items() if set(v.dims) <= set(dem.dims)}
+    arrays = {}
+    for name in outs:
+        arr = xr.DataArray(results[name], dims=dem.dims, coords=coords, name=name,
+                           attrs=_attrs(name, params))
+        arrays[name] = arr
+    crs = dem.rio.crs
+    if crs is not None:
+        arrays = {name: arr.rio.write_crs(crs) for name, arr in arrays.items()}
+    if len(outs) == 1:
+        return arrays[outs[0]]
+    ds = xr.Dataset(arrays)
+    ds.attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
+    ds.attrs["source"] = src
+    return ds
+

@@ -1,0 +1,146 @@
+"""Glue between the grid rules and the kernel: per-block geometry and the kernel call.
+
+A block is any rectangle of the raster plus the halo it needs.  Everything the kernel
+needs is derived from *global* row/column indices and the region, never from the
+block's size, so any chunking gives the same cells.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ptrmgeo.geomorphon import kernels
+from ptrmgeo.geomorphon.grid import Constants, Region, halo_depth
+
+INT_OUTPUTS = kernels.INT_OUTPUTS
+FLOAT_OUTPUTS = kernels.FLOAT_OUTPUTS
+ALL_OUTPUTS: tuple[str, ...] = ("forms", *INT_OUTPUTS, *FLOAT_OUTPUTS)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one run needs besides the pixels: region, constants, reach and outputs."""
+
+    region: Region
+    constants: Constants
+    depth: tuple[int, int]  #: halo rows, cols
+    outputs: tuple[str, ...]
+
+    @property
+    def jlims(self) -> np.ndarray:
+        """Most steps per direction (N/S: rows, E/W: columns, diagonals: the smaller)."""
+        dr, dc = self.depth
+        diag = min(dr, dc)
+        return np.array([diag, dr, diag, dc, diag, dr, diag, dc], dtype=np.int64)
+
+
+def make_plan(region: Region, constants: Constants, outputs: tuple[str, ...]) -> Plan:
+    return Plan(region, constants, halo_depth(region, constants), outputs)
+
+
+def _easting_codes(eastings: np.ndarray, jmax: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct easting differences E[lc + j*dc] - E[lc] per (sign of dc, j), and codes."""
+    wz = eastings.shape[0]
+    codes = np.zeros((2, jmax + 1, wz), dtype=np.int8)
+    found: list[list[np.ndarray]] = [[np.zeros(1)] * (jmax + 1) for _ in range(2)]
+    kmax = 1
+    for si, dc in enumerate((-1, 1)):
+        for j in range(1, min(jmax, wz - 1) + 1):
+            if dc > 0:
+                diff = eastings[j:] - eastings[:-j]
+                sl = slice(0, wz - j)
+            else:
+                diff = eastings[:-j] - eastings[j:]
+                sl = slice(j, wz)
+            vals, inv = np.unique(diff, return_inverse=True)
+            if len(vals) > 127:
+                raise RuntimeError("too many distinct easting differences")  # pragma: no cover
+            codes[si, j, sl] = inv.astype(np.int8)
+            found[si][j] = vals
+            kmax = max(kmax, len(vals))
+    de_vals = np.zeros((2, jmax + 1, kmax))
+    de_n = np.ones((2, jmax + 1), dtype=np.int64)
+    for si in range(2):
+        for j in range(jmax + 1):
+            v = found[si][j]
+            de_vals[si, j, : len(v)] = v
+            de_n[si, j] = len(v)
+    return codes, de_vals, de_n
+
+
+def run_block(
+    z: np.ndarray,
+    plan: Plan,
+    origin: tuple[int, int],
+    core: tuple[int, int, int, int],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the kernel on block ``z`` (global origin ``origin``) for the global ``core``
+    rectangle (r0, r1, c0, c1).  Returns (forms uint8, ints uint16 (3,h,w), floats (8,h,w))."""
+    region, k = plan.region, plan.constants
+    z = np.ascontiguousarray(z, dtype=np.float32)
+    gr0, gc0 = origin
+    r0, r1, c0, c1 = core
+    h, w = r1 - r0, c1 - c0
+    jl = plan.jlims
+    jmax = int(jl.max())
+    rows = np.arange(gr0, gr0 + z.shape[0], dtype=np.float64)
+    cols = np.arange(gc0, gc0 + z.shape[1], dtype=np.float64)
+    north = np.asarray(region.northing(rows), dtype=np.float64)
+    east = np.asarray(region.easting(cols), dtype=np.float64)
+    codes, de_vals, de_n = _easting_codes(east, jmax)
+    boa = math.sqrt(1.0 - region.ellipsoid_e2)
+    f = 1.0 - boa
+    ff64 = f * f / 64.0
+    beta = kernels.reduced_latitudes(north, boa) if region.latlon else np.zeros_like(north)
+    want_ints = any(o in INT_OUTPUTS for o in plan.outputs)
+    want_floats = any(o in FLOAT_OUTPUTS for o in plan.outputs)
+    forms = np.zeros((h, w), dtype=np.uint8)
+    iout = np.zeros((3, h, w) if want_ints else (3, 1, 1), dtype=np.uint16)
+    fout = np.zeros((8, h, w) if want_floats else (8, 1, 1), dtype=np.float32)
+    if h > 0 and w > 0:
+        kernels.geomorphon_block(
+            z, gr0, gc0, r0, r1, c0, c1, region.rows, region.cols,
+            north, beta, codes, de_vals, de_n, region.latlon, region.meters_per_unit,
+            region.ellipsoid_a, f, ff64, jl,
+            k.skip_cells, k.row_radius, k.search_distance, k.flat_threshold,
+            math.tan(k.flat_threshold), k.flat_distance, k.flat_height, k.comparison,
+            k.extended, k.ext_search_distance,
+            want_ints, want_floats, kernels.TERNARY_TABLE, kernels.ROTATE8_TABLE,
+            kernels.FORM_LUT, forms, iout, fout,
+        )
+    return forms, iout, fout
+
+
+def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str, np.ndarray]:
+    """All requested outputs of an in-memory raster, rows split over ``threads`` threads.
+
+    The kernel releases the GIL; each row is computed independently, so the result does
+    not depend on the number of threads."""
+    nrows, ncols = z.shape
+    threads = max(1, threads or os.cpu_count() or 1)
+    n_bands = min(nrows, threads * 4) if threads > 1 else 1
+    edges = np.linspace(0, nrows, n_bands + 1).astype(int)
+    z = np.ascontiguousarray(z, dtype=np.float32)
+
+    def band(b: int):
+        return run_block(z, plan, (0, 0), (int(edges[b]), int(edges[b + 1]), 0, ncols))
+
+    if n_bands == 1:
+        parts = [band(0)]
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            parts = list(pool.map(band, range(n_bands)))
+    forms = np.concatenate([p[0] for p in parts], axis=0)
+    out: dict[str, np.ndarray] = {"forms": forms}
+    if any(o in INT_OUTPUTS for o in plan.outputs):
+        ints = np.concatenate([p[1] for p in parts], axis=1)
+        out.update({name: ints[i] for i, name in enumerate(INT_OUTPUTS)})
+    if any(o in FLOAT_OUTPUTS for o in plan.outputs):
+        floats = np.concatenate([p[2] for p in parts], axis=1)
+        out.update({name: floats[i] for i, name in enumerate(FLOAT_OUTPUTS)})
+    return {name: out[name] for name in plan.outputs}

@@ -1,0 +1,630 @@
+"""Numba kernels for r.geomorphon: arrays in, arrays out; no xarray, no I/O.
+
+The kernel walks one output row at a time: for each of the 8 directions and each
+step j it updates running zenith/nadir *slopes* for a contiguous run of columns
+(branch-free, so the loop vectorises), then classifies.  Exactness against GRASS
+(which compares ``atan2`` angles) is kept by two rules:
+
+* a slope comparison decides only when the two slopes differ by more than a
+  relative 1e-12 — far above the rounding of ``atan2`` and of the slope itself, so
+  the order of angles is the order of slopes;
+* every other comparison is *flagged* and the ray is walked again exactly, with
+  libm ``atan2`` at every step and GRASS's strict comparisons.
+
+Distances are GRASS's own (``G_distance`` on cell-centre coordinates computed as
+GRASS computes them), looked up from small per-row tables: the easting difference
+between a centre and its j-th target takes only a few distinct values over a row, so
+each (direction, step) needs only a few distance evaluations per row.
+
+All geometry arrives precomputed from :mod:`ptrmgeo.geomorphon.grid` and the glue in
+:mod:`ptrmgeo.geomorphon.blocks`; a block is a pure function of its pixels and global
+constants, so chunked results equal unchunked ones bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ptrmgeo.forms import FORM_TABLE
+
+PI2 = 2.0 * math.atan(1.0)
+DEG_PER_RAD = 180.0 / (4.0 * math.atan(1.0))
+
+#: direction i -> (dr, dc); i = 0 is NE, counter-clockwise (spec section 4.2)
+DR = np.array([-1, -1, -1, 0, 1, 1, 1, 0], dtype=np.int64)
+DC = np.array([1, 0, -1, -1, -1, 0, 1, 1], dtype=np.int64)
+SINS = np.array(
+    [0.7071067812, 0, -0.7071067812, -1, -0.7071067812, 0, 0.7071067812, 1], dtype=np.float64
+)
+COSS = np.array(
+    [0.7071067812, 1, 0.7071067812, 0, -0.7071067812, -1, -0.7071067812, 0], dtype=np.float64
+)
+
+# Stale stack slots GRASS 8.2.1 reads for rays without a sample (spec section 5.4).
+_STALE = np.array(
+    [0x0000000600000005, 0x0000000B00000007, 0x0000000B00000006, 0x0000000400000004],
+    dtype=np.uint64,
+).view(np.float64)
+STALE_ZH, STALE_ZD, STALE_NH, STALE_ND = (float(v) for v in _STALE)
+
+FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
+
+#: output slots of the float stack
+F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE = 0, 1, 2, 3
+F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = 4, 5, 6, 7
+FLOAT_OUTPUTS = (
+    "intensity", "exposition", "range", "variance", "elongation", "azimuth", "extend", "width"
+)
+#: output slots of the integer stack
+I_TERNARY, I_POSITIVE, I_NEGATIVE = 0, 1, 2
+INT_OUTPUTS = ("ternary", "positive", "negative")
+
+TOL = 1e-12
+
+
+def _ternary_table() -> np.ndarray:
+    """Canonical (rotation/mirror-minimal) ternary code for each of the 3^8 raw codes."""
+    table = np.empty(6561, dtype=np.uint16)
+    for value in range(6561):
+        digits = [(value // 3**i) % 3 for i in range(8)]
+        rev = digits[::-1]
+        best = 10**6
+        for seq in (digits, rev):
+            for j in range(8):
+                rot = seq[-j:] + seq[:-j] if j else seq
+                best = min(best, sum(d * 3**i for i, d in enumerate(rot)))
+        table[value] = best
+    return table
+
+
+def _rotate8_table() -> np.ndarray:
+    """Minimum over the 8 cyclic 8-bit left rotations (GRASS ``rotate``)."""
+    table = np.empty(256, dtype=np.uint16)
+    for b in range(256):
+        table[b] = min(((b << i) | (b >> (8 - i))) & 0xFF if i else b for i in range(8))
+    return table
+
+
+TERNARY_TABLE = _ternary_table()
+ROTATE8_TABLE = _rotate8_table()
+FORM_LUT = FORM_TABLE.astype(np.uint8)
+
+_jit = numba.njit(nogil=True, cache=True, error_model="numpy")
+
+
+# --- distances ------------------------------------------------------------------------------
+
+
+@_jit
+def geodesic(beta1: float, beta2: float, dlon: float, a: float, f: float, ff64: float) -> float:
+    """GRASS 8.2.1 native geodesic distance for reduced latitudes beta1, beta2 (radians) and a
+    longitude difference ``dlon`` (degrees, target minus centre); metres."""
+    tm = (beta1 + beta2) / 2
+    dtm = (beta2 - beta1) / 2
+    stm = math.sin(tm)
+    ctm = math.cos(tm)
+    sdtm = math.sin(dtm)
+    cdtm = math.cos(dtm)
+    t1 = stm * cdtm
+    t1 = t1 * t1 * 2
+    t2 = sdtm * ctm
+    t2 = t2 * t2 * 2
+    t3 = sdtm * sdtm
+    t4 = cdtm * cdtm - stm * stm
+    sdlmr = math.sin(dlon * math.pi / 180.0 / 2)
+    if sdlmr == 0.0 and beta1 == beta2:
+        return 0.0
+    q = t3 + sdlmr * sdlmr * t4
+    if q == 1.0:
+        return math.pi * a
+    cd = 1 - 2 * q
+    sd = 2 * math.sqrt(q - q * q)
+    if q != 0.0 and cd == 1.0:
+        t = 1.0
+    elif sd == 0.0:
+        t = 1.0
+    else:
+        t = math.acos(cd) / sd
+    u = t1 / (1 - q)
+    v = t2 / q
+    d = 4 * t * t
+    x = u + v
+    e = -2 * cd
+    y = u - v
+    aa = -d * e
+    return a * sd * (t - f / 4 * (t * x - y)
+                     + ff64 * (x * (aa + (t - (aa + e) / 2) * x) + y * (-2 * d + e * y)
+                               + d * x * y))
+
+
+@_jit
+def hypot(x: float, y: float) -> float:
+    """libm hypot (numba's math.hypot calls the C library)."""
+    return math.hypot(x, y)
+
+
+@_jit
+def row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims, s, out):
+    """Fill ``out[i, j, k]`` with G_distance for row ``lr`` of the block, direction i, step j
+    and the k-th distinct easting difference of (sign of dc, j); +inf where unused or where
+    an earlier step already reached ``s``."""
+    out[:] = np.inf
+    for i in range(8):
+        dr = DR[i]
+        dc = DC[i]
+        for j in range(1, jlims[i] + 1):
+            tr = lr + j * dr
+            if tr < 0 or tr >= north.shape[0]:
+                break
+            nk = 1 if dc == 0 else de_n[(dc + 1) // 2, j]
+            reached = True
+            for k in range(nk):
+                de = 0.0 if dc == 0 else de_vals[(dc + 1) // 2, j, k]
+                if latlon:
+                    d = geodesic(beta[lr], beta[tr], de, a, f, ff64)
+                else:
+                    d = mpu * math.hypot(-de, north[lr] - north[tr])
+                out[i, j, k] = d
+                if d < s:
+                    reached = False
+            if reached:
+                break
+
+
+# --- the walk ---------------------------------------------------------------------------------
+
+
+@_jit
+def _cmp_slopes(t1, h1, d1, t2, h2, d2):
+    """Sign of atan2(h1, d1) - atan2(h2, d2) given approximate slopes t1, t2."""
+    diff = t1 - t2
+    tol = TOL * (1.0 + t1 * t1 + t2 * t2)
+    if diff > tol:
+        return 1
+    if diff < -tol:
+        return -1
+    a1 = math.atan2(h1, d1)
+    a2 = math.atan2(h2, d2)
+    if a1 > a2:
+        return 1
+    if a1 < a2:
+        return -1
+    return 0
+
+
+@_jit
+def _above(t, h, d, fd, fh, thr, tan_thr):
+    """atan2(h, d) > threshold (thr, or atan2(fh, d) beyond the flat distance)."""
+    if fd > 0 and fd < d:
+        return _cmp_slopes(t, h, d, fh / d, fh, d) > 0
+    diff = t - tan_thr
+    tol = TOL * (1.0 + t * t + tan_thr * tan_thr)
+    if diff > tol:
+        return True
+    if diff < -tol:
+        return False
+    return math.atan2(h, d) > thr
+
+
+@_jit
+def _degenerate_above(d, fd, fh, thr):
+    """pi/2 > threshold for a ray without samples (stale distance ``d``)."""
+    t = math.atan2(fh, d) if (fd > 0 and fd < d) else thr
+    return PI2 > t
+
+
+@_jit
+def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr):
+    """GRASS's ternary value of one counted ray, with the (e, d) stored for it.
+
+    ``tz``/``tn``: approximate slopes of the zenith/nadir sample (h/d)."""
+    if has:
+        zo = _above(abs(tz), abs(hz), dz, fd, fh, thr, tan_thr)
+        no = _above(abs(tn), abs(hn), dn, fd, fh, thr, tan_thr)
+        cmp = _cmp_slopes(abs(tz), abs(hz), dz, abs(tn), abs(hn), dn)  # sign of |Z| - |A|
+    else:
+        zo = _degenerate_above(dz, fd, fh, thr)
+        no = _degenerate_above(dn, fd, fh, thr)
+        cmp = 0  # |Z| == |A| == pi/2
+    p = 0
+    if comparison == 0:
+        if zo or no:
+            if cmp > 0:
+                p = 1
+            elif cmp < 0:
+                p = -1
+            else:
+                return 0, 0.0, 0.0  # anglev1 tie
+    else:
+        if zo and no:
+            if cmp > 0:
+                p = 1
+            elif cmp < 0:
+                p = -1
+            elif comparison == 1:
+                p = 1
+            else:
+                p = -1 if dn > dz else 1
+        elif zo:
+            p = 1
+        elif no:
+            p = -1
+    if p == 1:
+        return 1, hz, dz
+    if p == -1:
+        return -1, hn, dn
+    return 0, 0.0, -1.0  # -1.0: "the search distance"
+
+
+@_jit
+def _float_outputs(e, d, n, s, fout, r, c):
+    """intensity ... width of one cell (spec section 9), written to fout[:, r, c]."""
+    f32 = np.float32
+    nf = f32(n)
+    acc = f32(0.0)
+    for i in range(8):
+        acc = f32(acc - e[i])
+    fout[F_INTENSITY, r, c] = f32(acc / nf)
+    mx = e[0]
+    for i in range(1, 8):
+        if abs(e[i]) > abs(mx):
+            mx = e[i]
+    fout[F_EXPOSITION, r, c] = -mx
+    hi = e[0]
+    lo = e[0]
+    for i in range(1, 8):
+        hi = e[i] if e[i] > hi else hi
+        lo = e[i] if e[i] < lo else lo
+    fout[F_RANGE, r, c] = f32(hi - lo)
+    sm = f32(0.0)
+    for i in range(8):
+        sm = f32(sm + e[i])
+    sm = f32(sm / nf)
+    var = f32(0.0)
+    for i in range(8):
+        dv = f32(sm - e[i])
+        var = f32(var + f32(dv * dv))
+    fout[F_VARIANCE, r, c] = f32(var / nf)
+
+    x = np.empty(8)
+    y = np.empty(8)
+    for i in range(8):
+        x[i] = d[i] * SINS[i]
+        y[i] = d[i] * COSS[i]
+    ay = 0.0
+    ax = 0.0
+    axx = 0.0
+    axy = 0.0
+    for i in range(8):
+        ay += y[i]
+        ax += x[i]
+        axx += x[i] * x[i]
+        axy += x[i] * y[i]
+    fn = float(n)
+    ay /= fn
+    ax /= fn
+    axy /= fn
+    axx /= fn
+    b = (axy - ax * ay) / (axx - ax * ax)
+    b = math.atan(b)
+    fout[F_AZIMUTH, r, c] = f32((PI2 - b) * DEG_PER_RAD)
+    sn = math.sin(b)
+    cs = math.cos(b)
+    rxmin = rxmax = x[0] * cs - y[0] * sn
+    rymin = rymax = x[0] * sn + y[0] * cs
+    for i in range(1, 8):
+        rx = x[i] * cs - y[i] * sn
+        ry = x[i] * sn + y[i] * cs
+        rxmin = rx if rx < rxmin else rxmin
+        rxmax = rx if rx > rxmax else rxmax
+        rymin = ry if ry < rymin else rymin
+        rymax = ry if ry > rymax else rymax
+    w1 = rxmax - rxmin
+    w2 = rymax - rymin
+    if w1 > w2:
+        el = np.float64(f32(w1)) / w2
+    else:
+        el = np.float64(f32(w2)) / w1
+    fout[F_ELONGATION, r, c] = f32(el)
+    fout[F_WIDTH, r, c] = f32(w1 if w1 < w2 else w2)
+    area = f32(0.0)
+    for i in range(8):
+        jn = (i + 1) % 8
+        area = f32(np.float64(area) + (x[i] * y[jn] - x[jn] * y[i]))
+    half = f32(abs(np.float64(area)) / 2.0)
+    fout[F_EXTEND, r, c] = f32(np.float64(half) / (4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD)))
+
+
+@_jit
+def _inverse_table(dist, s, invs, jany, ps):
+    """invs[ps] = 1/dist where dist < s, NaN elsewhere; jany[ps, i] = last step with any
+    dist < s."""
+    for i in range(dist.shape[0]):
+        jany[ps, i] = 0
+        for j in range(dist.shape[1]):
+            for k in range(dist.shape[2]):
+                d = dist[i, j, k]
+                if d < s:
+                    invs[ps, i, j, k] = 1.0 / d
+                    jany[ps, i] = j
+                else:
+                    invs[ps, i, j, k] = np.nan
+
+
+@_jit
+def _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats):
+    forms[orow, oc] = 0
+    if want_ints:
+        for q in range(3):
+            iout[q, orow, oc] = 65535
+    if want_floats:
+        for q in range(8):
+            fout[q, orow, oc] = np.nan
+
+
+@_jit
+def geomorphon_block(
+    z, gr0, gc0, cr0, cr1, cc0, cc1, nrows, ncols,
+    north, beta, codes, de_vals, de_n, latlon, mpu, a, f, ff64, jlims,
+    skip_cells, row_radius, s, thr, tan_thr, fd, fh, comparison, extended, s2,
+    want_ints, want_floats, ternary_table, rotate_table, form_lut,
+    forms, iout, fout,
+):
+    """Geomorphons of the core rows [cr0, cr1) x cols [cc0, cc1) (global indices).
+
+    ``z`` is the float32 block including its halo; its [0, 0] is global (gr0, gc0).
+    ``north``/``beta``: northing and reduced latitude of each block row;
+    ``codes[sign, j, lc]``: index of the distinct easting difference between block
+    column lc and its j-th target (sign 0: dc = -1, 1: dc = +1), values in
+    ``de_vals[sign, j, k]`` (``de_n`` of them).  ``jlims[i]``: most steps direction i
+    can take.  Outputs are core-sized.
+    """
+    hz_, wz = z.shape
+    j0 = skip_cells + 1
+    k0 = skip_cells + 1
+    jmax = 0
+    for i in range(8):
+        jmax = max(jmax, jlims[i])
+    nk = max(1, de_vals.shape[2])
+    dist = np.empty((8, jmax + 1, nk))
+    invs = np.empty((2, 8, jmax + 1, nk))
+    jany = np.zeros((2, 8), dtype=np.int64)
+    jrow = np.zeros(8, dtype=np.int64)
+    row_ok = np.zeros(8, dtype=np.bool_)
+    e8 = np.empty(8, dtype=np.float32)
+    d8 = np.empty(8)
+    lc_lo = cc0 - gc0
+    lc_hi = cc1 - gc0
+    npass = 2 if extended else 1
+    for gr in range(cr0, cr1):
+        orow = gr - cr0
+        lr = gr - gr0
+        # row window (spec 4.2): rows lo .. lo + 2R may be read
+        if gr < row_radius:
+            b = gr
+        elif gr >= nrows - row_radius - 1:
+            b = 2 * row_radius + 1 - (nrows - gr - 1)
+        else:
+            b = row_radius
+        win_lo = gr - b
+        win_hi = win_lo + 2 * row_radius
+        if gr < k0 or gr > nrows - k0 - 1:
+            for c in range(lc_lo, lc_hi):
+                _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
+            continue
+        row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims, s, dist)
+        _inverse_table(dist, s, invs, jany, 0)
+        if extended:
+            _inverse_table(dist, s2, invs, jany, 1)
+        for i in range(8):
+            dr = DR[i]
+            tr0 = gr + j0 * dr
+            row_ok[i] = tr0 >= win_lo and tr0 <= win_hi
+            jr = jlims[i]
+            if dr != 0:
+                while jr > 0 and not (win_lo <= gr + jr * dr <= win_hi
+                                      and 0 <= lr + jr * dr < hz_):
+                    jr -= 1
+            jrow[i] = jr
+        for c in range(lc_lo, lc_hi):
+            oc = c - lc_lo
+            gc = gc0 + c
+            zc = np.float64(z[lr, c])
+            if math.isnan(zc) or gc < k0 or gc > ncols - k0 - 1:
+                _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats)
+                continue
+            lzh = STALE_ZH
+            lzd = STALE_ZD
+            lnh = STALE_NH
+            lnd = STALE_ND
+            lzh2 = STALE_ZH
+            lzd2 = STALE_ZD
+            lnh2 = STALE_NH
+            lnd2 = STALE_ND
+            plus = 0
+            minus = 0
+            plus2 = 0
+            minus2 = 0
+            code = 0
+            power = 1
+            n = 0
+            posb = 0
+            negb = 0
+            for i in range(8):
+                dr = DR[i]
+                dc = DC[i]
+                e8[i] = 0.0
+                d8[i] = 0.0
+                ok = row_ok[i]
+                if ok:
+                    tc = gc + j0 * dc
+                    ok = tc >= 0 and tc <= ncols - 1
+                if ok:
+                    ok = not math.isnan(z[lr + dr, c + dc])
+                if not ok:
+                    code += power  # digit 1 = ternary 0
+                    power *= 3
+                    continue
+                n += 1
+                sg = (dc + 1) // 2 if dc != 0 else 0
+                jend = jrow[i]
+                if dc > 0:
+                    jend = min(jend, ncols - 1 - gc, wz - 1 - c)
+                elif dc < 0:
+                    jend = min(jend, gc, c)
+                for ps in range(npass):
+                    je = min(jend, jany[ps, i])
+                    # --- walk by slopes, tracking the two largest / smallest (inline: hot)
+                    m1 = -np.inf
+                    m2 = -np.inf
+                    n1 = np.inf
+                    n2 = np.inf
+                    jz = -1
+                    jn = -1
+                    for j in range(j0, je + 1):
+                        k = 0 if dc == 0 else codes[sg, j, c]
+                        t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
+                        if t == t:
+                            upz = t > m1
+                            lo = t if t < m1 else m1
+                            m2 = lo if lo > m2 else m2
+                            jz = j if upz else jz
+                            m1 = t if upz else m1
+                            upn = t < n1
+                            hi = t if t > n1 else n1
+                            n2 = hi if hi < n2 else n2
+                            jn = j if upn else jn
+                            n1 = t if upn else n1
+                    has = jz >= 0
+                    if has:
+                        tolz = TOL * (1.0 + m1 * m1)
+                        toln = TOL * (1.0 + n1 * n1)
+                        if (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0):
+                            # near tie: the first step with the largest libm atan2 wins
+                            za = -np.inf
+                            for j in range(j0, je + 1):
+                                k = 0 if dc == 0 else codes[sg, j, c]
+                                h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                                t = h * invs[ps, i, j, k]
+                                if t == t and t >= m1 - tolz:
+                                    aa = math.atan2(h, dist[i, j, k])
+                                    if aa > za:
+                                        za = aa
+                                        jz = j
+                        if (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0):
+                            na = np.inf
+                            for j in range(j0, je + 1):
+                                k = 0 if dc == 0 else codes[sg, j, c]
+                                h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                                t = h * invs[ps, i, j, k]
+                                if t == t and t <= n1 + toln:
+                                    aa = math.atan2(h, dist[i, j, k])
+                                    if aa < na:
+                                        na = aa
+                                        jn = j
+                        kz = 0 if dc == 0 else codes[sg, jz, c]
+                        kn = 0 if dc == 0 else codes[sg, jn, c]
+                        hz = np.float64(z[lr + jz * dr, c + jz * dc]) - zc
+                        hn = np.float64(z[lr + jn * dr, c + jn * dc]) - zc
+                        dz = dist[i, jz, kz]
+                        dn = dist[i, jn, kn]
+                        tz = hz * invs[ps, i, jz, kz]
+                        tn = hn * invs[ps, i, jn, kn]
+                        if ps == 0:
+                            lzh = hz
+                            lzd = dz
+                            lnh = hn
+                            lnd = dn
+                        else:
+                            lzh2 = hz
+                            lzd2 = dz
+                            lnh2 = hn
+                            lnd2 = dn
+                    else:
+                        tz = 0.0
+                        tn = 0.0
+                        if ps == 0:
+                            hz = lzh
+                            dz = lzd
+                            hn = lnh
+                            dn = lnd
+                        else:
+                            hz = lzh2
+                            dz = lzd2
+                            hn = lnh2
+                            dn = lnd2
+                    fdp = fd if ps == 0 else 0.0
+                    p, ev, dv = _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fdp, fh,
+                                               thr, tan_thr)
+                    if ps == 1:
+                        if p == 1:
+                            plus2 += 1
+                        elif p == -1:
+                            minus2 += 1
+                        continue
+                    e8[i] = np.float32(ev)
+                    d8[i] = s if dv < 0 else dv
+                    if p == 1:
+                        plus += 1
+                    elif p == -1:
+                        minus += 1
+                    code += (p + 1) * power
+                    power *= 3
+                    if want_ints and has:
+                        # GRASS 8.2.1 sums direction *indices* here (spec section 9)
+                        if _above(tz, hz, dz, fd, fh, thr, tan_thr):
+                            posb += i
+                        if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
+                            negb += i
+            form = form_lut[minus, plus]
+            if extended and (form == SH or form == FS or form == PK or form == RI):
+                f2 = form_lut[minus2, plus2]
+                if form == SH or form == FS:
+                    if f2 == FL:
+                        form = FL
+                else:
+                    form = f2
+            forms[orow, oc] = form
+            if want_ints:
+                iout[I_TERNARY, orow, oc] = ternary_table[code]
+                iout[I_POSITIVE, orow, oc] = rotate_table[posb & 0xFF]
+                iout[I_NEGATIVE, orow, oc] = rotate_table[negb & 0xFF]
+            if want_floats:
+                _float_outputs(e8, d8, n, s, fout, orow, oc)
+
+
+@_jit
+def explain_ray(z, lr, lc, dr, dc, j0, jlim, win_lo, win_hi, gr, gc, ncols, s, dist_i, codes_dc,
+                out):
+    """Every step of one ray for :mod:`ptrmgeo.geomorphon.explain`.
+
+    ``out[j] = (distance, height, angle)``; returns the number of steps taken (from j0)."""
+    zc = np.float64(z[lr, lc])
+    m = 0
+    for j in range(j0, jlim + 1):
+        k = 0 if dc == 0 else codes_dc[j, lc]
+        d = dist_i[j, k]
+        if not d < s:
+            break
+        tr = gr + j * dr
+        tcol = gc + j * dc
+        if tr < win_lo or tr > win_hi or tcol < 0 or tcol > ncols - 1:
+            break
+        h = np.float64(z[lr + j * dr, lc + j * dc]) - zc
+        out[m, 0] = d
+        out[m, 1] = h
+        out[m, 2] = math.atan2(h, d)
+        m += 1
+    return m
+
+
+@_jit
+def reduced_latitudes(lat, boa):
+    """atan(boa * tan(rad(lat))) per latitude, with libm (GRASS's t1r/t2r)."""
+    out = np.empty(lat.shape[0])
+    for i in range(lat.shape[0]):
+        out[i] = math.atan(boa * math.tan(lat[i] * math.pi / 180.0))
+    return out
