@@ -274,7 +274,7 @@ def test_mosaic_gap_is_nan(tiled):
 
 
 def test_mosaic_voids_do_not_overwrite_shared_edge(tmp_path):
-    t = from_origin(0, 4, 1, 1)
+    t = from_origin(100, 50, 1, 1)
     a = np.arange(16, dtype=np.int16).reshape(4, 4)
     b = a[:, 3:].copy()  # shares column 3 with a, but void there in b
     b[:] = -32768
@@ -386,7 +386,7 @@ def test_dem_from_array_affine_dask_and_errors():
 
 
 def test_mosaic_with_void_tiles(tmp_path):
-    t = from_origin(0, 4, 1, 1)
+    t = from_origin(100, 50, 1, 1)
     void = np.full((4, 4), -32768, np.int16)
     pa = _write(tmp_path / "a.tif", np.ones((4, 4), np.int16), t, nodata=-32768)
     pb = _write(tmp_path / "b.tif", void, t @ Affine.translation(4, 0), nodata=-32768)

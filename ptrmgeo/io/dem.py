@@ -22,6 +22,7 @@ import hashlib
 import logging
 import math
 import os
+import tempfile
 import warnings
 import zipfile
 from collections.abc import Sequence
@@ -387,7 +388,11 @@ def _cache_dir() -> Path:
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "ptrmgeo"
     )
     path = Path(base) / "vrt"
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:  # read-only home: fall back to the temp folder
+        path = Path(tempfile.gettempdir()) / f"ptrmgeo-{os.getuid()}" / "vrt"
+        path.mkdir(parents=True, exist_ok=True)
     return path
 
 
@@ -453,10 +458,13 @@ def _open_mosaic(paths: list[str], chunks: Chunks, source: str) -> xr.DataArray:
     xml, shape, _ = _vrt_xml(tiles)
     digest = hashlib.sha256(xml.encode()).hexdigest()[:20]
     vrt = _cache_dir() / f"mosaic-{digest}.vrt"
-    if not vrt.exists():
+    if not vrt.exists():  # content-addressed: an existing file is this very mosaic
         tmp = vrt.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(xml)
-        os.replace(tmp, vrt)
+        try:
+            tmp.write_text(xml)
+            os.replace(tmp, vrt)
+        except OSError as exc:
+            raise in_file(vrt, f"cannot write the mosaic VRT ({exc}); set PTRMGEO_CACHE") from None
     spec = _chunk_spec(chunks or "auto", shape, tiles[0].block)
     raw = rioxarray.open_rasterio(vrt, masked=False, chunks={"band": 1, **spec}, lock=False,
                                   cache=False)
