@@ -73,10 +73,13 @@ def test_packaged_reference_matches_the_default_corpus():
 
 
 @pytest.mark.skipif(not HAVE_GEOMORPHONS, reason="ptrmgeo.geomorphons not available yet")
-def test_packaged_reference_reproduces_for_a_real_member():
-    corpus = [m for m in default_corpus() if m.id == "srtmgl3_boulder_creek_colorado"]
+def test_packaged_reference_reproduces_for_real_members():
+    """ptrmgeo.geomorphons gives the packaged (GRASS-built) fractions for the small real DEMs."""
+    small = ("srtmgl3_boulder_creek_colorado", "srtm30m_bigtujunga_utm11")
+    corpus = [m for m in default_corpus() if m.id in small]
     ref = build_reference(corpus)
-    packaged = next(m for m in load_reference()["members"] if m["id"] == corpus[0].id)
-    for n in PAPER_ORDER:
-        assert ref["members"][0]["fractions"][n] == pytest.approx(packaged["fractions"][n],
-                                                                  abs=1e-12)
+    packaged = {m["id"]: m for m in load_reference()["members"]}
+    for member in ref["members"]:
+        for n in PAPER_ORDER:
+            assert member["fractions"][n] == pytest.approx(
+                packaged[member["id"]]["fractions"][n], abs=1e-12)
