@@ -477,28 +477,38 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
 class _DropFeedCancelled(logging.Filter):
     """Drop the CancelledError that distributed logs for a finished progress bar's feed.
 
-    Over in-process (inproc://) comms the scheduler's ``feed`` loop does not notice that a
-    progress bar closed its end, so closing the cluster cancels it and logs an ERROR with
-    an empty message and a traceback. Nothing failed; only that record is dropped.
+    The scheduler's ``feed`` loop behind ``distributed.progress`` sleeps between updates
+    and does not notice that the bar closed its end (never over inproc:// comms); closing
+    the scheduler then cancels it and logs an ERROR with an empty message and that
+    traceback. Nothing failed; only records whose traceback runs through ``feed`` go.
     """
 
     def filter(self, record: logging.LogRecord) -> bool:
         import asyncio
 
         exc = record.exc_info[1] if record.exc_info else None
-        return not (isinstance(exc, asyncio.CancelledError) and not record.getMessage().strip())
+        if not isinstance(exc, asyncio.CancelledError) or record.getMessage().strip():
+            return True
+        tb = exc.__traceback__
+        while tb is not None:
+            if tb.tb_frame.f_code.co_name == "feed":
+                return False
+            tb = tb.tb_next
+        return True
+
+
+def _quiet_progress_feed() -> None:
+    """Install :class:`_DropFeedCancelled` on distributed's scheduler logger, once."""
+    scheduler_log = logging.getLogger("distributed.scheduler")
+    if not any(isinstance(f, _DropFeedCancelled) for f in scheduler_log.filters):
+        scheduler_log.addFilter(_DropFeedCancelled())
 
 
 def _close(obj: Any, what: str) -> None:
-    scheduler_log = logging.getLogger("distributed.scheduler")
-    quiet = _DropFeedCancelled()
-    scheduler_log.addFilter(quiet)
     try:
         obj.close()
     except Exception as exc:  # closing must not hide the error that brought us here
         log.warning("closing the Dask %s failed: %s", what, exc)
-    finally:
-        scheduler_log.removeFilter(quiet)
 
 
 def _performance_report(filename: str) -> contextlib.AbstractContextManager[Any]:
@@ -764,6 +774,7 @@ def _run_distributed(client: Any, todo: list[Any], *, persist: bool, show: bool,
     else:
         handles = client.compute(todo)
     if show:
+        _quiet_progress_feed()
         with contextlib.redirect_stdout(_bar_stream(out)):
             progress(handles, notebook=False)
     if persist:

@@ -251,6 +251,17 @@ def test_existing_scheduler_by_address_and_by_scheduler_file(tmp_path):
             assert c.scheduler.address == address
 
 
+def test_closing_right_after_a_progress_bar_logs_no_error(caplog):
+    from distributed import Client, LocalCluster
+
+    with caplog.at_level(logging.ERROR):
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                          dashboard_address=":0") as cluster, Client(cluster) as c:
+            parallel.run_with_progress(da.ones(8, chunks=4).sum(), description="bar",
+                                       client=c, stream=io.StringIO())
+    assert not [r for r in caplog.records if r.levelno >= logging.ERROR], caplog.text
+
+
 def test_something_that_is_not_a_scheduler_is_named(tmp_path):
     import threading
 
