@@ -276,3 +276,15 @@ def test_distributed_client_and_consolidated(tmp_path):
     assert meta.get("consolidated_metadata")
     back = open_result(tmp_path / "d.zarr")
     np.testing.assert_array_equal(back["intensity"].values, dem.values / 1000)
+
+
+def test_region_rows_and_summary_log(tmp_path, caplog):
+    dem = dem_from_array(np.arange(50 * 20, dtype=np.float32).reshape(50, 20),
+                         crs="EPSG:32633").chunk({"y": 8, "x": 20})
+    caplog.set_level("INFO", logger="ptrmgeo.io.zarr_store")
+    s = write_zarr(dem, tmp_path / "r.zarr", params={}, region_rows=20, progress=False)
+    assert s["regions"] == 3  # 20 rows -> 24 (3 chunk rows) per region: 24 + 24 + 2
+    assert "wrote 3 region(s)" in caplog.text
+    back = open_result(tmp_path / "r.zarr")
+    assert back.attrs["ptrmgeo:layout"]["region_rows"] == 24
+    np.testing.assert_array_equal(back["elevation"].values, dem.values)
