@@ -108,8 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     # 1. catalog of real and synthetic DEMs (equal group sizes: the design needs it)
-    real = real_windows(out, args.per_category, window=240)  # 240 x 3" ~ 22 km, ~110 x 200 m
-    synth_rows = synthetic(out, len(real), size=120)
+    # windows of 480 x 3" (~45 km, ~220 cells of 200 m) and synthetic DEMs of 240 x 200 m:
+    # smaller than the paper's 512 x 512 to keep the run short (ptrmgeo score warns about it)
+    real = real_windows(out, args.per_category, window=480)
+    synth_rows = synthetic(out, len(real), size=240)
     catalog = out / "catalog.csv"
     pd.DataFrame(real + synth_rows).assign(score="").to_csv(catalog, index=False)
     print(f"catalog: {len(real)} real + {len(synth_rows)} synthetic DEMs -> {catalog}")
