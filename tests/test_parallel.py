@@ -183,6 +183,24 @@ def test_slurm_cluster_submits_jobs_and_cancels_them_even_on_error(tmp_path, mon
     assert sorted(cancelled) == sorted(p.stem.removeprefix("job") for p in scripts)
 
 
+def test_cluster_command_gives_up_on_queued_jobs_and_cancels_them(tmp_path, monkeypatch,
+                                                                   capsys):
+    pytest.importorskip("dask_jobqueue")
+    from ptrmgeo.cli import main
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    _fake_batch_system(tmp_path / "bin", logs)  # jobs "queue" forever: no worker starts
+    monkeypatch.setenv("PATH", f"{tmp_path / 'bin'}:{os.environ['PATH']}")
+    code = main(["-q", "cluster", "--cluster", "slurm", "--threads-per-worker", "1",
+                 "--memory-limit", "1GB", "--dashboard-address", ":0", "--wait-workers", "1"])
+    assert code == 2
+    assert "no Dask worker joined within 1 s" in capsys.readouterr().err
+    submitted = [p.stem.removeprefix("job") for p in logs.glob("job*.sh")]
+    assert len(submitted) == 1
+    assert (logs / "cancelled").read_text().split() == submitted
+
+
 def test_slurm_without_sbatch_says_so(tmp_path, monkeypatch):
     pytest.importorskip("dask_jobqueue")
     monkeypatch.setenv("PATH", str(tmp_path))
