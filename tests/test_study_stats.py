@@ -87,3 +87,23 @@ def test_missing_column_is_a_clear_error(simulated_study, tmp_path):
     catalog, scores, _ = simulated_study
     with pytest.raises(ParameterError, match="lacks column"):
         study_stats(scores, catalog, tmp_path, column="nope")
+
+
+def test_e2_roles_order_and_tukey(tmp_path):
+    """E2 (R, S, R2S, S2R): role means and role-level Tukey HSD follow the latent truth."""
+    truth = {"RF": 0.78, "SP": 0.35, "R2S": 0.67, "S2R": 0.38}
+    group = {"RF": "real", "SP": "synthetic", "R2S": "transfer", "S2R": "transfer"}
+    rows = [{"id": f"{c}{i:02d}", "path": "x", "group": group[c], "category": c}
+            for c in truth for i in range(16)]
+    catalog = pd.DataFrame(rows)
+    catalog["role"] = [role_of(g, c) for g, c in zip(catalog["group"], catalog["category"],
+                                                     strict=True)]
+    d = design_study(catalog, experiment="E2", k=4, viewers=3, seed=2)
+    latent = latent_by_category(catalog, truth, sd=0.02, seed=2)
+    resp = simulate_responses(d.pairs, d.assignments, latent, scale=0.1, seed=2)
+    scores, _ = score_responses(resp, d.pairs)
+    res = study_stats(scores, catalog, tmp_path, column="bt_strength")
+    assert list(res["summary"]["category"]) == ["SP", "S2R", "R2S", "RF"]
+    tk = res["tukey_roles"].set_index(["a", "b"])["reject"]
+    assert tk[("R", "S")] and tk[("R", "S2R")] and tk[("R2S", "S")] and tk[("R", "R2S")]
+    assert set(res["ttests"]["a"] + "-" + res["ttests"]["b"]) >= {"R-S", "R-R2S", "R2S-S2R"}
