@@ -293,7 +293,7 @@ def _finish(raw: xr.DataArray, *, nodata: float | None, source: str, dtype: str,
     return values
 
 
-def _read_all(r: _Raster) -> None:
+def _read_all(r: _Raster) -> np.ndarray:
     """Decode band 1 completely (numpy path): InputError if corrupt or nodata only."""
     from rasterio.errors import RasterioError
 
@@ -304,6 +304,7 @@ def _read_all(r: _Raster) -> None:
         raise _corrupt(r.path, exc) from None
     if not _valid(values, r.nodata).any():
         raise _NoData(f"{r.path}: raster holds nodata only (no valid elevation)")
+    return values
 
 
 def _open_one(r: _Raster, chunks: Chunks) -> xr.DataArray:
@@ -315,16 +316,17 @@ def _open_one(r: _Raster, chunks: Chunks) -> xr.DataArray:
         msg = f"{r.path}: has {r.count} bands; using band 1"
         log.warning(msg)
         warnings.warn(msg, UserWarning, stacklevel=3)
+    values = None
     if chunks is not None:
         _probe(r)  # corrupt / nodata-only files fail here, before any grid complaint
     else:
-        _read_all(r)
+        values = _read_all(r)
     _check_grid(r)
     try:
-        if chunks is None:
-            raw = rioxarray.open_rasterio(r.gdal_path, masked=False, cache=False)
-            raw = raw.isel(band=0, drop=True).load()
-            raw.close()
+        if values is not None:  # rioxarray for the coords (no read), our band 1 as data
+            lazy = rioxarray.open_rasterio(r.gdal_path, masked=False, cache=False)
+            raw = lazy.isel(band=0, drop=True).copy(data=values)
+            lazy.close()
         else:
             spec = _chunk_spec(chunks, r.shape, r.block)
             raw = rioxarray.open_rasterio(
