@@ -8,9 +8,11 @@ Rules, per pair type A-B of the experiment:
 - each pair is shown to ``viewers`` distinct participants, no participant sees a pair twice,
   and the participants' loads differ by at most one pair.
 
-The pairing of a pair type is a random ``k``-regular bipartite graph built as a circulant
-(A image i meets B image (i + s) mod n for ``k`` distinct random shifts s) over random
-permutations of both sets; everything is driven by one seeded ``numpy`` generator.
+The pairing of a pair type is a random ``k``-regular bipartite graph: it starts as a
+circulant (A image i meets B image (i + s) mod n for ``k`` distinct random shifts s) over
+random permutations of both sets, then is shuffled by degree-preserving edge switches
+((a1, b1), (a2, b2) -> (a1, b2), (a2, b1) when neither new edge exists), so partners are
+not structured; everything is driven by one seeded ``numpy`` generator.
 E2 builds its R-S pair type first, so with the same seed its R-S pairs are exactly
 the E1 pairs (reused, as in the paper).
 """
@@ -64,7 +66,20 @@ def _regular_bipartite(n: int, k: int, rng: np.random.Generator) -> list[tuple[i
     """Edges (a, b) of a random k-regular bipartite graph on n + n nodes (no repeated edge)."""
     pa, pb = rng.permutation(n), rng.permutation(n)
     shifts = rng.choice(n, size=k, replace=False)
-    return [(int(pa[i]), int(pb[(i + s) % n])) for s in shifts for i in range(n)]
+    edges = [(int(pa[i]), int(pb[(i + s) % n])) for s in shifts for i in range(n)]
+    present = set(edges)
+    m = len(edges)
+    if m < 2 or k == n:  # complete bipartite graph: nothing to switch
+        return edges
+    picks = rng.integers(0, m, size=(10 * m, 2))
+    for e1, e2 in picks:
+        (a1, b1), (a2, b2) = edges[e1], edges[e2]
+        if a1 == a2 or b1 == b2 or (a1, b2) in present or (a2, b1) in present:
+            continue
+        present.difference_update(((a1, b1), (a2, b2)))
+        present.update(((a1, b2), (a2, b1)))
+        edges[e1], edges[e2] = (a1, b2), (a2, b1)
+    return edges
 
 
 def design_pairs(
