@@ -121,6 +121,16 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _describe(ckpt: dict) -> str:
+    """One line about the trained networks of a checkpoint."""
+    cfg, data = ckpt["train_config"], ckpt.get("data", {})
+    m = cfg["model"]
+    return (f"{m['n_blocks']} residual blocks, ngf {m['ngf']}, ndf {m['ndf']}, "
+            f"{m['upsample']} resize-convolution; {cfg['size']}² tiles at "
+            f"{cfg['cell_m'] or 'native'} m, {len(data.get('real', []))} real / "
+            f"{len(data.get('synthetic', []))} synthetic DEMs")
+
+
 def _apply(args: argparse.Namespace) -> int:
     _torch(args)
     from ptrmgeo.transfer.apply import DIRECTIONS, translate_file
@@ -135,7 +145,10 @@ def _apply(args: argparse.Namespace) -> int:
 
         meta = {"input": str(args.dem), "output": str(args.out),
                 "direction": f"{args.direction}: {DIRECTIONS[args.direction]}",
-                "checkpoint": f"{ckpt['path']} (epoch {ckpt['epoch']})"}
+                "checkpoint": f"{ckpt['path']} (epoch {ckpt['epoch']})",
+                "network": _describe(ckpt),
+                "grid": "resampled to the training cell size" if args.resample
+                else "the input's"}
         result = write_report(args.report, dem, out, meta=meta, model=args.model)
         b, a = result["before"], result["after"]
         if b.ptrm is not None and a.ptrm is not None:
