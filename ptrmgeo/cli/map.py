@@ -68,6 +68,8 @@ def handler(args: argparse.Namespace) -> int:
                       min_valid=args.min_valid)
     result.attrs["source"] = str(args.input)
     if out.suffix.lower() == ".zarr":
+        if hasattr(result.data, "dask"):  # Zarr needs equal chunks (only the last smaller)
+            result = result.chunk({"y": result.data.chunks[0][0], "x": result.data.chunks[1][0]})
         result.to_dataset(name="ptrm").to_zarr(out, mode="w", consolidated=False)
     else:
         out.parent.mkdir(parents=True, exist_ok=True)
