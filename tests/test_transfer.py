@@ -283,6 +283,22 @@ def test_resume_gives_identical_parameters(sources, tmp_path):
     assert all(torch.equal(rebuilt.state_dict()[k], a[k]) for k in a)
 
 
+def test_seeded_runs_repeat_and_identity_loss_is_optional(sources):
+    def run(seed: int, lambda_id: float = 0.0) -> tuple[CycleGAN, dict]:
+        cfg = TrainConfig(size=32, batch=1, model=TINY, seed=seed, lambda_id=lambda_id)
+        trainer = Trainer(*sources, cfg, device="cpu")
+        losses = [trainer.step(*trainer.next_batch()) for _ in range(2)][-1]
+        return trainer.model, losses
+
+    (a, la), (b, _), (c, _) = run(0), run(0), run(1)
+    pa, pb, pc = (dict(m.named_parameters()) for m in (a, b, c))
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    assert not all(torch.equal(pa[k], pc[k]) for k in pa)
+    assert "id_R" not in la
+    _, lid = run(0, lambda_id=5.0)
+    assert lid["id_R"] > 0 and lid["id_S"] > 0
+
+
 def test_linear_lr_decay():
     cfg = TrainConfig(epochs=4, decay_from=2)
     assert [cfg.lr_factor(e) for e in range(4)] == pytest.approx([1, 1, 2 / 3, 1 / 3])
