@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from pathlib import Path
 
@@ -170,3 +171,17 @@ def test_score_with_swapped_reference(tmp_path):
     assert row["ptrm"] == pytest.approx((-38.02 + fr @ eq1) / 69.96)
     assert main(["-q", "score", str(tmp_path / "f.tif"), "--out", str(out), "--reference",
                  str(ref), "--model", str(ref)]) == 2
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ptrmgeo.geomorphon.api") is None,
+                    reason="ptrmgeo.geomorphons not available yet")
+def test_score_real_dems_from_the_stac_sample(tmp_path):
+    out = tmp_path / "stac_scores.parquet"
+    assert main(["-q", "score", str(REPO / "catalogs" / "stac" / "collection.json"),
+                 "--out", str(out)]) == 0
+    df = read_results(out)
+    assert list(df["id"]) == ["kangchenjunga", "big_tujunga"]
+    assert (df["status"] == "ok").all() and (df["input"] == "dem").all()
+    assert (df["search"] == 3).all() and (df["target_res"] == 200.0).all()
+    assert df.loc[1, "notes"].count("far from the calibrated") == 1  # 180 x 96 cells
+    assert df["ptrm"].between(-0.55, 1.0).all()
