@@ -1,0 +1,160 @@
+"""``ptrmgeo geomorphons IN... OUT`` and ``ptrmgeo explain IN ROW COL``."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import time
+
+log = logging.getLogger(__name__)
+
+OUTPUT_NAMES = (
+    "forms", "ternary", "positive", "negative", "intensity", "exposition", "range",
+    "variance", "elongation", "azimuth", "extend", "width",
+)
+
+
+def add_geomorphon_arguments(p: argparse.ArgumentParser) -> None:
+    """r.geomorphon's parameters, with GRASS's names and defaults."""
+    g = p.add_argument_group("geomorphon parameters (as GRASS r.geomorphon)")
+    g.add_argument("--search", type=int, default=3,
+                   help="outer search radius: cells, or metres with --meters (default 3)")
+    g.add_argument("--skip", type=int, default=0,
+                   help="inner skip radius: cells, or metres with --meters (default 0)")
+    g.add_argument("--flat", type=float, default=1.0,
+                   help="flatness threshold in degrees (default 1)")
+    g.add_argument("--dist", type=float, default=0.0,
+                   help="flatness distance: cells or metres with --meters; 0 = off (default)")
+    g.add_argument("--comparison", default="anglev1",
+                   choices=("anglev1", "anglev2", "anglev2_distance"),
+                   help="zenith/nadir comparison mode (default anglev1)")
+    g.add_argument("-m", "--meters", action="store_true",
+                   help="search, skip and dist are metres (GRASS -m)")
+    g.add_argument("-e", "--extended", action="store_true",
+                   help="extended form correction (GRASS -e)")
+
+
+def geomorphon_kwargs(args: argparse.Namespace) -> dict:
+    return {
+        "search": args.search, "skip": args.skip, "flat": args.flat, "dist": args.dist,
+        "comparison": args.comparison, "units": "meters" if args.meters else "cells",
+        "extended": args.extended,
+    }
+
+
+def _parse_chunks(text: str | None):
+    if text is None:
+        return None
+    if text == "auto":
+        return "auto"
+    parts = [int(v) for v in text.replace("x", ",").split(",")]
+    return (parts[0], parts[-1])
+
+
+def _run_geomorphons(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ptrmgeo import parallel
+    from ptrmgeo.errors import ParameterError
+    from ptrmgeo.geomorphon.api import geomorphons
+    from ptrmgeo.io.dem import open_dem
+
+    out = Path(args.output)
+    outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
+    kwargs = geomorphon_kwargs(args)
+    to_zarr = out.suffix.lower() == ".zarr"
+    if not to_zarr and out.suffix.lower() not in (".tif", ".tiff"):
+        raise ParameterError(f"{out}: the output must end in .tif/.tiff or .zarr")
+    if args.dry_run:
+        print(parallel.dry_run(args))
+        return 0
+    chunks = _parse_chunks(args.chunks)
+    sources = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
+    if to_zarr and chunks is None:
+        chunks = "auto"
+    t0 = time.perf_counter()
+    dem = open_dem(sources, chunks=chunks)
+    for skipped in dem.attrs.get("skipped_tiles", []) or []:
+        log.warning("skipped unreadable tile: %s", skipped)
+    lazy = hasattr(dem.data, "dask")
+    # an in-memory raster runs on this machine's threads unless a cluster is asked for
+    context = (parallel.compute_context(args) if lazy or args.scheduler
+               or args.cluster not in (None, "local", "none") else contextlib.nullcontext())
+    with context as client:
+        result = geomorphons(dem, outputs=outputs, **kwargs)
+        cells = int(dem.shape[0] * dem.shape[1])
+        if to_zarr:
+            from ptrmgeo.io.zarr_store import write_zarr
+
+            params = dict(kwargs, outputs=list(outputs), source=str(dem.attrs.get("source")))
+            info = write_zarr(result, out, params=params, overwrite=args.overwrite,
+                              progress=not args.no_progress)
+            log.info("%s: %s regions written, %s already done", out, info.get("written"),
+                     info.get("skipped"))
+        else:
+            from ptrmgeo.io.write import write_geotiff
+
+            if out.exists() and not args.overwrite:
+                raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
+            if lazy:
+                result = parallel.run_with_progress(result, description="geomorphons",
+                                                    client=client, show=not args.no_progress,
+                                                    cells=cells)
+            paths = write_geotiff(result, out, cog=args.cog)
+            for p in paths:
+                log.info("wrote %s", p)
+    dt = time.perf_counter() - t0
+    print(f"ptrmgeo geomorphons: {parallel.throughput_summary(cells, dt)} -> {out}")
+    return 0
+
+
+def _run_explain(args: argparse.Namespace) -> int:
+    from ptrmgeo.geomorphon.explain import explain
+    from ptrmgeo.io.dem import open_dem
+
+    dem = open_dem(args.input)
+    report = explain(dem, args.row, args.col, **geomorphon_kwargs(args))
+    print(report.to_text())
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ptrmgeo.parallel import add_cluster_arguments
+
+    p = sub.add_parser(
+        "geomorphons",
+        help="geomorphon forms (and other r.geomorphon outputs) of a DEM or mosaic",
+        description="Compute geomorphons exactly as GRASS GIS 8.2.1 r.geomorphon. INPUT is a "
+                    "GeoTIFF/COG, SRTM .hgt/.hgt.zip, VRT, directory, glob or several tiles "
+                    "(one mosaic). OUTPUT.tif gets the forms encoded like GRASS's export "
+                    "(Byte, 1..10, nodata 0; other outputs go next to it as "
+                    "OUTPUT.<name>.tif); OUTPUT.zarr gets all outputs in one resumable store.",
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="DEM file(s)")
+    p.add_argument("output", metavar="OUTPUT", help="OUTPUT.tif or OUTPUT.zarr")
+    add_geomorphon_arguments(p)
+    p.add_argument("--outputs", default="forms",
+                   help="comma-separated outputs: " + ",".join(OUTPUT_NAMES) + " (default forms)")
+    p.add_argument("--chunks", default=None,
+                   help="dask chunks ROWS,COLS or 'auto' (default: in memory for one file, "
+                        "'auto' for mosaics and Zarr)")
+    p.add_argument("--cog", action="store_true", help="write Cloud-Optimized GeoTIFFs")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing output (a Zarr store made with other parameters "
+                        "is refused without it)")
+    add_cluster_arguments(p)
+    p.set_defaults(func=_run_geomorphons)
+
+    e = sub.add_parser(
+        "explain",
+        help="print one cell's lines of sight, angles, ternary digits and form",
+        description="Explain the geomorphon of one cell: for each direction every sample "
+                    "(distance, relative height, angle), the steps that set the zenith and "
+                    "nadir angles, the thresholds and the ternary digit; then the form.",
+    )
+    e.add_argument("input", metavar="INPUT", help="DEM file")
+    e.add_argument("row", type=int, help="row (0 = northernmost)")
+    e.add_argument("col", type=int, help="column (0 = westernmost)")
+    add_geomorphon_arguments(e)
+    e.set_defaults(func=_run_explain)
