@@ -97,3 +97,20 @@ def test_unwritable_output_names_the_file(tmp_path, capsys):
     rc = main(["synth", "SP", str(blocker / "x.tif"), "--size", "32"])
     err = capsys.readouterr().err
     assert rc == 2 and "x.tif" in err and "Traceback" not in err
+
+
+def test_synth_base_erodes_an_existing_dem(tmp_path, capsys):
+    sp = tmp_path / "sp.tif"
+    assert main(["synth", "SP", str(sp), "--size", "64", "--seed", "2"]) == 0
+    out = tmp_path / "sf.tif"
+    assert main(["synth", "SF", str(out), "--base", str(sp), "--param", "rain=0.5"]) == 0
+    with rasterio.open(sp) as a, rasterio.open(out) as b:
+        z0, z1 = a.read(1).astype(float), b.read(1).astype(float)
+        assert b.crs == a.crs and b.transform == a.transform
+        tags = b.tags()
+    assert np.abs(z1 - z0).mean() > 1.0  # eroded
+    assert "sediment_exported_m3" in tags and tags["kind"] == "SF"
+    exported = float(tags["sediment_exported_m3"]) / 200.0**2
+    assert abs(z1.sum() + exported - z0.sum()) / z0.sum() < 1e-5
+    assert main(["synth", "SP", str(tmp_path / "x.tif"), "--base", str(sp)]) == 2
+    assert "ST, SF or SC" in capsys.readouterr().err

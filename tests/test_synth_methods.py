@@ -180,3 +180,20 @@ def test_erosion_functions_validate_their_parameters():
     latlon = base.rio.write_crs("EPSG:4326")
     with pytest.raises(InputError, match="projected"):
         hydraulic_erode(latlon)
+
+
+def test_erode_real_dem_needs_projected_metres(dems):
+    from ptrmgeo.errors import InputError, ParameterError
+    from ptrmgeo.io.dem import open_dem
+    from ptrmgeo.synth.api import erode
+
+    utm = open_dem(str(dems / "srtm30m_bigtujunga_utm11.tif"))[:96, :96]
+    out = erode("ST", utm, iterations=20)
+    assert out.shape == utm.shape and out.attrs["kind"] == "ST"
+    assert "srtm30m_bigtujunga_utm11" in out.attrs["source"]
+    z0, z1 = utm.values.astype(float), out.values.astype(float)
+    assert abs(z1.sum() - z0.sum()) / z0.sum() < 1e-6 and np.abs(z1 - z0).max() > 0
+    with pytest.raises(InputError, match="projected"):
+        erode("SF", open_dem(str(dems / "srtm3_jacksboro_fault_tennessee.tif")))
+    with pytest.raises(ParameterError, match="wavelength"):
+        erode("ST", utm, wavelength=1000.0)  # noise parameters do not apply here

@@ -24,6 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (integer >= 0; default 0)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", default=[],
                    help="a generator parameter (repeatable), e.g. --param hurst=0.8")
+    p.add_argument("--base", type=Path, default=None, metavar="DEM",
+                   help="ST/SF/SC only: erode this DEM (projected CRS in metres, no nodata) "
+                   "instead of a generated noise terrain; --size/--cell/--relief are ignored")
     p.set_defaults(func=_synth)
 
     s = subparsers.add_parser(
@@ -58,10 +61,18 @@ def _synth(args: argparse.Namespace) -> int:
     from ptrmgeo.synth.grid import write_geotiff
     from ptrmgeo.synth.params import parse_assignments
 
-    dem = synth(args.kind, size=args.size, cell=args.cell, seed=args.seed,
-                relief=args.relief, **parse_assignments(args.param))
+    params = parse_assignments(args.param)
+    if args.base is not None:
+        from ptrmgeo.io.dem import open_dem
+        from ptrmgeo.synth.api import erode
+
+        dem = erode(args.kind, open_dem(str(args.base)), seed=args.seed, **params)
+    else:
+        dem = synth(args.kind, size=args.size, cell=args.cell, seed=args.seed,
+                    relief=args.relief, **params)
     write_geotiff(dem, args.out)
-    print(f"{args.out}: {args.kind} {dem.shape[0]}x{dem.shape[1]} at {args.cell:g} m, "
+    cell = abs(dem.rio.transform().a)
+    print(f"{args.out}: {args.kind} {dem.shape[0]}x{dem.shape[1]} at {cell:g} m, "
           f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m")
     return 0
 

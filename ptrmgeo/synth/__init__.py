@@ -12,11 +12,11 @@ import sys
 import types
 from typing import Any
 
-from ptrmgeo.synth.api import KINDS, estimate_seconds, synth
+from ptrmgeo.synth.api import KINDS, erode, estimate_seconds, synth
 from ptrmgeo.synth.hydraulic import hydraulic_erode
 from ptrmgeo.synth.thermal import thermal_erode
 
-__all__ = ["KINDS", "estimate_seconds", "hydraulic_erode", "synth", "thermal_erode"]
+__all__ = ["KINDS", "erode", "estimate_seconds", "hydraulic_erode", "synth", "thermal_erode"]
 
 
 class _CallableModule(types.ModuleType):

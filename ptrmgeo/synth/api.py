@@ -21,6 +21,7 @@ parameters give identical bits on any machine.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -71,14 +72,18 @@ _ST = (
     *THERMAL_PARAMS,
 )
 _SF = (*_SP, *HYDRAULIC_PARAMS)
-_SC = (
-    *_SF,
+_COAST = (
     Param("sea_quantile", 0.35, 0.01, 0.99, "",
           "sea level = this quantile of the base terrain's elevations"),
     Param("band", 0.08, 0.0, 1.0, "",
           "half-width (1/e) of the erosion band around sea level, as a share of the relief",
           lo_open=True),
 )
+_SC = (*_SF, *_COAST)
+#: parameters of each erosion kind when applied to a given DEM (no base-noise parameters)
+EROSION_PARAMS: dict[str, tuple[Param, ...]] = {
+    "ST": THERMAL_PARAMS, "SF": HYDRAULIC_PARAMS, "SC": (*HYDRAULIC_PARAMS, *_COAST),
+}
 
 
 @dataclass(frozen=True)
@@ -125,30 +130,33 @@ def _base(shape, cell, seed, relief, p) -> xr.DataArray:
     return to_dataarray(z, cell, kind="SP", seed=seed, params={}, relief=relief)
 
 
+def _erode(code: str, base: xr.DataArray, seed: int, p: dict) -> xr.DataArray:
+    """Erode ``base`` by kind ST, SF or SC with validated parameters ``p`` (which gains
+    the derived values talus_used_deg / sea_level_m)."""
+    if code == "ST":
+        out = thermal_erode(base, **{q.name: p[q.name] for q in THERMAL_PARAMS})
+        p["talus_used_deg"] = round(float(out.attrs["talus_deg"]), 4)
+        return out
+    hyd = {q.name: p[q.name] for q in HYDRAULIC_PARAMS}
+    if code == "SF":
+        return hydraulic_erode(base, seed=seed, **hyd)
+    z = np.asarray(base.values, dtype=np.float64)
+    sea = float(np.quantile(z, p["sea_quantile"]))
+    band = p["band"] * float(z.max() - z.min())
+    p["sea_level_m"] = round(sea, 3)
+    return hydraulic_erode(base, seed=seed, sea_level=sea, band=band, **hyd)
+
+
 def _st(shape, cell, seed, relief, p) -> np.ndarray:
-    out = thermal_erode(_base(shape, cell, seed, relief, p), talus=p["talus"],
-                        talus_quantile=p["talus_quantile"], iterations=p["iterations"],
-                        rate=p["rate"])
-    p["talus_used_deg"] = round(float(out.attrs["talus_deg"]), 4)
-    return out.values
-
-
-def _hyd_params(p: dict) -> dict:
-    return {q.name: p[q.name] for q in HYDRAULIC_PARAMS}
+    return _erode("ST", _base(shape, cell, seed, relief, p), seed, p).values
 
 
 def _sf(shape, cell, seed, relief, p) -> np.ndarray:
-    out = hydraulic_erode(_base(shape, cell, seed, relief, p), seed=seed, **_hyd_params(p))
-    return out.values
+    return _erode("SF", _base(shape, cell, seed, relief, p), seed, p).values
 
 
 def _sc(shape, cell, seed, relief, p) -> np.ndarray:
-    base = _base(shape, cell, seed, relief, p)
-    sea = float(np.quantile(base.values, p["sea_quantile"]))
-    band = p["band"] * (relief[1] - relief[0])
-    p["sea_level_m"] = round(sea, 3)
-    out = hydraulic_erode(base, seed=seed, sea_level=sea, band=band, **_hyd_params(p))
-    return out.values
+    return _erode("SC", _base(shape, cell, seed, relief, p), seed, p).values
 
 
 # --- cost model: seconds per unit of work, measured with benchmarks/synth_bench.py (one core)
@@ -163,9 +171,13 @@ def _cost_sp(n: int, p: dict) -> float:
     return _S_NOISE * n * p["octaves"]
 
 
+def _cost_thermal(n: int, p: dict) -> float:
+    return _S_THERMAL * n * p["iterations"]
+
+
 def _cost_drop(n: int, p: dict) -> float:
     brush = (2 * p["radius"] + 1) ** 2
-    return _cost_sp(n, p) + _S_DROP * n * p["rain"] * p["lifetime"] * (brush + 4)
+    return _S_DROP * n * p["rain"] * p["lifetime"] * (brush + 4)
 
 
 KINDS: dict[str, Kind] = {
@@ -177,10 +189,11 @@ KINDS: dict[str, Kind] = {
         Kind("SM", "fBm surface by spectral synthesis (Hurst H or spectral exponent beta)", _SM,
              _sm, lambda n, p: _S_FFT * n * math.log2(max(n, 2))),
         Kind("ST", "thermal erosion (Musgrave talus transport) of an SP terrain", _ST, _st,
-             lambda n, p: _cost_sp(n, p) + _S_THERMAL * n * p["iterations"]),
-        Kind("SF", "fluvial hydraulic (droplet) erosion of an SP terrain", _SF, _sf, _cost_drop),
+             lambda n, p: _cost_sp(n, p) + _cost_thermal(n, p)),
+        Kind("SF", "fluvial hydraulic (droplet) erosion of an SP terrain", _SF, _sf,
+             lambda n, p: _cost_sp(n, p) + _cost_drop(n, p)),
         Kind("SC", "coastal hydraulic erosion (band around sea level) of an SP terrain", _SC, _sc,
-             _cost_drop),
+             lambda n, p: _cost_sp(n, p) + _cost_drop(n, p)),
     )
 }
 
@@ -260,14 +273,43 @@ def synth(
             f"{spec.code} parameter 'wavelength' = {p['wavelength']:g} m is shorter than 2 cells "
             f"({2 * cell:g} m)"
         )
-    est = spec.cost(shape[0] * shape[1], p)
+    _check_time(spec.code, shape, spec.cost(shape[0] * shape[1], p), max_seconds)
+    z = spec.make(shape, cell, seed, lohi, p)
+    return to_dataarray(z, cell, kind=spec.code, seed=seed, params=p, relief=lohi)
+
+
+def _check_time(code: str, shape: tuple[int, int], est: float, max_seconds: float) -> None:
     if est > max_seconds:
         raise ParameterError(
-            f"{spec.code} at {shape[0]}x{shape[1]} with these parameters would take about "
+            f"{code} at {shape[0]}x{shape[1]} with these parameters would take about "
             f"{est / 60:.0f} min (limit {max_seconds / 60:.0f} min); use a smaller size or "
             f"fewer iterations/droplets, or raise max_seconds"
         )
     if est > WARN_SECONDS:
-        log.warning("%s at %dx%d: estimated %.0f s", spec.code, shape[0], shape[1], est)
-    z = spec.make(shape, cell, seed, lohi, p)
-    return to_dataarray(z, cell, kind=spec.code, seed=seed, params=p, relief=lohi)
+        log.warning("%s at %dx%d: estimated %.0f s", code, shape[0], shape[1], est)
+
+
+def erode(
+    kind: str, dem: xr.DataArray, *, seed: int = 0, max_seconds: float = 3600.0,
+    **params: object,
+) -> xr.DataArray:
+    """Apply the erosion of kind ST, SF or SC to an existing DEM (projected, metres, no NaN).
+
+    ``params`` are the kind's erosion parameters (:data:`EROSION_PARAMS`; e.g. SC's
+    ``sea_quantile`` and ``band`` are relative to this DEM's elevations).  Returns a
+    float32 DEM on ``dem``'s grid; attrs record kind, seed, params and the input source.
+    """
+    code = str(kind).upper()
+    if code not in EROSION_PARAMS:
+        raise ParameterError(f"erode: kind {kind!r} is not an erosion; choose ST, SF or SC")
+    seed = check_seed(seed)
+    p = validate(code, EROSION_PARAMS[code], params)
+    shape = (int(dem.shape[0]), int(dem.shape[1])) if dem.ndim == 2 else (0, 0)
+    cost = _cost_thermal if code == "ST" else _cost_drop
+    _check_time(code, shape, cost(shape[0] * shape[1], p), max_seconds)
+    out = _erode(code, dem, seed, p)
+    source = str(dem.attrs.get("source", dem.name or "DEM"))
+    out.attrs.update({"kind": code, "category": code, "seed": seed,
+                      "params": json.dumps(p, sort_keys=True),
+                      "source": f"erode:{code}:seed={seed}:{source}"})
+    return out
