@@ -46,6 +46,8 @@ JOBQUEUE_CLASSES: dict[str, str] = {"slurm": "SLURMCluster", "pbs": "PBSCluster"
 DEFAULT_CONNECT_TIMEOUT: float = 5.0
 #: scheduler address dask-jobqueue shows in a job script before a scheduler exists
 PLACEHOLDER_ADDRESS = "tcp://<insert-scheduler-address-here>:8786"
+#: smallest --memory-limit accepted: a worker under it pauses at once and work hangs
+MIN_WORKER_MEMORY: int = 256 * 2**20
 #: local progress bars appear only for computations longer than this (seconds)
 PROGRESS_MINIMUM_S: float = 0.5
 #: when progress goes to a file (a batch job's log), one line at most this often (seconds)
@@ -153,8 +155,11 @@ def _parse_memory(text: str) -> int:
         raise ParameterError(
             f"--memory-limit {text!r} is not a memory size (examples: 4GB, 16GiB)"
         ) from exc
-    if value <= 0:
-        raise ParameterError(f"--memory-limit must be positive, got {text!r}")
+    if value < MIN_WORKER_MEMORY:
+        raise ParameterError(
+            f"--memory-limit {text!r} is too small for a Dask worker (at least 256MiB); "
+            "a worker over its limit pauses and the work never finishes"
+        )
     return value
 
 
@@ -453,6 +458,9 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
             cluster = cls(**kwargs)
         except (ValueError, TypeError) as exc:
             raise _jobqueue_error(o.kind, exc) from exc
+        except (RuntimeError, OSError) as exc:
+            raise PtrmgeoError(f"could not start the {JOBQUEUE_CLASSES[o.kind]} scheduler "
+                               f"here: {exc}") from exc
         stack.callback(_close, cluster, "cluster")
         jobs = o.workers or 1
         cluster.scale(jobs=jobs)
@@ -465,7 +473,11 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
             kwargs["memory_limit"] = o.memory_limit
         if o.dashboard_address is not None:
             kwargs["dashboard_address"] = o.dashboard_address
-        cluster = LocalCluster(**kwargs)
+        try:
+            cluster = LocalCluster(**kwargs)
+        except (RuntimeError, OSError, ValueError, TypeError) as exc:
+            given = ", ".join(f"{k}={v!r}" for k, v in kwargs.items())
+            raise PtrmgeoError(f"could not start a LocalCluster ({given}): {exc}") from exc
         stack.callback(_close, cluster, "cluster")
         log.info("LocalCluster: %d worker(s) x %d thread(s), dashboard %s", workers, threads,
                  cluster.dashboard_link)

@@ -67,6 +67,7 @@ def test_cli_options_map_to_cluster_options():
         ({"workers": 0}, "--workers must be at least 1"),
         ({"threads_per_worker": -2}, "--threads-per-worker must be at least 1"),
         ({"memory_limit": "lots"}, "--memory-limit 'lots' is not a memory size"),
+        ({"memory_limit": "1KB"}, "--memory-limit '1KB' is too small"),
         ({"cluster": "none", "performance_report": "r.html"}, "--cluster none"),
         ({"performance_report": "/no/such/folder/r.html"}, "/no/such/folder does not exist"),
     ],
@@ -74,6 +75,13 @@ def test_cli_options_map_to_cluster_options():
 def test_bad_options_are_parameter_errors(kwargs, words):
     with pytest.raises(ParameterError, match=re.escape(words)):
         ClusterOptions(**kwargs)
+
+
+def test_local_cluster_that_cannot_start_is_a_clear_error():
+    with pytest.raises(PtrmgeoError, match="could not start a LocalCluster.*no-such-host"):
+        with parallel.compute_context(threads_per_worker=1,
+                                      dashboard_address="no-such-host.invalid:0"):
+            pass  # pragma: no cover
 
 
 def test_unknown_cluster_kind_from_cli_is_refused():
