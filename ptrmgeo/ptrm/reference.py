@@ -206,6 +206,26 @@ def build_reference(
     }
 
 
+def stale_members(ref: dict[str, Any]) -> list[str]:
+    """Ids of members whose file or generated heights no longer match the recorded hash."""
+    stale = []
+    for row in ref.get("members", []):
+        member = CorpusMember(
+            id=row["id"], group=row.get("group", ""), category=row.get("category", ""),
+            path=row.get("path"), synth=row.get("synth"), sea_level=row.get("sea_level"),
+        )
+        recorded = row.get("sha256")
+        try:
+            _load(member)
+        except Exception as exc:  # noqa: BLE001 - a member that cannot be made is stale
+            log.warning("%s: %s", member.id, exc)
+            stale.append(member.id)
+            continue
+        if recorded is None or member.sha256 != recorded:
+            stale.append(member.id)
+    return stale
+
+
 def write_reference(ref: dict[str, Any], path: str | Path) -> Path:
     """Write a reference as JSON (keys in a stable order)."""
     path = Path(path)
@@ -224,10 +244,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-synthetic", action="store_true", help="bundled real DEMs only")
     p.add_argument("--grass-oracle", default=None,
                    help="compute forms with real GRASS through this oracle script instead")
+    p.add_argument("--check", action="store_true",
+                   help="only check that the members of the packaged reference (or --out, if "
+                        "it exists) still hash as recorded; exit 1 if any changed")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build and write the reference from parsed options."""
+    """Build and write the reference from parsed options (or --check it)."""
+    if args.check:
+        from ptrmgeo.ptrm.model import load_reference
+
+        ref = load_reference(args.out if Path(args.out).exists() else None)
+        stale = stale_members(ref)
+        if stale:
+            print(f"stale members (rebuild the reference): {', '.join(stale)}")
+            return 1
+        print(f"all {len(ref['members'])} members hash as recorded")
+        return 0
     corpus = [m for m in default_corpus()
               if m.group == "real" or (not args.no_synthetic and m.synth
                                        and m.synth["seed"] < args.seeds)]
