@@ -366,7 +366,7 @@ def _probe(address: str, timeout: float) -> None:
 def _connect(o: ClusterOptions) -> Any:
     """A Client on the scheduler at ``o.scheduler`` (an address or a scheduler file)."""
     from distributed import Client
-    from distributed.comm import parse_address
+    from distributed.comm import get_address_host_port, parse_address
 
     given = str(o.scheduler)
     as_file = Path(given).expanduser()
@@ -376,7 +376,8 @@ def _connect(o: ClusterOptions) -> Any:
     else:
         address = given if "://" in given else f"tcp://{given}"
     try:
-        parse_address(address)
+        if parse_address(address)[0] in ("tcp", "tls", "ws", "wss", "ucx"):
+            get_address_host_port(address)
     except ValueError as exc:
         raise ParameterError(f"{source}{given!r} is not a scheduler address: {exc}") from exc
     try:

@@ -238,6 +238,13 @@ def test_unreachable_scheduler_through_the_cli(capsys):
     assert f"127.0.0.1:{port}" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("address", ["::::", "tcp://host-without-port", "tcp://h:port"])
+def test_malformed_scheduler_address_is_a_parameter_error(address):
+    with pytest.raises(ParameterError, match="is not a scheduler address"):
+        with parallel.compute_context(scheduler=address):
+            pass  # pragma: no cover
+
+
 def test_missing_scheduler_file_is_an_input_error(tmp_path):
     with pytest.raises(PtrmgeoError, match="scheduler file does not exist"):
         with parallel.compute_context(scheduler=str(tmp_path / "scheduler.json")):
