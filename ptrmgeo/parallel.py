@@ -89,8 +89,9 @@ class ClusterOptions:
         Unknown names in a Namespace or mapping are ignored (a command's own options).
         A ``None`` value means "not given" and keeps the default.
         """
+        given_overrides = {k: v for k, v in overrides.items() if v is not None}
         if isinstance(obj, ClusterOptions):
-            return replace(obj, **overrides) if overrides else obj
+            return replace(obj, **given_overrides) if given_overrides else obj
         if obj is None:
             given: Mapping[str, Any] = {}
         elif isinstance(obj, argparse.Namespace):
@@ -103,12 +104,12 @@ class ClusterOptions:
         values = {k: v for k, v in given.items() if k in names and v is not None}
         if "no_progress" in given and given["no_progress"] is not None:
             values["progress"] = not given["no_progress"]
-        values.update({k: v for k, v in overrides.items() if v is not None})
+        values.update(given_overrides)
         return cls(**values)
 
     @property
     def kind(self) -> str:
-        """"scheduler" when connecting to an existing one, else the cluster kind."""
+        """The deployment: ``scheduler`` for an existing one, else the cluster kind."""
         return "scheduler" if self.scheduler else self.cluster
 
 
