@@ -185,3 +185,14 @@ def test_score_real_dems_from_the_stac_sample(tmp_path):
     assert (df["search"] == 3).all() and (df["target_res"] == 200.0).all()
     assert df.loc[1, "notes"].count("far from the calibrated") == 1  # 180 x 96 cells
     assert df["ptrm"].between(-0.55, 1.0).all()
+
+
+def test_score_on_a_local_dask_cluster_matches_in_process(tmp_path):
+    paths = [_forms_tif(tmp_path / f"f{i}.tif", 10 + i, size=64) for i in range(4)]
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert main(["-q", "score", *map(str, paths), "--out", str(a)]) == 0
+    assert main(["-q", "score", *map(str, paths), "--out", str(b), "--cluster", "local",
+                 "--workers", "2", "--threads-per-worker", "1"]) == 0
+    da, db = read_results(a).set_index("id"), read_results(b).set_index("id")
+    assert sorted(db.index) == sorted(da.index)
+    pd.testing.assert_series_equal(da["ptrm"], db.loc[da.index, "ptrm"])

@@ -69,6 +69,9 @@ def register(subparsers: Any) -> None:
                         "catalog's sea_level column overrides it per DEM)")
     p.add_argument("--rescore", action="store_true", help="score again DEMs already ok in --out")
     add_geomorphon_options(p)
+    from ptrmgeo.parallel import add_cluster_arguments
+
+    add_cluster_arguments(p)
     p.set_defaults(func=handler)
 
 
@@ -86,48 +89,86 @@ def _columns() -> list[str]:
     ]
 
 
-def handler(args: argparse.Namespace) -> int:
+def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
+    """One results row for one catalog item; failures become rows with the reason.
+
+    ``options``: resample, target_res, sea_level (default for items without their own),
+    geomorphon overrides.  Runs in this process or on a Dask worker.
+    """
     from ptrmgeo.errors import PtrmgeoError
-    from ptrmgeo.io.catalog import ResultsTable, items_from_args
     from ptrmgeo.ptrm.api import ptrm
 
+    base = {"id": item.id, "path": item.path, "group": item.group,
+            "category": item.category, "score": item.score}
+    t0 = time.perf_counter()
+    sea = item.sea_level if math.isfinite(item.sea_level) else options["sea_level"]
+    try:
+        res = ptrm(item.path, model=model, resample=options["resample"],
+                   target_res=options["target_res"], sea_level=sea, **options["geomorphon"])
+        row = {**base, **res.to_row(), "status": "ok", "error": ""}
+        row.pop("source", None)
+        row.pop("prepare", None)
+    except PtrmgeoError as exc:
+        row = {**base, "model": model.name, "status": "error", "error": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
+        row = {**base, "model": model.name, "status": "error",
+               "error": f"{type(exc).__name__}: {exc}"}
+        log.debug("%s: traceback", item.id, exc_info=True)
+    row["seconds"] = round(time.perf_counter() - t0, 3)
+    return row
+
+
+def _cluster_requested(args: argparse.Namespace) -> bool:
+    return bool(getattr(args, "scheduler", None) or getattr(args, "cluster", None)
+                or getattr(args, "workers", None))
+
+
+def _rows(pending: list, model: Any, options: dict[str, Any], args: argparse.Namespace):
+    """Rows in completion order: in this process, or on a Dask cluster when one is asked for."""
+    if not _cluster_requested(args):
+        for item in pending:
+            yield score_one(item, model, options)
+        return
+    from distributed import as_completed
+
+    from ptrmgeo.parallel import compute_context
+
+    with compute_context(args) as client:
+        if client is None:  # --cluster none: dask threads inside each DEM, DEMs in turn
+            for item in pending:
+                yield score_one(item, model, options)
+            return
+        futures = [client.submit(score_one, it, model, options, pure=False, key=f"score-{it.id}")
+                   for it in pending]
+        for fut in as_completed(futures):
+            yield fut.result()
+            fut.release()
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ptrmgeo.io.catalog import ResultsTable, items_from_args
+    from ptrmgeo.parallel import dry_run
+
+    if (code := dry_run(args)) is not None:
+        return code
     model = load_model(args)
     items = items_from_args(args.inputs)
     table = ResultsTable(args.out, _columns())
     done = set() if args.rescore else table.done
-    overrides = geomorphon_overrides(args)
-    n = len(items)
-    n_ok = n_err = n_skip = 0
-    for k, item in enumerate(items, start=1):
-        if item.id in done:
-            n_skip += 1
-            log.debug("%d/%d %s already ok, skipped", k, n, item.id)
-            continue
-        base = {"id": item.id, "path": item.path, "group": item.group,
-                "category": item.category, "score": item.score}
-        t0 = time.perf_counter()
-        sea = item.sea_level if math.isfinite(item.sea_level) else args.sea_level
-        try:
-            res = ptrm(
-                item.path, model=model, resample=not args.no_resample,
-                target_res=args.target_res, sea_level=sea, **overrides,
-            )
-            row = {**base, **res.to_row(), "status": "ok", "error": ""}
-            row.pop("source", None)
-            row.pop("prepare", None)
-            n_ok += 1
-            log.info("%d/%d %s ptrm=%.4f", k, n, item.id, res.score)
-        except PtrmgeoError as exc:
-            row = {**base, "model": model.name, "status": "error", "error": str(exc)}
-            n_err += 1
-            log.warning("%d/%d %s error: %s", k, n, item.id, exc)
-        except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
-            row = {**base, "model": model.name, "status": "error",
-                   "error": f"{type(exc).__name__}: {exc}"}
-            n_err += 1
-            log.warning("%d/%d %s failed: %s: %s", k, n, item.id, type(exc).__name__, exc)
-            log.debug("traceback", exc_info=True)
-        row["seconds"] = round(time.perf_counter() - t0, 3)
+    pending = [it for it in items if it.id not in done]
+    n, n_skip = len(items), len(items) - len(pending)
+    if n_skip:
+        log.info("%d of %d already scored ok in %s: skipped", n_skip, n, args.out)
+    options = {"resample": not args.no_resample, "target_res": args.target_res,
+               "sea_level": args.sea_level, "geomorphon": geomorphon_overrides(args)}
+    n_ok = n_err = 0
+    for k, row in enumerate(_rows(pending, model, options, args), start=n_skip + 1):
         table.append(row)
+        if row["status"] == "ok":
+            n_ok += 1
+            log.info("%d/%d %s ptrm=%.4f", k, n, row["id"], row["ptrm"])
+        else:
+            n_err += 1
+            log.warning("%d/%d %s error: %s", k, n, row["id"], row["error"])
     print(f"{n_ok} scored, {n_err} failed, {n_skip} already done -> {args.out}")
     return 0 if n_err == 0 else 1
