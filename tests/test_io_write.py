@@ -216,7 +216,7 @@ def test_write_under_distributed_client(tmp_path):
     da = dem_from_array(vals, transform=(0, 700, 1), crs="EPSG:32633").astype(np.uint8)
     da = da.rename("forms").chunk(250)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2,
-                            dashboard_address=None):
+                            dashboard_address=":0"):
         write_geotiff(da, tmp_path / "d.tif", cog=True)
     got, prof, _, _ = _read(tmp_path / "d.tif")
     np.testing.assert_array_equal(got, vals)

@@ -191,11 +191,12 @@ def test_unmarked_half_written_region_is_rewritten(tmp_path):
     marker.unlink()  # region 2 (chunk row 2) "never finished"
     (store / "intensity" / "c" / "2" / "1").write_bytes(b"\x00garbage")  # a torn chunk
     (store / "forms" / "c" / "2" / "0").unlink()
+    (store / "forms" / "c" / "2" / "0.0123abc.partial").write_bytes(b"cut")  # zarr's temp file
     before = {k: v for k, v in _files(store).items() if "/c/2/" not in k}
     s = write_zarr(ds, store, params={"k": 2}, progress=False)
     assert (s["written"], s["skipped"]) == (1, 3)
     after = _files(store)
-    assert after == clean
+    assert after == clean  # the leftover .partial is gone too
     assert {k: v for k, v in after.items() if "/c/2/" not in k} == before
 
 
@@ -223,6 +224,11 @@ WRITER = textwrap.dedent("""
 """)
 
 
+def _n_marked(marks: Path) -> int:
+    """Marker chunks present (not zarr's ``.partial`` temp files)."""
+    return sum(p.name.isdigit() for p in marks.iterdir()) if marks.is_dir() else 0
+
+
 def _run_writer(script: Path, store: Path, monkeypatch, capsys) -> dict:
     monkeypatch.setattr(sys, "argv", [str(script), str(store), "0"])
     runpy.run_path(str(script), run_name="__main__")
@@ -240,7 +246,7 @@ def test_sigkill_midway_then_rerun_equals_uninterrupted(tmp_path, monkeypatch, c
     deadline = time.monotonic() + 60
     try:
         while time.monotonic() < deadline and proc.poll() is None:
-            if marks.is_dir() and len(list(marks.iterdir())) >= 3:
+            if _n_marked(marks) >= 3:
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "writer finished before it could be killed"
@@ -249,7 +255,7 @@ def test_sigkill_midway_then_rerun_equals_uninterrupted(tmp_path, monkeypatch, c
     finally:
         if proc.poll() is None:
             proc.kill()
-    done_before = len(list(marks.iterdir()))
+    done_before = _n_marked(marks)
     assert 3 <= done_before < 12
     assert open_result(store).attrs["ptrmgeo:complete"] is False
     # rerun the same job (in-process, fast this time): only the missing regions are written
@@ -269,7 +275,7 @@ def test_distributed_client_and_consolidated(tmp_path):
     dem = dem_from_array(np.arange(900, dtype=np.float32).reshape(30, 30),
                          crs="EPSG:32633").chunk(10)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2,
-                            dashboard_address=None):
+                            dashboard_address=":0"):
         s = write_zarr(_outputs(dem), tmp_path / "d.zarr", params={}, consolidated=True)
     assert s["written"] == 3
     meta = json.loads((tmp_path / "d.zarr" / "zarr.json").read_text())

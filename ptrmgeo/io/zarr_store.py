@@ -172,22 +172,38 @@ def _done_regions(markers: Any, n: int) -> set[int]:
         return done
 
 
+def _fsync(path: str) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:  # e.g. a zarr ".partial" temp file renamed meanwhile
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def _fsync_tree(paths: list[Path]) -> None:
+    """fsync every file under ``paths`` and the folders themselves (POSIX durability)."""
     for path in paths:
         if not path.is_dir():
             continue
         for root, _, files in os.walk(path):
             for name in files:
-                fd = os.open(os.path.join(root, name), os.O_RDONLY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
-            fd = os.open(root, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+                _fsync(os.path.join(root, name))
+            _fsync(root)
+
+
+def _remove_partials(store: Path) -> None:
+    """Delete the temp files (``*.partial``) zarr leaves when a write is killed mid-file."""
+    n = 0
+    for root, _, files in os.walk(store):
+        for name in files:
+            if name.endswith(".partial"):
+                Path(root, name).unlink(missing_ok=True)
+                n += 1
+    if n:
+        log.info("%s: removed %d temp file(s) left by an interrupted write", store, n)
 
 
 def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
@@ -199,7 +215,9 @@ def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
     _fsync_tree([root / n / "c" / str(r) for n in names for r in chunk_rows])
     markers = zarr.open_array(root / MARKER_GROUP / MARKER_ARRAY, mode="r+")
     markers[index] = 1
-    _fsync_tree([root / MARKER_GROUP / MARKER_ARRAY / "c"])
+    chunks = root / MARKER_GROUP / MARKER_ARRAY / "c"
+    _fsync(str(chunks / str(index)))
+    _fsync(str(chunks))
     return index
 
 
@@ -281,6 +299,7 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
         done: set[int] = set()
     else:
         done = _done_regions(markers, n_regions)
+        _remove_partials(store)
     todo = [i for i in range(n_regions) if i not in done]
     if done:
         log.info("%s: resuming, %d of %d regions already written", store, len(done), n_regions)
