@@ -30,19 +30,19 @@ def test_spectral_slope_tells_noise_from_fbm_parameters():
 
 
 def test_ridged_noise_has_sharp_crests_perlin_does_not():
-    """Ridged multifractal: crests are creases, so the highest cells are much sharper
-    (larger negative Laplacian) than the lowest; Perlin fBm is symmetric."""
+    """Ridged multifractal: crests are creases (strongly convex) and valleys are rounded, so
+    the Laplacian is skewed to negative values; Perlin fBm and spectral fBm are symmetric."""
 
-    def crest_ratio(z):
+    def laplacian_skew(z):
+        z = z.astype(float)
         lap = (np.roll(z, 1, 0) + np.roll(z, -1, 0) + np.roll(z, 1, 1) + np.roll(z, -1, 1)
-               - 4 * z)[2:-2, 2:-2]
-        inner = z[2:-2, 2:-2]
-        hi, lo = inner > np.quantile(inner, 0.9), inner < np.quantile(inner, 0.1)
-        return -lap[hi].mean() / lap[lo].mean()
+               - 4 * z)[1:-1, 1:-1].ravel()
+        return float(((lap - lap.mean()) ** 3).mean() / lap.std() ** 3)
 
-    sr = crest_ratio(synth("SR", size=128, seed=2).values.astype(float))
-    sp = crest_ratio(synth("SP", size=128, seed=2).values.astype(float))
-    assert sr > 2.0 * sp
+    for seed in (2, 4):
+        assert laplacian_skew(synth("SR", size=128, seed=seed).values) < -0.3
+        assert abs(laplacian_skew(synth("SP", size=128, seed=seed).values)) < 0.15
+        assert abs(laplacian_skew(synth("SM", size=128, seed=seed).values)) < 0.15
 
 
 def test_thermal_conserves_mass_and_brings_slopes_to_talus():
@@ -197,3 +197,15 @@ def test_erode_real_dem_needs_projected_metres(dems):
         erode("SF", open_dem(str(dems / "srtm3_jacksboro_fault_tennessee.tif")))
     with pytest.raises(ParameterError, match="wavelength"):
         erode("ST", utm, wavelength=1000.0)  # noise parameters do not apply here
+
+
+def test_noise_octaves_stop_at_two_cells_and_persistence_sets_roughness():
+    import json
+
+    dem = synth("SP", size=64, wavelength=25600.0, octaves=16)  # 128, 64, ..., 2 cells
+    assert json.loads(dem.attrs["params"])["octaves_used"] == 7
+    same = synth("SP", size=64, wavelength=25600.0, octaves=7)
+    assert dem.values.tobytes() == same.values.tobytes()
+    rough = dg.spectral_slope(synth("SP", size=128, seed=3, persistence=0.8).values)
+    smooth = dg.spectral_slope(synth("SP", size=128, seed=3, persistence=0.3).values)
+    assert smooth > rough + 0.3  # more power kept in fine octaves = flatter spectrum

@@ -50,7 +50,9 @@ WARN_SECONDS = 60.0
 _NOISE = (
     Param("wavelength", 25600.0, 0.0, 1e8, "m",
           "wavelength of the first (coarsest) octave; at least 2 cells", lo_open=True),
-    Param("octaves", 8, 1, 16, "", "number of octaves", integer=True),
+    Param("octaves", 8, 1, 16, "",
+          "number of octaves (those finer than 2 cells are left out: they would alias)",
+          integer=True),
     Param("lacunarity", 2.0, 1.5, 4.0, "", "frequency ratio between octaves"),
 )
 _PERSIST = Param("persistence", 0.5, 0.05, 0.95, "", "amplitude ratio between octaves")
@@ -107,12 +109,16 @@ class Kind:
 
 
 def _sp(shape, cell, seed, relief, p) -> np.ndarray:
+    p["octaves_used"] = noise.resolvable_octaves(p["wavelength"], cell, p["lacunarity"],
+                                                 p["octaves"])
     z = noise.perlin_fbm(shape, cell, seed, wavelength=p["wavelength"], octaves=p["octaves"],
                          persistence=p["persistence"], lacunarity=p["lacunarity"])
     return _rescale(z, relief)
 
 
 def _sr(shape, cell, seed, relief, p) -> np.ndarray:
+    p["octaves_used"] = noise.resolvable_octaves(p["wavelength"], cell, p["lacunarity"],
+                                                 p["octaves"])
     z = noise.ridged_multifractal(shape, cell, seed, wavelength=p["wavelength"],
                                   octaves=p["octaves"], lacunarity=p["lacunarity"], h=p["h"],
                                   offset=p["offset"], gain=p["gain"])

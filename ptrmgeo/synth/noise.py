@@ -45,6 +45,18 @@ def _lattices(seed: int, octaves: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return perms, grads, offsets
 
 
+def resolvable_octaves(wavelength: float, cell: float, lacunarity: float, octaves: int) -> int:
+    """How many of ``octaves`` have a wavelength of at least 2 cells (at least 1).
+
+    Finer octaves would alias (their detail is above the grid's Nyquist frequency), so the
+    generators leave them out.
+    """
+    n = 0
+    while n < octaves and wavelength / lacunarity**n >= 2.0 * cell:
+        n += 1
+    return max(n, 1)
+
+
 def perlin_fbm(
     shape: tuple[int, int],
     cell: float,
@@ -55,8 +67,10 @@ def perlin_fbm(
     persistence: float,
     lacunarity: float,
 ) -> np.ndarray:
-    """Perlin gradient noise summed over ``octaves``; first-octave ``wavelength`` in metres."""
-    perms, grads, offsets = _lattices(seed, octaves)
+    """Perlin gradient noise summed over ``octaves`` (those finer than 2 cells left out);
+    first-octave ``wavelength`` in metres."""
+    perms, grads, offsets = _lattices(seed, resolvable_octaves(wavelength, cell, lacunarity,
+                                                               octaves))
     return noise_kernels.fbm_perlin(
         shape[0], shape[1], cell / wavelength, lacunarity, persistence, perms, grads, offsets
     )
@@ -74,7 +88,9 @@ def ridged_multifractal(
     offset: float,
     gain: float,
 ) -> np.ndarray:
-    """Musgrave ridged multifractal of Perlin noise; first-octave ``wavelength`` in metres."""
+    """Musgrave ridged multifractal of Perlin noise (octaves finer than 2 cells left out);
+    first-octave ``wavelength`` in metres."""
+    octaves = resolvable_octaves(wavelength, cell, lacunarity, octaves)
     perms, grads, offsets = _lattices(seed, octaves)
     weights = np.array([math.pow(lacunarity, -h * o) for o in range(octaves)])
     return noise_kernels.ridged_perlin(
