@@ -6,8 +6,9 @@ reference of its own, built reproducibly by :func:`build_reference` from a corpu
 ships or generates (:func:`default_corpus`): the bundled real DEMs whose native cells
 are <= ~235 m (coarser ones would be upsampled 4-12x and give interpolation
 artefacts, and the tiny ones give a few hundred cells) plus synthetic terrains of the
-six paper categories from :func:`ptrmgeo.synth.api.synth`.  Every DEM is prepared
-exactly as for scoring (:func:`ptrmgeo.ptrm.prepare.prepare_dem`, 200 m) and its forms
+six paper categories from :func:`ptrmgeo.synth.api.synth` (coastal-erosion terrains
+with their sea masked at the generator's sea level, as real coasts are).  Every DEM is
+prepared exactly as for scoring (:func:`ptrmgeo.ptrm.prepare.prepare_dem`, 200 m) and its forms
 computed at the presets' geomorphon parameters.  The result, with the recipe and the
 fractions of every member, is written to ``ptrmgeo/data/ptrm_reference.json``.
 
@@ -115,6 +116,15 @@ def _load(member: CorpusMember) -> xr.DataArray:
     return open_dem(member.path)
 
 
+def _synth_sea_level(dem: xr.DataArray) -> float | None:
+    """The sea level a synthetic generator used (coastal erosion), if it recorded one."""
+    try:
+        level = json.loads(dem.attrs.get("params", "{}")).get("sea_level_m")
+    except (TypeError, ValueError):
+        return None
+    return None if level is None else float(level)
+
+
 def _forms_ptrmgeo(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
     from ptrmgeo.geomorphon.api import geomorphons
 
@@ -168,6 +178,8 @@ def build_reference(
     rows = []
     for k, m in enumerate(members, start=1):
         dem = _load(m)
+        if m.synth is not None and m.sea_level is None:
+            m.sea_level = _synth_sea_level(dem)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ScaleWarning)
             prepared = prepare_dem(dem, target_res=target_res, sea_level=m.sea_level)
@@ -199,7 +211,8 @@ def build_reference(
             "geomorphon": params,
             "engine": engine,
             "prepare": "ptrmgeo.ptrm.prepare.prepare_dem (AEQD for lat-lon, average/bilinear)",
-            "synth": "ptrmgeo.synth.api.synth(kind, size=512, cell=200, seed=s), defaults; "
+            "synth": "ptrmgeo.synth.api.synth(kind, size=512, cell=200, seed=s), defaults, "
+            "sea masked at the generator's recorded sea_level_m (SC); "
             "a member's sha256 hashes its generated float32 heights (generators may change)",
         },
         "members": rows,
