@@ -82,7 +82,7 @@ def _synth_set(args: argparse.Namespace) -> int:
     import json
 
     from ptrmgeo.errors import ParameterError, in_file
-    from ptrmgeo.synth.api import KINDS, synth
+    from ptrmgeo.synth.api import KINDS, estimate_seconds, synth
     from ptrmgeo.synth.grid import write_geotiff
     from ptrmgeo.synth.rng import check_seed, derive_seed
 
@@ -95,6 +95,9 @@ def _synth_set(args: argparse.Namespace) -> int:
     out: Path = args.outdir
     if out.exists() and not out.is_dir():
         raise in_file(out, "exists and is not a folder")
+    total = sum(estimate_seconds(k, size=args.size) for k in args.kinds) * args.per_category
+    print(f"{args.per_category} DEMs x {len(args.kinds)} categories at {args.size}^2: "
+          f"estimated {total / 60:.1f} min")
     rows, meta = [], []
     for ci, kind in enumerate(KINDS):
         if kind not in args.kinds:
