@@ -1,0 +1,168 @@
+"""Properties of the engine: symmetry, analytic landforms, threads, chunking, libm."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ptrmgeo.forms import BY_NAME
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import dem_from_array
+
+
+def _terrain(rng: np.random.Generator, n: int = 41) -> np.ndarray:
+    """Smooth random float terrain (no exact ties)."""
+    z = rng.normal(size=(n, n)).cumsum(0).cumsum(1)
+    return (z - z.mean()).astype(np.float32) * 3
+
+
+def _forms(values: np.ndarray, **kw) -> np.ndarray:
+    dem = dem_from_array(values, transform=(500000.0, 4000000.0, 30.0), crs="EPSG:32633")
+    return geomorphons(dem, **kw).values
+
+
+# --- analytic landforms ------------------------------------------------------------------
+
+
+def test_analytic_landforms():
+    yy, xx = np.mgrid[-20:21, -20:21].astype(np.float64)
+    r = np.hypot(xx, yy)
+    # curved shapes: on a perfect cone or plane every sample of a ray has the same
+    # angle, zenith and nadir tie, and GRASS's anglev1 calls the ray level.
+    cases = {
+        "peak": 500 - 0.5 * r**2,
+        "pit": 0.5 * r**2,
+        "flat": np.zeros_like(r),
+        "ridge": 500 - 0.8 * xx**2,
+        "valley": 0.8 * xx**2,
+        "shoulder": np.where(xx < 0, 0.0, -0.6 * xx**2),
+        "footslope": np.where(xx > 0, 0.0, 0.6 * xx**2),
+    }
+    for name, z in cases.items():
+        forms = _forms(z.astype(np.float32), search=5)
+        assert forms[20, 20] == BY_NAME[name].code, (name, forms[20, 20])
+
+
+# --- symmetry: rotating / mirroring a square-cell DEM permutes directions ------------------
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), k=st.integers(1, 3), search=st.sampled_from([3, 6]))
+def test_rotation_and_mirror_leave_forms_unchanged(seed, k, search):
+    """Forms depend on the counts of + and -, so a 90° rotation or a mirror of a projected
+    square-cell DEM rotates/mirrors the forms (away from the edge bands, where GRASS's row
+    window breaks the symmetry)."""
+    z = _terrain(np.random.default_rng(seed))
+    base = _forms(z, search=search)
+    m = 2 * search + 2  # beyond the row-window band and the NULL frame
+    inner = (slice(m, -m), slice(m, -m))
+    rot = np.rot90(_forms(np.ascontiguousarray(np.rot90(z, k)), search=search), -k)
+    np.testing.assert_array_equal(rot[inner], base[inner])
+    mir = _forms(np.ascontiguousarray(z[:, ::-1]), search=search)[:, ::-1]
+    np.testing.assert_array_equal(mir[inner], base[inner])
+
+
+def test_ternary_invariant_under_rotation(rng):
+    z = _terrain(rng)
+    dem = dem_from_array(z, transform=(0.0, 1230.0, 30.0), crs="EPSG:32633")
+    dem_r = dem_from_array(np.ascontiguousarray(np.rot90(z)), transform=(0.0, 1230.0, 30.0),
+                           crs="EPSG:32633")
+    a = geomorphons(dem, search=4, outputs="ternary").values
+    b = np.rot90(geomorphons(dem_r, search=4, outputs="ternary").values, -1)
+    np.testing.assert_array_equal(a[12:-12, 12:-12], b[12:-12, 12:-12])
+
+
+# --- threads and chunks ----------------------------------------------------------------------
+
+
+def test_one_and_many_threads_identical(dems):
+    from ptrmgeo.io.dem import open_dem
+
+    dem = open_dem(dems / "srtm3_jacksboro_fault_tennessee.tif")
+    outs = ("forms", "ternary", "intensity", "azimuth")
+    one = geomorphons(dem, search=6, outputs=outs, threads=1)
+    many = geomorphons(dem, search=6, outputs=outs, threads=4)
+    for o in outs:
+        np.testing.assert_array_equal(one[o].values, many[o].values)
+
+
+@st.composite
+def chunkings(draw, n_rows: int, n_cols: int):
+    """Random chunk sizes along both axes (cf. flox's strategies)."""
+    def axis(n):
+        sizes, left = [], n
+        while left > 0:
+            s = draw(st.integers(1, max(1, left)))
+            sizes.append(s)
+            left -= s
+        return tuple(sizes)
+    return axis(n_rows), axis(n_cols)
+
+
+_LL = None
+
+
+def _ll_dem():
+    global _LL
+    if _LL is None:
+        rng = np.random.default_rng(3)
+        z = (rng.normal(size=(70, 64)).cumsum(0).cumsum(1) * 2).round().astype(np.float32)
+        z[30:33, 20:24] = np.nan
+        _LL = dem_from_array(z, transform=(10.0, 62.0, 1 / 1200), crs="EPSG:4326")
+    return _LL
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(),
+       params=st.sampled_from([
+           dict(search=3),
+           dict(search=7, skip=1, dist=3, comparison="anglev2_distance"),
+           dict(search=12, extended=True, comparison="anglev2"),
+           dict(search=600, skip=120, units="meters"),
+       ]),
+       latlon=st.booleans())
+def test_chunked_equals_unchunked(data, params, latlon):
+    """Bit-identical results for any chunking, on projected and lat-lon grids."""
+    if latlon:
+        dem = _ll_dem()
+    else:
+        rng = np.random.default_rng(5)
+        z = _terrain(rng, 60)[:, :55].copy()
+        z[10:12, 30:33] = np.nan
+        dem = dem_from_array(z, transform=(500000.0, 4000000.0, 30.0), crs="EPSG:32633")
+    if params.get("units") == "meters" and latlon:
+        params = dict(params, search=2000, skip=200)
+    outs = ("forms", "ternary", "positive", "variance", "elongation")
+    ref = geomorphons(dem, outputs=outs, **params)
+    ch = data.draw(chunkings(*dem.shape))
+    lazy = geomorphons(dem.chunk({"y": ch[0], "x": ch[1]}), outputs=outs, **params)
+    got = lazy.compute(scheduler="threads")
+    for o in outs:
+        np.testing.assert_array_equal(got[o].values, ref[o].values, err_msg=f"{o} {ch}")
+
+
+# --- libm ------------------------------------------------------------------------------------
+
+
+def test_numba_atan2_and_hypot_are_libm():
+    """The spec's ties need libm atan2/hypot; numba must call the C library for them."""
+    import numba
+
+    @numba.njit
+    def both(y, x):
+        out = np.empty((2, y.shape[0]))
+        for i in range(y.shape[0]):
+            out[0, i] = math.atan2(y[i], x[i])
+            out[1, i] = math.hypot(y[i], x[i])
+        return out
+
+    rng = np.random.default_rng(0)
+    y = rng.normal(scale=100, size=200_000) * rng.choice([1e-3, 1, 1e3], 200_000)
+    x = np.abs(rng.normal(scale=100, size=200_000)) + 1e-3
+    got = both(y, x)
+    ref_atan2 = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
+    np.testing.assert_array_equal(got[0], ref_atan2)
+    np.testing.assert_array_equal(got[1], np.hypot(y, x))  # numpy's hypot is libm's
