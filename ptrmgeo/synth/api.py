@@ -15,8 +15,9 @@ Every DEM is the DEM contract of :func:`ptrmgeo.open_dem` (float32 "elevation", 
 dims y/x, cell-centre coords, EPSG:3857 centred on the origin — see
 :mod:`ptrmgeo.synth.grid`).  The noise kinds are rescaled exactly onto ``relief``; the
 eroded kinds rescale their base terrain onto ``relief`` and then erode it (mass moves,
-so their range ends up slightly inside it).  Same kind, size, cell, seed, relief and
-parameters give identical bits on any machine.
+so their range ends up close to it: usually inside, deposition can overshoot slightly).
+Same kind, size, cell, seed, relief and parameters give identical bits with the same
+numpy/numba versions on the same CPU architecture (see :mod:`ptrmgeo.synth.rng`).
 """
 
 from __future__ import annotations
