@@ -207,6 +207,10 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
         raw = raw.isel(band=0, drop=True)
     if not np.issubdtype(raw.dtype, np.integer):
         raise InputError(f"{path}: not a forms raster (dtype {raw.dtype}, expected integer codes)")
+    if chunks is None:
+        top = int(raw.max())
+        if top > 10 and top != raw.rio.nodata:
+            raise InputError(f"{path}: not a forms raster (values up to {top}; forms are 0..10)")
     nodata = raw.rio.nodata
     forms = raw
     if nodata is not None and nodata != 0:
@@ -218,11 +222,20 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
 
 
 def is_forms_file(path: str | Path) -> bool:
-    """True when the raster's first band has an integer data type of at most 8 bits."""
+    """True when the raster looks like a forms raster: 8-bit integers, all values <= 10.
+
+    (Large rasters are checked on a decimated read.)  Anything else is treated as a DEM.
+    """
     import rasterio
 
     try:
         with rasterio.open(str(path)) as src:
-            return np.dtype(src.dtypes[0]).kind in "ui" and np.dtype(src.dtypes[0]).itemsize == 1
+            dtype = np.dtype(src.dtypes[0])
+            if dtype.kind not in "ui" or dtype.itemsize != 1:
+                return False
+            scale = max(1, int(np.ceil(np.sqrt(src.width * src.height / 4e6))))
+            sample = src.read(1, out_shape=(max(1, src.height // scale),
+                                            max(1, src.width // scale)))
+            return bool(sample.size) and int(sample.max()) <= 10 and int(sample.min()) >= 0
     except Exception:  # noqa: BLE001 - not readable as a plain raster (e.g. .hgt.zip): a DEM
         return False
