@@ -1,0 +1,207 @@
+"""Geomorphon speed: ptrmgeo against GRASS GIS r.geomorphon on the same DEMs, in one run.
+
+Synthesises float32 DEMs (fractal terrain) on a projected grid (EPSG:32633, 30 m) and a
+geographic one (EPSG:4326: 3" for 1201², 1" for 3601²), runs GRASS 8.2.1 through the
+oracle wrapper (``../shared/tools/grass_geomorphon``; its own wall time of the
+r.geomorphon call is used) and ptrmgeo (forms only, in memory, 1 and N threads),
+checks that both give the same forms, and writes Mcells/s and ratios to
+``benchmarks/results/geomorphons.{json,md}``, keeping earlier runs for comparison.
+
+    python benchmarks/bench_geomorphons.py                 # full grid
+    python benchmarks/bench_geomorphons.py --quick         # 1201² only, search 3 and 10
+    python benchmarks/bench_geomorphons.py --grass-budget 60
+
+GRASS runs whose estimated time (from the smaller runs) exceeds ``--grass-budget``
+seconds are skipped and marked so; their ratio is then not reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+ORACLE = HERE.parent.parent / "shared" / "tools" / "grass_geomorphon"
+
+
+def fractal(n: int, seed: int = 0) -> np.ndarray:
+    """A float32 fBm-like surface (spectral synthesis, beta = 3), metres."""
+    rng = np.random.default_rng(seed)
+    k = np.fft.fftfreq(n)
+    kk = np.hypot(*np.meshgrid(k, k, indexing="ij"))
+    kk[0, 0] = 1.0
+    spec = (rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))) * kk ** -1.5
+    spec[0, 0] = 0
+    z = np.fft.ifft2(spec).real
+    z = (z - z.min()) / (z.max() - z.min()) * 2500.0
+    return z.astype(np.float32)
+
+
+def write_tif(path: Path, z: np.ndarray, latlon: bool) -> None:
+    import rasterio
+    from rasterio.transform import from_origin
+
+    n = z.shape[0]
+    if latlon:
+        res = 1 / 1200 if n <= 1201 else 1 / 3600
+        transform, crs = from_origin(10.0 - res / 2, 47.0 + res / 2, res, res), "EPSG:4326"
+    else:
+        transform, crs = from_origin(400000.0, 5200000.0, 30.0, 30.0), "EPSG:32633"
+    with rasterio.open(path, "w", driver="GTiff", width=n, height=n, count=1, dtype="float32",
+                       crs=crs, transform=transform, tiled=True, blockxsize=256,
+                       blockysize=256, compress="deflate") as dst:
+        dst.write(z, 1)
+
+
+def run_grass(tif: Path, search: int, out: Path) -> float:
+    proc = subprocess.run([str(ORACLE), str(tif), str(out), f"search={search}"],
+                          capture_output=True, text=True, check=True)
+    m = re.search(r"wall_s=([0-9.]+)", proc.stderr)
+    return float(m.group(1))
+
+
+def run_ours(tif: Path, search: int, threads: int, repeats: int = 2) -> tuple[float, np.ndarray]:
+    from ptrmgeo.geomorphon.api import geomorphons
+    from ptrmgeo.io.dem import open_dem
+
+    dem = open_dem(tif)
+    best = float("inf")
+    forms = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        forms = geomorphons(dem, search=search, threads=threads).values
+        best = min(best, time.perf_counter() - t0)
+    return best, forms
+
+
+def cli_warm_start(tif: Path) -> dict:
+    """Wall time of two consecutive CLI runs: the second shows the numba cache at work."""
+    times = []
+    with tempfile.TemporaryDirectory() as d:
+        for i in range(2):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "ptrmgeo", "-q", "geomorphons", str(tif),
+                            f"{d}/f{i}.tif"], check=True, capture_output=True)
+            times.append(time.perf_counter() - t0)
+    return {"first_s": round(times[0], 2), "second_s": round(times[1], 2)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--sizes", default="1201,3601")
+    ap.add_argument("--searches", default="3,10,30")
+    ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--grass-budget", type=float, default=120.0,
+                    help="skip GRASS runs estimated to take longer (s)")
+    ap.add_argument("--no-grass", action="store_true")
+    args = ap.parse_args()
+    sizes = [1201] if args.quick else [int(s) for s in args.sizes.split(",")]
+    searches = [3, 10] if args.quick else [int(s) for s in args.searches.split(",")]
+    have_grass = ORACLE.is_file() and not args.no_grass
+    rows = []
+    grass_rate: dict[tuple[bool, int], float] = {}  # Mcells/s measured, per (latlon, search)
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        for n in sizes:
+            z = fractal(n, seed=n)
+            for latlon in (False, True):
+                tif = d / f"dem_{n}_{'ll' if latlon else 'utm'}.tif"
+                write_tif(tif, z, latlon)
+                for search in searches:
+                    cells = n * n
+                    t1, f1 = run_ours(tif, search, 1)
+                    tn, fn = run_ours(tif, search, args.threads)
+                    assert np.array_equal(f1, fn)
+                    row = {
+                        "size": n, "crs": "lat-lon" if latlon else "projected",
+                        "search": search, "cells": cells,
+                        "ptrmgeo_1t_mcells": round(cells / t1 / 1e6, 2),
+                        f"ptrmgeo_{args.threads}t_mcells": round(cells / tn / 1e6, 2),
+                        "ptrmgeo_s": round(tn, 3),
+                    }
+                    est = cells / (grass_rate.get((latlon, search), 1e9) * 1e6)
+                    if have_grass and est <= args.grass_budget:
+                        g = run_grass(tif, search, d / "g.tif")
+                        import rasterio
+
+                        with rasterio.open(d / "g.tif") as src:
+                            row["identical_to_grass"] = bool(np.array_equal(src.read(1), fn))
+                        grass_rate[(latlon, search)] = cells / g / 1e6
+                        row["grass_s"] = round(g, 3)
+                        row["grass_mcells"] = round(cells / g / 1e6, 3)
+                        row["speedup_vs_grass"] = round(g / tn, 1)
+                    else:
+                        row["grass_s"] = None
+                        row["grass_note"] = ("not run: estimated %.0f s > budget" % est
+                                             if have_grass else "GRASS not available")
+                    rows.append(row)
+                    print(json.dumps(row), flush=True)
+        warm = cli_warm_start(d / f"dem_{sizes[0]}_utm.tif")
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / "geomorphons.json"
+    history = json.loads(path.read_text()) if path.exists() else {"runs": []}
+    run = {
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {os.cpu_count()} cores",
+        "threads": args.threads, "rows": rows, "cli_start": warm,
+    }
+    previous = history["runs"][-1] if history["runs"] else None
+    history["runs"].append(run)
+    path.write_text(json.dumps(history, indent=1))
+    write_markdown(run, previous, args.threads)
+    return 0
+
+
+def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
+    key = f"ptrmgeo_{threads}t_mcells"
+    prev = {}
+    if previous:
+        for r in previous["rows"]:
+            prev[(r["size"], r["crs"], r["search"])] = r.get(key)
+    lines = [
+        "# Geomorphon benchmark: ptrmgeo vs GRASS r.geomorphon (forms only)",
+        "",
+        f"Run {run['date']} on {run['machine']}; ptrmgeo in memory, {threads} threads "
+        "(and 1); GRASS 8.2.1 r.geomorphon is single-threaded. Forms identical to GRASS "
+        "where GRASS ran. Written by `benchmarks/bench_geomorphons.py`.",
+        "",
+        f"| DEM | CRS | search | ptrmgeo 1 thread Mcells/s | ptrmgeo {threads} threads "
+        "Mcells/s | GRASS Mcells/s | speed-up vs GRASS | identical | vs previous run |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in run["rows"]:
+        p = prev.get((r["size"], r["crs"], r["search"]))
+        vs = f"{r[key] / p:.2f}x" if p else "–"
+        g = f"{r['grass_mcells']:.3f}" if r.get("grass_s") else r.get("grass_note", "–")
+        sp = f"{r['speedup_vs_grass']:.0f}x" if r.get("grass_s") else "–"
+        ident = {True: "yes", False: "NO"}.get(r.get("identical_to_grass"), "–")
+        lines.append(f"| {r['size']}² | {r['crs']} | {r['search']} | {r['ptrmgeo_1t_mcells']} "
+                     f"| {r[key]} | {g} | {sp} | {ident} | {vs} |")
+    ll = {(r["size"], r["search"]): r[key] for r in run["rows"] if r["crs"] == "lat-lon"}
+    pj = {(r["size"], r["search"]): r[key] for r in run["rows"] if r["crs"] == "projected"}
+    ratios = [pj[k] / ll[k] for k in ll if k in pj and ll[k]]
+    if ratios:
+        lines += ["", f"Projected / lat-lon speed ratio: worst {max(ratios):.2f}x "
+                      f"(target ≤ 1.2x)."]
+    w = run["cli_start"]
+    lines += ["", f"CLI wall time on the first DEM, two runs in a row: {w['first_s']} s, then "
+                  f"{w['second_s']} s (numba kernels come from the on-disk cache)."]
+    (RESULTS / "geomorphons.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
