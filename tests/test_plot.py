@@ -63,3 +63,12 @@ def test_plot_cli(tmp_path, rng, capsys):
     assert _png(tmp_path / "m.png").shape[:2] == (600, 700)
     with pytest.raises(SystemExit):
         main(["plot", "nothing"])
+
+
+def test_uint8_dem_is_not_taken_for_forms(tmp_path, capsys, dems):
+    volcano = dems / "r_volcano_maungawhau.tif"  # a uint8 DEM with heights 94..195
+    assert main(["plot", "forms", str(volcano), str(tmp_path / "v.png")]) == 2
+    assert "not a forms raster (values up to 195" in capsys.readouterr().err
+    from ptrmgeo.ptrm.api import is_forms_file
+
+    assert not is_forms_file(volcano)
