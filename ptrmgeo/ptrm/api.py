@@ -49,7 +49,8 @@ class PTRMResult:
         return row
 
     def __repr__(self) -> str:
-        return f"PTRMResult(score={self.score:.4f}, model={self.model!r}, n_valid={self.parameters.get('n_valid')})"  # noqa: E501
+        n_valid = self.parameters.get("n_valid")
+        return f"PTRMResult(score={self.score:.4f}, model={self.model!r}, n_valid={n_valid})"
 
 
 def _is_forms(arr: xr.DataArray) -> bool:

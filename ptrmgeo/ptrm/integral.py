@@ -50,7 +50,8 @@ def window_counts(
     r0, r1 = window_bounds(k0[0], n_out[0], step[0], window[0], origin[0], ny)
     c0, c1 = window_bounds(k0[1], n_out[1], step[1], window[1], origin[1], nx)
     out = np.zeros((N_FORMS, n_out[0], n_out[1]), dtype=np.int32)
-    ii = np.zeros((ny + 1, nx + 1), dtype=np.int64)
+    # one integral image at a time (int32 is exact below 2**31 cells)
+    ii = np.zeros((ny + 1, nx + 1), dtype=np.int32 if ny * nx < 2**31 else np.int64)
     for code in range(1, N_FORMS + 1):
         np.cumsum(forms == code, axis=0, out=ii[1:, 1:])
         np.cumsum(ii[1:, 1:], axis=1, out=ii[1:, 1:])
