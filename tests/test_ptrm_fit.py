@@ -46,6 +46,9 @@ def test_fit_recovers_known_coefficients():
     assert res.cv["r2_test"].mean() > 0.99
     assert res.cv_model.coefficients["valley"] == pytest.approx(TRUE["valley"], abs=0.05)
     assert any("dropped" in n for n in res.notes)
+    assert any("rank 10 of 11" in n for n in res.notes)
+    expected_r = np.corrcoef(_table()["frac_depression"], _table()["perceived"])[0, 1]
+    assert res.correlations["depression"] == pytest.approx(expected_r)
 
 
 def test_dropping_another_class_gives_the_same_predictions():

@@ -54,6 +54,8 @@ class FitResult:
     fitted: np.ndarray
     cv_pred: pd.DataFrame  #: held-out predictions: split, row, observed, predicted
     notes: list[str] = field(default_factory=list)
+    #: Pearson r of each class's coverage fraction with the target (paper's table, §4)
+    correlations: pd.Series | None = None
 
 
 def parse_collinearity(spec: str) -> tuple[str, Any]:
@@ -214,7 +216,11 @@ def fit_ptrm(
     )
     if splits and cv_model is None:
         notes.append("cross-validation skipped: too few rows for the requested splits")
-    return FitResult(model, cv_model, coef, stats, cv, y, fitted, cv_pred, notes)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = [float(np.corrcoef(frac[:, i], y)[0, 1]) if np.ptp(frac[:, i]) > 0 else math.nan
+             for i in range(len(PAPER_ORDER))]
+    corr = pd.Series(r, index=list(PAPER_ORDER), name="pearson_r")
+    return FitResult(model, cv_model, coef, stats, cv, y, fitted, cv_pred, notes, corr)
 
 
 def _coef_table(res, params, names, g, how) -> pd.DataFrame:
@@ -349,6 +355,10 @@ def write_report(result: FitResult, path: str | Path, *, target: str, title: str
         "## Coefficients",
         "",
         _md_table(result.coefficients),
+        "",
+        "## Pearson correlation of each class's coverage with the target",
+        "",
+        _md_table(result.correlations.to_frame().T) if result.correlations is not None else "",
         "",
         "## Cross-validation (random 80/20 splits)",
         "",
