@@ -1,0 +1,145 @@
+"""End-to-end pipeline benchmark: SRTM tiles on disk -> lazy mosaic -> forms -> Zarr.
+
+Synthesises 1" SRTM ``.hgt`` tiles (3601² each, int16 big-endian, shared edge rows and
+columns like real SRTM) for a grid of tiles, then runs ``ptrmgeo geomorphons TILES...
+OUT.zarr`` in a fresh process per configuration and records wall time, Mcells/s and
+the peak resident memory of that process (``ru_maxrss``).
+
+    python benchmarks/bench_pipeline.py                       # 2x2 tiles, search 3/10, 1-2 threads
+    python benchmarks/bench_pipeline.py --tiles 6 --searches 10 --threads 2 --memory
+
+``--memory`` runs the 6 x 6-tile mosaic (21601², 467 M cells: 1.9 GB as float32) with
+512² chunks and checks the peak RSS against the stated bound: the interpreter and its
+libraries, plus per worker thread a few chunks in flight (input with halo, outputs,
+the Zarr encode buffer) — independent of the mosaic's size.
+Results go to ``benchmarks/results/pipeline.{json,md}`` (earlier runs kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+N1 = 3601  # 1" SRTM tile
+
+
+def tile_name(lat: int, lon: int) -> str:
+    return f"{'N' if lat >= 0 else 'S'}{abs(lat):02d}{'E' if lon >= 0 else 'W'}{abs(lon):03d}.hgt"
+
+
+def synth_tiles(out: Path, n: int, lat0: int = 45, lon0: int = 7) -> list[Path]:
+    """n x n SRTM 1" tiles of one continuous fractal surface (shared edges equal)."""
+    size = (N1 - 1) * n + 1
+    rng = np.random.default_rng(42)
+    # cheap smooth terrain: sum of random sinusoids, evaluated per tile
+    k = rng.uniform(0.0005, 0.03, size=(10, 2))
+    ph = rng.uniform(0, 2 * np.pi, size=10)
+    amp = 1500.0 / np.arange(1, 11) ** 0.8
+    paths = []
+    for ti in range(n):
+        for tj in range(n):
+            r0, c0 = ti * (N1 - 1), tj * (N1 - 1)
+            rr = np.arange(r0, r0 + N1, dtype=np.float64)[:, None]
+            cc = np.arange(c0, c0 + N1, dtype=np.float64)[None, :]
+            z = np.zeros((N1, N1))
+            for a, (ky, kx), p in zip(amp, k, ph, strict=True):
+                z += a * np.sin(ky * rr + kx * cc + p)
+            z = (z + 3000).clip(0, 9000).astype(">i2")
+            lat = lat0 + (n - 1 - ti)
+            path = out / tile_name(lat, lon0 + tj)
+            z.tofile(path)
+            paths.append(path)
+    assert size == (N1 - 1) * n + 1
+    return paths
+
+
+def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: int) -> dict:
+    wrapper = ("import resource, sys; from ptrmgeo.cli import main; rc = main(sys.argv[1:]); "
+               "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); "
+               "sys.exit(rc)")
+    cmd = [sys.executable, "-c", wrapper, "-q", "geomorphons", *map(str, tiles), str(store),
+           "--search", str(search), "--chunks", f"{chunks},{chunks}", "--overwrite",
+           "--threads-per-worker", str(threads), "--no-progress"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    lines = proc.stdout.strip().splitlines()
+    peak_kib = int(next(line.split()[1] for line in lines if line.startswith("MAXRSS")))
+    summary = [line for line in lines if not line.startswith("MAXRSS")]
+    return {"seconds": round(dt, 2), "peak_rss_mb": round(peak_kib / 1024, 1),
+            "summary": " ".join(summary)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tiles", type=int, default=2, help="tiles per side (default 2)")
+    ap.add_argument("--searches", default="3,10")
+    ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--chunks", type=int, default=1024)
+    ap.add_argument("--memory", action="store_true",
+                    help="the 6x6-tile memory run (21601², 512² chunks, 2 threads, search 10)")
+    ap.add_argument("--workdir", default=None, help="where tiles and stores go (default tmp)")
+    args = ap.parse_args()
+    if args.memory:
+        args.tiles, args.searches, args.threads, args.chunks = 6, "10", "2", 512
+    work = Path(args.workdir or tempfile.mkdtemp(prefix="ptrmgeo-bench-"))
+    work.mkdir(parents=True, exist_ok=True)
+    tiles = synth_tiles(work, args.tiles)
+    size = (N1 - 1) * args.tiles + 1
+    cells = size * size
+    rows = []
+    for search in (int(s) for s in args.searches.split(",")):
+        for threads in (int(t) for t in args.threads.split(",")):
+            store = work / f"forms_s{search}_t{threads}.zarr"
+            r = run(tiles, store, search, threads, args.chunks)
+            r.update(search=search, threads=threads, tiles=f"{args.tiles}x{args.tiles}",
+                     cells=cells, chunks=args.chunks,
+                     mcells_per_s=round(cells / r["seconds"] / 1e6, 2))
+            rows.append(r)
+            print(json.dumps(r), flush=True)
+            shutil.rmtree(store, ignore_errors=True)
+    chunk_bytes = args.chunks * args.chunks * 4
+    bound_mb = 600 + max(int(t) for t in args.threads.split(",")) * 8 * chunk_bytes / 2**20
+    float32_twice_mb = cells * 4 * 2 / 2**20
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / "pipeline.json"
+    history = json.loads(path.read_text()) if path.exists() else {"runs": []}
+    run_rec = {"date": datetime.now(UTC).isoformat(timespec="seconds"),
+               "machine": f"{os.cpu_count()} cores", "size": size, "rows": rows,
+               "memory_bound_mb": round(bound_mb), "mosaic_float32_x2_mb": round(float32_twice_mb)}
+    history["runs"].append(run_rec)
+    path.write_text(json.dumps(history, indent=1))
+    md = RESULTS / "pipeline.md"
+    lines = [] if not md.exists() else md.read_text().rstrip().split("\n") + [""]
+    lines += [
+        f"## {run_rec['date']}: {args.tiles}x{args.tiles} SRTM 1\" tiles = {size}² "
+        f"({cells / 1e6:.0f} M cells), chunks {args.chunks}²",
+        "",
+        "| search | threads | wall s | Mcells/s (read → forms → Zarr) | peak RSS MB |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['search']} | {r['threads']} | {r['seconds']} | "
+                     f"{r['mcells_per_s']} | {r['peak_rss_mb']} |")
+    lines += ["", f"Memory bound stated: 600 MB + threads x 8 chunks = {bound_mb:.0f} MB; "
+                  f"the mosaic as float32 twice over is {float32_twice_mb:.0f} MB.", ""]
+    md.write_text("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
