@@ -26,7 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -155,7 +155,7 @@ def main() -> int:
     path = RESULTS / "geomorphons.json"
     history = json.loads(path.read_text()) if path.exists() else {"runs": []}
     run = {
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.machine()} {os.cpu_count()} cores",
         "threads": args.threads, "rows": rows, "cli_start": warm,
     }
