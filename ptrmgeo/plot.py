@@ -214,3 +214,49 @@ def plot_coefficients(
     ax.set_yticklabels([str(i) for i in c.index], fontsize=8)
     ax.set_xlabel("coefficient (95% CI)")
     return _save(fig, out)
+
+
+def plot_scores(
+    table: pd.DataFrame,
+    out: str | Path,
+    *,
+    column: str = "ptrm",
+    title: str | None = None,
+    figsize: tuple[float, float] = (9.0, 4.5),
+    dpi: int = 100,
+) -> Path:
+    """``column`` of a scores table per category (points and mean), coloured by group."""
+    if column not in table.columns:
+        raise InputError(f"scores table has no column {column!r}")
+    df = table
+    if "status" in df.columns:
+        df = df[df["status"] == "ok"]
+    df = df[pd.to_numeric(df[column], errors="coerce").notna()]
+    if df.empty:
+        raise InputError(f"no rows with a value in {column!r} to plot")
+    cats = df["category"].fillna("").astype(str) if "category" in df.columns else \
+        pd.Series("", index=df.index)
+    groups = df["group"].fillna("").astype(str) if "group" in df.columns else \
+        pd.Series("", index=df.index)
+    order = sorted(cats.unique(), key=lambda c: (groups[cats == c].iloc[0], c))
+    palette = {"real": "tab:green", "synthetic": "tab:orange", "transfer": "tab:purple"}
+    fig = _figure(figsize, dpi)
+    ax = fig.add_axes((0.08, 0.16, 0.9, 0.74))
+    rng = np.random.default_rng(0)  # jitter only
+    seen: set[str] = set()
+    for x, cat in enumerate(order):
+        sel = cats == cat
+        vals = pd.to_numeric(df.loc[sel, column]).to_numpy(dtype=float)
+        group = groups[sel].iloc[0]
+        label = group or "other"
+        ax.scatter(x + rng.uniform(-0.15, 0.15, vals.size), vals, s=18, alpha=0.8,
+                   color=palette.get(group, "tab:blue"),
+                   label=None if label in seen else label)
+        seen.add(label)
+        ax.hlines(vals.mean(), x - 0.3, x + 0.3, color="k", lw=1.5)
+    ax.set_xticks(range(len(order)))
+    ax.set_xticklabels([c or "(none)" for c in order], fontsize=8)
+    ax.set_ylabel(column)
+    ax.legend(fontsize=8)
+    ax.set_title(title or f"{column} per category (bar: mean)", fontsize=10)
+    return _save(fig, out)

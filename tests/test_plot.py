@@ -72,3 +72,20 @@ def test_uint8_dem_is_not_taken_for_forms(tmp_path, capsys, dems):
     from ptrmgeo.ptrm.api import is_forms_file
 
     assert not is_forms_file(volcano)
+
+
+def test_scores_plot(tmp_path):
+    import pandas as pd
+
+    from ptrmgeo.plot import plot_scores
+
+    table = pd.DataFrame({"id": list("abcdef"), "group": ["real"] * 3 + ["synthetic"] * 3,
+                          "category": ["RF", "RF", "RG", "SR", "SR", "ST"],
+                          "ptrm": [0.6, 0.7, 0.5, 0.1, np.nan, 0.3],
+                          "status": ["ok"] * 4 + ["error", "ok"]})
+    out = plot_scores(table, tmp_path / "s.png", figsize=(6, 3), dpi=50)
+    assert _png(out).shape[:2] == (150, 300)
+    csv = tmp_path / "scores.csv"
+    table.to_csv(csv, index=False)
+    assert main(["plot", "scores", str(csv), str(tmp_path / "c.png")]) == 0
+    assert main(["plot", "scores", str(csv), str(tmp_path / "c.png"), "--column", "nope"]) == 2

@@ -7,7 +7,7 @@ from typing import Any
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("plot", help="figures: forms map, class histogram, PTRM map")
+    p = subparsers.add_parser("plot", help="figures: forms map, class histogram, PTRM map, scores")
     sub = p.add_subparsers(dest="plot_kind", metavar="KIND", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--dpi", type=int, default=100, help="dots per inch (default 100)")
@@ -28,6 +28,12 @@ def register(subparsers: Any) -> None:
     m.add_argument("--vmin", type=float, default=None)
     m.add_argument("--vmax", type=float, default=None)
     m.set_defaults(func=_ptrm_map)
+    sc = sub.add_parser("scores", parents=[common],
+                        help="a scores table's PTRM (or another column) per category")
+    sc.add_argument("input", metavar="SCORES.csv|.parquet")
+    sc.add_argument("output", metavar="OUT.png")
+    sc.add_argument("--column", default="ptrm", help="column to plot (default ptrm)")
+    sc.set_defaults(func=_scores)
 
 
 def _forms(args: argparse.Namespace) -> int:
@@ -75,5 +81,15 @@ def _ptrm_map(args: argparse.Namespace) -> int:
         data.attrs.setdefault("window", "")
     out = plot_ptrm_map(data, args.output, title=args.title, vmin=args.vmin, vmax=args.vmax,
                         dpi=args.dpi)
+    print(f"wrote {out}")
+    return 0
+
+
+def _scores(args: argparse.Namespace) -> int:
+    from ptrmgeo.io.catalog import read_results
+    from ptrmgeo.plot import plot_scores
+
+    out = plot_scores(read_results(args.input), args.output, column=args.column,
+                      title=args.title, dpi=args.dpi)
     print(f"wrote {out}")
     return 0
