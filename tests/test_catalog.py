@@ -196,3 +196,22 @@ def test_score_on_a_local_dask_cluster_matches_in_process(tmp_path):
     da, db = read_results(a).set_index("id"), read_results(b).set_index("id")
     assert sorted(db.index) == sorted(da.index)
     pd.testing.assert_series_equal(da["ptrm"], db.loc[da.index, "ptrm"])
+
+
+def test_parquet_journal_survives_a_kill(tmp_path):
+    path = tmp_path / "r.parquet"
+    t = ResultsTable(path, ["id", "status", "ptrm"], rewrite_seconds=3600)
+    t.append({"id": "a", "status": "ok", "ptrm": 0.5})
+    t.append({"id": "b", "status": "ok", "ptrm": np.float64(0.25)})
+    # no close(): as if killed; the rows are in the journal, a torn last line is ignored
+    journal = tmp_path / "r.parquet.journal.jsonl"
+    with open(journal, "a") as fh:
+        fh.write('{"id": "c", "stat')
+    df = read_results(path)
+    assert list(df["id"]) == ["a", "b"] and df["ptrm"].tolist() == [0.5, 0.25]
+    again = ResultsTable(path, ["id", "status", "ptrm"])
+    assert again.done == {"a", "b"} and not journal.exists() and path.exists()
+    with again:
+        again.append({"id": "c", "status": "error", "ptrm": np.nan})
+    assert not journal.exists()
+    assert list(read_results(path)["status"]) == ["ok", "ok", "error"]

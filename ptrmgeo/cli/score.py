@@ -162,13 +162,14 @@ def handler(args: argparse.Namespace) -> int:
     options = {"resample": not args.no_resample, "target_res": args.target_res,
                "sea_level": args.sea_level, "geomorphon": geomorphon_overrides(args)}
     n_ok = n_err = 0
-    for k, row in enumerate(_rows(pending, model, options, args), start=n_skip + 1):
-        table.append(row)
-        if row["status"] == "ok":
-            n_ok += 1
-            log.info("%d/%d %s ptrm=%.4f", k, n, row["id"], row["ptrm"])
-        else:
-            n_err += 1
-            log.warning("%d/%d %s error: %s", k, n, row["id"], row["error"])
+    with table:  # a Parquet table is written in full on the way out, even when interrupted
+        for k, row in enumerate(_rows(pending, model, options, args), start=n_skip + 1):
+            table.append(row)
+            if row["status"] == "ok":
+                n_ok += 1
+                log.info("%d/%d %s ptrm=%.4f", k, n, row["id"], row["ptrm"])
+            else:
+                n_err += 1
+                log.warning("%d/%d %s error: %s", k, n, row["id"], row["error"])
     print(f"{n_ok} scored, {n_err} failed, {n_skip} already done -> {args.out}")
     return 0 if n_err == 0 else 1

@@ -12,9 +12,11 @@ item's properties (``ptrm:group`` or ``group``, ...).
 from __future__ import annotations
 
 import csv
+import json
 import logging
 import math
 import os
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -207,24 +209,30 @@ def items_from_args(sources: Sequence[str]) -> list[CatalogItem]:
 class ResultsTable:
     """A results table on disk (``.csv`` or ``.parquet``), one row per item id.
 
-    Rows are written as they come: CSV rows are appended and flushed; Parquet files
-    are rewritten atomically (temp file + rename).  On reading, the last row of an
-    id wins, so a retried item replaces its failure.  ``done`` holds the ids whose
-    last row has ``status == "ok"``; a rerun skips them.
+    Rows are persisted as they come.  CSV: each row is appended and flushed.  Parquet:
+    each row is appended (flushed) to a journal ``OUT.parquet.journal.jsonl`` and the
+    Parquet file is rewritten atomically (temp file + rename) at most every
+    ``rewrite_seconds`` and on :meth:`close`; readers merge the journal, so a kill loses
+    nothing.  On reading, the last row of an id wins, so a retried item replaces its
+    failure.  ``done`` holds the ids whose last row has ``status == "ok"``.
     """
 
-    def __init__(self, path: str | Path, columns: Sequence[str]):
+    def __init__(self, path: str | Path, columns: Sequence[str], *,
+                 rewrite_seconds: float = 10.0):
         self.path = Path(path)
         self.kind = _kind(self.path)
         self.columns = list(columns)
+        self.rewrite_seconds = float(rewrite_seconds)
         self.rows: list[dict[str, Any]] = []
-        if self.path.exists() and self.path.stat().st_size > 0:
+        journal = _journal(self.path)
+        if (self.path.exists() and self.path.stat().st_size > 0) or journal.exists():
             old = read_results(self.path)
             for c in old.columns:
                 if c not in self.columns:
                     self.columns.append(c)
             self.rows = old.to_dict("records")
         self._csv_header_ok = False
+        self._last_write = time.monotonic()
         if self.rows:
             self._rewrite()  # normalise the header to the full column list
 
@@ -240,21 +248,38 @@ class ResultsTable:
         """Add one row and persist it now."""
         extra = [k for k in row if k not in self.columns]
         self.rows.append(row)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.kind == "parquet":
+            with open(_journal(self.path), "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(row, default=_json_default) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            self.columns.extend(extra)
+            if time.monotonic() - self._last_write >= self.rewrite_seconds:
+                self._rewrite()
+            return
         if extra:
             self.columns.extend(extra)
             self._rewrite()
             return
-        if self.kind == "csv":
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            new = not self._csv_header_ok
-            frame = pd.DataFrame([row], columns=self.columns)
-            with open(self.path, "a" if not new else "w", newline="", encoding="utf-8") as fh:
-                frame.to_csv(fh, header=new, index=False)
-                fh.flush()
-                os.fsync(fh.fileno())
-            self._csv_header_ok = True
-        else:
+        new = not self._csv_header_ok
+        frame = pd.DataFrame([row], columns=self.columns)
+        with open(self.path, "a" if not new else "w", newline="", encoding="utf-8") as fh:
+            frame.to_csv(fh, header=new, index=False)
+            fh.flush()
+            os.fsync(fh.fileno())
+        self._csv_header_ok = True
+
+    def close(self) -> None:
+        """Write the Parquet file in full (and drop its journal); no-op for CSV."""
+        if self.kind == "parquet" and (self.rows or _journal(self.path).exists()):
             self._rewrite()
+
+    def __enter__(self) -> ResultsTable:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def frame(self) -> pd.DataFrame:
         """The table (last row per id), in the order ids were first seen."""
@@ -269,7 +294,33 @@ class ResultsTable:
         else:
             _to_parquet(df, tmp)
         os.replace(tmp, self.path)
+        if self.kind == "parquet":
+            _journal(self.path).unlink(missing_ok=True)
         self._csv_header_ok = self.kind == "csv"
+        self._last_write = time.monotonic()
+
+
+def _journal(path: Path) -> Path:
+    return path.with_name(path.name + ".journal.jsonl")
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+def _read_journal(path: Path) -> list[dict[str, Any]]:
+    rows = []
+    with open(path, encoding="utf-8") as fh:
+        for line in fh:
+            if not line.strip():
+                continue
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:  # a row torn by a kill mid-write: it was not done
+                log.warning("%s: skipped an incomplete journal line", path)
+    return rows
 
 
 def _kind(path: Path) -> str:
@@ -306,14 +357,21 @@ def _dedup(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def read_results(path: str | Path) -> pd.DataFrame:
-    """A results table written by :class:`ResultsTable` (last row per id)."""
+    """A results table written by :class:`ResultsTable` (last row per id; a Parquet
+    table's journal of rows not yet rewritten is included)."""
     path = Path(path)
     kind = _kind(path)
+    journal = _journal(path)
     try:
         if kind == "csv":
             df = pd.read_csv(path, dtype={"id": str})
-        else:
+        elif path.exists() or not journal.exists():
             df = pd.read_parquet(path)
+        else:
+            df = pd.DataFrame()
+        if kind == "parquet" and journal.exists():
+            extra = pd.DataFrame(_read_journal(journal))
+            df = extra if df.empty else pd.concat([df, extra], ignore_index=True)
     except FileNotFoundError as exc:
         raise in_file(path, "results table not found") from exc
     except Exception as exc:  # noqa: BLE001 - pandas/pyarrow parse errors
