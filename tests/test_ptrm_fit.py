@@ -117,3 +117,14 @@ def test_fit_cli_writes_model_and_report(tmp_path, capsys):
     rc = main(["fit", str(scores), "--target", "missing", "--out", str(out)])
     assert rc == 2
     assert "target column 'missing'" in capsys.readouterr().err
+
+
+def test_model_records_the_tables_geomorphon_setting():
+    t = _table()
+    t["search"], t["skip"], t["target_res"] = 10, 2, 100.0
+    res = fit_ptrm(t, "perceived", normalization="fraction", splits=2)
+    assert res.model.geomorphon["search"] == 10 and res.model.geomorphon["skip"] == 2
+    assert res.model.resolution == 100.0 and res.cv_model.geomorphon["search"] == 10
+    t.loc[3, "search"] = 3
+    with pytest.raises(InputError, match="different geomorphon 'search'"):
+        fit_ptrm(t, "perceived", normalization="fraction")

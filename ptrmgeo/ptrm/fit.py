@@ -216,11 +216,48 @@ def fit_ptrm(
     )
     if splits and cv_model is None:
         notes.append("cross-validation skipped: too few rows for the requested splits")
+    gparams, res_m = _calibration(df[keep], notes)
+    for m in (model, cv_model):
+        if m is not None:
+            m.geomorphon.update(gparams)
+            m.resolution = res_m
     with np.errstate(invalid="ignore", divide="ignore"):
         r = [float(np.corrcoef(frac[:, i], y)[0, 1]) if np.ptp(frac[:, i]) > 0 else math.nan
              for i in range(len(PAPER_ORDER))]
     corr = pd.Series(r, index=list(PAPER_ORDER), name="pearson_r")
     return FitResult(model, cv_model, coef, stats, cv, y, fitted, cv_pred, notes, corr)
+
+
+def _calibration(df: pd.DataFrame, notes: list[str]) -> tuple[dict[str, Any], float]:
+    """Geomorphon parameters and resolution the rows were scored with (one set, or error)."""
+    params: dict[str, Any] = {}
+    for key in ("search", "skip", "flat", "dist", "comparison", "units", "extended"):
+        if key not in df.columns:
+            continue
+        values = df[key].dropna().unique()
+        if len(values) > 1:
+            raise InputError(
+                f"rows were scored with different geomorphon {key!r} values {sorted(values)}: "
+                "fit one setting at a time"
+            )
+        if len(values) == 1:
+            v = values[0]
+            params[key] = v.item() if isinstance(v, np.generic) else v
+    if "search" in params:
+        params["search"] = int(params["search"])
+    if "skip" in params:
+        params["skip"] = int(params["skip"])
+    res = 200.0
+    if "target_res" in df.columns:
+        values = pd.to_numeric(df["target_res"], errors="coerce").dropna().unique()
+        if len(values) > 1:
+            raise InputError(f"rows were scored at different resolutions {sorted(values)}")
+        if len(values) == 1:
+            res = float(values[0])
+    if not params:
+        notes.append("the table does not say which geomorphon parameters made its forms; "
+                     "the model records GRASS defaults")
+    return params, res
 
 
 def _coef_table(res, params, names, g, how) -> pd.DataFrame:
