@@ -121,3 +121,11 @@ def test_map_cli_zarr_chunked_equals_tif(tmp_path, rng):
     np.testing.assert_array_equal(a, b)
     direct = ptrm_map(_forms(values), window="5km", step="2km", model="paper-eq1")
     np.testing.assert_allclose(a, direct.values, rtol=0, atol=0)
+
+
+def test_map_warns_off_the_calibrated_scale(rng):
+    from ptrmgeo.ptrm.prepare import ScaleWarning
+
+    with pytest.warns(ScaleWarning, match="calibrated at 200 m"):
+        ptrm_map(_forms(rng.integers(0, 11, size=(30, 30)), res=30.0), window=9, step=3,
+                 model=MODEL)

@@ -212,6 +212,22 @@ def _score_block(counts: np.ndarray, *, model: PTRMModel, min_valid: float, area
     return score.astype(np.float32)
 
 
+def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
+    import warnings
+
+    from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m
+
+    try:
+        res = max(cell_size_m(forms))
+    except Exception:  # noqa: BLE001 - no usable georeference: cannot judge the scale
+        return
+    if abs(res - model.resolution) > 0.1 * model.resolution:
+        msg = (f"{forms.attrs.get('source', 'forms')}: cells are about {res:.4g} m but model "
+               f"{model.name!r} is calibrated at {model.resolution:g} m")
+        log.warning("%s", msg)
+        warnings.warn(msg, ScaleWarning, stacklevel=3)
+
+
 def ptrm_map(
     forms: xr.DataArray,
     *,
@@ -228,6 +244,7 @@ def ptrm_map(
     if not 0.0 <= float(min_valid) <= 1.0:
         raise ParameterError(f"min_valid must be within 0..1, got {min_valid!r}")
     mdl = PTRMModel.load(model)
+    _warn_scale(forms, mdl)
     counts = window_class_counts(forms, window=window, step=step)
     wy, wx = (int(v) for v in counts.attrs["window_cells"].split(" x "))
     area = wy * wx
