@@ -364,7 +364,8 @@ def read_results(path: str | Path) -> pd.DataFrame:
     journal = _journal(path)
     try:
         if kind == "csv":
-            df = pd.read_csv(path, dtype={"id": str})
+            # only empty cells are missing: ids or categories such as "NA" stay text
+            df = pd.read_csv(path, dtype={"id": str}, keep_default_na=False, na_values=[""])
         elif path.exists() or not journal.exists():
             df = pd.read_parquet(path)
         else:
