@@ -63,6 +63,8 @@ I_TERNARY, I_POSITIVE, I_NEGATIVE = 0, 1, 2
 INT_OUTPUTS = ("ternary", "positive", "negative")
 
 TOL = 1e-12
+#: columns per tile of the fast path (its state arrays stay in L1)
+TILE = 256
 
 
 def _ternary_table() -> np.ndarray:
@@ -93,6 +95,7 @@ ROTATE8_TABLE = _rotate8_table()
 FORM_LUT = FORM_TABLE.astype(np.uint8)
 
 _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
+_U = np.uint64
 
 
 # --- distances ------------------------------------------------------------------------------
@@ -366,6 +369,461 @@ def _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats):
 
 
 @_jit
+def _exact_cell(
+    z, lr, c, gc, zc, ncols, j0, npass, row_ok, jrow, jany, invs, dist, codes, s,
+    thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
+    ternary_table, rotate_table, form_lut, e8, d8, forms, iout, fout, orow, oc,
+):
+    """One cell, every comparison exact: slopes decide only beyond the tolerance, libm
+    ``atan2`` decides the rest (near ties, thresholds, degenerate rays)."""
+    wz = z.shape[1]
+    lzh = STALE_ZH
+    lzd = STALE_ZD
+    lnh = STALE_NH
+    lnd = STALE_ND
+    lzh2 = STALE_ZH
+    lzd2 = STALE_ZD
+    lnh2 = STALE_NH
+    lnd2 = STALE_ND
+    plus = 0
+    minus = 0
+    plus2 = 0
+    minus2 = 0
+    code = 0
+    power = 1
+    n = 0
+    posb = 0
+    negb = 0
+    for i in range(8):
+        dr = DR[i]
+        dc = DC[i]
+        e8[i] = 0.0
+        d8[i] = 0.0
+        ok = row_ok[i]
+        if ok:
+            tc = gc + j0 * dc
+            ok = tc >= 0 and tc <= ncols - 1
+        if ok:
+            ok = not math.isnan(z[lr + dr, c + dc])
+        if not ok:
+            code += power  # digit 1 = ternary 0
+            power *= 3
+            continue
+        n += 1
+        sg = (dc + 1) // 2 if dc != 0 else 0
+        jend = jrow[i]
+        if dc > 0:
+            jend = min(jend, ncols - 1 - gc, wz - 1 - c)
+        elif dc < 0:
+            jend = min(jend, gc, c)
+        for ps in range(npass):
+            je = min(jend, jany[ps, i])
+            # --- walk by slopes, tracking the two largest / smallest (inline: hot)
+            m1 = -np.inf
+            m2 = -np.inf
+            n1 = np.inf
+            n2 = np.inf
+            jz = -1
+            jn = -1
+            for j in range(j0, je + 1):
+                k = 0 if dc == 0 else codes[sg, j, c]
+                t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
+                if t == t:
+                    upz = t > m1
+                    lo = t if t < m1 else m1
+                    m2 = lo if lo > m2 else m2
+                    jz = j if upz else jz
+                    m1 = t if upz else m1
+                    upn = t < n1
+                    hi = t if t > n1 else n1
+                    n2 = hi if hi < n2 else n2
+                    jn = j if upn else jn
+                    n1 = t if upn else n1
+            has = jz >= 0
+            if has:
+                tolz = TOL * (1.0 + m1 * m1)
+                toln = TOL * (1.0 + n1 * n1)
+                if (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0):
+                    # near tie: the first step with the largest libm atan2 wins
+                    za = -np.inf
+                    for j in range(j0, je + 1):
+                        k = 0 if dc == 0 else codes[sg, j, c]
+                        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                        t = h * invs[ps, i, j, k]
+                        if t == t and t >= m1 - tolz:
+                            aa = math.atan2(h, dist[i, j, k])
+                            if aa > za:
+                                za = aa
+                                jz = j
+                if (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0):
+                    na = np.inf
+                    for j in range(j0, je + 1):
+                        k = 0 if dc == 0 else codes[sg, j, c]
+                        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                        t = h * invs[ps, i, j, k]
+                        if t == t and t <= n1 + toln:
+                            aa = math.atan2(h, dist[i, j, k])
+                            if aa < na:
+                                na = aa
+                                jn = j
+                kz = 0 if dc == 0 else codes[sg, jz, c]
+                kn = 0 if dc == 0 else codes[sg, jn, c]
+                hz = np.float64(z[lr + jz * dr, c + jz * dc]) - zc
+                hn = np.float64(z[lr + jn * dr, c + jn * dc]) - zc
+                dz = dist[i, jz, kz]
+                dn = dist[i, jn, kn]
+                tz = hz * invs[ps, i, jz, kz]
+                tn = hn * invs[ps, i, jn, kn]
+                if ps == 0:
+                    lzh = hz
+                    lzd = dz
+                    lnh = hn
+                    lnd = dn
+                else:
+                    lzh2 = hz
+                    lzd2 = dz
+                    lnh2 = hn
+                    lnd2 = dn
+            else:
+                tz = 0.0
+                tn = 0.0
+                if ps == 0:
+                    hz = lzh
+                    dz = lzd
+                    hn = lnh
+                    dn = lnd
+                else:
+                    hz = lzh2
+                    dz = lzd2
+                    hn = lnh2
+                    dn = lnd2
+            fdp = fd if ps == 0 else 0.0
+            p, ev, dv = _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fdp, fh,
+                                       thr, tan_thr)
+            if ps == 1:
+                if p == 1:
+                    plus2 += 1
+                elif p == -1:
+                    minus2 += 1
+                continue
+            e8[i] = np.float32(ev)
+            d8[i] = s if dv < 0 else dv
+            if p == 1:
+                plus += 1
+            elif p == -1:
+                minus += 1
+            code += (p + 1) * power
+            power *= 3
+            if want_ints and has:
+                # GRASS 8.2.1 sums direction *indices* here (spec section 9)
+                if _above(tz, hz, dz, fd, fh, thr, tan_thr):
+                    posb += i
+                if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
+                    negb += i
+    form = form_lut[minus, plus]
+    if extended and (form == SH or form == FS or form == PK or form == RI):
+        f2 = form_lut[minus2, plus2]
+        if form == SH or form == FS:
+            if f2 == FL:
+                form = FL
+        else:
+            form = f2
+    forms[orow, oc] = form
+    if want_ints:
+        iout[I_TERNARY, orow, oc] = ternary_table[code]
+        iout[I_POSITIVE, orow, oc] = rotate_table[posb & 0xFF]
+        iout[I_NEGATIVE, orow, oc] = rotate_table[negb & 0xFF]
+    if want_floats:
+        _float_outputs(e8, d8, n, s, fout, orow, oc)
+
+
+# --- fast path: slopes only -------------------------------------------------------------------
+#
+# Without float outputs and without a flat distance, a ray's ternary digit (and its bits
+# for ``positive``/``negative``) depends only on the *values* of the zenith and nadir
+# angles, not on which step holds them.  The fast path therefore keeps just the largest
+# and smallest slope per (direction, column), walking direction -> step -> contiguous
+# column run, then classifies a whole run at once.  Whatever it cannot decide with
+# certainty (a comparison closer than the tolerance, a degenerate ray) flags the cell,
+# which is then recomputed by :func:`_exact_cell`.
+
+#: bit offsets of the fields of the fast path's per-cell accumulator (int64): counts of
+#: +1 / -1 digits, 8-bit masks of the rays left undecided (bit i: direction i), the
+#: ternary code, the sums of direction indices for positive/negative; "2": second pass (-e)
+A_PLUS, A_MINUS, A_FLAG, A_CODE, A_POS, A_NEG = 0, 4, 8, 16, 32, 40
+A_PLUS2, A_MINUS2, A_FLAG2 = 48, 52, 56
+#: the ternary code of eight "absent" (ternary 0) directions, sum of 3**i
+CODE_ZERO = 3280
+#: step kinds: not sampled by any column / one inverse distance for all columns / per column
+K_NONE, K_UNIFORM, K_CODED = 0, 1, 2
+#: largest relative spread of inverse distances that a uniform step may have
+MAX_SPREAD = 1e-9
+
+
+@_jit
+def _step_table(invs, de_n, jlast, j0, npass, kinds, invu):
+    """Classify each (pass, direction, step) of a row as K_NONE, K_UNIFORM (``invu`` holds
+    the largest of its inverse distances) or K_CODED.  Returns the largest relative
+    spread of the inverse distances of the uniform steps."""
+    spread = 0.0
+    for ps in range(npass):
+        for i in range(8):
+            dc = DC[i]
+            sg = (dc + 1) // 2 if dc != 0 else 0
+            for j in range(kinds.shape[2]):
+                kinds[ps, i, j] = K_NONE
+                if j < j0 or j > jlast[ps, i]:
+                    continue
+                nk = 1 if dc == 0 else de_n[sg, j]
+                nin = 0
+                lo = np.inf
+                hi = -np.inf
+                for k in range(nk):
+                    v = invs[ps, i, j, k]
+                    if v == v:
+                        nin += 1
+                        lo = min(lo, v)
+                        hi = max(hi, v)
+                if nin == 0:
+                    continue
+                if nk == 1:
+                    kinds[ps, i, j] = K_UNIFORM
+                    invu[ps, i, j] = hi
+                    continue
+                sp = (hi - lo) / lo if nin == nk else np.inf
+                if sp <= MAX_SPREAD:
+                    kinds[ps, i, j] = K_UNIFORM
+                    invu[ps, i, j] = hi
+                    spread = max(spread, sp)
+                else:
+                    kinds[ps, i, j] = K_CODED
+    return spread
+
+
+@_jit
+def _walk_uniform(zr, zc, m1, n1, ca, cb, off, inv):
+    """Running max/min slope over columns [ca, cb) for one step (one inverse distance)."""
+    for c in range(ca, cb):
+        u = _U(c)  # unsigned indices: no wraparound test, so the loop vectorises
+        t = (np.float64(zr[_U(c + off)]) - zc[u]) * inv
+        m1[u] = t if t > m1[u] else m1[u]
+        n1[u] = t if t < n1[u] else n1[u]
+
+
+@_jit
+def _walk_coded(zr, zc, m1, n1, ca, cb, off, cd, tab):
+    """As :func:`_walk_uniform`, with each column's own inverse distance ``tab[cd[c]]``."""
+    for c in range(ca, cb):
+        u = _U(c)
+        t = (np.float64(zr[_U(c + off)]) - zc[u]) * tab[_U(cd[u])]
+        m1[u] = t if t > m1[u] else m1[u]
+        n1[u] = t if t < n1[u] else n1[u]
+
+
+@_jit
+def _classify(zn, m1, n1, acc, ca, cb, dc, tt, rt, comparison, pw, i, ps, want_ints):
+    """Add the ternary digits of direction i for columns [ca, cb) to ``acc``.
+
+    ``zn``: the row of the immediate neighbours; ``m1``/``n1``: largest/smallest slope;
+    ``tt``: tan(threshold); ``rt``: relative tolerance.  Undecidable digits add a flag."""
+    tt2 = tt * tt
+    fp = A_PLUS if ps == 0 else A_PLUS2
+    fm = A_MINUS if ps == 0 else A_MINUS2
+    ff = (A_FLAG if ps == 0 else A_FLAG2) + i
+    v2 = comparison != 0
+    eq_plus = comparison == 1
+    ints = want_ints and ps == 0
+    for c in range(ca, cb):
+        u = _U(c)
+        v = zn[_U(c + dc)]
+        a = m1[u]
+        b = n1[u]
+        az = abs(a)
+        an = abs(b)
+        sa = az * az
+        sn = an * an
+        zo = az > tt
+        no = an > tt
+        unc = (abs(az - tt) <= rt * (1.0 + sa + tt2)) | (abs(an - tt) <= rt * (1.0 + sn + tt2))
+        tie = abs(az - an) <= rt * (1.0 + sa + sn)
+        gt = az > an
+        lt = az < an
+        if v2:
+            both = zo & no
+            pp = (both & (gt | (eq_plus & (not lt)))) | (zo & (not no))
+            pm = (both & lt) | (no & (not zo))
+            unc = unc | (both & tie)
+        else:
+            act = zo | no
+            pp = act & gt
+            pm = act & lt
+            unc = unc | (act & tie)
+        unc = unc | (a == -np.inf) | (b == np.inf)
+        okv = v == v
+        sure = okv & (not unc)
+        ip = np.int64(pp & sure)
+        im = np.int64(pm & sure)
+        x = (ip << fp) + (im << fm) + (np.int64(unc & okv) << ff)
+        if ints:
+            x += ((ip - im) * pw) << A_CODE
+            x += (np.int64((a > tt) & sure) * i) << A_POS
+            x += (np.int64((-b > tt) & sure) * i) << A_NEG
+        acc[u] += x
+
+
+@_jit
+def _resolve_ray(z, lr, c, gc, zc, ncols, j0, jlast, ps, i, invs, dist, codes, thr, comparison):
+    """Exact ternary digit of one ray (no flat distance) from libm ``atan2`` of the samples
+    whose slopes are within the tolerance of the extreme ones, as GRASS compares them.
+
+    Returns (digit, positive bit, negative bit); digit 2: no finite sample (let
+    :func:`_exact_cell` handle the stale slots)."""
+    wz = z.shape[1]
+    dr = DR[i]
+    dc = DC[i]
+    sg = (dc + 1) // 2 if dc != 0 else 0
+    je = jlast[ps, i]
+    if dc > 0:
+        je = min(je, ncols - 1 - gc, wz - 1 - c)
+    elif dc < 0:
+        je = min(je, gc, c)
+    m1 = -np.inf
+    n1 = np.inf
+    for j in range(j0, je + 1):
+        k = 0 if dc == 0 else codes[sg, j, c]
+        t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
+        m1 = t if t > m1 else m1
+        n1 = t if t < n1 else n1
+    if not (math.isfinite(m1) and math.isfinite(n1)):
+        return 2, 0, 0
+    tolz = TOL * (1.0 + m1 * m1)
+    toln = TOL * (1.0 + n1 * n1)
+    za = -np.inf
+    na = np.inf
+    hz = 0.0
+    dz = 0.0
+    hn = 0.0
+    dn = 0.0
+    for j in range(j0, je + 1):
+        k = 0 if dc == 0 else codes[sg, j, c]
+        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+        t = h * invs[ps, i, j, k]
+        cz = t >= m1 - tolz
+        cn = t <= n1 + toln
+        if cz or cn:
+            d = dist[i, j, k]
+            aa = math.atan2(h, d)
+            if cz and aa > za:
+                za = aa
+                hz = h
+                dz = d
+            if cn and aa < na:
+                na = aa
+                hn = h
+                dn = d
+    az = za if hz >= 0 else math.atan2(-hz, dz)
+    an = math.atan2(-hn, dn) if hn < 0 else na
+    zo = az > thr
+    no = an > thr
+    p = 0
+    if comparison == 0:
+        if zo or no:
+            p = 1 if az > an else (-1 if az < an else 0)
+    elif zo and no:
+        if az > an:
+            p = 1
+        elif az < an:
+            p = -1
+        elif comparison == 1:
+            p = 1
+        else:
+            p = -1 if dn > dz else 1
+    elif zo:
+        p = 1
+    elif no:
+        p = -1
+    pb = 1 if za > thr else 0
+    nb = 1 if (hn < 0 and an > thr) else 0
+    return p, pb, nb
+
+
+@_jit
+def _resolve_cell(x, z, lr, c, gc, zc, ncols, j0, jlast, npass, invs, dist, codes, thr,
+                  comparison):
+    """Accumulator ``x`` of one cell with its undecided rays resolved exactly and their
+    flags cleared; -1 if one of them needs :func:`_exact_cell`."""
+    for ps in range(npass):
+        mask = (x >> (A_FLAG if ps == 0 else A_FLAG2)) & 0xFF
+        pw = 1
+        for i in range(8):
+            if mask & (1 << i):
+                p, pb, nb = _resolve_ray(z, lr, c, gc, zc, ncols, j0, jlast, ps, i, invs, dist,
+                                         codes, thr, comparison)
+                if p == 2:
+                    return -1
+                if ps == 0:
+                    if p == 1:
+                        x += 1 << A_PLUS
+                    elif p == -1:
+                        x += 1 << A_MINUS
+                    x += (p * pw) << A_CODE
+                    x += (pb * i) << A_POS
+                    x += (nb * i) << A_NEG
+                elif p == 1:
+                    x += 1 << A_PLUS2
+                elif p == -1:
+                    x += 1 << A_MINUS2
+            pw *= 3
+    return x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
+
+
+@_jit
+def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs, codes,
+              npass, tt, rt, comparison, want_ints, zc, m1, n1, acc, tile):
+    """Fill ``acc[lc_lo:lc_hi]`` (fields A_*) for block row ``lr``; ``zc`` gets the centres."""
+    wz = z.shape[1]
+    zrow = z[lr]
+    a_init = CODE_ZERO << A_CODE
+    for c in range(lc_lo, lc_hi):
+        zc[_U(c)] = np.float64(zrow[_U(c)])
+        acc[_U(c)] = a_init
+    pw = 1
+    for i in range(8):
+        dr = DR[i]
+        dc = DC[i]
+        sg = (dc + 1) // 2 if dc != 0 else 0
+        if row_ok[i]:
+            for a0 in range(lc_lo, lc_hi, tile):
+                b0 = min(a0 + tile, lc_hi)
+                # counted columns: the step-j0 target is inside the raster
+                oa = max(a0, -gc0 - j0 * dc)
+                ob = min(b0, ncols - gc0 - j0 * dc)
+                if oa >= ob:
+                    continue
+                for ps in range(npass):
+                    for c in range(oa, ob):
+                        m1[_U(c)] = -np.inf
+                        n1[_U(c)] = np.inf
+                    for j in range(j0, jlast[ps, i] + 1):
+                        kd = kinds[ps, i, j]
+                        if kd == K_NONE:
+                            continue
+                        off = j * dc
+                        ca = max(oa, -off, -gc0 - off)
+                        cb = min(ob, wz - off, ncols - gc0 - off)
+                        if ca >= cb:
+                            continue
+                        zr = z[lr + j * dr]
+                        if kd == K_UNIFORM:
+                            _walk_uniform(zr, zc, m1, n1, ca, cb, off, invu[ps, i, j])
+                        else:
+                            _walk_coded(zr, zc, m1, n1, ca, cb, off, codes[sg, j], invs[ps, i, j])
+                    _classify(z[lr + dr], m1, n1, acc, oa, ob, dc, tt, rt, comparison, pw, i, ps,
+                              want_ints)
+        pw *= 3
+
+
+@_jit
 def geomorphon_block(
     z, gr0, gc0, cr0, cr1, cc0, cc1, nrows, ncols,
     north, beta, codes, de_vals, de_n, latlon, mpu, a, f, ff64, jlims,
@@ -380,7 +838,7 @@ def geomorphon_block(
     ``codes[sign, j, lc]``: index of the distinct easting difference between block
     column lc and its j-th target (sign 0: dc = -1, 1: dc = +1), values in
     ``de_vals[sign, j, k]`` (``de_n`` of them).  ``jlims[i]``: most steps direction i
-    can take.  Outputs are core-sized.
+    can take.  Outputs are core-sized.  Returns how many cells took the exact path.
     """
     hz_, wz = z.shape
     j0 = skip_cells + 1
@@ -393,12 +851,22 @@ def geomorphon_block(
     invs = np.empty((2, 8, jmax + 1, nk))
     jany = np.zeros((2, 8), dtype=np.int64)
     jrow = np.zeros(8, dtype=np.int64)
+    jlast = np.zeros((2, 8), dtype=np.int64)
     row_ok = np.zeros(8, dtype=np.bool_)
+    kinds = np.zeros((2, 8, jmax + 1), dtype=np.int8)
+    invu = np.zeros((2, 8, jmax + 1))
     e8 = np.empty(8, dtype=np.float32)
     d8 = np.empty(8)
+    zc = np.empty(wz)
+    m1 = np.empty(wz)
+    n1 = np.empty(wz)
+    acc = np.zeros(wz, dtype=np.int64)
+    flagged = np.empty(wz, dtype=np.int64)
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
+    fast = not want_floats and not fd > 0
+    n_exact = 0
     for gr in range(cr0, cr1):
         orow = gr - cr0
         lr = gr - gr0
@@ -429,171 +897,70 @@ def geomorphon_block(
                                       and 0 <= lr + jr * dr < hz_):
                     jr -= 1
             jrow[i] = jr
-        for c in range(lc_lo, lc_hi):
-            oc = c - lc_lo
-            gc = gc0 + c
-            zc = np.float64(z[lr, c])
-            if math.isnan(zc) or gc < k0 or gc > ncols - k0 - 1:
-                _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats)
-                continue
-            lzh = STALE_ZH
-            lzd = STALE_ZD
-            lnh = STALE_NH
-            lnd = STALE_ND
-            lzh2 = STALE_ZH
-            lzd2 = STALE_ZD
-            lnh2 = STALE_NH
-            lnd2 = STALE_ND
-            plus = 0
-            minus = 0
-            plus2 = 0
-            minus2 = 0
-            code = 0
-            power = 1
-            n = 0
-            posb = 0
-            negb = 0
-            for i in range(8):
-                dr = DR[i]
-                dc = DC[i]
-                e8[i] = 0.0
-                d8[i] = 0.0
-                ok = row_ok[i]
-                if ok:
-                    tc = gc + j0 * dc
-                    ok = tc >= 0 and tc <= ncols - 1
-                if ok:
-                    ok = not math.isnan(z[lr + dr, c + dc])
-                if not ok:
-                    code += power  # digit 1 = ternary 0
-                    power *= 3
+            for ps in range(2):
+                jlast[ps, i] = min(jr, jany[ps, i])
+        nflag = 0
+        if fast:
+            spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu)
+            rt = 4.0 * (TOL + spread)
+            _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs,
+                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, acc, TILE)
+            fmask = (0xFF << A_FLAG) | (0xFF << A_FLAG2)
+            nres = 0
+            for c in range(lc_lo, lc_hi):
+                if acc[c] & fmask:
+                    gc = gc0 + c
+                    if not (math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1):
+                        flagged[nres] = c
+                        nres += 1
+            for q in range(nres):
+                c = flagged[q]
+                x = _resolve_cell(acc[c], z, lr, c, gc0 + c, zc[c], ncols, j0, jlast, npass,
+                                  invs, dist, codes, thr, comparison)
+                acc[c] = x
+                if x < 0:
+                    flagged[nflag] = c
+                    nflag += 1
+            for c in range(lc_lo, lc_hi):
+                oc = c - lc_lo
+                gc = gc0 + c
+                if math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1:
+                    _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats)
                     continue
-                n += 1
-                sg = (dc + 1) // 2 if dc != 0 else 0
-                jend = jrow[i]
-                if dc > 0:
-                    jend = min(jend, ncols - 1 - gc, wz - 1 - c)
-                elif dc < 0:
-                    jend = min(jend, gc, c)
-                for ps in range(npass):
-                    je = min(jend, jany[ps, i])
-                    # --- walk by slopes, tracking the two largest / smallest (inline: hot)
-                    m1 = -np.inf
-                    m2 = -np.inf
-                    n1 = np.inf
-                    n2 = np.inf
-                    jz = -1
-                    jn = -1
-                    for j in range(j0, je + 1):
-                        k = 0 if dc == 0 else codes[sg, j, c]
-                        t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
-                        if t == t:
-                            upz = t > m1
-                            lo = t if t < m1 else m1
-                            m2 = lo if lo > m2 else m2
-                            jz = j if upz else jz
-                            m1 = t if upz else m1
-                            upn = t < n1
-                            hi = t if t > n1 else n1
-                            n2 = hi if hi < n2 else n2
-                            jn = j if upn else jn
-                            n1 = t if upn else n1
-                    has = jz >= 0
-                    if has:
-                        tolz = TOL * (1.0 + m1 * m1)
-                        toln = TOL * (1.0 + n1 * n1)
-                        if (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0):
-                            # near tie: the first step with the largest libm atan2 wins
-                            za = -np.inf
-                            for j in range(j0, je + 1):
-                                k = 0 if dc == 0 else codes[sg, j, c]
-                                h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                                t = h * invs[ps, i, j, k]
-                                if t == t and t >= m1 - tolz:
-                                    aa = math.atan2(h, dist[i, j, k])
-                                    if aa > za:
-                                        za = aa
-                                        jz = j
-                        if (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0):
-                            na = np.inf
-                            for j in range(j0, je + 1):
-                                k = 0 if dc == 0 else codes[sg, j, c]
-                                h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                                t = h * invs[ps, i, j, k]
-                                if t == t and t <= n1 + toln:
-                                    aa = math.atan2(h, dist[i, j, k])
-                                    if aa < na:
-                                        na = aa
-                                        jn = j
-                        kz = 0 if dc == 0 else codes[sg, jz, c]
-                        kn = 0 if dc == 0 else codes[sg, jn, c]
-                        hz = np.float64(z[lr + jz * dr, c + jz * dc]) - zc
-                        hn = np.float64(z[lr + jn * dr, c + jn * dc]) - zc
-                        dz = dist[i, jz, kz]
-                        dn = dist[i, jn, kn]
-                        tz = hz * invs[ps, i, jz, kz]
-                        tn = hn * invs[ps, i, jn, kn]
-                        if ps == 0:
-                            lzh = hz
-                            lzd = dz
-                            lnh = hn
-                            lnd = dn
-                        else:
-                            lzh2 = hz
-                            lzd2 = dz
-                            lnh2 = hn
-                            lnd2 = dn
+                x = acc[c]
+                if x < 0:
+                    continue
+                form = form_lut[(x >> A_MINUS) & 15, x & 15]
+                if extended and (form == SH or form == FS or form == PK or form == RI):
+                    f2 = form_lut[(x >> A_MINUS2) & 15, (x >> A_PLUS2) & 15]
+                    if form == SH or form == FS:
+                        if f2 == FL:
+                            form = FL
                     else:
-                        tz = 0.0
-                        tn = 0.0
-                        if ps == 0:
-                            hz = lzh
-                            dz = lzd
-                            hn = lnh
-                            dn = lnd
-                        else:
-                            hz = lzh2
-                            dz = lzd2
-                            hn = lnh2
-                            dn = lnd2
-                    fdp = fd if ps == 0 else 0.0
-                    p, ev, dv = _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fdp, fh,
-                                               thr, tan_thr)
-                    if ps == 1:
-                        if p == 1:
-                            plus2 += 1
-                        elif p == -1:
-                            minus2 += 1
-                        continue
-                    e8[i] = np.float32(ev)
-                    d8[i] = s if dv < 0 else dv
-                    if p == 1:
-                        plus += 1
-                    elif p == -1:
-                        minus += 1
-                    code += (p + 1) * power
-                    power *= 3
-                    if want_ints and has:
-                        # GRASS 8.2.1 sums direction *indices* here (spec section 9)
-                        if _above(tz, hz, dz, fd, fh, thr, tan_thr):
-                            posb += i
-                        if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
-                            negb += i
-            form = form_lut[minus, plus]
-            if extended and (form == SH or form == FS or form == PK or form == RI):
-                f2 = form_lut[minus2, plus2]
-                if form == SH or form == FS:
-                    if f2 == FL:
-                        form = FL
-                else:
-                    form = f2
-            forms[orow, oc] = form
-            if want_ints:
-                iout[I_TERNARY, orow, oc] = ternary_table[code]
-                iout[I_POSITIVE, orow, oc] = rotate_table[posb & 0xFF]
-                iout[I_NEGATIVE, orow, oc] = rotate_table[negb & 0xFF]
-            if want_floats:
-                _float_outputs(e8, d8, n, s, fout, orow, oc)
+                        form = f2
+                forms[orow, oc] = form
+                if want_ints:
+                    iout[I_TERNARY, orow, oc] = ternary_table[(x >> A_CODE) & 0xFFFF]
+                    iout[I_POSITIVE, orow, oc] = rotate_table[(x >> A_POS) & 0xFF]
+                    iout[I_NEGATIVE, orow, oc] = rotate_table[(x >> A_NEG) & 0xFF]
+        else:
+            for c in range(lc_lo, lc_hi):
+                gc = gc0 + c
+                if math.isnan(z[lr, c]) or gc < k0 or gc > ncols - k0 - 1:
+                    _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
+                    continue
+                flagged[nflag] = c
+                nflag += 1
+        n_exact += nflag
+        for q in range(nflag):
+            c = flagged[q]
+            _exact_cell(
+                z, lr, c, gc0 + c, np.float64(z[lr, c]), ncols, j0, npass, row_ok, jrow, jany,
+                invs, dist, codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints,
+                want_floats, ternary_table, rotate_table, form_lut, e8, d8, forms, iout, fout,
+                orow, c - lc_lo,
+            )
+    return n_exact
 
 
 @_jit
