@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_NAME
 from ptrmgeo.geomorphon.api import geomorphons
 from ptrmgeo.io.dem import dem_from_array
@@ -138,8 +140,28 @@ def test_chunked_equals_unchunked(data, params, latlon):
     outs = ("forms", "ternary", "positive", "variance", "elongation")
     ref = geomorphons(dem, outputs=outs, **params)
     ch = data.draw(chunkings(*dem.shape))
-    lazy = geomorphons(dem.chunk({"y": ch[0], "x": ch[1]}), outputs=outs, **params)
-    got = lazy.compute(scheduler="threads")
+    chunked = dem.chunk({"y": ch[0], "x": ch[1]})
+    from ptrmgeo.geomorphon.api import region_of
+    from ptrmgeo.geomorphon.blocks import make_plan
+    from ptrmgeo.geomorphon.grid import derive_constants
+
+    units = params.get("units", "cells")
+    kw = {k: v for k, v in params.items() if k != "units"}
+    depth = make_plan(region_of(dem), derive_constants(region_of(dem), units=units, **kw),
+                      outs).depth
+    def refused(sizes, d):
+        sizes = list(sizes)
+        if len(sizes) > 1 and sizes[-1] < d:  # a short last chunk is folded in
+            last = sizes.pop()
+            sizes[-1] += last
+        return len(sizes) > 1 and min(sizes) < d
+
+    # interior chunks smaller than the halo are refused with a clear message
+    if any(refused(c, d) for c, d in zip(ch, depth, strict=True)):
+        with pytest.raises(ParameterError, match="smaller than the halo"):
+            geomorphons(chunked, outputs=outs, **params)
+        return
+    got = geomorphons(chunked, outputs=outs, **params).compute(scheduler="threads")
     for o in outs:
         np.testing.assert_array_equal(got[o].values, ref[o].values, err_msg=f"{o} {ch}")
 

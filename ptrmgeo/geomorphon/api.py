@@ -138,30 +138,34 @@ def region_of(dem: xr.DataArray, *, units: str = "cells") -> Region:
     )
 
 
-def _fit_chunks(chunks: Sequence[int], depth: int) -> tuple[int, ...]:
-    """Merge chunks smaller than the halo into their neighbours (dask needs depth <= chunk)."""
+def _fit_chunks(chunks: Sequence[int], depth: int, axis: str, src: str) -> tuple[int, ...]:
+    """Check chunks against the halo; fold a short last chunk into its neighbour.
+
+    dask needs every chunk at least as large as the halo it lends; only the remainder at
+    the end of an axis may be shorter (it is merged into the chunk before it)."""
     out = list(chunks)
-    i = 0
-    while len(out) > 1 and i < len(out):
-        if out[i] < depth:
-            j = i - 1 if i == len(out) - 1 else i + 1
-            out[j] += out[i]
-            del out[i]
-            i = 0
-            continue
-        i += 1
+    if len(out) > 1 and out[-1] < depth:
+        last = out.pop()
+        out[-1] += last
+    small = [c for c in out if c < depth]
+    if len(out) > 1 and small:
+        raise ParameterError(
+            f"{src}: chunks of {min(small)} {axis} are smaller than the halo of {depth} {axis} "
+            f"these parameters need; use chunks of at least {depth} {axis} (10x that is "
+            "better for speed)"
+        )
     return tuple(out)
 
 
-def _dask_outputs(data, plan: Plan) -> dict[str, object]:
+def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     import dask.array as da
 
     depth_r, depth_c = plan.depth
-    ch_r = _fit_chunks(data.chunks[0], depth_r)
-    ch_c = _fit_chunks(data.chunks[1], depth_c)
+    ch_r = _fit_chunks(data.chunks[0], depth_r, "rows", src)
+    ch_c = _fit_chunks(data.chunks[1], depth_c, "columns", src)
     if (ch_r, ch_c) != data.chunks:
-        log.info("merging chunks smaller than the halo (%d x %d cells): %s -> %s",
-                 depth_r, depth_c, data.chunks, (ch_r, ch_c))
+        log.info("%s: last chunk shorter than the halo (%d x %d cells) merged into its "
+                 "neighbour", src, depth_r, depth_c)
         data = data.rechunk((ch_r, ch_c))
     starts_r = np.concatenate([[0], np.cumsum(ch_r)])
     starts_c = np.concatenate([[0], np.cumsum(ch_c)])
@@ -290,7 +294,7 @@ def geomorphons(
 
         if data.dtype != np.float32:
             data = data.astype(np.float32)
-        results = _dask_outputs(da.asarray(data), plan)
+        results = _dask_outputs(da.asarray(data), plan, src)
     else:
         z = np.asarray(data, dtype=np.float32)
         if not np.isfinite(z).any():
