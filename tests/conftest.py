@@ -23,7 +23,8 @@ def _find_oracle() -> tuple[Path | None, str]:
             if shutil.which("grass") is None:
                 return None, "GRASS GIS ('grass' on PATH, Debian grass-core) is not installed"
             return c, ""
-    return None, "GRASS oracle ../shared/tools/grass_geomorphon not found (set PTRMGEO_GRASS_ORACLE)"
+    return None, ("GRASS oracle ../shared/tools/grass_geomorphon not found "
+                  "(set PTRMGEO_GRASS_ORACLE)")
 
 
 ORACLE, ORACLE_MISSING = _find_oracle()
