@@ -117,7 +117,9 @@ def test_map_cli_zarr_chunked_equals_tif(tmp_path, rng):
     with rasterio.open(tmp_path / "m.tif") as src:
         a = src.read(1)
         assert src.crs.to_epsg() == 32633 and src.res == (2000.0, 2000.0)
-    b = xr.open_zarr(tmp_path / "m.zarr", consolidated=False)["ptrm"].values
+    z = xr.open_zarr(tmp_path / "m.zarr", consolidated=False, decode_coords="all")["ptrm"]
+    assert z.rio.crs.to_epsg() == 32633  # CF grid_mapping -> spatial_ref
+    b = z.values
     np.testing.assert_array_equal(a, b)
     direct = ptrm_map(_forms(values), window="5km", step="2km", model="paper-eq1")
     np.testing.assert_allclose(a, direct.values, rtol=0, atol=0)

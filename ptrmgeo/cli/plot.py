@@ -73,7 +73,7 @@ def _ptrm_map(args: argparse.Namespace) -> int:
     if src.suffix.lower() == ".zarr":
         import xarray as xr
 
-        data = xr.open_zarr(src, consolidated=False)["ptrm"].load()
+        data = xr.open_zarr(src, consolidated=False, decode_coords="all")["ptrm"].load()
     else:
         import rioxarray
 
