@@ -67,13 +67,20 @@ def handler(args: argparse.Namespace) -> int:
     result = ptrm_map(forms, window=args.window, step=args.step, model=model,
                       min_valid=args.min_valid)
     result.attrs["source"] = str(args.input)
+    # the map is small (one cell per step): compute it once, then write it
+    result = result.compute()
+    out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".zarr":
-        if hasattr(result.data, "dask"):  # Zarr needs equal chunks (only the last smaller)
-            result = result.chunk({"y": result.data.chunks[0][0], "x": result.data.chunks[1][0]})
-        result.to_dataset(name="ptrm").to_zarr(out, mode="w", consolidated=False)
+        from ptrmgeo.io.zarr_store import write_zarr
+
+        params = {"input": str(args.input), "model": model.name, "window": str(args.window),
+                  "step": str(args.step), "min_valid": float(args.min_valid)}
+        write_zarr(result.to_dataset(name="ptrm"), out, params=params, overwrite=True,
+                   progress=False)
     else:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        result.compute().rio.to_raster(out, dtype="float32", nodata=np.nan)
+        from ptrmgeo.io.write import write_geotiff
+
+        write_geotiff(result, out)
     valid = np.isfinite(np.asarray(result.values))
     vals = np.asarray(result.values)[valid]
     summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"

@@ -71,9 +71,9 @@ def _ptrm_map(args: argparse.Namespace) -> int:
     if not src.exists():
         raise InputError(f"{src}: file not found")
     if src.suffix.lower() == ".zarr":
-        import xarray as xr
+        from ptrmgeo.io.zarr_store import open_result
 
-        data = xr.open_zarr(src, consolidated=False, decode_coords="all")["ptrm"].load()
+        data = open_result(src)["ptrm"].load()
     else:
         import rioxarray
 
