@@ -131,3 +131,21 @@ def test_map_warns_off_the_calibrated_scale(rng):
     with pytest.warns(ScaleWarning, match="calibrated at 200 m"):
         ptrm_map(_forms(rng.integers(0, 11, size=(30, 30)), res=30.0), window=9, step=3,
                  model=MODEL)
+
+
+def test_counts_property_any_shape_window_step():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=40, deadline=None)
+    @given(ny=st.integers(1, 23), nx=st.integers(1, 23), w=st.integers(1, 30),
+           s=st.integers(1, 9), seed=st.integers(0, 2**16), chunk=st.integers(1, 12))
+    def check(ny, nx, w, s, seed, chunk):
+        values = np.random.default_rng(seed).integers(0, 11, size=(ny, nx))
+        forms = _forms(values)
+        eager = window_class_counts(forms, window=w, step=s).values
+        np.testing.assert_array_equal(eager, _brute(values, w, s))
+        lazy = window_class_counts(forms.chunk({"y": chunk, "x": chunk}), window=w, step=s)
+        np.testing.assert_array_equal(lazy.values, eager)
+
+    check()
