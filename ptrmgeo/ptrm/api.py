@@ -71,6 +71,9 @@ def _open(dem_or_forms: Any) -> xr.DataArray:
     )
 
 
+_WARNED: set[tuple] = set()
+
+
 def geomorphon_params(model: PTRMModel, overrides: dict[str, Any]) -> dict[str, Any]:
     """The model's calibrated geomorphon parameters with user overrides (logged)."""
     unknown = sorted(set(overrides) - set(GEOMORPHON_KEYS))
@@ -78,7 +81,9 @@ def geomorphon_params(model: PTRMModel, overrides: dict[str, Any]) -> dict[str, 
         raise ParameterError(f"unknown geomorphon parameters {unknown}; known: {GEOMORPHON_KEYS}")
     params = {k: model.geomorphon[k] for k in GEOMORPHON_KEYS if k in model.geomorphon}
     changed = {k: v for k, v in overrides.items() if v is not None and params.get(k) != v}
-    if changed:
+    key = (model.name, tuple(sorted(changed.items())))
+    if changed and key not in _WARNED:  # once per model and setting, not once per DEM
+        _WARNED.add(key)
         log.warning(
             "geomorphon parameters %s differ from those model %r is calibrated at (%s)",
             changed, model.name, {k: params.get(k) for k in changed},
