@@ -63,8 +63,10 @@ I_TERNARY, I_POSITIVE, I_NEGATIVE = 0, 1, 2
 INT_OUTPUTS = ("ternary", "positive", "negative")
 
 TOL = 1e-12
+#: relative error bound of a float32 slope (z - zc) * inv of the fast path: three roundings
+TOL32 = 3.0 * 2.0**-24
 #: columns per tile of the fast path (its state arrays stay in L1)
-TILE = 256
+TILE = 2048
 
 
 def _ternary_table() -> np.ndarray:
@@ -547,11 +549,14 @@ def _exact_cell(
 # certainty (a comparison closer than the tolerance, a degenerate ray) flags the cell,
 # which is then recomputed by :func:`_exact_cell`.
 
-#: bit offsets of the fields of the fast path's per-cell accumulator (int64): counts of
-#: +1 / -1 digits, 8-bit masks of the rays left undecided (bit i: direction i), the
-#: ternary code, the sums of direction indices for positive/negative; "2": second pass (-e)
-A_PLUS, A_MINUS, A_FLAG, A_CODE, A_POS, A_NEG = 0, 4, 8, 16, 32, 40
-A_PLUS2, A_MINUS2, A_FLAG2 = 48, 52, 56
+#: bit offsets of the fields of the fast path's per-cell accumulators (int32).  ``acc``:
+#: counts of +1 / -1 digits and 8-bit masks of the rays left undecided (bit i: direction
+#: i), for the first pass and ("2") the second pass of -e; ``acci``: the ternary code and
+#: the sums of direction indices for positive / negative.
+A_PLUS, A_MINUS, A_FLAG, A_PLUS2, A_MINUS2, A_FLAG2 = 0, 4, 8, 16, 20, 24
+A_CODE, A_POS, A_NEG = 0, 16, 24
+#: slopes beyond this (or infinite: no sample) are always left to the exact path
+BIG_SLOPE = 1e6
 #: the ternary code of eight "absent" (ternary 0) directions, sum of 3**i
 CODE_ZERO = 3280
 #: step kinds: not sampled by any column / one inverse distance for all columns / per column
@@ -561,10 +566,11 @@ MAX_SPREAD = 1e-9
 
 
 @_jit
-def _step_table(invs, de_n, jlast, j0, npass, kinds, invu):
+def _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32):
     """Classify each (pass, direction, step) of a row as K_NONE, K_UNIFORM (``invu`` holds
-    the largest of its inverse distances) or K_CODED.  Returns the largest relative
-    spread of the inverse distances of the uniform steps."""
+    the largest of its inverse distances, float32) or K_CODED (``invs32``: float32 copies
+    of its inverse distances).  Returns the largest relative spread of the inverse
+    distances of the uniform steps."""
     spread = 0.0
     for ps in range(npass):
         for i in range(8):
@@ -588,50 +594,39 @@ def _step_table(invs, de_n, jlast, j0, npass, kinds, invu):
                     continue
                 if nk == 1:
                     kinds[ps, i, j] = K_UNIFORM
-                    invu[ps, i, j] = hi
+                    invu[ps, i, j] = np.float32(hi)
                     continue
                 sp = (hi - lo) / lo if nin == nk else np.inf
                 if sp <= MAX_SPREAD:
                     kinds[ps, i, j] = K_UNIFORM
-                    invu[ps, i, j] = hi
+                    invu[ps, i, j] = np.float32(hi)
                     spread = max(spread, sp)
                 else:
                     kinds[ps, i, j] = K_CODED
+                    for k in range(nk):
+                        invs32[ps, i, j, k] = np.float32(invs[ps, i, j, k])
     return spread
 
 
 @_jit
-def _walk_uniform(zr, zc, m1, n1, ca, cb, off, inv):
-    """Running max/min slope over columns [ca, cb) for one step (one inverse distance)."""
-    for c in range(ca, cb):
-        u = _U(c)  # unsigned indices: no wraparound test, so the loop vectorises
-        t = (np.float64(zr[_U(c + off)]) - zc[u]) * inv
-        m1[u] = t if t > m1[u] else m1[u]
-        n1[u] = t if t < n1[u] else n1[u]
+def _classify(zn, m1, n1, acc, acci, ca, cb, dc, tlo, thi, tt, q, comparison, pw, i, ps,
+              want_ints):
+    """Add the ternary digits of direction i for columns [ca, cb) to ``acc``/``acci``.
 
-
-@_jit
-def _walk_coded(zr, zc, m1, n1, ca, cb, off, cd, tab):
-    """As :func:`_walk_uniform`, with each column's own inverse distance ``tab[cd[c]]``."""
-    for c in range(ca, cb):
-        u = _U(c)
-        t = (np.float64(zr[_U(c + off)]) - zc[u]) * tab[_U(cd[u])]
-        m1[u] = t if t > m1[u] else m1[u]
-        n1[u] = t if t < n1[u] else n1[u]
-
-
-@_jit
-def _classify(zn, m1, n1, acc, ca, cb, dc, tt, rt, comparison, pw, i, ps, want_ints):
-    """Add the ternary digits of direction i for columns [ca, cb) to ``acc``.
-
-    ``zn``: the row of the immediate neighbours; ``m1``/``n1``: largest/smallest slope;
-    ``tt``: tan(threshold); ``rt``: relative tolerance.  Undecidable digits add a flag."""
-    tt2 = tt * tt
+    ``zn``: the row of the immediate neighbours; ``m1``/``n1``: largest/smallest slope
+    (float32, relative error below the tolerance).  A slope is surely above tan(threshold)
+    ``tt`` beyond ``thi``, surely below under ``tlo``; two slopes surely differ when one
+    exceeds the other times ``q``.  A ray where that does not settle its digit gets its
+    flag bit instead."""
+    tlo = np.float32(tlo)
+    thi = np.float32(thi)
+    tt = np.float32(tt)
+    q = np.float32(q)
+    big = np.float32(BIG_SLOPE)
     fp = A_PLUS if ps == 0 else A_PLUS2
     fm = A_MINUS if ps == 0 else A_MINUS2
     ff = (A_FLAG if ps == 0 else A_FLAG2) + i
     v2 = comparison != 0
-    eq_plus = comparison == 1
     ints = want_ints and ps == 0
     for c in range(ca, cb):
         u = _U(c)
@@ -640,17 +635,15 @@ def _classify(zn, m1, n1, acc, ca, cb, dc, tt, rt, comparison, pw, i, ps, want_i
         b = n1[u]
         az = abs(a)
         an = abs(b)
-        sa = az * az
-        sn = an * an
         zo = az > tt
         no = an > tt
-        unc = (abs(az - tt) <= rt * (1.0 + sa + tt2)) | (abs(an - tt) <= rt * (1.0 + sn + tt2))
-        tie = abs(az - an) <= rt * (1.0 + sa + sn)
-        gt = az > an
-        lt = az < an
+        unc = (az >= tlo) & (az <= thi) | (an >= tlo) & (an <= thi) | (az > big) | (an > big)
+        gt = az > an * q
+        lt = an > az * q
+        tie = not (gt | lt)
         if v2:
             both = zo & no
-            pp = (both & (gt | (eq_plus & (not lt)))) | (zo & (not no))
+            pp = (both & gt) | (zo & (not no))
             pm = (both & lt) | (no & (not zo))
             unc = unc | (both & tie)
         else:
@@ -658,17 +651,14 @@ def _classify(zn, m1, n1, acc, ca, cb, dc, tt, rt, comparison, pw, i, ps, want_i
             pp = act & gt
             pm = act & lt
             unc = unc | (act & tie)
-        unc = unc | (a == -np.inf) | (b == np.inf)
         okv = v == v
         sure = okv & (not unc)
-        ip = np.int64(pp & sure)
-        im = np.int64(pm & sure)
-        x = (ip << fp) + (im << fm) + (np.int64(unc & okv) << ff)
+        ip = np.int32(pp & sure)
+        im = np.int32(pm & sure)
+        acc[u] += (ip << fp) | (im << fm) | (np.int32(unc & okv) << ff)
         if ints:
-            x += ((ip - im) * pw) << A_CODE
-            x += (np.int64((a > tt) & sure) * i) << A_POS
-            x += (np.int64((-b > tt) & sure) * i) << A_NEG
-        acc[u] += x
+            acci[u] += ((ip - im) * pw + ((np.int32((a > tt) & sure) * i) << A_POS)
+                        + ((np.int32((-b > tt) & sure) * i) << A_NEG))
 
 
 @_jit
@@ -748,10 +738,12 @@ def _resolve_ray(z, lr, c, gc, zc, ncols, j0, jlast, ps, i, invs, dist, codes, t
 
 
 @_jit
-def _resolve_cell(x, z, lr, c, gc, zc, ncols, j0, jlast, npass, invs, dist, codes, thr,
+def _resolve_cell(acc, acci, c, z, lr, gc, zc, ncols, j0, jlast, npass, invs, dist, codes, thr,
                   comparison):
-    """Accumulator ``x`` of one cell with its undecided rays resolved exactly and their
-    flags cleared; -1 if one of them needs :func:`_exact_cell`."""
+    """Resolve the undecided rays of column c exactly, updating ``acc[c]``/``acci[c]`` and
+    clearing their flags; False if one of them needs :func:`_exact_cell`."""
+    x = np.int64(acc[c])
+    xi = np.int64(acci[c])
     for ps in range(npass):
         mask = (x >> (A_FLAG if ps == 0 else A_FLAG2)) & 0xFF
         pw = 1
@@ -760,33 +752,38 @@ def _resolve_cell(x, z, lr, c, gc, zc, ncols, j0, jlast, npass, invs, dist, code
                 p, pb, nb = _resolve_ray(z, lr, c, gc, zc, ncols, j0, jlast, ps, i, invs, dist,
                                          codes, thr, comparison)
                 if p == 2:
-                    return -1
+                    return False
                 if ps == 0:
                     if p == 1:
                         x += 1 << A_PLUS
                     elif p == -1:
                         x += 1 << A_MINUS
-                    x += (p * pw) << A_CODE
-                    x += (pb * i) << A_POS
-                    x += (nb * i) << A_NEG
+                    xi += (p * pw) << A_CODE
+                    xi += (pb * i) << A_POS
+                    xi += (nb * i) << A_NEG
                 elif p == 1:
                     x += 1 << A_PLUS2
                 elif p == -1:
                     x += 1 << A_MINUS2
             pw *= 3
-    return x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
-
+    acc[c] = x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
+    acci[c] = xi
+    return True
 
 @_jit
-def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs, codes,
-              npass, tt, rt, comparison, want_ints, zc, m1, n1, acc, tile):
-    """Fill ``acc[lc_lo:lc_hi]`` (fields A_*) for block row ``lr``; ``zc`` gets the centres."""
+def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
+              npass, tt, rt, comparison, want_ints, zc, m1, n1, acc, acci, tile):
+    """Fill ``acc``/``acci`` over [lc_lo, lc_hi) for block row ``lr`` (fields A_*), with
+    relative slope tolerance ``rt``; ``zc`` gets the centres."""
     wz = z.shape[1]
     zrow = z[lr]
-    a_init = CODE_ZERO << A_CODE
     for c in range(lc_lo, lc_hi):
-        zc[_U(c)] = np.float64(zrow[_U(c)])
-        acc[_U(c)] = a_init
+        zc[_U(c)] = zrow[_U(c)]
+        acc[_U(c)] = 0
+        acci[_U(c)] = CODE_ZERO
+    tlo = tt * (1.0 - 2.0 * rt)
+    thi = tt * (1.0 + 2.0 * rt)
+    q = 1.0 + 2.0 * rt
     pw = 1
     for i in range(8):
         dr = DR[i]
@@ -802,8 +799,8 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                     continue
                 for ps in range(npass):
                     for c in range(oa, ob):
-                        m1[_U(c)] = -np.inf
-                        n1[_U(c)] = np.inf
+                        m1[_U(c)] = np.float32(-np.inf)
+                        n1[_U(c)] = np.float32(np.inf)
                     for j in range(j0, jlast[ps, i] + 1):
                         kd = kinds[ps, i, j]
                         if kd == K_NONE:
@@ -813,14 +810,59 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                         cb = min(ob, wz - off, ncols - gc0 - off)
                         if ca >= cb:
                             continue
-                        zr = z[lr + j * dr]
+                        tr = _U(lr + j * dr)
+                        # (the two walks are written out here: a call per step costs more
+                        # than a short run of columns)
                         if kd == K_UNIFORM:
-                            _walk_uniform(zr, zc, m1, n1, ca, cb, off, invu[ps, i, j])
+                            inv = invu[ps, i, j]
+                            for c in range(ca, cb):
+                                u = _U(c)
+                                t = (z[tr, _U(c + off)] - zc[u]) * inv
+                                m1[u] = t if t > m1[u] else m1[u]
+                                n1[u] = t if t < n1[u] else n1[u]
                         else:
-                            _walk_coded(zr, zc, m1, n1, ca, cb, off, codes[sg, j], invs[ps, i, j])
-                    _classify(z[lr + dr], m1, n1, acc, oa, ob, dc, tt, rt, comparison, pw, i, ps,
-                              want_ints)
+                            for c in range(ca, cb):
+                                u = _U(c)
+                                inv = invs32[ps, i, j, _U(codes[sg, j, u])]
+                                t = (z[tr, _U(c + off)] - zc[u]) * inv
+                                m1[u] = t if t > m1[u] else m1[u]
+                                n1[u] = t if t < n1[u] else n1[u]
+                    _classify(z[lr + dr], m1, n1, acc, acci, oa, ob, dc, tlo, thi, tt, q,
+                              comparison, pw, i, ps, want_ints)
         pw *= 3
+
+
+@_jit
+def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
+              ternary_table, rotate_table, forms, iout, orow):
+    """Forms (and integer outputs) of one row from the fast path's accumulators; cells
+    marked -1 were written by :func:`_exact_cell`."""
+    for c in range(lc_lo, lc_hi):
+        oc = c - lc_lo
+        gc = gc0 + c
+        if zc[c] != zc[c] or gc < k0 or gc > ncols - k0 - 1:
+            forms[orow, oc] = 0
+            if want_ints:
+                for qq in range(3):
+                    iout[qq, orow, oc] = 65535
+            continue
+        x = acc[c]
+        if x < 0:
+            continue
+        form = form_lut[(x >> A_MINUS) & 15, x & 15]
+        if extended and (form == SH or form == FS or form == PK or form == RI):
+            f2 = form_lut[(x >> A_MINUS2) & 15, (x >> A_PLUS2) & 15]
+            if form == SH or form == FS:
+                if f2 == FL:
+                    form = FL
+            else:
+                form = f2
+        forms[orow, oc] = form
+        if want_ints:
+            xi = acci[c]
+            iout[I_TERNARY, orow, oc] = ternary_table[(xi >> A_CODE) & 0xFFFF]
+            iout[I_POSITIVE, orow, oc] = rotate_table[(xi >> A_POS) & 0xFF]
+            iout[I_NEGATIVE, orow, oc] = rotate_table[(xi >> A_NEG) & 0xFF]
 
 
 @_jit
@@ -854,19 +896,22 @@ def geomorphon_block(
     jlast = np.zeros((2, 8), dtype=np.int64)
     row_ok = np.zeros(8, dtype=np.bool_)
     kinds = np.zeros((2, 8, jmax + 1), dtype=np.int8)
-    invu = np.zeros((2, 8, jmax + 1))
+    invu = np.zeros((2, 8, jmax + 1), dtype=np.float32)
+    invs32 = np.zeros((2, 8, jmax + 1, nk), dtype=np.float32)
     e8 = np.empty(8, dtype=np.float32)
     d8 = np.empty(8)
-    zc = np.empty(wz)
-    m1 = np.empty(wz)
-    n1 = np.empty(wz)
-    acc = np.zeros(wz, dtype=np.int64)
+    zc = np.empty(wz, dtype=np.float32)
+    m1 = np.empty(wz, dtype=np.float32)
+    n1 = np.empty(wz, dtype=np.float32)
+    acc = np.zeros(wz, dtype=np.int32)
+    acci = np.zeros(wz, dtype=np.int32)
     flagged = np.empty(wz, dtype=np.int64)
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
-    fast = not want_floats and not fd > 0
+    fast = not want_floats and not fd > 0 and tan_thr >= 1e-6
     n_exact = 0
+    n_res = 0
     for gr in range(cr0, cr1):
         orow = gr - cr0
         lr = gr - gr0
@@ -901,10 +946,11 @@ def geomorphon_block(
                 jlast[ps, i] = min(jr, jany[ps, i])
         nflag = 0
         if fast:
-            spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu)
-            rt = 4.0 * (TOL + spread)
-            _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs,
-                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, acc, TILE)
+            spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32)
+            rt = 4.0 * (TOL32 + 2.0**-24 + spread)
+            _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
+                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, acc, acci,
+                      TILE)
             fmask = (0xFF << A_FLAG) | (0xFF << A_FLAG2)
             nres = 0
             for c in range(lc_lo, lc_hi):
@@ -913,36 +959,16 @@ def geomorphon_block(
                     if not (math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1):
                         flagged[nres] = c
                         nres += 1
+            n_res += nres
             for q in range(nres):
                 c = flagged[q]
-                x = _resolve_cell(acc[c], z, lr, c, gc0 + c, zc[c], ncols, j0, jlast, npass,
-                                  invs, dist, codes, thr, comparison)
-                acc[c] = x
-                if x < 0:
+                if not _resolve_cell(acc, acci, c, z, lr, gc0 + c, np.float64(zc[c]), ncols, j0,
+                                     jlast, npass, invs, dist, codes, thr, comparison):
+                    acc[c] = -1
                     flagged[nflag] = c
                     nflag += 1
-            for c in range(lc_lo, lc_hi):
-                oc = c - lc_lo
-                gc = gc0 + c
-                if math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1:
-                    _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats)
-                    continue
-                x = acc[c]
-                if x < 0:
-                    continue
-                form = form_lut[(x >> A_MINUS) & 15, x & 15]
-                if extended and (form == SH or form == FS or form == PK or form == RI):
-                    f2 = form_lut[(x >> A_MINUS2) & 15, (x >> A_PLUS2) & 15]
-                    if form == SH or form == FS:
-                        if f2 == FL:
-                            form = FL
-                    else:
-                        form = f2
-                forms[orow, oc] = form
-                if want_ints:
-                    iout[I_TERNARY, orow, oc] = ternary_table[(x >> A_CODE) & 0xFFFF]
-                    iout[I_POSITIVE, orow, oc] = rotate_table[(x >> A_POS) & 0xFF]
-                    iout[I_NEGATIVE, orow, oc] = rotate_table[(x >> A_NEG) & 0xFF]
+            _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
+                      ternary_table, rotate_table, forms, iout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
@@ -960,7 +986,7 @@ def geomorphon_block(
                 want_floats, ternary_table, rotate_table, form_lut, e8, d8, forms, iout, fout,
                 orow, c - lc_lo,
             )
-    return n_exact
+    return n_exact + (n_res << 32)
 
 
 @_jit
