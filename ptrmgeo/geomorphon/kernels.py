@@ -104,9 +104,8 @@ _U = np.uint64
 
 
 @_jit
-def geodesic(beta1: float, beta2: float, dlon: float, a: float, f: float, ff64: float) -> float:
-    """GRASS 8.2.1 native geodesic distance for reduced latitudes beta1, beta2 (radians) and a
-    longitude difference ``dlon`` (degrees, target minus centre); metres."""
+def geo_pair(beta1: float, beta2: float) -> tuple[float, float, float, float]:
+    """The latitude terms (t1, t2, t3, t4) of GRASS's geodesic distance (radians in)."""
     tm = (beta1 + beta2) / 2
     dtm = (beta2 - beta1) / 2
     stm = math.sin(tm)
@@ -119,8 +118,21 @@ def geodesic(beta1: float, beta2: float, dlon: float, a: float, f: float, ff64: 
     t2 = t2 * t2 * 2
     t3 = sdtm * sdtm
     t4 = cdtm * cdtm - stm * stm
-    sdlmr = math.sin(dlon * math.pi / 180.0 / 2)
-    if sdlmr == 0.0 and beta1 == beta2:
+    return t1, t2, t3, t4
+
+
+@_jit
+def geo_sdl(dlon: float) -> float:
+    """The longitude term sin(rad(dlon) / 2) of GRASS's geodesic distance (degrees in)."""
+    return math.sin(dlon * math.pi / 180.0 / 2)
+
+
+@_jit
+def geo_finish(t1, t2, t3, t4, same, sdlmr, a, f, ff64):
+    """GRASS's geodesic distance from :func:`geo_pair` terms, ``same`` (beta1 == beta2) and
+    :func:`geo_sdl`; it depends on ``sdlmr`` only through ``sdlmr * sdlmr`` and
+    ``sdlmr == 0``.  Metres."""
+    if sdlmr == 0.0 and same:
         return 0.0
     q = t3 + sdlmr * sdlmr * t4
     if q == 1.0:
@@ -143,6 +155,14 @@ def geodesic(beta1: float, beta2: float, dlon: float, a: float, f: float, ff64: 
     return a * sd * (t - f / 4 * (t * x - y)
                      + ff64 * (x * (aa + (t - (aa + e) / 2) * x) + y * (-2 * d + e * y)
                                + d * x * y))
+
+
+@_jit
+def geodesic(beta1: float, beta2: float, dlon: float, a: float, f: float, ff64: float) -> float:
+    """GRASS 8.2.1 native geodesic distance for reduced latitudes beta1, beta2 (radians) and a
+    longitude difference ``dlon`` (degrees, target minus centre); metres."""
+    t1, t2, t3, t4 = geo_pair(beta1, beta2)
+    return geo_finish(t1, t2, t3, t4, beta1 == beta2, geo_sdl(dlon), a, f, ff64)
 
 
 @_jit
@@ -172,6 +192,70 @@ def row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims
                     d = geodesic(beta[lr], beta[tr], de, a, f, ff64)
                 else:
                     d = mpu * math.hypot(-de, north[lr] - north[tr])
+                out[i, j, k] = d
+                if d < s:
+                    reached = False
+            if reached:
+                break
+
+
+@_jit
+def sdl_table(de_vals, de_n):
+    """Distinct longitude terms per step for :func:`row_distances_ll`: ``usdl[j, u]``
+    (u = 0: no longitude difference) and ``umap[sign, j, k]`` (the u of de_vals[sign, j, k])."""
+    jn = de_vals.shape[1]
+    usdl = np.zeros((jn, 2 * de_vals.shape[2] + 1))
+    un = np.ones(jn, dtype=np.int64)
+    umap = np.zeros((2, jn, de_vals.shape[2]), dtype=np.int64)
+    for j in range(jn):
+        for sg in range(2):
+            for k in range(de_n[sg, j]):
+                v = geo_sdl(de_vals[sg, j, k])
+                found = -1
+                for u in range(un[j]):
+                    w = usdl[j, u]
+                    if w * w == v * v and (w == 0.0) == (v == 0.0):
+                        found = u
+                        break
+                if found < 0:
+                    found = un[j]
+                    usdl[j, found] = v
+                    un[j] += 1
+                umap[sg, j, k] = found
+    return usdl, un, umap
+
+
+@_jit
+def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pairs, vals, done):
+    """:func:`row_distances` for lat-lon grids, bit for bit, evaluating the latitude terms
+    once per target row and the rest once per distinct longitude term."""
+    out[:] = np.inf
+    done[:] = False
+    for i in range(8):
+        dr = DR[i]
+        dc = DC[i]
+        g = dr + 1
+        for j in range(1, jlims[i] + 1):
+            tr = lr + j * dr
+            if tr < 0 or tr >= beta.shape[0]:
+                break
+            if not done[g, j, 0]:
+                t1, t2, t3, t4 = geo_pair(beta[lr], beta[tr])
+                pairs[g, j, 0] = t1
+                pairs[g, j, 1] = t2
+                pairs[g, j, 2] = t3
+                pairs[g, j, 3] = t4
+                done[g, j, 0] = True
+            nk = 1 if dc == 0 else de_n[(dc + 1) // 2, j]
+            reached = True
+            for k in range(nk):
+                u = 0 if dc == 0 else umap[(dc + 1) // 2, j, k]
+                if not done[g, j, u + 1]:
+                    vals[g, j, u] = geo_finish(pairs[g, j, 0], pairs[g, j, 1], pairs[g, j, 2],
+                                               pairs[g, j, 3], beta[lr] == beta[tr], usdl[j, u],
+                                               a, f, ff64)
+                    done[g, j, u + 1] = True
+                d = vals[g, j, u]
                 out[i, j, k] = d
                 if d < s:
                     reached = False
@@ -906,6 +990,10 @@ def geomorphon_block(
     acc = np.zeros(wz, dtype=np.int32)
     acci = np.zeros(wz, dtype=np.int32)
     flagged = np.empty(wz, dtype=np.int64)
+    usdl, un, umap = sdl_table(de_vals, de_n)
+    pairs = np.empty((3, jmax + 1, 4))
+    vals = np.empty((3, jmax + 1, usdl.shape[1]))
+    done = np.zeros((3, jmax + 1, usdl.shape[1] + 1), dtype=np.bool_)
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
@@ -928,7 +1016,11 @@ def geomorphon_block(
             for c in range(lc_lo, lc_hi):
                 _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
             continue
-        row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims, s, dist)
+        if latlon:
+            row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, dist, pairs, vals,
+                             done)
+        else:
+            row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims, s, dist)
         _inverse_table(dist, s, invs, jany, 0)
         if extended:
             _inverse_table(dist, s2, invs, jany, 1)
