@@ -67,6 +67,8 @@ TOL = 1e-12
 TOL32 = 3.0 * 2.0**-24
 #: columns per tile of the fast path (its state arrays stay in L1)
 TILE = 2048
+#: entries of the atan2 memo of the exact ray resolution (a power of 2)
+MEMO_SIZE = 1 << 14
 
 
 def _ternary_table() -> np.ndarray:
@@ -349,8 +351,9 @@ def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr
 
 
 @_jit
-def _float_outputs(e, d, n, s, fout, r, c):
-    """intensity ... width of one cell (spec section 9), written to fout[:, r, c]."""
+def _float_outputs(e, d, n, s, fout, r, c, x, y):
+    """intensity ... width of one cell (spec section 9), written to fout[:, r, c]; ``x``,
+    ``y``: scratch of 8."""
     f32 = np.float32
     nf = f32(n)
     acc = f32(0.0)
@@ -378,8 +381,6 @@ def _float_outputs(e, d, n, s, fout, r, c):
         var = f32(var + f32(dv * dv))
     fout[F_VARIANCE, r, c] = f32(var / nf)
 
-    x = np.empty(8)
-    y = np.empty(8)
     for i in range(8):
         x[i] = d[i] * SINS[i]
         y[i] = d[i] * COSS[i]
@@ -455,172 +456,179 @@ def _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats):
 
 
 @_jit
-def _exact_cell(
-    z, lr, c, gc, zc, ncols, j0, npass, row_ok, jrow, jany, invs, dist, codes, s,
-    thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
-    ternary_table, rotate_table, form_lut, e8, d8, forms, iout, fout, orow, oc,
+def _exact_cells(
+    flagged, nflag, lc_lo, z, lr, gc0, ncols, j0, npass, row_ok, jrow, jany, invs, dist, codes,
+    s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
+    ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
 ):
-    """One cell, every comparison exact: slopes decide only beyond the tolerance, libm
-    ``atan2`` decides the rest (near ties, thresholds, degenerate rays)."""
+    """The cells ``flagged[:nflag]`` of block row ``lr``, every comparison exact: slopes
+    decide only beyond the tolerance, libm ``atan2`` decides the rest (near ties,
+    thresholds, degenerate rays and their stale slots).  One call per row: a call per
+    cell with these many arrays costs more than a cell."""
     wz = z.shape[1]
-    lzh = STALE_ZH
-    lzd = STALE_ZD
-    lnh = STALE_NH
-    lnd = STALE_ND
-    lzh2 = STALE_ZH
-    lzd2 = STALE_ZD
-    lnh2 = STALE_NH
-    lnd2 = STALE_ND
-    plus = 0
-    minus = 0
-    plus2 = 0
-    minus2 = 0
-    code = 0
-    power = 1
-    n = 0
-    posb = 0
-    negb = 0
-    for i in range(8):
-        dr = DR[i]
-        dc = DC[i]
-        e8[i] = 0.0
-        d8[i] = 0.0
-        ok = row_ok[i]
-        if ok:
-            tc = gc + j0 * dc
-            ok = tc >= 0 and tc <= ncols - 1
-        if ok:
-            ok = not math.isnan(z[lr + dr, c + dc])
-        if not ok:
-            code += power  # digit 1 = ternary 0
-            power *= 3
-            continue
-        n += 1
-        sg = (dc + 1) // 2 if dc != 0 else 0
-        jend = jrow[i]
-        if dc > 0:
-            jend = min(jend, ncols - 1 - gc, wz - 1 - c)
-        elif dc < 0:
-            jend = min(jend, gc, c)
-        for ps in range(npass):
-            je = min(jend, jany[ps, i])
-            # --- walk by slopes, tracking the two largest / smallest (inline: hot)
-            m1 = -np.inf
-            m2 = -np.inf
-            n1 = np.inf
-            n2 = np.inf
-            jz = -1
-            jn = -1
-            for j in range(j0, je + 1):
-                k = 0 if dc == 0 else codes[sg, j, c]
-                t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
-                if t == t:
-                    upz = t > m1
-                    lo = t if t < m1 else m1
-                    m2 = lo if lo > m2 else m2
-                    jz = j if upz else jz
-                    m1 = t if upz else m1
-                    upn = t < n1
-                    hi = t if t > n1 else n1
-                    n2 = hi if hi < n2 else n2
-                    jn = j if upn else jn
-                    n1 = t if upn else n1
-            has = jz >= 0
-            if has:
-                tolz = TOL * (1.0 + m1 * m1)
-                toln = TOL * (1.0 + n1 * n1)
-                if (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0):
-                    # near tie: the first step with the largest libm atan2 wins
-                    za = -np.inf
-                    for j in range(j0, je + 1):
-                        k = 0 if dc == 0 else codes[sg, j, c]
-                        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                        t = h * invs[ps, i, j, k]
-                        if t == t and t >= m1 - tolz:
-                            aa = math.atan2(h, dist[i, j, k])
-                            if aa > za:
-                                za = aa
-                                jz = j
-                if (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0):
-                    na = np.inf
-                    for j in range(j0, je + 1):
-                        k = 0 if dc == 0 else codes[sg, j, c]
-                        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                        t = h * invs[ps, i, j, k]
-                        if t == t and t <= n1 + toln:
-                            aa = math.atan2(h, dist[i, j, k])
-                            if aa < na:
-                                na = aa
-                                jn = j
-                kz = 0 if dc == 0 else codes[sg, jz, c]
-                kn = 0 if dc == 0 else codes[sg, jn, c]
-                hz = np.float64(z[lr + jz * dr, c + jz * dc]) - zc
-                hn = np.float64(z[lr + jn * dr, c + jn * dc]) - zc
-                dz = dist[i, jz, kz]
-                dn = dist[i, jn, kn]
-                tz = hz * invs[ps, i, jz, kz]
-                tn = hn * invs[ps, i, jn, kn]
-                if ps == 0:
-                    lzh = hz
-                    lzd = dz
-                    lnh = hn
-                    lnd = dn
-                else:
-                    lzh2 = hz
-                    lzd2 = dz
-                    lnh2 = hn
-                    lnd2 = dn
-            else:
-                tz = 0.0
-                tn = 0.0
-                if ps == 0:
-                    hz = lzh
-                    dz = lzd
-                    hn = lnh
-                    dn = lnd
-                else:
-                    hz = lzh2
-                    dz = lzd2
-                    hn = lnh2
-                    dn = lnd2
-            fdp = fd if ps == 0 else 0.0
-            p, ev, dv = _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fdp, fh,
-                                       thr, tan_thr)
-            if ps == 1:
-                if p == 1:
-                    plus2 += 1
-                elif p == -1:
-                    minus2 += 1
+    for q in range(nflag):
+        c = flagged[q]
+        gc = gc0 + c
+        zc = np.float64(z[lr, c])
+        oc = c - lc_lo
+        lzh = STALE_ZH
+        lzd = STALE_ZD
+        lnh = STALE_NH
+        lnd = STALE_ND
+        lzh2 = STALE_ZH
+        lzd2 = STALE_ZD
+        lnh2 = STALE_NH
+        lnd2 = STALE_ND
+        plus = 0
+        minus = 0
+        plus2 = 0
+        minus2 = 0
+        code = 0
+        power = 1
+        n = 0
+        posb = 0
+        negb = 0
+        for i in range(8):
+            dr = DR[i]
+            dc = DC[i]
+            e8[i] = 0.0
+            d8[i] = 0.0
+            ok = row_ok[i]
+            if ok:
+                tc = gc + j0 * dc
+                ok = tc >= 0 and tc <= ncols - 1
+            if ok:
+                ok = not math.isnan(z[lr + dr, c + dc])
+            if not ok:
+                code += power  # digit 1 = ternary 0
+                power *= 3
                 continue
-            e8[i] = np.float32(ev)
-            d8[i] = s if dv < 0 else dv
-            if p == 1:
-                plus += 1
-            elif p == -1:
-                minus += 1
-            code += (p + 1) * power
-            power *= 3
-            if want_ints and has:
-                # GRASS 8.2.1 sums direction *indices* here (spec section 9)
-                if _above(tz, hz, dz, fd, fh, thr, tan_thr):
-                    posb += i
-                if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
-                    negb += i
-    form = form_lut[minus, plus]
-    if extended and (form == SH or form == FS or form == PK or form == RI):
-        f2 = form_lut[minus2, plus2]
-        if form == SH or form == FS:
-            if f2 == FL:
-                form = FL
-        else:
-            form = f2
-    forms[orow, oc] = form
-    if want_ints:
-        iout[I_TERNARY, orow, oc] = ternary_table[code]
-        iout[I_POSITIVE, orow, oc] = rotate_table[posb & 0xFF]
-        iout[I_NEGATIVE, orow, oc] = rotate_table[negb & 0xFF]
-    if want_floats:
-        _float_outputs(e8, d8, n, s, fout, orow, oc)
+            n += 1
+            sg = (dc + 1) // 2 if dc != 0 else 0
+            jend = jrow[i]
+            if dc > 0:
+                jend = min(jend, ncols - 1 - gc, wz - 1 - c)
+            elif dc < 0:
+                jend = min(jend, gc, c)
+            for ps in range(npass):
+                je = min(jend, jany[ps, i])
+                # --- walk by slopes, tracking the two largest / smallest (inline: hot)
+                m1 = -np.inf
+                m2 = -np.inf
+                n1 = np.inf
+                n2 = np.inf
+                jz = -1
+                jn = -1
+                for j in range(j0, je + 1):
+                    k = 0 if dc == 0 else codes[sg, j, c]
+                    t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
+                    if t == t:
+                        upz = t > m1
+                        lo = t if t < m1 else m1
+                        m2 = lo if lo > m2 else m2
+                        jz = j if upz else jz
+                        m1 = t if upz else m1
+                        upn = t < n1
+                        hi = t if t > n1 else n1
+                        n2 = hi if hi < n2 else n2
+                        jn = j if upn else jn
+                        n1 = t if upn else n1
+                has = jz >= 0
+                if has:
+                    tolz = TOL * (1.0 + m1 * m1)
+                    toln = TOL * (1.0 + n1 * n1)
+                    if (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0):
+                        # near tie: the first step with the largest libm atan2 wins
+                        za = -np.inf
+                        for j in range(j0, je + 1):
+                            k = 0 if dc == 0 else codes[sg, j, c]
+                            h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                            t = h * invs[ps, i, j, k]
+                            if t == t and t >= m1 - tolz:
+                                aa = math.atan2(h, dist[i, j, k])
+                                if aa > za:
+                                    za = aa
+                                    jz = j
+                    if (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0):
+                        na = np.inf
+                        for j in range(j0, je + 1):
+                            k = 0 if dc == 0 else codes[sg, j, c]
+                            h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                            t = h * invs[ps, i, j, k]
+                            if t == t and t <= n1 + toln:
+                                aa = math.atan2(h, dist[i, j, k])
+                                if aa < na:
+                                    na = aa
+                                    jn = j
+                    kz = 0 if dc == 0 else codes[sg, jz, c]
+                    kn = 0 if dc == 0 else codes[sg, jn, c]
+                    hz = np.float64(z[lr + jz * dr, c + jz * dc]) - zc
+                    hn = np.float64(z[lr + jn * dr, c + jn * dc]) - zc
+                    dz = dist[i, jz, kz]
+                    dn = dist[i, jn, kn]
+                    tz = hz * invs[ps, i, jz, kz]
+                    tn = hn * invs[ps, i, jn, kn]
+                    if ps == 0:
+                        lzh = hz
+                        lzd = dz
+                        lnh = hn
+                        lnd = dn
+                    else:
+                        lzh2 = hz
+                        lzd2 = dz
+                        lnh2 = hn
+                        lnd2 = dn
+                else:
+                    tz = 0.0
+                    tn = 0.0
+                    if ps == 0:
+                        hz = lzh
+                        dz = lzd
+                        hn = lnh
+                        dn = lnd
+                    else:
+                        hz = lzh2
+                        dz = lzd2
+                        hn = lnh2
+                        dn = lnd2
+                fdp = fd if ps == 0 else 0.0
+                p, ev, dv = _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fdp, fh,
+                                           thr, tan_thr)
+                if ps == 1:
+                    if p == 1:
+                        plus2 += 1
+                    elif p == -1:
+                        minus2 += 1
+                    continue
+                e8[i] = np.float32(ev)
+                d8[i] = s if dv < 0 else dv
+                if p == 1:
+                    plus += 1
+                elif p == -1:
+                    minus += 1
+                code += (p + 1) * power
+                power *= 3
+                if want_ints and has:
+                    # GRASS 8.2.1 sums direction *indices* here (spec section 9)
+                    if _above(tz, hz, dz, fd, fh, thr, tan_thr):
+                        posb += i
+                    if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
+                        negb += i
+        form = form_lut[minus, plus]
+        if extended and (form == SH or form == FS or form == PK or form == RI):
+            f2 = form_lut[minus2, plus2]
+            if form == SH or form == FS:
+                if f2 == FL:
+                    form = FL
+            else:
+                form = f2
+        forms[orow, oc] = form
+        if want_ints:
+            iout[I_TERNARY, orow, oc] = ternary_table[code]
+            iout[I_POSITIVE, orow, oc] = rotate_table[posb & 0xFF]
+            iout[I_NEGATIVE, orow, oc] = rotate_table[negb & 0xFF]
+        if want_floats:
+            _float_outputs(e8, d8, n, s, fout, orow, oc, x8, y8)
 
 
 # --- fast path: slopes only -------------------------------------------------------------------
@@ -631,7 +639,7 @@ def _exact_cell(
 # and smallest slope per (direction, column), walking direction -> step -> contiguous
 # column run, then classifies a whole run at once.  Whatever it cannot decide with
 # certainty (a comparison closer than the tolerance, a degenerate ray) flags the cell,
-# which is then recomputed by :func:`_exact_cell`.
+# which is then recomputed by :func:`_exact_cells`.
 
 #: bit offsets of the fields of the fast path's per-cell accumulators (int32).  ``acc``:
 #: counts of +1 / -1 digits and 8-bit masks of the rays left undecided (bit i: direction
@@ -746,113 +754,152 @@ def _classify(zn, m1, n1, acc, acci, ca, cb, dc, tlo, thi, tt, q, comparison, pw
 
 
 @_jit
-def _resolve_ray(z, lr, c, gc, zc, ncols, j0, jlast, ps, i, invs, dist, codes, thr, comparison):
-    """Exact ternary digit of one ray (no flat distance) from libm ``atan2`` of the samples
-    whose slopes are within the tolerance of the extreme ones, as GRASS compares them.
-
-    Returns (digit, positive bit, negative bit); digit 2: no finite sample (let
-    :func:`_exact_cell` handle the stale slots)."""
-    wz = z.shape[1]
-    dr = DR[i]
-    dc = DC[i]
-    sg = (dc + 1) // 2 if dc != 0 else 0
-    je = jlast[ps, i]
-    if dc > 0:
-        je = min(je, ncols - 1 - gc, wz - 1 - c)
-    elif dc < 0:
-        je = min(je, gc, c)
-    m1 = -np.inf
-    n1 = np.inf
-    for j in range(j0, je + 1):
-        k = 0 if dc == 0 else codes[sg, j, c]
-        t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
-        m1 = t if t > m1 else m1
-        n1 = t if t < n1 else n1
-    if not (math.isfinite(m1) and math.isfinite(n1)):
-        return 2, 0, 0
-    tolz = TOL * (1.0 + m1 * m1)
-    toln = TOL * (1.0 + n1 * n1)
-    za = -np.inf
-    na = np.inf
-    hz = 0.0
-    dz = 0.0
-    hn = 0.0
-    dn = 0.0
-    for j in range(j0, je + 1):
-        k = 0 if dc == 0 else codes[sg, j, c]
-        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-        t = h * invs[ps, i, j, k]
-        cz = t >= m1 - tolz
-        cn = t <= n1 + toln
-        if cz or cn:
-            d = dist[i, j, k]
-            aa = math.atan2(h, d)
-            if cz and aa > za:
-                za = aa
-                hz = h
-                dz = d
-            if cn and aa < na:
-                na = aa
-                hn = h
-                dn = d
-    az = za if hz >= 0 else math.atan2(-hz, dz)
-    an = math.atan2(-hn, dn) if hn < 0 else na
-    zo = az > thr
-    no = an > thr
-    p = 0
-    if comparison == 0:
-        if zo or no:
-            p = 1 if az > an else (-1 if az < an else 0)
-    elif zo and no:
-        if az > an:
-            p = 1
-        elif az < an:
-            p = -1
-        elif comparison == 1:
-            p = 1
-        else:
-            p = -1 if dn > dz else 1
-    elif zo:
-        p = 1
-    elif no:
-        p = -1
-    pb = 1 if za > thr else 0
-    nb = 1 if (hn < 0 and an > thr) else 0
-    return p, pb, nb
+def _memo_index(h, d, mask):
+    """Slot of (h, d) in the atan2 memo, -1 if it is not to be memoised."""
+    if abs(h) < 1e9 and d < 1e12:
+        return (np.int64(h * 64.0) * 40503 + np.int64(d * 16.0)) & mask
+    return -1
 
 
 @_jit
-def _resolve_cell(acc, acci, c, z, lr, gc, zc, ncols, j0, jlast, npass, invs, dist, codes, thr,
-                  comparison):
-    """Resolve the undecided rays of column c exactly, updating ``acc[c]``/``acci[c]`` and
-    clearing their flags; False if one of them needs :func:`_exact_cell`."""
-    x = np.int64(acc[c])
-    xi = np.int64(acci[c])
-    for ps in range(npass):
-        mask = (x >> (A_FLAG if ps == 0 else A_FLAG2)) & 0xFF
-        pw = 1
-        for i in range(8):
-            if mask & (1 << i):
-                p, pb, nb = _resolve_ray(z, lr, c, gc, zc, ncols, j0, jlast, ps, i, invs, dist,
-                                         codes, thr, comparison)
-                if p == 2:
-                    return False
+def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
+                 thr, comparison, memo_h, memo_d, memo_v):
+    """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
+    ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
+    slots of :func:`_exact_cells` get ``acc = -1`` and are listed first in ``flagged``;
+    returns how many.
+
+    A ray's zenith (nadir) angle is the largest (smallest) libm ``atan2`` over the samples
+    whose slopes are within the tolerance of the extreme slope, as GRASS compares them;
+    ``atan2`` results are memoised (heights and distances repeat a lot on integer DEMs;
+    the key is compared exactly).  Everything is written out in this one function: calls
+    with array arguments cost more than a ray."""
+    wz = z.shape[1]
+    mask = memo_h.shape[0] - 1
+    nflag = 0
+    for q in range(nres):
+        c = flagged[q]
+        gc = gc0 + c
+        zc = np.float64(z[lr, c])
+        x = np.int64(acc[c])
+        xi = np.int64(acci[c])
+        exact = False
+        for ps in range(npass):
+            rays = (x >> (A_FLAG if ps == 0 else A_FLAG2)) & 0xFF
+            pw = 1
+            for i in range(8):
+                if exact or not rays & (1 << i):
+                    pw *= 3
+                    continue
+                dr = DR[i]
+                dc = DC[i]
+                sg = (dc + 1) // 2 if dc != 0 else 0
+                je = jlast[ps, i]
+                if dc > 0:
+                    je = min(je, ncols - 1 - gc, wz - 1 - c)
+                elif dc < 0:
+                    je = min(je, gc, c)
+                m1 = -np.inf
+                n1 = np.inf
+                for j in range(j0, je + 1):
+                    k = 0 if dc == 0 else codes[sg, j, c]
+                    t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
+                    m1 = t if t > m1 else m1
+                    n1 = t if t < n1 else n1
+                if not (math.isfinite(m1) and math.isfinite(n1)):
+                    exact = True  # no finite sample: stale slots
+                    continue
+                tolz = TOL * (1.0 + m1 * m1)
+                toln = TOL * (1.0 + n1 * n1)
+                za = -np.inf
+                na = np.inf
+                hz = 0.0
+                dz = 0.0
+                hn = 0.0
+                dn = 0.0
+                for j in range(j0, je + 1):
+                    k = 0 if dc == 0 else codes[sg, j, c]
+                    h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                    t = h * invs[ps, i, j, k]
+                    cz = t >= m1 - tolz
+                    cn = t <= n1 + toln
+                    if cz or cn:
+                        d = dist[i, j, k]
+                        slot = _memo_index(h, d, mask)
+                        if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
+                            aa = memo_v[slot]
+                        else:
+                            aa = math.atan2(h, d)
+                            if slot >= 0:
+                                memo_h[slot] = h
+                                memo_d[slot] = d
+                                memo_v[slot] = aa
+                        if cz and aa > za:
+                            za = aa
+                            hz = h
+                            dz = d
+                        if cn and aa < na:
+                            na = aa
+                            hn = h
+                            dn = d
+                # |Z| and |A| as the exact path computes them: atan2(|h|, d)
+                az = za
+                if hz < 0:
+                    slot = _memo_index(-hz, dz, mask)
+                    if slot >= 0 and memo_h[slot] == -hz and memo_d[slot] == dz:
+                        az = memo_v[slot]
+                    else:
+                        az = math.atan2(-hz, dz)
+                an = na
+                if hn < 0:
+                    slot = _memo_index(-hn, dn, mask)
+                    if slot >= 0 and memo_h[slot] == -hn and memo_d[slot] == dn:
+                        an = memo_v[slot]
+                    else:
+                        an = math.atan2(-hn, dn)
+                zo = az > thr
+                no = an > thr
+                p = 0
+                if comparison == 0:
+                    if zo or no:
+                        p = 1 if az > an else (-1 if az < an else 0)
+                elif zo and no:
+                    if az > an:
+                        p = 1
+                    elif az < an:
+                        p = -1
+                    elif comparison == 1:
+                        p = 1
+                    else:
+                        p = -1 if dn > dz else 1
+                elif zo:
+                    p = 1
+                elif no:
+                    p = -1
                 if ps == 0:
                     if p == 1:
                         x += 1 << A_PLUS
                     elif p == -1:
                         x += 1 << A_MINUS
                     xi += (p * pw) << A_CODE
-                    xi += (pb * i) << A_POS
-                    xi += (nb * i) << A_NEG
+                    if za > thr:
+                        xi += i << A_POS
+                    if hn < 0 and an > thr:
+                        xi += i << A_NEG
                 elif p == 1:
                     x += 1 << A_PLUS2
                 elif p == -1:
                     x += 1 << A_MINUS2
-            pw *= 3
-    acc[c] = x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
-    acci[c] = xi
-    return True
+                pw *= 3
+        if exact:
+            acc[c] = -1
+            flagged[nflag] = c
+            nflag += 1
+        else:
+            acc[c] = x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
+            acci[c] = xi
+    return nflag
+
 
 @_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
@@ -920,7 +967,7 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
 def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
               ternary_table, rotate_table, forms, iout, orow):
     """Forms (and integer outputs) of one row from the fast path's accumulators; cells
-    marked -1 were written by :func:`_exact_cell`."""
+    marked -1 were written by :func:`_exact_cells`."""
     for c in range(lc_lo, lc_hi):
         oc = c - lc_lo
         gc = gc0 + c
@@ -984,6 +1031,8 @@ def geomorphon_block(
     invs32 = np.zeros((2, 8, jmax + 1, nk), dtype=np.float32)
     e8 = np.empty(8, dtype=np.float32)
     d8 = np.empty(8)
+    x8 = np.empty(8)
+    y8 = np.empty(8)
     zc = np.empty(wz, dtype=np.float32)
     m1 = np.empty(wz, dtype=np.float32)
     n1 = np.empty(wz, dtype=np.float32)
@@ -994,6 +1043,9 @@ def geomorphon_block(
     pairs = np.empty((3, jmax + 1, 4))
     vals = np.empty((3, jmax + 1, usdl.shape[1]))
     done = np.zeros((3, jmax + 1, usdl.shape[1] + 1), dtype=np.bool_)
+    memo_h = np.zeros(MEMO_SIZE)
+    memo_d = np.full(MEMO_SIZE, -1.0)
+    memo_v = np.zeros(MEMO_SIZE)
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
@@ -1052,13 +1104,8 @@ def geomorphon_block(
                         flagged[nres] = c
                         nres += 1
             n_res += nres
-            for q in range(nres):
-                c = flagged[q]
-                if not _resolve_cell(acc, acci, c, z, lr, gc0 + c, np.float64(zc[c]), ncols, j0,
-                                     jlast, npass, invs, dist, codes, thr, comparison):
-                    acc[c] = -1
-                    flagged[nflag] = c
-                    nflag += 1
+            nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
+                                 invs, dist, codes, thr, comparison, memo_h, memo_d, memo_v)
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
         else:
@@ -1070,14 +1117,11 @@ def geomorphon_block(
                 flagged[nflag] = c
                 nflag += 1
         n_exact += nflag
-        for q in range(nflag):
-            c = flagged[q]
-            _exact_cell(
-                z, lr, c, gc0 + c, np.float64(z[lr, c]), ncols, j0, npass, row_ok, jrow, jany,
-                invs, dist, codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints,
-                want_floats, ternary_table, rotate_table, form_lut, e8, d8, forms, iout, fout,
-                orow, c - lc_lo,
-            )
+        _exact_cells(
+            flagged, nflag, lc_lo, z, lr, gc0, ncols, j0, npass, row_ok, jrow, jany, invs, dist,
+            codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
+            ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
+        )
     return n_exact + (n_res << 32)
 
 
