@@ -73,23 +73,14 @@ def _easting_codes(eastings: np.ndarray, jmax: int) -> tuple[np.ndarray, np.ndar
     return codes, de_vals, de_n
 
 
-def run_block(
-    z: np.ndarray,
-    plan: Plan,
-    origin: tuple[int, int],
-    core: tuple[int, int, int, int],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the kernel on block ``z`` (global origin ``origin``) for the global ``core``
-    rectangle (r0, r1, c0, c1).  Returns (forms uint8, ints uint16 (3,h,w), floats (8,h,w))."""
-    region, k = plan.region, plan.constants
-    z = np.ascontiguousarray(z, dtype=np.float32)
+def _geometry(plan: Plan, origin: tuple[int, int], shape: tuple[int, int]) -> tuple:
+    """Per-block geometry for the kernel: northings, reduced latitudes, easting-difference
+    codes and the ellipsoid terms (depends on the block's origin and shape only)."""
+    region = plan.region
     gr0, gc0 = origin
-    r0, r1, c0, c1 = core
-    h, w = r1 - r0, c1 - c0
-    jl = plan.jlims
-    jmax = int(jl.max())
-    rows = np.arange(gr0, gr0 + z.shape[0], dtype=np.float64)
-    cols = np.arange(gc0, gc0 + z.shape[1], dtype=np.float64)
+    jmax = int(plan.jlims.max())
+    rows = np.arange(gr0, gr0 + shape[0], dtype=np.float64)
+    cols = np.arange(gc0, gc0 + shape[1], dtype=np.float64)
     north = np.asarray(region.northing(rows), dtype=np.float64)
     east = np.asarray(region.easting(cols), dtype=np.float64)
     codes, de_vals, de_n = _easting_codes(east, jmax)
@@ -97,6 +88,19 @@ def run_block(
     f = 1.0 - boa
     ff64 = f * f / 64.0
     beta = kernels.reduced_latitudes(north, boa) if region.latlon else np.zeros_like(north)
+    return north, beta, codes, de_vals, de_n, f, ff64
+
+
+def _run(
+    z: np.ndarray, plan: Plan, geometry: tuple, origin: tuple[int, int],
+    core: tuple[int, int, int, int],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel on contiguous float32 block ``z`` with its :func:`_geometry`."""
+    region, k = plan.region, plan.constants
+    north, beta, codes, de_vals, de_n, f, ff64 = geometry
+    gr0, gc0 = origin
+    r0, r1, c0, c1 = core
+    h, w = r1 - r0, c1 - c0
     want_ints = any(o in INT_OUTPUTS for o in plan.outputs)
     want_floats = any(o in FLOAT_OUTPUTS for o in plan.outputs)
     forms = np.zeros((h, w), dtype=np.uint8)
@@ -106,7 +110,7 @@ def run_block(
         kernels.geomorphon_block(
             z, gr0, gc0, r0, r1, c0, c1, region.rows, region.cols,
             north, beta, codes, de_vals, de_n, region.latlon, region.meters_per_unit,
-            region.ellipsoid_a, f, ff64, jl,
+            region.ellipsoid_a, f, ff64, plan.jlims,
             k.skip_cells, k.row_radius, k.search_distance, k.flat_threshold,
             math.tan(k.flat_threshold), k.flat_distance, k.flat_height, k.comparison,
             k.extended, k.ext_search_distance,
@@ -114,6 +118,18 @@ def run_block(
             kernels.FORM_LUT, forms, iout, fout,
         )
     return forms, iout, fout
+
+
+def run_block(
+    z: np.ndarray,
+    plan: Plan,
+    origin: tuple[int, int],
+    core: tuple[int, int, int, int],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the kernel on block ``z`` (global origin ``origin``) for the global ``core``
+    rectangle (r0, r1, c0, c1).  Returns (forms uint8, ints uint16 (3,h,w), floats (8,h,w))."""
+    z = np.ascontiguousarray(z, dtype=np.float32)
+    return _run(z, plan, _geometry(plan, origin, z.shape), origin, core)
 
 
 def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str, np.ndarray]:
@@ -126,9 +142,10 @@ def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str
     n_bands = min(nrows, threads * 4) if threads > 1 else 1
     edges = np.linspace(0, nrows, n_bands + 1).astype(int)
     z = np.ascontiguousarray(z, dtype=np.float32)
+    geometry = _geometry(plan, (0, 0), z.shape)  # once: the bands share it
 
     def band(b: int):
-        return run_block(z, plan, (0, 0), (int(edges[b]), int(edges[b + 1]), 0, ncols))
+        return _run(z, plan, geometry, (0, 0), (int(edges[b]), int(edges[b + 1]), 0, ncols))
 
     if n_bands == 1:
         parts = [band(0)]

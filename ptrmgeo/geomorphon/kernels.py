@@ -1,24 +1,33 @@
 """Numba kernels for r.geomorphon: arrays in, arrays out; no xarray, no I/O.
 
-The kernel walks one output row at a time: for each of the 8 directions and each
-step j it updates running zenith/nadir *slopes* for a contiguous run of columns
-(branch-free, so the loop vectorises), then classifies.  Exactness against GRASS
-(which compares ``atan2`` angles) is kept by two rules:
+GRASS compares ``atan2`` angles; the kernel compares slopes h/d wherever their order
+is certain and falls back to libm ``atan2`` (and GRASS's strict comparisons) where it
+is not.  Three paths, all exact:
 
-* a slope comparison decides only when the two slopes differ by more than a
-  relative 1e-12 — far above the rounding of ``atan2`` and of the slope itself, so
-  the order of angles is the order of slopes;
-* every other comparison is *flagged* and the ray is walked again exactly, with
-  libm ``atan2`` at every step and GRASS's strict comparisons.
+* **fast path** (forms and integer outputs, no flat distance): per output row, for
+  each direction and step, a branch-free loop over a contiguous run of columns keeps
+  the running largest / smallest float32 slope (vectorised, 8 columns per AVX2
+  vector); one more loop per direction turns them into ternary digits.  A digit is
+  taken only when every comparison it needs (|Z| vs tan(threshold), |Z| vs |A|) holds
+  with a margin far above the slopes' rounding error (float32: a few 1e-7
+  relative), since only the *values* of the zenith/nadir angles matter here;
+* **ray resolution**: a ray whose digit is not certain is walked again in float64
+  and decided from libm ``atan2`` of the samples whose slopes are within 1e-12 of
+  the extreme ones (``atan2`` results memoised per block);
+* **exact cells** (float outputs, flat distance, rays without any sample that read
+  GRASS's stale slots): the per-cell walk, where slopes decide only when they differ by
+  more than a relative 1e-12 and near ties are re-walked with ``atan2``.
 
 Distances are GRASS's own (``G_distance`` on cell-centre coordinates computed as
 GRASS computes them), looked up from small per-row tables: the easting difference
 between a centre and its j-th target takes only a few distinct values over a row, so
-each (direction, step) needs only a few distance evaluations per row.
+each (direction, step) needs only a few distance evaluations per row.  A step whose
+inverse distances agree to 1e-9 over the row uses one of them in the fast path (the
+spread widens the tolerance); otherwise each column uses its own.
 
 All geometry arrives precomputed from :mod:`ptrmgeo.geomorphon.grid` and the glue in
 :mod:`ptrmgeo.geomorphon.blocks`; a block is a pure function of its pixels and global
-constants, so chunked results equal unchunked ones bit for bit.
+constants, so chunked results equal unchunked ones bit for bit, whatever the threads.
 """
 
 from __future__ import annotations
@@ -1011,7 +1020,8 @@ def geomorphon_block(
     ``codes[sign, j, lc]``: index of the distinct easting difference between block
     column lc and its j-th target (sign 0: dc = -1, 1: dc = +1), values in
     ``de_vals[sign, j, k]`` (``de_n`` of them).  ``jlims[i]``: most steps direction i
-    can take.  Outputs are core-sized.  Returns how many cells took the exact path.
+    can take.  Outputs are core-sized.  Returns (cells with rays resolved exactly, cells
+    computed by the exact per-cell walk), for diagnostics.
     """
     hz_, wz = z.shape
     j0 = skip_cells + 1
@@ -1122,7 +1132,7 @@ def geomorphon_block(
             codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
             ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
         )
-    return n_exact + (n_res << 32)
+    return n_res, n_exact
 
 
 @_jit
