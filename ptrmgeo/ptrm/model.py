@@ -46,8 +46,7 @@ DEFAULT_GEOMORPHON: dict[str, Any] = {
     "units": "cells",
     "extended": False,
 }
-#: package data file holding the presets' frozen min-max reference
-REFERENCE_FILE = "ptrm_reference.json"
+from ptrmgeo.ptrm.reference import REFERENCE_FILE  # noqa: E402  (one source of truth)
 
 FRACTION_PREFIX = "frac_"
 FEATURE_PREFIX = "G_"

@@ -29,16 +29,19 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
-from ptrmgeo.ptrm.histogram import form_histogram
-from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON, REFERENCE_FILE
-from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+#: package data file holding the presets' frozen min-max reference (defined here, in a
+#: light module, so that ``ptrmgeo --help`` does not load pandas or xarray)
+REFERENCE_FILE = "ptrm_reference.json"
 
 log = logging.getLogger(__name__)
 
@@ -150,6 +153,8 @@ def grass_forms(oracle: str | Path) -> Callable[[xr.DataArray, dict[str, Any]], 
                            capture_output=True, text=True)
             with rasterio.open(dst) as f:
                 values = f.read(1)
+        import xarray as xr
+
         return xr.DataArray(values.astype(np.uint8), dims=("y", "x"), coords=dem.coords)
 
     return run
@@ -173,6 +178,10 @@ def build_reference(
     members = list(default_corpus() if corpus is None else corpus)
     if not members:
         raise ParameterError("reference corpus is empty")
+    from ptrmgeo.ptrm.histogram import form_histogram
+    from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON
+    from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
+
     params = {**DEFAULT_GEOMORPHON, **(geomorphon or {})}
     fn = forms_fn or _forms_ptrmgeo
     rows = []
