@@ -772,11 +772,12 @@ def _memo_index(h, d, mask):
 
 @_jit
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
-                 thr, comparison, memo_h, memo_d, memo_v):
+                 thr, comparison, memo_h, memo_d, memo_v, hb, tb, db):
     """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
     ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
     slots of :func:`_exact_cells` get ``acc = -1`` and are listed first in ``flagged``;
-    returns how many.
+    returns how many.  ``hb``/``tb``/``db``: scratch of one ray's heights, slopes and
+    distances.
 
     A ray's zenith (nadir) angle is the largest (smallest) libm ``atan2`` over the samples
     whose slopes are within the tolerance of the extreme slope, as GRASS compares them;
@@ -812,7 +813,11 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 n1 = np.inf
                 for j in range(j0, je + 1):
                     k = 0 if dc == 0 else codes[sg, j, c]
-                    t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
+                    h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+                    t = h * invs[ps, i, j, k]
+                    hb[j] = h
+                    tb[j] = t
+                    db[j] = dist[i, j, k]
                     m1 = t if t > m1 else m1
                     n1 = t if t < n1 else n1
                 if not (math.isfinite(m1) and math.isfinite(n1)):
@@ -827,13 +832,12 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 hn = 0.0
                 dn = 0.0
                 for j in range(j0, je + 1):
-                    k = 0 if dc == 0 else codes[sg, j, c]
-                    h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                    t = h * invs[ps, i, j, k]
+                    t = tb[j]
                     cz = t >= m1 - tolz
                     cn = t <= n1 + toln
                     if cz or cn:
-                        d = dist[i, j, k]
+                        h = hb[j]
+                        d = db[j]
                         slot = _memo_index(h, d, mask)
                         if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
                             aa = memo_v[slot]
@@ -1056,6 +1060,9 @@ def geomorphon_block(
     memo_h = np.zeros(MEMO_SIZE)
     memo_d = np.full(MEMO_SIZE, -1.0)
     memo_v = np.zeros(MEMO_SIZE)
+    hb = np.empty(jmax + 1)
+    tb = np.empty(jmax + 1)
+    db = np.empty(jmax + 1)
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
@@ -1115,7 +1122,8 @@ def geomorphon_block(
                         nres += 1
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
-                                 invs, dist, codes, thr, comparison, memo_h, memo_d, memo_v)
+                                 invs, dist, codes, thr, comparison, memo_h, memo_d, memo_v, hb,
+                                 tb, db)
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
         else:
