@@ -1,8 +1,12 @@
 """PTRM models: feature normalization + intercept + coefficients + scale + provenance.
 
 ``PTRM = (intercept + sum_c coef_c * G_c) / scale`` where ``G_c`` is the normalized
-coverage of class ``c`` (paper names, see :mod:`ptrmgeo.forms`).  The coefficients
-mean nothing without the normalization they were fitted with, so a model stores all
+coverage of class ``c`` (paper names, see :mod:`ptrmgeo.forms`).  A model with
+``link="logistic"`` (the project's realism models, :mod:`ptrmgeo.realism`) returns
+``sigmoid((intercept + sum_c coef_c * G_c) / scale)`` in [0, 1] instead; ``"identity"``
+(the default, and what JSON files without a ``link`` mean) is the formula above.
+
+The coefficients mean nothing without the normalization they were fitted with, so a model stores all
 four together and round-trips through JSON.
 
 Normalization kinds:
@@ -36,6 +40,9 @@ log = logging.getLogger(__name__)
 FORMAT = "ptrmgeo.PTRMModel"
 FORMAT_VERSION = 1
 KINDS = ("fraction", "identity", "minmax", "logratio")
+LINKS = ("identity", "logistic")
+#: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
+REALISM_PRESETS = ("realism-v1",)
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 DEFAULT_GEOMORPHON: dict[str, Any] = {
     "search": 3,
@@ -178,8 +185,12 @@ class PTRMModel:
     geomorphon: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_GEOMORPHON))
     resolution: float = 200.0  #: metres per cell the model is calibrated at
     provenance: dict[str, Any] = field(default_factory=dict)
+    link: str = "identity"  #: "identity" (linear score) or "logistic" (sigmoid, in [0, 1])
 
     def __post_init__(self) -> None:
+        if self.link not in LINKS:
+            raise ParameterError(f"model {self.name!r}: link must be one of {LINKS}, "
+                                 f"got {self.link!r}")
         unknown = [k for k in self.coefficients if k not in self.normalization.feature_names]
         if unknown:
             raise ParameterError(
@@ -203,6 +214,14 @@ class PTRMModel:
 
     def score_array(self, frac: np.ndarray) -> np.ndarray:
         """PTRM for fractions whose last axis holds the 10 classes in paper order."""
+        eta = self.linear_predictor(frac)
+        if self.link == "logistic":
+            with np.errstate(over="ignore"):
+                return 1.0 / (1.0 + np.exp(-eta))
+        return eta
+
+    def linear_predictor(self, frac: np.ndarray) -> np.ndarray:
+        """``(intercept + G @ coef) / scale`` (the score before the link)."""
         g = self.features_array(frac)
         return (self.intercept + g @ self._coef_vector()) / self.scale
 
@@ -245,6 +264,7 @@ class PTRMModel:
                 geomorphon={**DEFAULT_GEOMORPHON, **d.get("geomorphon", {})},
                 resolution=float(d.get("resolution", 200.0)),
                 provenance=d.get("provenance", {}),
+                link=d.get("link", "identity"),
             )
         except (KeyError, TypeError) as exc:
             raise InputError(f"{source}: incomplete PTRM model ({exc})") from exc
@@ -317,12 +337,33 @@ class PTRMModel:
             return spec
         if str(spec) in PAPER_EQUATIONS:
             return cls.preset(str(spec))
+        if str(spec) in REALISM_PRESETS:
+            return cls.packaged(str(spec))
         path = Path(spec)
         if path.suffix.lower() == ".json" or path.exists():
             return cls.from_json(path)
         raise ParameterError(
-            f"model must be one of {list(PAPER_EQUATIONS)} or a model .json file, got {spec!r}"
+            f"model must be one of {[*PAPER_EQUATIONS, *REALISM_PRESETS]} or a model .json "
+            f"file, got {spec!r}"
         )
+
+    @classmethod
+    def packaged(cls, name: str) -> PTRMModel:
+        """A model shipped as package data ``ptrmgeo/data/<name>.json`` (e.g. realism-v1)."""
+        if name not in REALISM_PRESETS:
+            raise ParameterError(f"unknown packaged model {name!r}; choose one of "
+                                 f"{list(REALISM_PRESETS)}")
+        src = f"package data {name}.json"
+        try:
+            text = resources.files("ptrmgeo").joinpath("data", f"{name}.json").read_text()
+        except (FileNotFoundError, ModuleNotFoundError) as exc:
+            raise InputError(f"{src} is missing; rebuild it with 'ptrmgeo realism train "
+                             f"--out ptrmgeo/data/{name}.json'") from exc
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{src}: cannot read model JSON ({exc})") from exc
+        return cls.from_dict(d, source=src)
 
 
 def load_reference(reference: dict[str, Any] | str | Path | None = None) -> dict[str, Any]:

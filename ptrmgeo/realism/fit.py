@@ -1,0 +1,147 @@
+"""Regularized logistic regression "real vs synthetic" on log-ratio features, grouped CV.
+
+Features: additive log-ratios ``ln((f_c + eps) / (f_ref + eps))`` of the class coverage
+fractions against a reference class (default slope, present in every DEM), which removes
+the exact sum-to-one collinearity of the fractions (docs/ptrm.md, spec section 11).  The
+estimator is scikit-learn's L2-penalized ``LogisticRegression`` on standardized features
+with balanced class weights (equal prior for real and synthetic); the standardization is
+folded back into the coefficients so the result is a plain :class:`PTRMModel` with
+``link="logistic"``.  The penalty ``C`` is chosen by an inner grouped cross-validation.
+
+Grouped cross-validation never puts windows of one group (a real source DEM, or one
+synthetic seed) in both train and test: :func:`group_folds` holds out one group per fold.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ptrmgeo.errors import ParameterError
+from ptrmgeo.ptrm.model import Normalization, PTRMModel
+
+log = logging.getLogger(__name__)
+
+#: pseudo-count added to every fraction before the log-ratio (0.2 % of the cells)
+DEFAULT_EPS = 2e-3
+DEFAULT_REFERENCE = "slope"
+C_GRID: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
+
+
+def normalization(eps: float = DEFAULT_EPS, reference_class: str = DEFAULT_REFERENCE
+                  ) -> Normalization:
+    """The log-ratio normalization of the realism models."""
+    return Normalization(kind="logratio", reference_class=reference_class, eps=eps,
+                         reference={"name": "additive log-ratio",
+                                    "description": f"ln((f + {eps:g}) / (f_{reference_class} "
+                                                   f"+ {eps:g})), pseudo-count {eps:g}"})
+
+
+def group_folds(groups: Sequence[Any]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Leave-one-group-out (train index, test index) pairs, one per distinct group."""
+    g = np.asarray(groups)
+    folds = []
+    for name in sorted(set(g.tolist()), key=str):
+        test = np.flatnonzero(g == name)
+        train = np.flatnonzero(g != name)
+        folds.append((train, test))
+    return folds
+
+
+@dataclass
+class LogitFit:
+    """Coefficients on raw features, plus what produced them."""
+
+    intercept: float
+    coef: np.ndarray
+    C: float
+    n: int
+    n_real: int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def decision(self, g: np.ndarray) -> np.ndarray:
+        """Linear predictor for raw features ``g`` (n, k)."""
+        return self.intercept + np.asarray(g, dtype=float) @ self.coef
+
+    def predict(self, g: np.ndarray) -> np.ndarray:
+        """P(real) for raw features ``g``."""
+        return 1.0 / (1.0 + np.exp(-self.decision(g)))
+
+
+def fit_logit(g: np.ndarray, y: np.ndarray, *, C: float = 1.0) -> LogitFit:
+    """L2 logistic regression of ``y`` (1 real, 0 synthetic) on standardized ``g``."""
+    from sklearn.linear_model import LogisticRegression
+
+    g = np.asarray(g, dtype=float)
+    y = np.asarray(y, dtype=int)
+    if len(set(y.tolist())) < 2:
+        raise ParameterError("logistic fit needs both real (1) and synthetic (0) samples")
+    mu = g.mean(axis=0)
+    sd = g.std(axis=0)
+    sd[sd == 0] = 1.0
+    clf = LogisticRegression(C=C, class_weight="balanced", max_iter=5000)
+    clf.fit((g - mu) / sd, y)
+    coef = clf.coef_[0] / sd
+    intercept = float(clf.intercept_[0] - np.sum(clf.coef_[0] * mu / sd))
+    return LogitFit(intercept=intercept, coef=coef, C=float(C), n=int(len(y)),
+                    n_real=int(y.sum()))
+
+
+def auc(y: np.ndarray, p: np.ndarray) -> float:
+    """Area under the ROC curve (NaN when only one class is present)."""
+    from sklearn.metrics import roc_auc_score
+
+    y = np.asarray(y)
+    if len(set(y.tolist())) < 2:
+        return float("nan")
+    return float(roc_auc_score(y, p))
+
+
+def log_loss(y: np.ndarray, p: np.ndarray) -> float:
+    """Mean negative log-likelihood, probabilities clipped to [1e-12, 1 - 1e-12]."""
+    p = np.clip(np.asarray(p, dtype=float), 1e-12, 1 - 1e-12)
+    y = np.asarray(y, dtype=float)
+    return float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
+
+
+def choose_C(g: np.ndarray, y: np.ndarray, groups: Sequence[Any],
+             grid: Sequence[float] = C_GRID) -> tuple[float, dict[float, float]]:
+    """The C of ``grid`` with the least grouped-CV log loss (ties: the smallest C)."""
+    losses = {}
+    for C in grid:
+        p = oof_predict(g, y, groups, C=C)
+        losses[float(C)] = log_loss(y, p)
+    best = min(losses, key=lambda c: (round(losses[c], 6), c))
+    return best, losses
+
+
+def oof_predict(g: np.ndarray, y: np.ndarray, groups: Sequence[Any], *, C: float | None = 1.0,
+                grid: Sequence[float] = C_GRID) -> np.ndarray:
+    """Out-of-fold P(real): each sample predicted by a model fitted without its group.
+
+    ``C=None`` chooses C inside every training fold by an inner grouped CV (nested CV).
+    Folds whose training part lacks one of the two classes are skipped (NaN).
+    """
+    g = np.asarray(g, dtype=float)
+    y = np.asarray(y, dtype=int)
+    groups = np.asarray(groups)
+    out = np.full(len(y), np.nan)
+    for train, test in group_folds(groups):
+        if len(set(y[train].tolist())) < 2:
+            continue
+        c = C if C is not None else choose_C(g[train], y[train], groups[train], grid)[0]
+        out[test] = fit_logit(g[train], y[train], C=c).predict(g[test])
+    return out
+
+
+def to_model(fit: LogitFit, norm: Normalization, *, name: str, geomorphon: dict[str, Any],
+             resolution: float, provenance: dict[str, Any]) -> PTRMModel:
+    """A logistic-link :class:`PTRMModel` from a fit on ``norm``'s features."""
+    coefs = {n: float(c) for n, c in zip(norm.feature_names, fit.coef, strict=True)}
+    return PTRMModel(name=name, normalization=norm, intercept=fit.intercept, coefficients=coefs,
+                     scale=1.0, geomorphon=geomorphon, resolution=resolution,
+                     provenance=provenance, link="logistic")
