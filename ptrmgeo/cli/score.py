@@ -29,7 +29,10 @@ def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
     """--model and --reference."""
-    p.add_argument("--model", default="paper-eq1", help="paper-eq1, paper-eq2 or a model .json")
+    p.add_argument("--model", default="paper-eq1",
+                   help="paper-eq1, paper-eq2 (the paper's coefficients, min-max over this "
+                        "package's frozen reference), realism-v1 (the project's real-vs-"
+                        "synthetic model, score in [0, 1]; docs/realism.md) or a model .json")
     p.add_argument("--reference", default=None, metavar="REF.json",
                    help="with a paper preset: use this min-max reference instead of the "
                         "packaged one (see 'ptrmgeo reference')")
@@ -46,6 +49,22 @@ def load_model(args: argparse.Namespace) -> Any:
                                  "carries its own normalization")
         return PTRMModel.preset(args.model, reference=args.reference)
     return PTRMModel.load(args.model)
+
+
+def load_realism(spec: str | None, diagnose: bool = False) -> Any:
+    """The model of the realism column, or None for 'none'."""
+    from ptrmgeo.errors import ParameterError
+    from ptrmgeo.ptrm.model import PTRMModel
+
+    if spec is None or str(spec).lower() == "none":
+        if diagnose:
+            raise ParameterError("--diagnose needs a realism model (not --realism-model none)")
+        return None
+    model = PTRMModel.load(spec)
+    if diagnose and not model.provenance.get("real_reference"):
+        raise ParameterError(f"--diagnose: realism model {model.name!r} carries no real "
+                             "reference windows (train one with 'ptrmgeo realism train')")
+    return model
 
 
 def register(subparsers: Any) -> None:
@@ -68,6 +87,12 @@ def register(subparsers: Any) -> None:
                    help="treat cells <= this height as nodata (default: no sea masking; a "
                         "catalog's sea_level column overrides it per DEM)")
     p.add_argument("--rescore", action="store_true", help="score again DEMs already ok in --out")
+    p.add_argument("--realism-model", default="realism-v1", metavar="NAME|FILE.json",
+                   help="model of the 'realism' column, at its own calibrated geomorphon "
+                        "parameters (default realism-v1; 'none' leaves the column empty)")
+    p.add_argument("--diagnose", action="store_true",
+                   help="add a 'diagnosis' column: which classes fall outside the real "
+                        "reference of the realism model, and in which direction")
     add_geomorphon_options(p)
     from ptrmgeo.parallel import add_cluster_arguments
 
@@ -82,7 +107,7 @@ def _columns() -> list[str]:
     return [
         "id", "path", "group", "category", "score",
         *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
-        "ptrm", "model", "input",
+        "ptrm", "model", "realism", "realism_model", "diagnosis", "input",
         "search", "skip", "flat", "dist", "comparison", "units", "extended",
         "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
         "status", "error", "notes", "seconds",
@@ -108,6 +133,7 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
         row = {**base, **res.to_row(), "status": "ok", "error": ""}
         row.pop("source", None)
         row.pop("prepare", None)
+        row.update(realism_columns(item.path, res, options, sea))
     except PtrmgeoError as exc:
         row = {**base, "model": model.name, "status": "error", "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
@@ -116,6 +142,36 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
         log.debug("%s: traceback", item.id, exc_info=True)
     row["seconds"] = round(time.perf_counter() - t0, 3)
     return row
+
+
+def realism_columns(path: Any, res: Any, options: dict[str, Any],
+                    sea: float | None) -> dict[str, Any]:
+    """``realism``/``realism_model``/``diagnosis`` of one DEM (empty without a realism model).
+
+    The realism model is evaluated at its own geomorphon parameters and resolution; when
+    they match the main model's run (and no override was given) its fractions are reused.
+    """
+    rmodel = options.get("realism")
+    if rmodel is None:
+        return {}
+    from ptrmgeo.ptrm.api import GEOMORPHON_KEYS, ptrm
+
+    same = (not options["geomorphon"] and res.parameters.get("input") == "dem"
+            and all(res.parameters.get(k) == rmodel.geomorphon.get(k) for k in GEOMORPHON_KEYS)
+            and (options["target_res"] or res.parameters.get("target_res"))
+            == rmodel.resolution) or res.parameters.get("input") == "forms"
+    if same:
+        fractions = res.fractions
+        realism = float(rmodel.score(fractions))
+    else:
+        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea)
+        fractions, realism = rres.fractions, rres.score
+    out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
+    if options.get("diagnose"):
+        from ptrmgeo.realism.diagnose import diagnose
+
+        out["diagnosis"] = diagnose(fractions, rmodel).attrs["text"]
+    return out
 
 
 def _cluster_requested(args: argparse.Namespace) -> bool:
@@ -160,14 +216,17 @@ def handler(args: argparse.Namespace) -> int:
     if n_skip:
         log.info("%d of %d already scored ok in %s: skipped", n_skip, n, args.out)
     options = {"resample": not args.no_resample, "target_res": args.target_res,
-               "sea_level": args.sea_level, "geomorphon": geomorphon_overrides(args)}
+               "sea_level": args.sea_level, "geomorphon": geomorphon_overrides(args),
+               "realism": load_realism(args.realism_model, args.diagnose),
+               "diagnose": bool(args.diagnose)}
     n_ok = n_err = 0
     with table:  # a Parquet table is written in full on the way out, even when interrupted
         for k, row in enumerate(_rows(pending, model, options, args), start=n_skip + 1):
             table.append(row)
             if row["status"] == "ok":
                 n_ok += 1
-                log.info("%d/%d %s ptrm=%.4f", k, n, row["id"], row["ptrm"])
+                log.info("%d/%d %s ptrm=%.4f realism=%s", k, n, row["id"], row["ptrm"],
+                         f"{row['realism']:.3f}" if "realism" in row else "-")
             else:
                 n_err += 1
                 log.warning("%d/%d %s error: %s", k, n, row["id"], row["error"])

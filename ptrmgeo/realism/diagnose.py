@@ -27,6 +27,10 @@ _PLURAL = {"depression": "depressions", "summit": "summits", "flat": "flats",
            "shoulder": "shoulders", "slope": "slope", "footslope": "footslopes"}
 
 
+#: classes named as a mass ("too much slope"), the others are counted ("too many ridges")
+_MASS = {"slope"}
+
+
 def real_reference(model: PTRMModel) -> np.ndarray:
     """(n, 10) fractions (paper order) of the model's real training windows."""
     ref = model.provenance.get("real_reference") or {}
@@ -103,8 +107,11 @@ def summary_text(df: pd.DataFrame, *, lo: float = 5.0, hi: float = 95.0) -> str:
                 "windows at this scale")
     parts = []
     if much:
-        parts.append(f"too much {_join([_PLURAL[n] for n in much])} (more than {hi:g} % of "
-                     "real terrain windows)")
+        mass = [n for n in much if n in _MASS]
+        many = [n for n in much if n not in _MASS]
+        words = ([f"too much {_join(mass)}"] if mass else []) + (
+            [f"too many {_join([_PLURAL[n] for n in many])}"] if many else [])
+        parts.append(f"{', '.join(words)} (more than {hi:g} % of real terrain windows)")
     if little:
         parts.append(f"too few {_join([_PLURAL[n] for n in little])} (fewer than "
                      f"{100 - lo:g} % of real terrain windows)")
