@@ -18,17 +18,21 @@ _LAZY: dict[str, str] = {
     "open_dem": "ptrmgeo.io.dem",
     "geomorphons": "ptrmgeo.geomorphon.api",
     "explain": "ptrmgeo.geomorphon.explain",
-    "ptrm": "ptrmgeo.ptrm.api",
     "ptrm_map": "ptrmgeo.ptrm.window",
     "form_histogram": "ptrmgeo.ptrm.histogram",
     "PTRMModel": "ptrmgeo.ptrm.model",
-    "synth": "ptrmgeo.synth.api",
 }
+#: public names that are also subpackages: the packages are callable
+#: (``ptrmgeo.ptrm(dem)``, ``ptrmgeo.synth("SF")``), so the name means one object
+_CALLABLE_PACKAGES = ("ptrm", "synth")
 
-__all__ = ["__version__", "PtrmgeoError", "InputError", "ParameterError", *_LAZY]
+__all__ = ["__version__", "PtrmgeoError", "InputError", "ParameterError", *_LAZY,
+           *_CALLABLE_PACKAGES]
 
 
 def __getattr__(name: str) -> Any:
+    if name in _CALLABLE_PACKAGES:
+        return importlib.import_module(f"ptrmgeo.{name}")
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'ptrmgeo' has no attribute {name!r}")

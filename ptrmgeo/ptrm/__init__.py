@@ -5,3 +5,22 @@ Modules: ``histogram`` (class counts/fractions), ``prepare`` (DEM to 200 m), ``m
 (``ptrm()``), ``integral`` + ``window`` (sliding-window maps), ``fit`` (OLS refits).
 See docs/ptrm.md.
 """
+
+from __future__ import annotations
+
+import sys
+import types
+from typing import Any
+
+
+class _CallableModule(types.ModuleType):
+    """``ptrmgeo.ptrm(dem_or_forms, model=...)`` calls :func:`ptrmgeo.ptrm.api.ptrm`; the
+    package stays importable without loading the heavy modules."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        from ptrmgeo.ptrm.api import ptrm
+
+        return ptrm(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
