@@ -80,6 +80,7 @@ def test_group_folds_never_leak():
 def test_corpus_groups_dems_and_seeds(tiny_corpus, tiny_spec):
     c = tiny_corpus
     assert set(c["category"]) == {"RG", "RF", *tiny_spec.kinds}
+    assert {"SP", "SR", "SM", "ST", "SF", "SC", "XN"} <= set(tiny_spec.kinds)
     real = c[c.real == 1]
     assert set(real["group"]) == {"boulder_creek", "jacksboro_fault"}
     synth = c[c.real == 0]
@@ -137,7 +138,10 @@ def test_shipped_model_loads_and_documents_itself():
     prov = m.provenance
     assert prov["cv"]["candidates"][prov["cv"]["chosen"]]["nested_auc"] > 0.8
     assert prov["windows"]["real"] >= 50 and prov["windows"]["synthetic"] >= 100
-    assert set(prov["corpus"]["kinds"]) == {"SP", "SR", "SM", "ST", "SF", "SC"}
+    assert set(prov["corpus"]["kinds"]) == {"SP", "SR", "SM", "ST", "SF", "SC", "XN"}
+    # stacked settings: features of every setting, a reference window has 10 per setting
+    assert len(m.feature_names) == 9 * (1 + len(m.stack))
+    assert len(prov["real_reference"]["fractions"][0]) == m.n_fractions
 
 
 def test_real_training_window_scores_high_plane_and_noise_low():
@@ -147,8 +151,13 @@ def test_real_training_window_scores_high_plane_and_noise_low():
     yy, xx = np.mgrid[0:128, 0:128]
     assert _score(_dem(xx * 20.0)) < 0.05  # tilted plane
     assert _score(_dem(np.full((128, 128), 300.0))) < 0.05  # level plane
-    noise = np.random.default_rng(0).normal(0.0, 50.0, (128, 128)) + 500.0
-    assert _score(_dem(noise)) < 0.5  # white noise
+    # white noise at a seed and amplitude not in the training corpus (XN: sd 5..500 m)
+    noise = np.random.default_rng(12345).normal(0.0, 80.0, (128, 128)) + 500.0
+    assert _score(_dem(noise)) < 0.5
+    # Perlin noise (SP) at an unseen seed
+    from ptrmgeo.synth.api import synth
+
+    assert _score(synth("SP", size=256, cell=200.0, seed=987)) < 0.5
 
 
 def test_model_file_round_trips_and_old_files_load(tmp_path):
@@ -156,7 +165,8 @@ def test_model_file_round_trips_and_old_files_load(tmp_path):
     path = m.to_json(tmp_path / "m.json")
     back = PTRMModel.load(path)
     assert back.to_dict() == m.to_dict()
-    f = np.random.default_rng(3).dirichlet(np.ones(10), size=20)
+    f = np.hstack([np.random.default_rng(k).dirichlet(np.ones(10), size=20)
+                   for k in range(1 + len(m.stack))])
     np.testing.assert_allclose(back.score_array(f), m.score_array(f))
     s = m.score_array(f)
     assert ((s > 0) & (s < 1)).all()
@@ -164,6 +174,8 @@ def test_model_file_round_trips_and_old_files_load(tmp_path):
     # a file written before the link field existed is an identity-link model
     d = PTRMModel.preset("paper-eq1").to_dict()
     d.pop("link")
+    d.pop("stack")
+    f = f[:, :10]
     (tmp_path / "old.json").write_text(json.dumps(d))
     old = PTRMModel.load(tmp_path / "old.json")
     assert old.link == "identity"

@@ -41,15 +41,15 @@ def handler(args: argparse.Namespace) -> int:
         raise ParameterError(f"need 0 <= --lo < --hi <= 100, got {args.lo} and {args.hi}")
     model = PTRMModel.load(args.model)
     res = ptrm(args.input, model=model, resample=not args.no_resample, sea_level=args.sea_level)
-    df = diagnose(res.fractions, model, lo=args.lo, hi=args.hi)
+    df = diagnose(res.all_fractions(), model, lo=args.lo, hi=args.hi)
     print(f"{args.input}: realism {res.score:.3f} ({model.name}, {res.parameters['n_valid']} "
           f"valid cells)")
-    print(f"{'class':<11} {'fraction':>8} {'real p05':>8} {'median':>8} {'real p95':>8} "
-          f"{'pctile':>6} {'z':>6} {'push':>6}  verdict")
-    for name, r in df.iterrows():
-        print(f"{name:<11} {r.fraction:8.4f} {r.real_p05:8.4f} {r.real_median:8.4f} "
-              f"{r.real_p95:8.4f} {r.percentile:6.1f} {r.z:6.2f} {r.logit_push:6.2f}  "
-              f"{r.verdict}")
+    print(f"{'class':<11} {'setting':<9} {'fraction':>8} {'real p05':>8} {'median':>8} "
+          f"{'real p95':>8} {'pctile':>6} {'z':>6} {'push':>6}  verdict")
+    for _, r in df.iterrows():
+        print(f"{r['class']:<11} {r.setting:<9} {r.fraction:8.4f} {r.real_p05:8.4f} "
+              f"{r.real_median:8.4f} {r.real_p95:8.4f} {r.percentile:6.1f} {r.z:6.2f} "
+              f"{r.logit_push:6.2f}  {r.verdict}")
     print(df.attrs["text"])
     for note in res.notes:
         print(f"note: {note}")

@@ -49,7 +49,11 @@ def handler(args: argparse.Namespace) -> int:
         raise ParameterError(f"{out}: output must end in .tif or .zarr")
     model = load_model(args)
     chunks = {"y": args.chunks, "x": args.chunks} if args.chunks else None
-    if is_forms_file(args.input):
+    if model.stack and is_forms_file(args.input):
+        raise ParameterError(f"{args.input}: model {model.name!r} stacks geomorphons at "
+                             "several settings; give it the DEM, not a forms raster")
+    forms = None
+    if not model.stack and is_forms_file(args.input):
         forms = open_forms(args.input, chunks=chunks)
     else:
         from ptrmgeo.io.dem import open_dem
@@ -61,11 +65,18 @@ def handler(args: argparse.Namespace) -> int:
         else:
             res = args.target_res or model.resolution
             dem = prepare_dem(dem, target_res=res, sea_level=args.sea_level)
-        if chunks:
+        if chunks and not model.stack:  # stacked models are scored in memory
             dem = dem.chunk(chunks)
-        forms = compute_forms(dem, geomorphon_params(model, geomorphon_overrides(args)))
-    result = ptrm_map(forms, window=args.window, step=args.step, model=model,
-                      min_valid=args.min_valid)
+        if not model.stack:
+            forms = compute_forms(dem, geomorphon_params(model, geomorphon_overrides(args)))
+    if forms is None:  # a model on several geomorphon settings (e.g. realism-v1)
+        from ptrmgeo.realism.maps import stacked_map
+
+        result = stacked_map(dem, model, window=args.window, step=args.step,
+                             min_valid=args.min_valid, overrides=geomorphon_overrides(args))
+    else:
+        result = ptrm_map(forms, window=args.window, step=args.step, model=model,
+                          min_valid=args.min_valid)
     result.attrs["source"] = str(args.input)
     # the map is small (one cell per step): compute it once, then write it
     result = result.compute()

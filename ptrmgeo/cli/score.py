@@ -156,16 +156,22 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
         return {}
     from ptrmgeo.ptrm.api import GEOMORPHON_KEYS, ptrm
 
-    same = (not options["geomorphon"] and res.parameters.get("input") == "dem"
-            and all(res.parameters.get(k) == rmodel.geomorphon.get(k) for k in GEOMORPHON_KEYS)
-            and (options["target_res"] or res.parameters.get("target_res"))
-            == rmodel.resolution) or res.parameters.get("input") == "forms"
+    if res.parameters.get("input") == "forms":
+        if rmodel.stack:  # needs geomorphons at several settings: a forms raster has one
+            return {"realism": float("nan"), "realism_model": rmodel.name}
+        same = True
+    else:
+        same_res = (not options["resample"]
+                    or res.parameters.get("target_res") == rmodel.resolution)
+        same = (not rmodel.stack and not options["geomorphon"] and same_res
+                and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
+                        for k in GEOMORPHON_KEYS))
     if same:
         fractions = res.fractions
         realism = float(rmodel.score(fractions))
     else:
         rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea)
-        fractions, realism = rres.fractions, rres.score
+        fractions, realism = rres.all_fractions(), rres.score
     out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
     if options.get("diagnose"):
         from ptrmgeo.realism.diagnose import diagnose

@@ -35,6 +35,14 @@ class PTRMResult:
     model: str
     parameters: dict[str, Any] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)  #: scale warnings and the like
+    #: models with stacked geomorphon settings: fractions per setting label (e.g. "search10")
+    stack_fractions: dict[str, pd.Series] = field(default_factory=dict)
+
+    def all_fractions(self) -> pd.Series:
+        """Fractions of every setting: ``<class>`` then ``<class>@<label>`` (stacked models)."""
+        parts = [self.fractions] + [f.rename(lambda n, lab=lab: f"{n}@{lab}")
+                                    for lab, f in self.stack_fractions.items()]
+        return pd.concat(parts).rename("fraction")
 
     def to_row(self) -> dict[str, Any]:
         """Flat dict for a results table (``frac_<class>``, ``G_<class>``, ``ptrm``, ...)."""
@@ -126,6 +134,10 @@ def ptrm(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScaleWarning)
         if _is_forms(arr):
+            if mdl.stack:
+                raise ParameterError(
+                    f"{source}: model {mdl.name!r} stacks geomorphons at several settings "
+                    f"({', '.join(mdl.labels[1:])}); give it the DEM, not a forms raster")
             if sea_level is not None:
                 raise ParameterError("sea_level applies to DEMs; forms rasters have no heights")
             forms = arr
@@ -144,6 +156,8 @@ def ptrm(
                 _check_forms_scale(dem, mdl, source)
             gparams = geomorphon_params(mdl, geomorphon_params_)
             forms = compute_forms(dem, gparams)
+            stacked = {lab: compute_forms(dem, {**gparams, **o})
+                       for lab, o in zip(mdl.labels[1:], mdl.stack, strict=True)}
             params.update({"input": "dem", **gparams})
             params["target_res"] = res if resample else np.nan
             params["sea_level"] = np.nan if sea_level is None else float(sea_level)
@@ -158,8 +172,19 @@ def ptrm(
     if n_valid == 0:
         raise InputError(f"{source}: no valid geomorphon cells (all NULL)")
     fractions = hist["fraction"].astype(float)
-    features = mdl.features(fractions)
-    score = float(mdl.score(fractions))
+    stack_fractions: dict[str, pd.Series] = {}
+    if mdl.stack:
+        for lab, sforms in stacked.items():
+            shist = form_histogram(sforms)
+            if int(shist.attrs["n_valid"]) == 0:
+                raise InputError(f"{source}: no valid geomorphon cells at setting {lab}")
+            stack_fractions[lab] = shist["fraction"].astype(float).rename("fraction")
+        frac_all = pd.concat([fractions] + [f.rename(lambda n, lab=lab: f"{n}@{lab}")
+                                            for lab, f in stack_fractions.items()])
+    else:
+        frac_all = fractions
+    features = mdl.features(frac_all)
+    score = float(mdl.score(frac_all))
     params.update(
         {
             "rows": int(forms.shape[0]),
@@ -176,6 +201,7 @@ def ptrm(
         model=mdl.name,
         parameters=params,
         notes=notes,
+        stack_fractions=stack_fractions,
     )
 
 

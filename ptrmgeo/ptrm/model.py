@@ -5,6 +5,10 @@ coverage of class ``c`` (paper names, see :mod:`ptrmgeo.forms`).  A model with
 ``link="logistic"`` (the project's realism models, :mod:`ptrmgeo.realism`) returns
 ``sigmoid((intercept + sum_c coef_c * G_c) / scale)`` in [0, 1] instead; ``"identity"``
 (the default, and what JSON files without a ``link`` mean) is the formula above.
+A model may also ``stack`` further geomorphon settings (e.g. ``[{"search": 10}]``): each
+adds the 10 fractions of forms computed at that setting, with features named
+``<class>@<label>`` (label e.g. ``search10``, see :func:`setting_label`); fraction
+inputs then have ``10 * (1 + len(stack))`` values (primary setting first).
 
 The coefficients mean nothing without the normalization they were fitted with, so a model stores all
 four together and round-trips through JSON.
@@ -57,6 +61,12 @@ from ptrmgeo.ptrm.reference import REFERENCE_FILE  # noqa: E402  (one source of 
 
 FRACTION_PREFIX = "frac_"
 FEATURE_PREFIX = "G_"
+
+
+def setting_label(overrides: dict[str, Any]) -> str:
+    """Suffix naming a stacked geomorphon setting: ``{"search": 10}`` -> ``"search10"``."""
+    return "".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}"
+                   for k, v in sorted(overrides.items()))
 
 
 def frac_col(name: str) -> str:
@@ -186,16 +196,25 @@ class PTRMModel:
     resolution: float = 200.0  #: metres per cell the model is calibrated at
     provenance: dict[str, Any] = field(default_factory=dict)
     link: str = "identity"  #: "identity" (linear score) or "logistic" (sigmoid, in [0, 1])
+    #: further geomorphon settings (overrides of ``geomorphon``) whose fractions are stacked
+    stack: list[dict[str, Any]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.link not in LINKS:
             raise ParameterError(f"model {self.name!r}: link must be one of {LINKS}, "
                                  f"got {self.link!r}")
-        unknown = [k for k in self.coefficients if k not in self.normalization.feature_names]
+        self.stack = [dict(o) for o in self.stack]
+        for o in self.stack:
+            bad = sorted(set(o) - set(DEFAULT_GEOMORPHON))
+            if bad or not o:
+                raise ParameterError(f"model {self.name!r}: stacked setting {o!r} must override "
+                                     f"some of {sorted(DEFAULT_GEOMORPHON)}")
+        names = self.feature_names
+        unknown = [k for k in self.coefficients if k not in names]
         if unknown:
             raise ParameterError(
                 f"model {self.name!r}: coefficients for {unknown} are not features of its "
-                f"{self.normalization.kind} normalization {self.normalization.feature_names}"
+                f"{self.normalization.kind} normalization {names}"
             )
         if not (math.isfinite(self.scale) and self.scale != 0):
             raise ParameterError(f"model {self.name!r}: scale must be finite and non-zero")
@@ -204,13 +223,43 @@ class PTRMModel:
         self.intercept = float(self.intercept)
         self.provenance.setdefault("created", datetime.now(UTC).isoformat(timespec="seconds"))
 
+    # -- settings -------------------------------------------------------------------
+    @property
+    def labels(self) -> list[str]:
+        """Suffix of each geomorphon setting: "" for the primary, then the stacked ones."""
+        return ["", *(setting_label(o) for o in self.stack)]
+
+    @property
+    def settings(self) -> list[dict[str, Any]]:
+        """Full geomorphon parameters of every setting (primary first)."""
+        return [dict(self.geomorphon), *({**self.geomorphon, **o} for o in self.stack)]
+
+    @property
+    def n_fractions(self) -> int:
+        """Length of a fraction vector: 10 per setting."""
+        return len(PAPER_ORDER) * (1 + len(self.stack))
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        """Feature names: the normalization's, then ``<name>@<label>`` per stacked setting."""
+        base = self.normalization.feature_names
+        return tuple(n + ("@" + lab if lab else "") for lab in self.labels for n in base)
+
     # -- evaluation -------------------------------------------------------------------
     def _coef_vector(self) -> np.ndarray:
-        return np.array([self.coefficients.get(n, 0.0) for n in self.normalization.feature_names])
+        return np.array([self.coefficients.get(n, 0.0) for n in self.feature_names])
 
     def features_array(self, frac: np.ndarray) -> np.ndarray:
-        """Normalized features; last axis 10 fractions (paper order) -> feature_names."""
-        return self.normalization.apply(frac)
+        """Normalized features; last axis: 10 fractions (paper order) per setting."""
+        frac = np.asarray(frac, dtype=np.float64)
+        k = len(PAPER_ORDER)
+        if frac.shape[-1] != self.n_fractions:
+            raise InputError(f"model {self.name!r} needs {self.n_fractions} fractions (10 per "
+                             f"geomorphon setting), got {frac.shape[-1]}")
+        if not self.stack:
+            return self.normalization.apply(frac)
+        return np.concatenate([self.normalization.apply(frac[..., i * k:(i + 1) * k])
+                               for i in range(1 + len(self.stack))], axis=-1)
 
     def score_array(self, frac: np.ndarray) -> np.ndarray:
         """PTRM for fractions whose last axis holds the 10 classes in paper order."""
@@ -225,18 +274,49 @@ class PTRMModel:
         g = self.features_array(frac)
         return (self.intercept + g @ self._coef_vector()) / self.scale
 
+    def fractions_matrix(self, fractions: Any) -> tuple[np.ndarray, pd.Index | None, bool]:
+        """:func:`fractions_matrix` for every setting (keys ``<class>@<label>`` when stacked)."""
+        if not self.stack:
+            return fractions_matrix(fractions)
+        if isinstance(fractions, dict):
+            fractions = pd.Series(fractions, dtype=float)
+        if isinstance(fractions, pd.Series | pd.DataFrame):
+            keys = fractions.index if isinstance(fractions, pd.Series) else fractions.columns
+            parts, index, single = [], None, True
+            for lab in self.labels:
+                if lab:
+                    sel = [k for k in keys if str(k).endswith("@" + lab)]
+                    part = (fractions[sel] if sel else fractions.iloc[:0])
+                    ren = {k: str(k)[: -len(lab) - 1] for k in sel}
+                    part = part.rename(ren) if isinstance(fractions, pd.Series) \
+                        else part.rename(columns=ren)
+                else:
+                    sel = [k for k in keys if "@" not in str(k)]
+                    part = fractions[sel]
+                try:
+                    mat, index, single = fractions_matrix(part)
+                except InputError as exc:
+                    raise InputError(f"setting {lab or 'primary'}: {exc}") from exc
+                parts.append(mat)
+            return np.concatenate(parts, axis=-1), index, single
+        arr = np.asarray(fractions, dtype=np.float64)
+        if arr.shape[-1] != self.n_fractions:
+            raise InputError(f"model {self.name!r} needs {self.n_fractions} fractions (10 per "
+                             f"geomorphon setting), got shape {arr.shape}")
+        return arr.reshape(-1, self.n_fractions), None, arr.ndim == 1
+
     def features(self, fractions: Any) -> pd.Series | pd.DataFrame:
         """Normalized G: a Series (``G_<class>``) for one DEM, a DataFrame for a table."""
-        mat, index, single = fractions_matrix(fractions)
+        mat, index, single = self.fractions_matrix(fractions)
         g = self.features_array(mat)
-        names = [feat_col(n) for n in self.normalization.feature_names]
+        names = [feat_col(n) for n in self.feature_names]
         if single:
             return pd.Series(g[0], index=names, name="feature")
         return pd.DataFrame(g, columns=names, index=index)
 
     def score(self, fractions: Any) -> float | pd.Series:
         """PTRM of one DEM's fractions (float) or of a table's rows (Series)."""
-        mat, index, single = fractions_matrix(fractions)
+        mat, index, single = self.fractions_matrix(fractions)
         s = self.score_array(mat)
         if single:
             return float(s[0])
@@ -265,6 +345,7 @@ class PTRMModel:
                 resolution=float(d.get("resolution", 200.0)),
                 provenance=d.get("provenance", {}),
                 link=d.get("link", "identity"),
+                stack=d.get("stack", []),
             )
         except (KeyError, TypeError) as exc:
             raise InputError(f"{source}: incomplete PTRM model ({exc})") from exc

@@ -53,6 +53,12 @@ REAL_DEMS: dict[str, tuple[str, str, float | None]] = {
     "hydrosheds3_dfw_texas.tif": ("dallas_fort_worth", "plain", None),
 }
 SYNTH_KINDS: tuple[str, ...] = ("SP", "SR", "SM", "ST", "SF", "SC")
+#: extra negative: i.i.d. Gaussian white noise (not a terrain generator, the simplest fake).
+#: Without it the linear model extrapolates "more valleys and ridges = more real" and
+#: scores white noise 0.6-1.0 (measured on realism-v1 trained without it).
+WHITE_NOISE = "XN"
+#: white-noise standard deviations (m), by seed (cycled): relief matters through ``flat``
+WHITE_NOISE_SD: tuple[float, ...] = (5.0, 20.0, 50.0, 200.0, 500.0)
 
 
 @dataclass
@@ -67,7 +73,7 @@ class CorpusSpec:
     min_valid: float = 0.5  #: least valid share of a window's cells
     synth_size: int = 512  #: synthetic DEM side in cells
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  #: synthetic seeds per kind
-    kinds: tuple[str, ...] = SYNTH_KINDS
+    kinds: tuple[str, ...] = (*SYNTH_KINDS, WHITE_NOISE)
     searches: tuple[int, ...] = (3, 10)  #: geomorphon search radii (cells) to compute
     real: dict[str, tuple[str, str, float | None]] = field(default_factory=lambda: dict(REAL_DEMS))
     dems: str = str(BUNDLED_DEMS)
@@ -143,8 +149,21 @@ def prepared_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
     from ptrmgeo.ptrm.prepare import mask_sea
     from ptrmgeo.synth.api import synth
 
+    if kind == WHITE_NOISE:
+        return white_noise(spec.synth_size, spec.target_res, seed)
     dem = synth(kind, size=spec.synth_size, cell=spec.target_res, seed=int(seed))
     return mask_sea(dem, _sea_level(dem))
+
+
+def white_noise(size: int, cell: float, seed: int) -> xr.DataArray:
+    """i.i.d. Gaussian heights (sd from :data:`WHITE_NOISE_SD` by seed) around 1000 m."""
+    from ptrmgeo.synth.grid import to_dataarray
+
+    sd = WHITE_NOISE_SD[int(seed) % len(WHITE_NOISE_SD)]
+    rng = np.random.default_rng([int(seed), 7919])
+    z = (1000.0 + sd * rng.standard_normal((size, size))).astype(np.float32)
+    return to_dataarray(z, float(cell), kind=WHITE_NOISE, seed=int(seed),
+                        params={"sd_m": sd}, relief=(float(z.min()), float(z.max())))
 
 
 def _rows(dem: xr.DataArray, spec: CorpusSpec, step: int, meta: dict[str, Any]) -> list[dict]:

@@ -19,7 +19,7 @@ import pandas as pd
 
 from ptrmgeo.errors import InputError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
-from ptrmgeo.ptrm.model import PTRMModel, fractions_matrix
+from ptrmgeo.ptrm.model import PTRMModel
 
 #: plural words for the diagnosis text
 _PLURAL = {"depression": "depressions", "summit": "summits", "flat": "flats",
@@ -32,7 +32,7 @@ _MASS = {"slope"}
 
 
 def real_reference(model: PTRMModel) -> np.ndarray:
-    """(n, 10) fractions (paper order) of the model's real training windows."""
+    """(n, 10 per setting) fractions (paper order) of the model's real training windows."""
     ref = model.provenance.get("real_reference") or {}
     rows = ref.get("fractions")
     if not rows:
@@ -40,22 +40,38 @@ def real_reference(model: PTRMModel) -> np.ndarray:
                          "(train one with 'ptrmgeo realism train')")
     if list(ref.get("classes", PAPER_ORDER)) != list(PAPER_ORDER):
         raise InputError(f"model {model.name!r}: real reference classes are not in paper order")
-    return np.asarray(rows, dtype=float)
+    arr = np.asarray(rows, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != model.n_fractions:
+        raise InputError(f"model {model.name!r}: real reference has {arr.shape[-1]} values per "
+                         f"window, the model needs {model.n_fractions}")
+    return arr
+
+
+def setting_names(model: PTRMModel) -> list[str]:
+    """Readable name of every geomorphon setting of a model ("search 3", "search 10")."""
+    names = []
+    for params, lab in zip(model.settings, model.labels, strict=True):
+        names.append(f"search {params['search']}" if not lab or lab.startswith("search")
+                     and lab[6:].isdigit() else lab)
+    return names
 
 
 def diagnose(fractions: Any, model: PTRMModel | str = "realism-v1", *, lo: float = 5.0,
              hi: float = 95.0) -> pd.DataFrame:
-    """Per-class table for one DEM's fractions (Series/dict/array as ``PTRMModel.score``).
+    """Per-class (and per-setting) table for one DEM's fractions.
 
-    Index: paper names.  Columns: ``fraction``, ``real_median``, ``real_p05``,
-    ``real_p95`` (the ``lo``/``hi`` percentiles), ``percentile`` (share of real windows
-    with less coverage, ties half, 0..100), ``z`` (log coverage), ``verdict``
-    (too much / too little / ok), ``logit_push`` (effect on the realism logit relative
-    to the mean real window).  ``attrs``: ``score``, ``text``, ``n_real``, ``lo``, ``hi``.
+    ``fractions``: as :meth:`PTRMModel.score` takes them (for a stacked model also the
+    ``<class>@<label>`` keys, e.g. :meth:`PTRMResult.all_fractions`).  Index: class names,
+    ``<class>@<label>`` for stacked settings.  Columns: ``class``, ``setting``,
+    ``fraction``, ``real_median``, ``real_p05``/``real_p95`` (the ``lo``/``hi``
+    percentiles), ``percentile`` (share of real windows with less coverage, ties half,
+    0..100), ``z`` (of log coverage), ``verdict`` (too much / too little / ok),
+    ``logit_push`` (effect on the realism logit relative to the mean real window).
+    ``attrs``: ``score``, ``text``, ``n_real``, ``lo``, ``hi``, ``model``.
     """
     mdl = PTRMModel.load(model)
     ref = real_reference(mdl)
-    mat, _, single = fractions_matrix(fractions)
+    mat, _, single = mdl.fractions_matrix(fractions)
     if not single:
         raise InputError("diagnose() takes the fractions of one DEM")
     f = mat[0]
@@ -68,25 +84,29 @@ def diagnose(fractions: Any, model: PTRMModel | str = "realism-v1", *, lo: float
     sd[sd == 0] = 1.0
     z = (np.log(f + eps) - logs.mean(axis=0)) / sd
     verdict = np.where(pct > hi, "too much", np.where(pct < lo, "too little", "ok"))
-    push = _logit_push(mdl, f, ref)
+    settings = setting_names(mdl)
+    index = [n + (f"@{lab}" if lab else "") for lab in mdl.labels for n in PAPER_ORDER]
     df = pd.DataFrame({
+        "class": [n for _ in mdl.labels for n in PAPER_ORDER],
+        "setting": [s for s in settings for _ in PAPER_ORDER],
         "fraction": f, "real_median": np.median(ref, axis=0),
         "real_p05": np.percentile(ref, lo, axis=0), "real_p95": np.percentile(ref, hi, axis=0),
-        "percentile": pct, "z": z, "verdict": verdict, "logit_push": push,
-    }, index=pd.Index(PAPER_ORDER, name="form"))
+        "percentile": pct, "z": z, "verdict": verdict,
+        "logit_push": _logit_push(mdl, f, ref, index),
+    }, index=pd.Index(index, name="form"))
     score = float(mdl.score_array(mat)[0])
     df.attrs.update({"score": score, "n_real": int(ref.shape[0]), "lo": lo, "hi": hi,
                      "model": mdl.name, "text": summary_text(df, lo=lo, hi=hi)})
     return df
 
 
-def _logit_push(model: PTRMModel, f: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    names = model.normalization.feature_names
+def _logit_push(model: PTRMModel, f: np.ndarray, ref: np.ndarray,
+                index: list[str]) -> np.ndarray:
     g = model.features_array(f[None, :])[0]
     gm = model.features_array(ref).mean(axis=0)
-    out = np.zeros(len(PAPER_ORDER))
-    for k, n in enumerate(names):
-        out[PAPER_ORDER.index(n)] = model.coefficients.get(n, 0.0) * (g[k] - gm[k])
+    out = np.zeros(len(index))
+    for k, n in enumerate(model.feature_names):
+        out[index.index(n)] = model.coefficients.get(n, 0.0) * (g[k] - gm[k])
     return out
 
 
@@ -94,27 +114,42 @@ def _join(words: list[str]) -> str:
     return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
 
 
+def _words(df: pd.DataFrame, which: str, n_settings: int) -> tuple[list[str], list[str]]:
+    """(mass classes, counted classes) with the given verdict, most costly first."""
+    sub = df[df["verdict"] == which].sort_values("logit_push")
+    by_class: dict[str, list[str]] = {}
+    for _, r in sub.iterrows():
+        by_class.setdefault(r["class"], []).append(r["setting"])
+    mass, many = [], []
+    for cls, sets in by_class.items():
+        word = cls if cls in _MASS else _PLURAL[cls]
+        if n_settings > 1 and len(sets) < n_settings:
+            word += " at " + _join(sets)
+        (mass if cls in _MASS else many).append(word)
+    return mass, many
+
+
 def summary_text(df: pd.DataFrame, *, lo: float = 5.0, hi: float = 95.0) -> str:
     """One sentence: which classes are outside the real range, in which direction.
 
-    Classes are listed most costly first (by their push on the realism logit).
+    Classes are listed most costly first (by their push on the realism logit); with
+    several geomorphon settings a class outside the range at only some of them says where.
     """
-    order = df.sort_values("logit_push").index
-    much = [n for n in order if df.loc[n, "verdict"] == "too much"]
-    little = [n for n in order if df.loc[n, "verdict"] == "too little"]
-    if not much and not little:
+    n_settings = df["setting"].nunique() if "setting" in df else 1
+    much_mass, much_many = _words(df, "too much", n_settings)
+    little = _words(df, "too little", n_settings)
+    little = little[0] + little[1]
+    if not (much_mass or much_many or little):
         return (f"every class within the {lo:g}-{hi:g} percentile range of real terrain "
                 "windows at this scale")
     parts = []
-    if much:
-        mass = [n for n in much if n in _MASS]
-        many = [n for n in much if n not in _MASS]
-        words = ([f"too much {_join(mass)}"] if mass else []) + (
-            [f"too many {_join([_PLURAL[n] for n in many])}"] if many else [])
+    if much_mass or much_many:
+        words = ([f"too much {_join(much_mass)}"] if much_mass else []) + (
+            [f"too many {_join(much_many)}"] if much_many else [])
         parts.append(f"{', '.join(words)} (more than {hi:g} % of real terrain windows)")
     if little:
-        parts.append(f"too few {_join([_PLURAL[n] for n in little])} (fewer than "
-                     f"{100 - lo:g} % of real terrain windows)")
+        parts.append(f"too few {_join(little)} (fewer than {100 - lo:g} % of real terrain "
+                     "windows)")
     return "; ".join(parts) + " at this scale"
 
 
@@ -128,20 +163,26 @@ def plot_diagnosis(df: pd.DataFrame, model: PTRMModel | str, path: str | Path, *
 
     mdl = PTRMModel.load(model)
     ref = real_reference(mdl)
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    settings = list(dict.fromkeys(df["setting"])) if "setting" in df else [""]
+    fig, axes = plt.subplots(len(settings), 1, figsize=(9, 3.2 * len(settings) + 1.0),
+                             squeeze=False)
     pos = np.arange(len(PAPER_ORDER))
-    ax.boxplot([ref[:, k] for k in pos], positions=pos, widths=0.6, whis=(5, 95),
-               showfliers=False)
     colours = {"too much": "tab:red", "too little": "tab:blue", "ok": "tab:green"}
-    for k, n in enumerate(PAPER_ORDER):
-        v = df.loc[n, "verdict"]
-        ax.scatter([k], [df.loc[n, "fraction"]], color=colours[v], zorder=3, s=40,
-                   label=v if v not in ax.get_legend_handles_labels()[1] else None)
-    ax.set_xticks(pos, [BY_NAME[n].paper_name for n in PAPER_ORDER], rotation=30)
-    ax.set_ylabel("coverage fraction")
-    ax.set_title(title or f"realism {df.attrs.get('score', float('nan')):.2f}: "
-                 f"{df.attrs.get('text', '')}", fontsize=9, wrap=True)
-    ax.legend(title=f"whiskers: 5-95 % of {ref.shape[0]} real windows", fontsize=8)
+    for i, (ax, setting) in enumerate(zip(axes[:, 0], settings, strict=True)):
+        cols = slice(i * len(PAPER_ORDER), (i + 1) * len(PAPER_ORDER))
+        part = df.iloc[cols]
+        ax.boxplot([ref[:, cols][:, k] for k in pos], positions=pos, widths=0.6,
+                   whis=(df.attrs.get("lo", 5.0), df.attrs.get("hi", 95.0)), showfliers=False)
+        for k, (_, r) in enumerate(part.iterrows()):
+            v = r["verdict"]
+            ax.scatter([k], [r["fraction"]], color=colours[v], zorder=3, s=40,
+                       label=v if v not in ax.get_legend_handles_labels()[1] else None)
+        ax.set_xticks(pos, [BY_NAME[n].paper_name for n in PAPER_ORDER], rotation=30)
+        ax.set_ylabel(f"coverage ({setting})" if setting else "coverage fraction")
+        ax.legend(title=f"whiskers: {df.attrs.get('lo', 5.0):g}-{df.attrs.get('hi', 95.0):g} "
+                        f"% of {ref.shape[0]} real windows", fontsize=8, title_fontsize=8)
+    axes[0, 0].set_title(title or f"realism {df.attrs.get('score', float('nan')):.2f}: "
+                         f"{df.attrs.get('text', '')}", fontsize=9, wrap=True)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -139,9 +139,18 @@ def oof_predict(g: np.ndarray, y: np.ndarray, groups: Sequence[Any], *, C: float
 
 
 def to_model(fit: LogitFit, norm: Normalization, *, name: str, geomorphon: dict[str, Any],
-             resolution: float, provenance: dict[str, Any]) -> PTRMModel:
-    """A logistic-link :class:`PTRMModel` from a fit on ``norm``'s features."""
-    coefs = {n: float(c) for n, c in zip(norm.feature_names, fit.coef, strict=True)}
-    return PTRMModel(name=name, normalization=norm, intercept=fit.intercept, coefficients=coefs,
-                     scale=1.0, geomorphon=geomorphon, resolution=resolution,
-                     provenance=provenance, link="logistic")
+             resolution: float, provenance: dict[str, Any],
+             stack: Sequence[dict[str, Any]] = ()) -> PTRMModel:
+    """A logistic-link :class:`PTRMModel` from a fit on ``norm``'s features.
+
+    With ``stack`` the fit's features are those of the primary setting followed by those
+    of each stacked setting (the model's ``feature_names`` order).
+    """
+    model = PTRMModel(name=name, normalization=norm, intercept=fit.intercept, coefficients={},
+                      scale=1.0, geomorphon=geomorphon, resolution=resolution,
+                      provenance=provenance, link="logistic", stack=list(stack))
+    names = model.feature_names
+    if len(names) != len(fit.coef):
+        raise ParameterError(f"fit has {len(fit.coef)} coefficients, model needs {len(names)}")
+    model.coefficients = {n: float(c) for n, c in zip(names, fit.coef, strict=True)}
+    return model

@@ -84,8 +84,10 @@ def write_report(res: TrainResult, path: str | Path,
              f"- Estimator: {prov['estimator']}; C = {prov['C']:g} (grouped CV log loss).",
              f"- Features: {m.normalization.reference.get('description', '')} for the nine "
              f"classes other than {m.normalization.reference_class} (sum-to-one removed).",
-             f"- Geomorphons: search {m.geomorphon['search']}, skip {m.geomorphon['skip']}, "
-             f"flat {m.geomorphon['flat']}°, at {m.resolution:g} m per cell.",
+             f"- Geomorphons: skip {m.geomorphon['skip']}, flat {m.geomorphon['flat']}°, "
+             f"at {m.resolution:g} m per cell.",
+             "- Geomorphon settings: " + ", ".join(
+                 f"search {p['search']}" for p in m.settings) + " (features of each).",
              f"- Training windows: {prov['windows']['real']} real from "
              f"{len(prov['windows']['real_groups'])} DEMs, {prov['windows']['synthetic']} "
              f"synthetic from {len(res.spec.kinds)} generators x {len(res.spec.seeds)} seeds; "
@@ -98,8 +100,19 @@ def write_report(res: TrainResult, path: str | Path,
         lines.append(f"| {k} | {v['nested_auc']:.3f} | {v['nested_log_loss']:.3f} | "
                      f"{'yes' if v['shipped'] else ''} |")
     chosen = prov["cv"]["chosen"]
-    lines += ["", "The stacked two-radius candidate is reported but not shipped: a model file "
-              "holds one geomorphon setting.", "",
+    sens = prov["cv"].get("eps_sensitivity_nested_auc", {})
+    lines += ["", f"Shipped: **{chosen}** (best nested AUC; ties would go to fewer radii). "
+              "The AUCs of the three candidates are themselves a selection on the same CV "
+              "(3 options), so the shipped AUC is slightly optimistic.", ""]
+    if sens:
+        lines += [f"Pseudo-count sensitivity (nested AUC of {chosen}; {m.normalization.eps:g} "
+                  "was fixed beforehand): "
+                  + ", ".join(f"eps {k}: {v:.3f}" for k, v in sens.items()), ""]
+    lines += ["Coefficients (raw log-ratio features, logit scale):", "",
+              "| feature | coefficient |", "|---|---|",
+              f"| intercept | {m.intercept:.3f} |"]
+    lines += [f"| {k} | {v:.3f} |" for k, v in m.coefficients.items()]
+    lines += ["",
               f"AUC of real vs each generator ({chosen}, out-of-fold):", "",
               "| generator | AUC |", "|---|---|"]
     for k, v in res.candidates[chosen]["auc_by_kind"].items():
@@ -130,7 +143,10 @@ def write_report(res: TrainResult, path: str | Path,
               "Kangchenjunga); the small DEMs give one window each. Leave-one-DEM-out is a "
               "harsh test with so few DEMs (a held-out terrain type may be unseen).",
               "- Synthetic terrain is only what ptrmgeo.synth generates with default "
-              "parameters; other generators or tuned parameters may fool it.",
+              "parameters (plus i.i.d. white noise, XN, as the simplest fake); other "
+              "generators or tuned parameters may fool it. A linear logit extrapolates: a "
+              "class distribution far outside everything seen can still score high, so "
+              "read the score together with `ptrmgeo diagnose`.",
               "- Calibrated at 200 m cells and 25.6 km windows; other scales give other "
               "geomorphon distributions. Geomorphons are local: spatial arrangement "
               "(drainage networks) is not seen.",

@@ -4,8 +4,10 @@
    every synthetic generator (seeded), geomorphons at every candidate search radius.
 2. For each candidate feature set (search 3, search 10, both stacked) the nested grouped
    cross-validation AUC (leave one real DEM / one synthetic seed out; C chosen inside).
-3. The shipped model uses the single-radius candidate with the best nested AUC (a model
-   file holds one geomorphon setting; the stacked candidate is reported for comparison).
+3. The shipped model uses the candidate with the best nested AUC (ties: fewer radii, then
+   the smaller radius); a stacked candidate becomes a model with ``stack`` settings.
+   The pseudo-count is fixed beforehand (:data:`ptrmgeo.realism.fit.DEFAULT_EPS`); the
+   nested AUC of the chosen features at other pseudo-counts is recorded as sensitivity.
 4. The final fit on all windows, with C chosen by grouped CV, saved as a logistic-link
    :class:`PTRMModel` whose provenance holds the corpus recipe, the CV results and the
    real windows' fractions (the reference :mod:`ptrmgeo.realism.diagnose` compares with).
@@ -56,7 +58,8 @@ def _features(corpus: pd.DataFrame, searches: tuple[int, ...], norm) -> tuple:
 
 def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
           reference_class: str = rfit.DEFAULT_REFERENCE, name: str = MODEL_NAME,
-          corpus: pd.DataFrame | None = None) -> TrainResult:
+          corpus: pd.DataFrame | None = None,
+          sensitivity_eps: tuple[float, ...] = (1e-3, 1e-2)) -> TrainResult:
     """Build the corpus (unless given), validate the candidates, fit and return the model."""
     spec = spec or CorpusSpec()
     corpus = build_corpus(spec) if corpus is None else corpus
@@ -79,17 +82,22 @@ def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
                             for k in spec.kinds},
         }
         log.info("%s: nested grouped-CV AUC %.3f", label, candidates[label]["nested_auc"])
-    single = [k for k in candidates if len(candidates[k]["searches"]) == 1]
-    best = max(single, key=lambda k: (round(candidates[k]["nested_auc"], 3),
-                                      -candidates[k]["searches"][0]))
+    best = max(candidates, key=lambda k: (round(candidates[k]["nested_auc"], 3),
+                                          -len(candidates[k]["searches"]),
+                                          -candidates[k]["searches"][0]))
     candidates[best]["shipped"] = True
-    search = candidates[best]["searches"][0]
-    g, sub = _features(corpus, (search,), norm)
+    searches = tuple(candidates[best]["searches"])
+    g, sub = _features(corpus, searches, norm)
     y, groups = sub["real"].to_numpy(), sub["group"].to_numpy()
+    sensitivity = {}
+    for e in sensitivity_eps:
+        ge, _ = _features(corpus, searches, rfit.normalization(e, reference_class))
+        sensitivity[f"{e:g}"] = rfit.auc(y, rfit.oof_predict(ge, y, groups, C=None))
+    sensitivity[f"{eps:g}"] = candidates[best]["nested_auc"]
     C, losses = rfit.choose_C(g, y, groups)
     final = rfit.fit_logit(g, y, C=C)
     sub = sub.assign(p_oof=oof[best], p_fit=final.predict(g))
-    frac, _ = fractions_of(corpus, search)
+    frac = np.hstack([fractions_of(corpus, s)[0] for s in searches])
     real = frac[y == 1]
     provenance = {
         "source": "ptrmgeo.realism.train (ptrmgeo realism train)",
@@ -107,15 +115,19 @@ def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
         "cv": {"scheme": "nested leave-one-group-out (group = real source DEM or synthetic "
                          "seed); C chosen inside each training fold by the same grouped CV",
                "candidates": candidates, "chosen": best,
+               "eps_sensitivity_nested_auc": dict(sorted(sensitivity.items(),
+                                                         key=lambda kv: float(kv[0]))),
                "per_category_oof": sub.groupby("category")["p_oof"].mean().round(4).to_dict()},
         "real_reference": {
-            "note": "coverage fractions of every real training window (paper order), used by "
-                    "ptrmgeo diagnose",
+            "note": "coverage fractions of every real training window (paper order, 10 per "
+                    "geomorphon setting, primary first), used by ptrmgeo diagnose",
             "classes": list(PAPER_ORDER),
+            "settings": [f"search{s}" for s in searches],
             "fractions": [[round(float(v), 6) for v in row] for row in real],
         },
     }
     model = rfit.to_model(final, norm, name=name,
-                          geomorphon={**DEFAULT_GEOMORPHON, "search": int(search)},
-                          resolution=spec.target_res, provenance=provenance)
+                          geomorphon={**DEFAULT_GEOMORPHON, "search": int(searches[0])},
+                          resolution=spec.target_res, provenance=provenance,
+                          stack=[{"search": int(s)} for s in searches[1:]])
     return TrainResult(model=model, corpus=sub, candidates=candidates, spec=spec)
