@@ -188,3 +188,43 @@ def test_numba_atan2_and_hypot_are_libm():
     ref_atan2 = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
     np.testing.assert_array_equal(got[0], ref_atan2)
     np.testing.assert_array_equal(got[1], np.hypot(y, x))  # numpy's hypot is libm's
+
+
+# --- the fast path (forms, integer outputs) and the exact per-cell path agree ---------------
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), kind=st.sampled_from(["float", "int", "steps"]),
+       latlon=st.booleans(), comparison=st.sampled_from(["anglev1", "anglev2",
+                                                          "anglev2_distance"]),
+       search=st.integers(2, 9), skip=st.integers(0, 2), extended=st.booleans(),
+       voids=st.sampled_from([0.0, 0.05, 0.3]))
+def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, skip, extended,
+                                     voids):
+    """Asking for a float output switches the kernel to its exact per-cell walk; forms and
+    the integer outputs must not change (voids, exact ties and both CRS kinds)."""
+    from ptrmgeo.geomorphon.blocks import make_plan, run_whole
+    from ptrmgeo.geomorphon.grid import derive_constants, region_from_grid
+
+    rng = np.random.default_rng(seed)
+    h, w = 40, 37
+    z = rng.normal(size=(h, w)).cumsum(0).cumsum(1)
+    if kind == "int":
+        z = np.round(z)
+    elif kind == "steps":
+        z = np.round(z / 5) * 5  # flats and exact ties
+    z[rng.random((h, w)) < voids] = np.nan
+    z = (z + 800).astype(np.float32)
+    if latlon:
+        reg = region_from_grid((7.3, 1 / 1200, 0.0, 61.5, 0.0, -1 / 1200), z.shape, latlon=True)
+    else:
+        reg = region_from_grid((500000.0, 30.0, 0.0, 4000000.0, 0.0, -20.0), z.shape,
+                               latlon=False)
+    skip = min(skip, search - 1)
+    k = derive_constants(reg, search=search, skip=skip, comparison=comparison,
+                         extended=extended)
+    ints = ("forms", "ternary", "positive", "negative")
+    fast = run_whole(z, make_plan(reg, k, ints), 1)
+    exact = run_whole(z, make_plan(reg, k, (*ints, "intensity")), 1)
+    for o in ints:
+        np.testing.assert_array_equal(fast[o], exact[o], err_msg=o)
