@@ -204,6 +204,12 @@ def test_score_cli_writes_realism_and_diagnosis_columns(dems, tmp_path):
                  "realism-v1", "--realism-model", "none"]) == 0
     d2 = pd.read_csv(out2)
     assert d2.loc[0, "ptrm"] == pytest.approx(direct, rel=1e-6) and d2["realism"].isna().all()
+    # a DEM too small for the realism model's search 10 keeps its paper score and says why
+    out3 = tmp_path / "s3.csv"
+    assert main(["-q", "score", str(dems / "aster30m_mongon_peru.tif"), "--out", str(out3)]) == 0
+    d3 = pd.read_csv(out3)
+    assert d3.loc[0, "status"] == "ok" and np.isfinite(d3.loc[0, "ptrm"])
+    assert np.isnan(d3.loc[0, "realism"]) and "realism not computed" in d3.loc[0, "notes"]
 
 
 def test_map_cli_accepts_the_realism_model(dems, tmp_path):

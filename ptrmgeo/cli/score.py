@@ -133,7 +133,12 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
         row = {**base, **res.to_row(), "status": "ok", "error": ""}
         row.pop("source", None)
         row.pop("prepare", None)
-        row.update(realism_columns(item.path, res, options, sea))
+        try:
+            row.update(realism_columns(item.path, res, options, sea))
+        except PtrmgeoError as exc:  # the main score stands; say why realism is missing
+            row.update({"realism": float("nan"), "realism_model": options["realism"].name})
+            row["notes"] = " | ".join(x for x in (row.get("notes", ""),
+                                                  f"realism not computed: {exc}") if x)
     except PtrmgeoError as exc:
         row = {**base, "model": model.name, "status": "error", "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
