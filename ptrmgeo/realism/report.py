@@ -127,7 +127,20 @@ def write_report(res: TrainResult, path: str | Path,
               "|---|---|---|---|"]
     for d, g in sub[sub.real == 1].groupby("dem", sort=False):
         lines.append(f"| {d} | {g.category.iloc[0]} | {len(g)} | {g.p_oof.mean():.3f} |")
-    lines += ["", f"![categories]({figs['categories']})", ""]
+    syn = sub[sub.real == 0]
+    piv = syn.pivot_table(index="group", columns="category", values="p_oof", aggfunc="mean")
+    piv = piv[[k for k in res.spec.kinds if k in piv.columns]]
+    lines += ["", "Synthetic, mean out-of-fold realism per held-out seed group (XN white-noise "
+              "sd by seed: 5, 20, 50, 200, 500 m):", "",
+              "| group | " + " | ".join(piv.columns) + " |",
+              "|---|" + "---|" * len(piv.columns)]
+    for grp, r in piv.iterrows():
+        lines.append(f"| {grp} | " + " | ".join(f"{v:.3f}" for v in r.to_numpy()) + " |")
+    n_real, n = int(sub.real.sum()), len(sub)
+    lines += ["", f"Calibration: with balanced class weights the probabilities assume a 50/50 "
+              f"prior, while the corpus is {n_real / n:.0%} real ({n_real} of {n} windows); "
+              "a bin's share of real windows is read against that.", "",
+              f"![categories]({figs['categories']})", ""]
     if extra is not None and len(extra):
         lines += ["## Bundled DEMs not used for training (whole DEM, final model)", "",
                   "| DEM | realism | note |", "|---|---|---|"]
