@@ -222,3 +222,34 @@ def test_map_cli_accepts_the_realism_model(dems, tmp_path):
         v = f.read(1)
     v = v[np.isfinite(v)]
     assert v.size and ((v >= 0) & (v <= 1)).all()
+
+
+def test_single_setting_realism_file_reuses_the_paper_run(tiny_corpus, tiny_spec, dems,
+                                                          tmp_path):
+    from dataclasses import replace
+
+    from ptrmgeo.realism.train import train
+
+    spec = replace(tiny_spec, searches=(3,))
+    model = train(spec, corpus=tiny_corpus, name="realism-s3", sensitivity_eps=()).model
+    assert model.stack == [] and model.geomorphon["search"] == 3
+    path = model.to_json(tmp_path / "r3.json")
+    out = tmp_path / "s.csv"
+    assert main(["-q", "score", str(dems / JACKSBORO), "--out", str(out), "--realism-model",
+                 str(path), "--diagnose"]) == 0
+    row = pd.read_csv(out).iloc[0]
+    direct = ptrm(str(dems / JACKSBORO), model=path)
+    assert row["realism"] == pytest.approx(direct.score, rel=1e-9)
+    assert row["realism_model"] == "realism-s3" and isinstance(row["diagnosis"], str)
+
+
+def test_stacked_model_needs_a_dem_not_forms(tmp_path):
+    import rioxarray  # noqa: F401
+
+    forms = (_dem(np.zeros((64, 64))).astype(np.uint8) + 6).rio.write_nodata(0)
+    forms.attrs.pop("_FillValue", None)
+    path = tmp_path / "forms.tif"
+    forms.rio.to_raster(path)
+    with pytest.raises(ParameterError, match="not a forms raster"):
+        ptrm(str(path), model="realism-v1")
+    assert main(["-q", "map", str(path), str(tmp_path / "m.tif"), "--model", "realism-v1"]) != 0
