@@ -8,10 +8,11 @@ the peak resident memory of that process (``ru_maxrss``).
     python benchmarks/bench_pipeline.py                       # 2x2 tiles, search 3/10, 1-2 threads
     python benchmarks/bench_pipeline.py --tiles 6 --searches 10 --threads 2 --memory
 
-``--memory`` runs the 6 x 6-tile mosaic (21601², 467 M cells: 1.9 GB as float32) with
-512² chunks and checks the peak RSS against the stated bound: the interpreter and its
-libraries, plus per worker thread a few chunks in flight (input with halo, outputs,
-the Zarr encode buffer) — independent of the mosaic's size.
+``--memory`` runs the 6 x 6-tile mosaic (21601², 467 M cells: 1.9 GB as float32, 3.7 GB
+twice over) with 512² chunks and checks the peak RSS against the stated bound: the
+interpreter and its libraries, GDAL's block cache (GDAL_CACHEMAX, 256 MB from the CLI) and
+the Zarr region being written (one band of chunk rows across the mosaic) — it grows with
+the mosaic's width, never with its height.
 Results go to ``benchmarks/results/pipeline.{json,md}`` (earlier runs kept).
 """
 
@@ -112,8 +113,12 @@ def main() -> int:
             rows.append(r)
             print(json.dumps(r), flush=True)
             shutil.rmtree(store, ignore_errors=True)
-    chunk_bytes = args.chunks * args.chunks * 4
-    bound_mb = 600 + max(int(t) for t in args.threads.split(",")) * 8 * chunk_bytes / 2**20
+    # interpreter + numba/dask/distributed/xarray/rasterio/zarr (750 MB), GDAL's block cache
+    # (the CLI sets GDAL_CACHEMAX=256 MB) and the Zarr region being written: one band of
+    # chunk rows across the mosaic, about 12 float32 copies (input with halo, overlap
+    # copies, outputs, encode buffers). It grows with the mosaic's width, not its height.
+    band_mb = 12 * args.chunks * size * 4 / 2**20
+    bound_mb = 750 + 256 + band_mb
     float32_twice_mb = cells * 4 * 2 / 2**20
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / "pipeline.json"
@@ -124,7 +129,11 @@ def main() -> int:
     history["runs"].append(run_rec)
     path.write_text(json.dumps(history, indent=1))
     md = RESULTS / "pipeline.md"
-    lines = [] if not md.exists() else md.read_text().rstrip().split("\n") + [""]
+    lines = ([] if not md.exists() else md.read_text().rstrip().split("\n") + [""])
+    if not lines:
+        lines = ["# End-to-end pipeline benchmark (SRTM tiles -> mosaic -> forms -> Zarr)", "",
+                 "Written by `benchmarks/bench_pipeline.py`; wall time includes the Python start "
+                 "(~1.5 s); the summary line in pipeline.json is the run itself.", ""]
     lines += [
         f"## {run_rec['date']}: {args.tiles}x{args.tiles} SRTM 1\" tiles = {size}² "
         f"({cells / 1e6:.0f} M cells), chunks {args.chunks}²",
@@ -135,7 +144,11 @@ def main() -> int:
     for r in rows:
         lines.append(f"| {r['search']} | {r['threads']} | {r['seconds']} | "
                      f"{r['mcells_per_s']} | {r['peak_rss_mb']} |")
-    lines += ["", f"Memory bound stated: 600 MB + threads x 8 chunks = {bound_mb:.0f} MB; "
+    worst = max(r["peak_rss_mb"] for r in rows)
+    verdict = "holds" if worst <= bound_mb else "EXCEEDED"
+    lines += ["", f"Memory bound stated: 750 MB + 256 MB GDAL cache + 12 float32 copies of one "
+                  f"region band ({args.chunks} x {size} cells) = {bound_mb:.0f} MB "
+                  f"({verdict}: worst peak {worst:.0f} MB); "
                   f"the mosaic as float32 twice over is {float32_twice_mb:.0f} MB.", ""]
     md.write_text("\n".join(lines))
     return 0

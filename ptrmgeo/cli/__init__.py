@@ -55,6 +55,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ptrmgeo`` console script."""
     # distributed configures its own loggers at import; keep them quiet unless -vv
     os.environ.setdefault("DASK_DISTRIBUTED__LOGGING__DISTRIBUTED", "warning")
+    # GDAL's block cache defaults to 5 % of RAM per process; chunked reads of big mosaics
+    # do not need it, and it would dominate the memory of a batch job
+    os.environ.setdefault("GDAL_CACHEMAX", "256")
     parser = build_parser()
     args = parser.parse_args(argv)
     _setup_logging(args.verbose, args.quiet)
