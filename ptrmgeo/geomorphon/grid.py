@@ -180,42 +180,17 @@ def _rad(x: float) -> float:
 
 def geodesic_distance(lon1: float, lat1: float, lon2: float, lat2: float, a: float, e2: float
                       ) -> float:
-    """G_geodesic_distance of GRASS 8.2.1 (P. D. Thomas 1970 series), metres."""
+    """G_geodesic_distance of GRASS 8.2.1 (P. D. Thomas 1970 series), metres.
+
+    The series itself is the kernel's (:func:`ptrmgeo.geomorphon.kernels.geodesic`), so the
+    search distance derived here and the ray distances in the kernel are one formula."""
+    from ptrmgeo.geomorphon.kernels import geodesic
+
     boa = math.sqrt(1.0 - e2)
     f = 1.0 - boa
-    ff64 = f * f / 64.0
-    t1r = math.atan(boa * math.tan(_rad(lat1)))
-    t2r = math.atan(boa * math.tan(_rad(lat2)))
-    tm = (t1r + t2r) / 2
-    dtm = (t2r - t1r) / 2
-    stm, ctm, sdtm, cdtm = math.sin(tm), math.cos(tm), math.sin(dtm), math.cos(dtm)
-    t1 = stm * cdtm
-    t1 = t1 * t1 * 2
-    t2 = sdtm * ctm
-    t2 = t2 * t2 * 2
-    t3 = sdtm * sdtm
-    t4 = cdtm * cdtm - stm * stm
-    sdlmr = math.sin(_rad(lon2 - lon1) / 2)
-    if sdlmr == 0.0 and t1r == t2r:
-        return 0.0
-    q = t3 + sdlmr * sdlmr * t4
-    if q == 1.0:
-        return math.pi * a
-    cd = 1 - 2 * q
-    sd = 2 * math.sqrt(q - q * q)
-    if (q != 0.0 and cd == 1.0) or sd == 0.0:
-        t = 1.0
-    else:
-        t = math.acos(cd) / sd
-    u = t1 / (1 - q)
-    v = t2 / q
-    d = 4 * t * t
-    x = u + v
-    e = -2 * cd
-    y = u - v
-    aa = -d * e
-    series = x * (aa + (t - (aa + e) / 2) * x) + y * (-2 * d + e * y) + d * x * y
-    return a * sd * (t - f / 4 * (t * x - y) + ff64 * series)
+    beta1 = math.atan(boa * math.tan(_rad(lat1)))
+    beta2 = math.atan(boa * math.tan(_rad(lat2)))
+    return float(geodesic(beta1, beta2, lon2 - lon1, a, f, f * f / 64.0))
 
 
 def distance(region: Region, e1: float, n1: float, e2: float, n2: float) -> float:
