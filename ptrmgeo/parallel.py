@@ -559,7 +559,18 @@ def warm_workers(client: Any, fn: Callable[..., Any], *args: Any,
     if client is None:
         results = {"local": call()}
     else:
-        results = client.run(call)
+        # a worker that leaves while we broadcast (a batch job ending, a worker retired)
+        # is not an error; an exception raised by ``fn`` on a live worker still is
+        from distributed.comm.core import CommClosedError
+
+        results = {}
+        for addr, res in client.run(call, on_error="return").items():
+            if isinstance(res, CommClosedError | OSError):
+                log.info("worker %s left before it could be warmed: %s", addr, res)
+                continue
+            if isinstance(res, BaseException):
+                raise res
+            results[addr] = res
         if future_workers:
             from dask.base import tokenize
 
