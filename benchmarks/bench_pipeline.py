@@ -9,7 +9,7 @@ the peak resident memory of that process (``ru_maxrss``).
     python benchmarks/bench_pipeline.py --tiles 6 --searches 10 --threads 2 --memory
 
 ``--memory`` runs the 6 x 6-tile mosaic (21601², 467 M cells: 1.9 GB as float32, 3.7 GB
-twice over) with 512² chunks and checks the peak RSS against the stated bound: the
+twice over) with 1024² chunks and checks the peak RSS against the stated bound: the
 interpreter and its libraries, GDAL's block cache (GDAL_CACHEMAX, 256 MB from the CLI) and
 the Zarr region being written (one band of chunk rows across the mosaic) — it grows with
 the mosaic's width, never with its height.
@@ -92,11 +92,11 @@ def main() -> int:
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--chunks", type=int, default=1024)
     ap.add_argument("--memory", action="store_true",
-                    help="the 6x6-tile memory run (21601², 512² chunks, 2 threads, search 10)")
+                    help="the 6x6-tile memory run (21601², 1024² chunks, 2 threads, search 10)")
     ap.add_argument("--workdir", default=None, help="where tiles and stores go (default tmp)")
     args = ap.parse_args()
     if args.memory:
-        args.tiles, args.searches, args.threads, args.chunks = 6, "10", "2", 512
+        args.tiles, args.searches, args.threads, args.chunks = 6, "10", "2", 1024
     work = Path(args.workdir or tempfile.mkdtemp(prefix="ptrmgeo-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     tiles = synth_tiles(work, args.tiles)

@@ -43,6 +43,10 @@ def geomorphon_kwargs(args: argparse.Namespace) -> dict:
     }
 
 
+#: dask chunks (rows, cols) for mosaics and Zarr output unless --chunks says otherwise
+DEFAULT_CHUNKS = (1024, 1024)
+
+
 def _parse_chunks(text: str | None):
     if text is None:
         return None
@@ -71,8 +75,12 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
         return 0
     chunks = _parse_chunks(args.chunks)
     sources = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
-    if to_zarr and chunks is None:
-        chunks = "auto"
+    one_file = (len(args.inputs) == 1 and Path(args.inputs[0]).is_file()
+                and not args.inputs[0].lower().endswith(".vrt"))
+    if chunks is None and (to_zarr or not one_file):
+        # measured on 2 cores: 1024² chunks run 2-3x faster than 512² (task overhead) and
+        # keep a Zarr region band (one chunk row) small, unlike ~4096² "auto" chunks
+        chunks = DEFAULT_CHUNKS
     t0 = time.perf_counter()
     dem = open_dem(sources, chunks=chunks)
     for skipped in dem.attrs.get("skipped_tiles", []) or []:
@@ -137,8 +145,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--outputs", default="forms",
                    help="comma-separated outputs: " + ",".join(OUTPUT_NAMES) + " (default forms)")
     p.add_argument("--chunks", default=None,
-                   help="dask chunks ROWS,COLS or 'auto' (default: in memory for one file, "
-                        "'auto' for mosaics and Zarr)")
+                   help="dask chunks ROWS,COLS or 'auto' (storage-aligned, ~16 M cells); "
+                        "default: in memory for one file written to GeoTIFF, 1024,1024 for "
+                        "mosaics and Zarr")
     p.add_argument("--cog", action="store_true", help="write Cloud-Optimized GeoTIFFs")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing output (a Zarr store made with other parameters "
