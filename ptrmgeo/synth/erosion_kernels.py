@@ -38,8 +38,14 @@ def thermal(h: np.ndarray, talus: float, cell: float, iterations: int, rate: flo
     for k in range(8):
         thr[k] = talus * cell * _DD[k]
     e = np.empty(8)
+    amt = np.zeros((ny + 2, nx + 2, 8))
+    inflow = np.zeros((ny + 2, nx + 2))
+    gap = np.full((ny + 2, nx + 2), np.inf)
     for _ in range(iterations):
         delta[:, :] = 0.0
+        amt[:, :, :] = 0.0
+        inflow[:, :] = 0.0
+        gap[:, :] = np.inf
         moved = False
         for i in range(1, ny + 1):
             for j in range(1, nx + 1):
@@ -60,11 +66,31 @@ def thermal(h: np.ndarray, talus: float, cell: float, iterations: int, rate: flo
                     move = rate * emax / esum
                     for k in range(8):
                         if e[k] > 0.0:
-                            amt = move * e[k]
-                            delta[i + _DI[k], j + _DJ[k]] += amt
-                            delta[i, j] -= amt
+                            ri = i + _DI[k]
+                            rj = j + _DJ[k]
+                            amt[i, j, k] = move * e[k]
+                            inflow[ri, rj] += move * e[k]
+                            g = zc - z[ri, rj]
+                            if g < gap[ri, rj]:
+                                gap[ri, rj] = g
         if not moved:
             break
+        # A cell fed by several neighbours at once must not end above half its smallest
+        # height gap to them (the explicit scheme would overshoot, e.g. a pit between
+        # steep walls); scaling a receiver's inflow scales its donors' outflow alike, so
+        # mass stays conserved and no cell rises above the highest one.
+        for i in range(1, ny + 1):
+            for j in range(1, nx + 1):
+                for k in range(8):
+                    a = amt[i, j, k]
+                    if a > 0.0:
+                        ri = i + _DI[k]
+                        rj = j + _DJ[k]
+                        cap = 0.5 * gap[ri, rj]
+                        if inflow[ri, rj] > cap:
+                            a *= cap / inflow[ri, rj]
+                        delta[ri, rj] += a
+                        delta[i, j] -= a
         for i in range(1, ny + 1):
             for j in range(1, nx + 1):
                 z[i, j] += delta[i, j]
