@@ -403,7 +403,10 @@ def test_warm_geomorphons_compiles_the_kernels_on_each_worker(client):
     pytest.importorskip("ptrmgeo.geomorphon.api", reason="geomorphons() not in this checkout")
     seconds = parallel.warm_workers(client, parallel.warm_geomorphons, search=5,
                                     outputs=("forms", "intensity"), future_workers=False)
-    assert set(seconds) == set(client.scheduler_info()["workers"])
+    # the live workers now (scheduler_info() is a cached identity that may lag behind a
+    # worker added or retired by an earlier test on this shared cluster)
+    live = set(client.run(lambda: None))
+    assert set(seconds) == live
     assert all(isinstance(s, float) and s > 0 for s in seconds.values())
     with pytest.raises(ParameterError):
         parallel.warm_geomorphons(comparison="no-such-mode")
