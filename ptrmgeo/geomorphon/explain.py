@@ -19,7 +19,7 @@ from ptrmgeo.forms import BY_CODE
 from ptrmgeo.geomorphon import kernels
 from ptrmgeo.geomorphon.api import _as_2d, _source, region_of
 from ptrmgeo.geomorphon.blocks import _easting_codes, make_plan, run_block
-from ptrmgeo.geomorphon.grid import COMPARISONS, derive_constants
+from ptrmgeo.geomorphon.grid import derive_constants
 
 DIRECTION_NAMES = ("NE", "N", "NW", "W", "SW", "S", "SE", "E")
 
@@ -170,19 +170,13 @@ def explain(
         fd, fh, thr = k.flat_distance, k.flat_height, k.flat_threshold
         ray.zenith_threshold = math.atan2(fh, zd) if (fd > 0 and fd < zd) else thr
         ray.nadir_threshold = math.atan2(fh, nd) if (fd > 0 and fd < nd) else thr
-        za, na = abs(ray.zenith_angle), abs(ray.nadir_angle)
-        zo, no = za > ray.zenith_threshold, na > ray.nadir_threshold
-        if COMPARISONS[k.comparison] == "anglev1":
-            ray.digit = (1 if na < za else -1 if na > za else 0) if (zo or no) else 0
-        elif zo and no:
-            if na != za:
-                ray.digit = 1 if na < za else -1
-            elif COMPARISONS[k.comparison] == "anglev2":
-                ray.digit = 1
-            else:
-                ray.digit = -1 if nd > zd else 1
-        else:
-            ray.digit = 1 if zo else -1 if no else 0
+        # the digit from the kernel's own rule (one source of truth for the comparison modes)
+        has = ray.zenith_step is not None
+        zh = ray.steps[ray.zenith_step - j0][2] if has else 0.0
+        nh = ray.steps[ray.nadir_step - j0][2] if has else 0.0
+        ray.digit = int(kernels._ternary_digit(
+            k.comparison, has, zh, zd, zh / zd if has else 0.0, nh, nd, nh / nd if has else 0.0,
+            fd, fh, thr, math.tan(thr))[0])
     return Explanation(
         source=src, row=row, col=col, elevation=zc, form=int(forms[0, 0]),
         ternary=int(ints[0, 0, 0]), search_distance=s, rays=rays,
