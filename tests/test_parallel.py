@@ -397,6 +397,11 @@ def test_warm_workers_runs_once_per_worker_now_and_for_new_workers(client, tmp_p
         assert calls() > before, "a worker that joined later was not warmed"
     finally:
         client.cluster.scale(1)
+        # retirement is asynchronous: leave the shared cluster settled for the next test
+        deadline = time.time() + 20
+        while len(client.run(lambda: None, on_error="ignore")) > 1 and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)
 
 
 def test_warm_geomorphons_compiles_the_kernels_on_each_worker(client):
