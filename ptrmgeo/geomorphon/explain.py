@@ -131,14 +131,7 @@ def explain(
     s = k.search_distance
     kernels.row_distances(lr, north, beta, de_vals, de_n, region.latlon, region.meters_per_unit,
                           region.ellipsoid_a, f, f * f / 64.0, jl, s, dist_tab)
-    R = k.row_radius
-    if row < R:
-        b = row
-    elif row >= region.rows - R - 1:
-        b = 2 * R + 1 - (region.rows - row - 1)
-    else:
-        b = R
-    win_lo, win_hi = row - b, row - b + 2 * R
+    win_lo, win_hi = (int(v) for v in kernels.row_window(row, region.rows, k.row_radius))
     j0 = k.skip_cells + 1
     zc = float(z[lr, lc])
     rays: list[Ray] = []

@@ -454,6 +454,20 @@ def _inverse_table(dist, s, invs, jany, ps):
 
 
 @_jit
+def row_window(gr, nrows, row_radius):
+    """Global rows (lo, hi) that rays of row ``gr`` may read: GRASS's row buffer (spec 4.2).
+
+    Rows 0 .. 2R from the top rows, +-R in the middle, and never the last raster row."""
+    if gr < row_radius:
+        b = gr
+    elif gr >= nrows - row_radius - 1:
+        b = 2 * row_radius + 1 - (nrows - gr - 1)
+    else:
+        b = row_radius
+    return gr - b, gr - b + 2 * row_radius
+
+
+@_jit
 def _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats):
     forms[orow, oc] = 0
     if want_ints:
@@ -1072,15 +1086,7 @@ def geomorphon_block(
     for gr in range(cr0, cr1):
         orow = gr - cr0
         lr = gr - gr0
-        # row window (spec 4.2): rows lo .. lo + 2R may be read
-        if gr < row_radius:
-            b = gr
-        elif gr >= nrows - row_radius - 1:
-            b = 2 * row_radius + 1 - (nrows - gr - 1)
-        else:
-            b = row_radius
-        win_lo = gr - b
-        win_hi = win_lo + 2 * row_radius
+        win_lo, win_hi = row_window(gr, nrows, row_radius)
         if gr < k0 or gr > nrows - k0 - 1:
             for c in range(lc_lo, lc_hi):
                 _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
