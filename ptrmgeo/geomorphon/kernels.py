@@ -454,6 +454,23 @@ def _inverse_table(dist, s, invs, jany, ps):
 
 
 @_jit
+def _same_northings(north, lr, jmax, key):
+    """Whether the northing differences between block row ``lr`` and rows lr +- 1..jmax
+    (absent rows: NaN) equal those stored in ``key`` (then the row's distances are those
+    of the previous row, bit for bit); stores them either way."""
+    same = key[key.shape[0] - 1] == 0.0
+    key[key.shape[0] - 1] = 0.0
+    for j in range(-jmax, jmax + 1):
+        tr = lr + j
+        v = north[lr] - north[tr] if 0 <= tr < north.shape[0] else np.nan
+        o = key[j + jmax]
+        if not (v == o or (v != v and o != o)):
+            same = False
+        key[j + jmax] = v
+    return same
+
+
+@_jit
 def row_window(gr, nrows, row_radius):
     """Global rows (lo, hi) that rays of row ``gr`` may read: GRASS's row buffer (spec 4.2).
 
@@ -724,56 +741,73 @@ def _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32):
 
 
 @_jit
-def _classify(zn, m1, n1, acc, acci, ca, cb, dc, tlo, thi, tt, q, comparison, pw, i, ps,
-              want_ints):
-    """Add the ternary digits of direction i for columns [ca, cb) to ``acc``/``acci``.
+def _digit(a, b, okv, tt, w, q, comparison):
+    """(+1 digit, -1 digit, undecided) of one ray from its largest / smallest float32
+    slope ``a``/``b`` (``okv``: the ray is counted).  A slope is surely on one side of
+    tan(threshold) ``tt`` when it is more than ``w`` away; two slopes surely differ when
+    one exceeds the other times ``q``; slopes beyond BIG_SLOPE (or infinite: no sample)
+    are left to the exact path."""
+    az = abs(a)
+    an = abs(b)
+    zo = az > tt
+    no = an > tt
+    gt = az > an * q
+    lt = an > az * q
+    tie = gt == lt  # (q > 1: never both)
+    unc = (abs(az - tt) <= w) | (abs(an - tt) <= w) | (max(az, an) > np.float32(BIG_SLOPE))
+    if comparison == 0:
+        act = zo | no
+        pp = act & gt
+        pm = act & lt
+        unc = unc | (act & tie)
+    else:
+        both = zo & no
+        pp = (both & gt) | (zo & (no ^ True))
+        pm = (both & lt) | (no & (zo ^ True))
+        unc = unc | (both & tie)
+    sure = okv & (unc ^ True)
+    return pp & sure, pm & sure, unc & okv
 
-    ``zn``: the row of the immediate neighbours; ``m1``/``n1``: largest/smallest slope
-    (float32, relative error below the tolerance).  A slope is surely above tan(threshold)
-    ``tt`` beyond ``thi``, surely below under ``tlo``; two slopes surely differ when one
-    exceeds the other times ``q``.  A ray where that does not settle its digit gets its
-    flag bit instead."""
-    tlo = np.float32(tlo)
-    thi = np.float32(thi)
+
+@_jit
+def _classify(zn, m1, n1, accf, ca, cb, dc, tt, w, q, comparison, i):
+    """Add the digits of direction i for columns [ca, cb) to the float32 accumulator
+    ``accf``: +1 digits count 1, -1 digits 16, an undecided ray adds 256 * 2**i (exact
+    integers in float32, so the loop runs 8 columns to a vector; numba widens integer
+    arithmetic to 64 bits).  ``zn``: the row of the immediate neighbours (NaN: the ray is
+    not counted); ``m1``/``n1``: largest / smallest slopes."""
     tt = np.float32(tt)
+    w = np.float32(w)
     q = np.float32(q)
-    big = np.float32(BIG_SLOPE)
-    fp = A_PLUS if ps == 0 else A_PLUS2
-    fm = A_MINUS if ps == 0 else A_MINUS2
-    ff = (A_FLAG if ps == 0 else A_FLAG2) + i
-    v2 = comparison != 0
-    ints = want_ints and ps == 0
+    one = np.float32(1.0)
+    sixteen = np.float32(16.0)
+    zero = np.float32(0.0)
+    fw = np.float32(256 * 2**i)
+    for c in range(ca, cb):
+        u = _U(c)
+        v = zn[_U(c + dc)]
+        pp, pm, unc = _digit(m1[u], n1[u], v == v, tt, w, q, comparison)
+        accf[u] += (one if pp else zero) + (sixteen if pm else zero) + (fw if unc else zero)
+
+
+@_jit
+def _classify_ints(zn, m1, n1, acci, ca, cb, dc, tt, w, q, comparison, pw, i):
+    """The ternary code and the direction-index sums of ``positive``/``negative`` for
+    direction i (first pass) in ``acci`` (fields A_CODE, A_POS, A_NEG), for the rays
+    :func:`_classify` decided."""
+    tt = np.float32(tt)
+    w = np.float32(w)
+    q = np.float32(q)
     for c in range(ca, cb):
         u = _U(c)
         v = zn[_U(c + dc)]
         a = m1[u]
         b = n1[u]
-        az = abs(a)
-        an = abs(b)
-        zo = az > tt
-        no = an > tt
-        unc = (az >= tlo) & (az <= thi) | (an >= tlo) & (an <= thi) | (az > big) | (an > big)
-        gt = az > an * q
-        lt = an > az * q
-        tie = not (gt | lt)
-        if v2:
-            both = zo & no
-            pp = (both & gt) | (zo & (not no))
-            pm = (both & lt) | (no & (not zo))
-            unc = unc | (both & tie)
-        else:
-            act = zo | no
-            pp = act & gt
-            pm = act & lt
-            unc = unc | (act & tie)
-        okv = v == v
-        sure = okv & (not unc)
-        ip = np.int32(pp & sure)
-        im = np.int32(pm & sure)
-        acc[u] += (ip << fp) | (im << fm) | (np.int32(unc & okv) << ff)
-        if ints:
-            acci[u] += ((ip - im) * pw + ((np.int32((a > tt) & sure) * i) << A_POS)
-                        + ((np.int32((-b > tt) & sure) * i) << A_NEG))
+        pp, pm, unc = _digit(a, b, v == v, tt, w, q, comparison)
+        if unc or v != v:
+            continue
+        acci[u] += ((np.int32(pp) - np.int32(pm)) * pw + ((np.int32(a > tt) * i) << A_POS)
+                    + ((np.int32(-b > tt) * i) << A_NEG))
 
 
 @_jit
@@ -929,18 +963,110 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
 
 
 @_jit
+def _walk1(zr, off, inv, ca, cb, zc, m1, n1):
+    """One uniform step over columns [ca, cb): running max / min of (zr[c + off] - zc) * inv."""
+    for c in range(ca, cb):
+        u = _U(c)
+        t = (zr[_U(c + off)] - zc[u]) * inv
+        m1[u] = t if t > m1[u] else m1[u]
+        n1[u] = t if t < n1[u] else n1[u]
+
+
+@_jit
+def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, m1, n1):
+    """Running largest / smallest float32 slope over the steps j0..jl of direction (dr, dc)
+    for the counted columns [oa, ob): ``m1``/``n1`` start at -inf / +inf.
+
+    Runs of four uniform steps share one pass over the columns (the running extremes stay
+    in registers); the order of the samples does not change the extremes."""
+    wz = z.shape[1]
+    j = j0
+    while j <= jl:
+        kd = kinds[j]
+        if kd == K_NONE:
+            j += 1
+            continue
+        if (kd == K_UNIFORM and j + 3 <= jl and kinds[j + 1] == K_UNIFORM
+                and kinds[j + 2] == K_UNIFORM and kinds[j + 3] == K_UNIFORM):
+            o0 = j * dc
+            o1 = o0 + dc
+            o2 = o1 + dc
+            o3 = o2 + dc
+            ca0 = max(oa, -o0, -gc0 - o0)
+            cb0 = min(ob, wz - o0, ncols - gc0 - o0)
+            ca3 = max(oa, -o3, -gc0 - o3)
+            cb3 = min(ob, wz - o3, ncols - gc0 - o3)
+            ia = max(ca0, ca3)  # the ranges shift monotonically with the step
+            ib = min(cb0, cb3)
+            z0 = z[lr + j * dr]
+            z1 = z[lr + (j + 1) * dr]
+            z2 = z[lr + (j + 2) * dr]
+            z3 = z[lr + (j + 3) * dr]
+            v0 = invu[j]
+            v1 = invu[j + 1]
+            v2 = invu[j + 2]
+            v3 = invu[j + 3]
+            if ia < ib:
+                for c in range(ia, ib):
+                    u = _U(c)
+                    zz = zc[u]
+                    a = m1[u]
+                    b = n1[u]
+                    t = (z0[_U(c + o0)] - zz) * v0
+                    a = t if t > a else a
+                    b = t if t < b else b
+                    t = (z1[_U(c + o1)] - zz) * v1
+                    a = t if t > a else a
+                    b = t if t < b else b
+                    t = (z2[_U(c + o2)] - zz) * v2
+                    a = t if t > a else a
+                    b = t if t < b else b
+                    t = (z3[_U(c + o3)] - zz) * v3
+                    a = t if t > a else a
+                    b = t if t < b else b
+                    m1[u] = a
+                    n1[u] = b
+            else:
+                ib = ia
+            # the columns of each step outside the shared range
+            for q in range(4):
+                oq = o0 + q * dc
+                caq = max(oa, -oq, -gc0 - oq)
+                cbq = min(ob, wz - oq, ncols - gc0 - oq)
+                zq = z[lr + (j + q) * dr]
+                vq = invu[j + q]
+                _walk1(zq, oq, vq, caq, min(cbq, ia), zc, m1, n1)
+                _walk1(zq, oq, vq, max(caq, ib), cbq, zc, m1, n1)
+            j += 4
+            continue
+        off = j * dc
+        ca = max(oa, -off, -gc0 - off)
+        cb = min(ob, wz - off, ncols - gc0 - off)
+        zr = z[lr + j * dr]
+        if kd == K_UNIFORM:
+            _walk1(zr, off, invu[j], ca, cb, zc, m1, n1)
+        else:
+            for c in range(ca, cb):
+                u = _U(c)
+                inv = invs32[j, _U(codes[j, u])]
+                t = (zr[_U(c + off)] - zc[u]) * inv
+                m1[u] = t if t > m1[u] else m1[u]
+                n1[u] = t if t < n1[u] else n1[u]
+        j += 1
+
+
+@_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
-              npass, tt, rt, comparison, want_ints, zc, m1, n1, acc, acci, tile):
+              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acc, acci, tile):
     """Fill ``acc``/``acci`` over [lc_lo, lc_hi) for block row ``lr`` (fields A_*), with
     relative slope tolerance ``rt``; ``zc`` gets the centres."""
-    wz = z.shape[1]
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
-        acc[_U(c)] = 0
+        accf[0, _U(c)] = 0.0
+        accf[1, _U(c)] = 0.0
         acci[_U(c)] = CODE_ZERO
-    tlo = tt * (1.0 - 2.0 * rt)
-    thi = tt * (1.0 + 2.0 * rt)
+    w = 2.5 * rt * tt
     q = 1.0 + 2.0 * rt
     pw = 1
     for i in range(8):
@@ -959,34 +1085,12 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
                         n1[_U(c)] = np.float32(np.inf)
-                    for j in range(j0, jlast[ps, i] + 1):
-                        kd = kinds[ps, i, j]
-                        if kd == K_NONE:
-                            continue
-                        off = j * dc
-                        ca = max(oa, -off, -gc0 - off)
-                        cb = min(ob, wz - off, ncols - gc0 - off)
-                        if ca >= cb:
-                            continue
-                        tr = _U(lr + j * dr)
-                        # (the two walks are written out here: a call per step costs more
-                        # than a short run of columns)
-                        if kd == K_UNIFORM:
-                            inv = invu[ps, i, j]
-                            for c in range(ca, cb):
-                                u = _U(c)
-                                t = (z[tr, _U(c + off)] - zc[u]) * inv
-                                m1[u] = t if t > m1[u] else m1[u]
-                                n1[u] = t if t < n1[u] else n1[u]
-                        else:
-                            for c in range(ca, cb):
-                                u = _U(c)
-                                inv = invs32[ps, i, j, _U(codes[sg, j, u])]
-                                t = (z[tr, _U(c + off)] - zc[u]) * inv
-                                m1[u] = t if t > m1[u] else m1[u]
-                                n1[u] = t if t < n1[u] else n1[u]
-                    _classify(z[lr + dr], m1, n1, acc, acci, oa, ob, dc, tlo, thi, tt, q,
-                              comparison, pw, i, ps, want_ints)
+                    _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[ps, i], kinds[ps, i],
+                          invu[ps, i], invs32[ps, i], codes[sg], zc, m1, n1)
+                    _classify(z[lr + dr], m1, n1, accf[ps], oa, ob, dc, tt, w, q, comparison, i)
+                    if want_ints and ps == 0:
+                        _classify_ints(z[lr + dr], m1, n1, acci, oa, ob, dc, tt, w, q,
+                                       comparison, pw, i)
         pw *= 3
 
 
@@ -995,6 +1099,21 @@ def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, 
               ternary_table, rotate_table, forms, iout, orow):
     """Forms (and integer outputs) of one row from the fast path's accumulators; cells
     marked -1 were written by :func:`_exact_cells`."""
+    if not extended and not want_ints:
+        # the common case, branch-free: the edge columns are NULL, cells marked -1 are
+        # overwritten by the exact path afterwards
+        lut16 = np.zeros((16, 16), dtype=np.uint8)  # any 4-bit counts (cells marked -1)
+        lut16[:9, :9] = form_lut
+        ia = max(lc_lo, k0 - gc0)
+        ib = min(lc_hi, ncols - k0 - gc0)
+        for c in range(lc_lo, lc_hi):
+            if c < ia or c >= ib:
+                forms[orow, c - lc_lo] = 0
+        for c in range(ia, ib):
+            u = _U(c)
+            f = lut16[(acc[u] >> A_MINUS) & 15, acc[u] & 15]
+            forms[orow, _U(c - lc_lo)] = 0 if zc[u] != zc[u] else f
+        return
     for c in range(lc_lo, lc_hi):
         oc = c - lc_lo
         gc = gc0 + c
@@ -1053,6 +1172,10 @@ def geomorphon_block(
     jany = np.zeros((2, 8), dtype=np.int64)
     jrow = np.zeros(8, dtype=np.int64)
     jlast = np.zeros((2, 8), dtype=np.int64)
+    jlast_prev = np.full((2, 8), -1, dtype=np.int64)
+    spread = 0.0
+    nkey = np.full(2 * jmax + 2, np.nan)  # nkey[-1] = 1: no row seen yet
+    nkey[-1] = 1.0
     row_ok = np.zeros(8, dtype=np.bool_)
     kinds = np.zeros((2, 8, jmax + 1), dtype=np.int8)
     invu = np.zeros((2, 8, jmax + 1), dtype=np.float32)
@@ -1065,6 +1188,7 @@ def geomorphon_block(
     m1 = np.empty(wz, dtype=np.float32)
     n1 = np.empty(wz, dtype=np.float32)
     acc = np.zeros(wz, dtype=np.int32)
+    accf = np.zeros((2, wz), dtype=np.float32)
     acci = np.zeros(wz, dtype=np.int32)
     flagged = np.empty(wz, dtype=np.int64)
     usdl, un, umap = sdl_table(de_vals, de_n)
@@ -1091,14 +1215,19 @@ def geomorphon_block(
             for c in range(lc_lo, lc_hi):
                 _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
             continue
+        same = False
         if latlon:
             row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, dist, pairs, vals,
                              done)
         else:
-            row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims, s, dist)
-        _inverse_table(dist, s, invs, jany, 0)
-        if extended:
-            _inverse_table(dist, s2, invs, jany, 1)
+            same = _same_northings(north, lr, jmax, nkey)
+            if not same:
+                row_distances(lr, north, beta, de_vals, de_n, latlon, mpu, a, f, ff64, jlims, s,
+                              dist)
+        if not same:
+            _inverse_table(dist, s, invs, jany, 0)
+            if extended:
+                _inverse_table(dist, s2, invs, jany, 1)
         for i in range(8):
             dr = DR[i]
             tr0 = gr + j0 * dr
@@ -1113,15 +1242,19 @@ def geomorphon_block(
                 jlast[ps, i] = min(jr, jany[ps, i])
         nflag = 0
         if fast:
-            spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32)
+            if not same or (jlast != jlast_prev).any():
+                spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32)
+                jlast_prev[:] = jlast
             rt = 4.0 * (TOL32 + 2.0**-24 + spread)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
-                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, acc, acci,
-                      TILE)
+                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acc,
+                      acci, TILE)
             fmask = (0xFF << A_FLAG) | (0xFF << A_FLAG2)
             nres = 0
             for c in range(lc_lo, lc_hi):
-                if acc[c] & fmask:
+                x = np.int32(accf[0, c]) | (np.int32(accf[1, c]) << A_PLUS2)
+                acc[c] = x
+                if x & fmask:
                     gc = gc0 + c
                     if not (math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1):
                         flagged[nres] = c
