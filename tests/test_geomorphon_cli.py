@@ -48,6 +48,13 @@ def test_several_outputs_and_zarr(dems, tmp_path):
     ds = open_result(store)
     with rasterio.open(tmp_path / "o.forms.tif") as f:
         np.testing.assert_array_equal(ds["forms"].values, f.read(1))
+    # default chunks: wide dask blocks, Zarr chunks of at most 1024 x 1024 (one, here)
+    default = tmp_path / "d.zarr"
+    assert main(["geomorphons", str(dems / DEM), str(default), "--search", "4",
+                 "--cluster", "none", "--no-progress"]) == 0
+    got = open_result(default)["forms"]
+    assert got.encoding["chunks"] == tuple(min(1024, n) for n in got.shape)
+    np.testing.assert_array_equal(got.values, ds["forms"].values)
     # a rerun with other parameters is refused without --overwrite
     assert main(["geomorphons", str(dems / DEM), str(store), "--outputs", "forms,ternary",
                  "--search", "6", "--cluster", "none", "--no-progress"]) == 2

@@ -123,6 +123,24 @@ def test_empty_chunks_not_written(tmp_path):
     assert int((back["forms"] == 0).sum()) == 1500 and int(back["intensity"].isnull().sum()) == 1500
 
 
+def test_store_chunks_narrower_than_dask_chunks(tmp_path):
+    """Wide dask chunks (cheap per cell) can write square Zarr chunks; a rerun resumes."""
+    vals = np.random.default_rng(5).normal(500, 50, size=(40, 70)).astype(np.float32)
+    dem = dem_from_array(vals, crs="EPSG:32633").chunk({"y": 10, "x": 40})
+    store = tmp_path / "s.zarr"
+    write_zarr(_outputs(dem), store, params={}, progress=False, store_chunks=(10, 10))
+    assert _chunk_shape(store, "forms") == [10, 10]
+    assert len([k for k in _files(store) if k.startswith("forms/")]) == 4 * 7
+    back = open_result(store)
+    np.testing.assert_array_equal(back["forms"].values, _outputs(dem)["forms"].values)
+    again = write_zarr(_outputs(dem), store, params={}, progress=False, store_chunks=(10, 10))
+    assert again["written"] == 0 and again["skipped"] == 4
+    with pytest.raises(ParameterError, match=r"store chunks 10x15 .* divide their widths"):
+        write_zarr(_outputs(dem), tmp_path / "t.zarr", params={}, store_chunks=(10, 15))
+    with pytest.raises(ParameterError, match="must have the dask chunks' 10 rows"):
+        write_zarr(_outputs(dem), tmp_path / "u.zarr", params={}, store_chunks=(5, 10))
+
+
 def test_params_guard_and_overwrite(tmp_path):
     dem = dem_from_array(np.ones((20, 20), np.float32), crs="EPSG:32633").chunk(10)
     store = tmp_path / "p.zarr"

@@ -43,8 +43,14 @@ def geomorphon_kwargs(args: argparse.Namespace) -> dict:
     }
 
 
-#: dask chunks (rows, cols) for mosaics and Zarr output unless --chunks says otherwise
-DEFAULT_CHUNKS = (1024, 1024)
+#: dask chunks (rows, cols) for mosaics and Zarr output unless --chunks says otherwise:
+#: wide blocks share the per-row set-up of the kernel (lat-lon distances) over more cells
+#: and borrow fewer halo columns (measured on 2 cores, SRTM 1" lat-lon mosaic, search 10:
+#: 1024 x 8192 ran ~1.5x faster than 1024 x 1024); memory grows with the chunk *rows*
+#: (a Zarr region is one chunk row across the mosaic), not with their width
+DEFAULT_CHUNKS = (1024, 8192)
+#: Zarr chunks written with the default dask chunks: square, for windowed reads
+DEFAULT_STORE_CHUNKS = (1024, 1024)
 
 
 def _parse_chunks(text: str | None):
@@ -77,10 +83,12 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     sources = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
     one_file = (len(args.inputs) == 1 and Path(args.inputs[0]).is_file()
                 and not args.inputs[0].lower().endswith(".vrt"))
+    store_chunks = None
     if chunks is None and (to_zarr or not one_file):
-        # measured on 2 cores: 1024² chunks run 2-3x faster than 512² (task overhead) and
-        # keep a Zarr region band (one chunk row) small, unlike ~4096² "auto" chunks
+        # measured on 2 cores: 512² chunks run 2-3x slower than 1024² (task overhead);
+        # ~4096² "auto" chunks make a Zarr region band (one chunk row) large
         chunks = DEFAULT_CHUNKS
+        store_chunks = DEFAULT_STORE_CHUNKS
     t0 = time.perf_counter()
     dem = open_dem(sources, chunks=chunks)
     for skipped in dem.attrs.get("skipped_tiles", []) or []:
@@ -97,7 +105,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
 
             params = dict(kwargs, outputs=list(outputs), source=str(dem.attrs.get("source")))
             info = write_zarr(result, out, params=params, overwrite=args.overwrite,
-                              progress=not args.no_progress)
+                              progress=not args.no_progress, store_chunks=store_chunks)
             log.info("%s: %s regions written, %s already done", out, info.get("written"),
                      info.get("skipped"))
         else:
@@ -146,8 +154,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated outputs: " + ",".join(OUTPUT_NAMES) + " (default forms)")
     p.add_argument("--chunks", default=None,
                    help="dask chunks ROWS,COLS or 'auto' (storage-aligned, ~16 M cells); "
-                        "default: in memory for one file written to GeoTIFF, 1024,1024 for "
-                        "mosaics and Zarr")
+                        "default: in memory for one file written to GeoTIFF; 1024,8192 for "
+                        "mosaics and Zarr, whose chunks are then 1024,1024")
     p.add_argument("--cog", action="store_true", help="write Cloud-Optimized GeoTIFFs")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing output (a Zarr store made with other parameters "

@@ -237,11 +237,22 @@ def sdl_table(de_vals, de_n):
 
 
 @_jit
-def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pairs, vals, done):
+def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pairs, vals, done,
+                     ring_row, ring_vals, ring_done):
     """:func:`row_distances` for lat-lon grids, bit for bit, evaluating the latitude terms
-    once per target row and the rest once per distinct longitude term."""
+    once per target row and the rest once per distinct longitude term.
+
+    The distance of a row pair is symmetric bit for bit (GRASS's formula sees the
+    latitudes through their sum and the square of their half difference, and libm's sin
+    is odd, cos even), so the northward distances of row ``lr`` are the southward ones of
+    the rows above it, kept in a ring of the last rows (``ring_*``, at least jmax + 1 rows;
+    ``ring_row[slot]``: the row a slot holds, -1 when none)."""
     out[:] = np.inf
     done[:] = False
+    nring = ring_row.shape[0]
+    me = lr % nring
+    ring_row[me] = lr
+    ring_done[me] = False
     for i in range(8):
         dr = DR[i]
         dc = DC[i]
@@ -250,21 +261,28 @@ def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pair
             tr = lr + j * dr
             if tr < 0 or tr >= beta.shape[0]:
                 break
-            if not done[g, j, 0]:
-                t1, t2, t3, t4 = geo_pair(beta[lr], beta[tr])
-                pairs[g, j, 0] = t1
-                pairs[g, j, 1] = t2
-                pairs[g, j, 2] = t3
-                pairs[g, j, 3] = t4
-                done[g, j, 0] = True
             nk = 1 if dc == 0 else de_n[(dc + 1) // 2, j]
             reached = True
             for k in range(nk):
                 u = 0 if dc == 0 else umap[(dc + 1) // 2, j, k]
                 if not done[g, j, u + 1]:
-                    vals[g, j, u] = geo_finish(pairs[g, j, 0], pairs[g, j, 1], pairs[g, j, 2],
-                                               pairs[g, j, 3], beta[lr] == beta[tr], usdl[j, u],
-                                               a, f, ff64)
+                    slot = tr % nring
+                    if g == 0 and ring_row[slot] == tr and ring_done[slot, j, u]:
+                        vals[g, j, u] = ring_vals[slot, j, u]
+                    else:
+                        if not done[g, j, 0]:
+                            t1, t2, t3, t4 = geo_pair(beta[lr], beta[tr])
+                            pairs[g, j, 0] = t1
+                            pairs[g, j, 1] = t2
+                            pairs[g, j, 2] = t3
+                            pairs[g, j, 3] = t4
+                            done[g, j, 0] = True
+                        vals[g, j, u] = geo_finish(pairs[g, j, 0], pairs[g, j, 1],
+                                                   pairs[g, j, 2], pairs[g, j, 3],
+                                                   beta[lr] == beta[tr], usdl[j, u], a, f, ff64)
+                    if g == 2:
+                        ring_vals[me, j, u] = vals[g, j, u]
+                        ring_done[me, j, u] = True
                     done[g, j, u + 1] = True
                 d = vals[g, j, u]
                 out[i, j, k] = d
@@ -1195,6 +1213,9 @@ def geomorphon_block(
     pairs = np.empty((3, jmax + 1, 4))
     vals = np.empty((3, jmax + 1, usdl.shape[1]))
     done = np.zeros((3, jmax + 1, usdl.shape[1] + 1), dtype=np.bool_)
+    ring_row = np.full(jmax + 1, -1, dtype=np.int64)
+    ring_vals = np.empty((jmax + 1, jmax + 1, usdl.shape[1]))
+    ring_done = np.zeros((jmax + 1, jmax + 1, usdl.shape[1]), dtype=np.bool_)
     memo_h = np.zeros(MEMO_SIZE)
     memo_d = np.full(MEMO_SIZE, -1.0)
     memo_v = np.zeros(MEMO_SIZE)
@@ -1218,7 +1239,7 @@ def geomorphon_block(
         same = False
         if latlon:
             row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, dist, pairs, vals,
-                             done)
+                             done, ring_row, ring_vals, ring_done)
         else:
             same = _same_northings(north, lr, jmax, nkey)
             if not same:

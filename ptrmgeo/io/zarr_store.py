@@ -86,8 +86,26 @@ def _regular(sizes: tuple[int, ...]) -> bool:
     return all(s == sizes[0] for s in sizes[:-1]) and sizes[-1] <= sizes[0]
 
 
-def _prepare(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]], tuple[int, int]]:
-    """Encoded, dask-backed, regularly chunked dataset; Zarr encodings; (chunk_y, chunk_x)."""
+def _store_chunks(dask_chunks: dict[str, tuple[int, ...]],
+                  store_chunks: tuple[int, int] | None) -> tuple[int, int]:
+    """The Zarr chunk shape: the dask chunks, or ``store_chunks`` where every dask chunk is
+    whole store chunks (so no two tasks write one chunk file)."""
+    cy, cx = dask_chunks["y"][0], dask_chunks["x"][0]
+    if store_chunks is None:
+        return cy, cx
+    sy, sx = (int(v) for v in store_chunks)
+    sy, sx = min(sy, cy), min(sx, cx)  # a small raster: its one chunk
+    if sy != cy or any(c % sx for c in dask_chunks["x"][:-1]):
+        raise ParameterError(
+            f"write_zarr: store chunks {sy}x{sx} must have the dask chunks' {cy} rows and "
+            f"divide their widths {sorted(set(dask_chunks['x']))}")
+    return sy, sx
+
+
+def _prepare(ds: xr.Dataset, store_chunks: tuple[int, int] | None = None
+             ) -> tuple[xr.Dataset, dict[str, dict[str, Any]], tuple[int, int]]:
+    """Encoded, dask-backed, regularly chunked dataset; Zarr encodings; the Zarr chunk shape
+    (chunk_y, chunk_x), whose rows are the dask chunks' rows."""
     import rioxarray  # noqa: F401  (registers .rio)
 
     for name, var in ds.data_vars.items():
@@ -122,7 +140,7 @@ def _prepare(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]], tup
         if want:
             log.info("rechunking %s to regular chunks (whole Zarr chunks)", want)
             new = new.chunk(want)
-    cy, cx = new.chunks["y"][0], new.chunks["x"][0]
+    cy, cx = _store_chunks(new.chunks, store_chunks)
     if "spatial_ref" in new.coords:  # CF: each output names its grid mapping
         for v in new.data_vars.values():
             v.attrs["grid_mapping"] = "spatial_ref"
@@ -248,7 +266,8 @@ def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Path, n_regions
 
 def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
                params: dict[str, Any], overwrite: bool = False, progress: bool = True,
-               consolidated: bool = False, region_rows: int | None = None) -> dict[str, Any]:
+               consolidated: bool = False, region_rows: int | None = None,
+               store_chunks: tuple[int, int] | None = None) -> dict[str, Any]:
     """Write ``ds`` (outputs on one y/x grid) to a resumable Zarr v3 store (a local folder).
 
     ``params``: what produced ``ds`` (JSON-able); kept in the store attrs. A rerun with the
@@ -258,6 +277,9 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     ``region_rows``: rows per region (rounded to whole chunk rows; default one chunk row).
     ``progress``: a progress bar on stderr (``distributed.progress`` under a Client).
     ``consolidated``: also write consolidated metadata (not part of the Zarr v3 spec).
+    ``store_chunks``: (rows, cols) of the Zarr chunks when they should be narrower than
+    the dask chunks (same rows; the width must divide every dask chunk's width): wide
+    dask chunks cost less per cell, square store chunks serve windowed reads.
 
     Returns ``{"store", "regions", "written", "skipped", "seconds"}``.
     """
@@ -265,7 +287,7 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     if store.exists() and not store.is_dir():
         raise in_file(store, "exists and is a regular file, not a Zarr store (a folder)")
     wanted = _normalize(params)
-    dsx, enc, (cy, cx) = _prepare(_as_dataset(ds))
+    dsx, enc, (cy, cx) = _prepare(_as_dataset(ds), store_chunks)
     rows = cy if region_rows is None else max(cy, -(-int(region_rows) // cy) * cy)
     height = dsx.sizes["y"]
     n_regions = math.ceil(height / rows)
