@@ -9,7 +9,8 @@ the peak resident memory of that process (``ru_maxrss``).
     python benchmarks/bench_pipeline.py --tiles 6 --searches 10 --threads 2 --memory
 
 ``--memory`` runs the 6 x 6-tile mosaic (21601², 467 M cells: 1.9 GB as float32, 3.7 GB
-twice over) with 1024² chunks and checks the peak RSS against the stated bound: the
+twice over) with the CLI's default chunks (1024 x 8192, Zarr chunks 1024²) and checks the
+peak RSS against the stated bound: the
 interpreter and its libraries, GDAL's block cache (GDAL_CACHEMAX, 256 MB from the CLI) and
 the Zarr region being written (one band of chunk rows across the mosaic) — it grows with
 the mosaic's width, never with its height.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -66,13 +68,16 @@ def synth_tiles(out: Path, n: int, lat0: int = 45, lon0: int = 7) -> list[Path]:
     return paths
 
 
-def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: int) -> dict:
+def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: str | None,
+        cluster: str) -> dict:
     wrapper = ("import resource, sys; from ptrmgeo.cli import main; rc = main(sys.argv[1:]); "
                "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); "
                "sys.exit(rc)")
     cmd = [sys.executable, "-c", wrapper, "-q", "geomorphons", *map(str, tiles), str(store),
-           "--search", str(search), "--chunks", f"{chunks},{chunks}", "--overwrite",
-           "--threads-per-worker", str(threads), "--no-progress"]
+           "--search", str(search), "--overwrite", "--threads-per-worker", str(threads),
+           "--no-progress", "--cluster", cluster]
+    if chunks:
+        cmd += ["--chunks", chunks]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     dt = time.perf_counter() - t0
@@ -80,9 +85,11 @@ def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: int) 
         raise RuntimeError(proc.stderr)
     lines = proc.stdout.strip().splitlines()
     peak_kib = int(next(line.split()[1] for line in lines if line.startswith("MAXRSS")))
-    summary = [line for line in lines if not line.startswith("MAXRSS")]
-    return {"seconds": round(dt, 2), "peak_rss_mb": round(peak_kib / 1024, 1),
-            "summary": " ".join(summary)}
+    summary = " ".join(line for line in lines if not line.startswith("MAXRSS"))
+    # "ptrmgeo geomorphons: N cells in S s (...)": the run itself, without the Python start
+    run_s = float(re.search(r"cells in ([0-9.]+) s", summary).group(1))
+    return {"seconds": round(dt, 2), "run_seconds": run_s,
+            "peak_rss_mb": round(peak_kib / 1024, 1), "summary": summary}
 
 
 def main() -> int:
@@ -90,34 +97,41 @@ def main() -> int:
     ap.add_argument("--tiles", type=int, default=2, help="tiles per side (default 2)")
     ap.add_argument("--searches", default="3,10")
     ap.add_argument("--threads", default="1,2")
-    ap.add_argument("--chunks", type=int, default=1024)
+    ap.add_argument("--chunks", default=None,
+                    help="dask chunks ROWS,COLS (default: the CLI's, 1024 x 8192)")
+    ap.add_argument("--clusters", default="local",
+                    help="comma-separated --cluster values to run (default local)")
     ap.add_argument("--memory", action="store_true",
-                    help="the 6x6-tile memory run (21601², 1024² chunks, 2 threads, search 10)")
+                    help="the 6x6-tile memory run (21601², default chunks, 2 threads, search 10)")
     ap.add_argument("--workdir", default=None, help="where tiles and stores go (default tmp)")
     args = ap.parse_args()
     if args.memory:
-        args.tiles, args.searches, args.threads, args.chunks = 6, "10", "2", 1024
+        args.tiles, args.searches, args.threads = 6, "10", "2"
     work = Path(args.workdir or tempfile.mkdtemp(prefix="ptrmgeo-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     tiles = synth_tiles(work, args.tiles)
     size = (N1 - 1) * args.tiles + 1
     cells = size * size
     rows = []
-    for search in (int(s) for s in args.searches.split(",")):
-        for threads in (int(t) for t in args.threads.split(",")):
-            store = work / f"forms_s{search}_t{threads}.zarr"
-            r = run(tiles, store, search, threads, args.chunks)
-            r.update(search=search, threads=threads, tiles=f"{args.tiles}x{args.tiles}",
-                     cells=cells, chunks=args.chunks,
-                     mcells_per_s=round(cells / r["seconds"] / 1e6, 2))
-            rows.append(r)
-            print(json.dumps(r), flush=True)
-            shutil.rmtree(store, ignore_errors=True)
+    chunk_rows = int(args.chunks.replace("x", ",").split(",")[0]) if args.chunks else 1024
+    chunk_text = args.chunks or "1024,8192 (CLI default; Zarr chunks 1024,1024)"
+    for cluster in args.clusters.split(","):
+        for search in (int(s) for s in args.searches.split(",")):
+            for threads in (int(t) for t in args.threads.split(",")):
+                store = work / f"forms_s{search}_t{threads}.zarr"
+                r = run(tiles, store, search, threads, args.chunks, cluster)
+                r.update(search=search, threads=threads, cluster=cluster,
+                         tiles=f"{args.tiles}x{args.tiles}", cells=cells, chunks=chunk_text,
+                         mcells_per_s=round(cells / r["seconds"] / 1e6, 2),
+                         mcells_per_s_run=round(cells / r["run_seconds"] / 1e6, 2))
+                rows.append(r)
+                print(json.dumps(r), flush=True)
+                shutil.rmtree(store, ignore_errors=True)
     # interpreter + numba/dask/distributed/xarray/rasterio/zarr (750 MB), GDAL's block cache
     # (the CLI sets GDAL_CACHEMAX=256 MB) and the Zarr region being written: one band of
     # chunk rows across the mosaic, about 12 float32 copies (input with halo, overlap
     # copies, outputs, encode buffers). It grows with the mosaic's width, not its height.
-    band_mb = 12 * args.chunks * size * 4 / 2**20
+    band_mb = 12 * chunk_rows * size * 4 / 2**20
     bound_mb = 750 + 256 + band_mb
     float32_twice_mb = cells * 4 * 2 / 2**20
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -136,18 +150,20 @@ def main() -> int:
                  "(~1.5 s); the summary line in pipeline.json is the run itself.", ""]
     lines += [
         f"## {run_rec['date']}: {args.tiles}x{args.tiles} SRTM 1\" tiles = {size}² "
-        f"({cells / 1e6:.0f} M cells), chunks {args.chunks}²",
+        f"({cells / 1e6:.0f} M cells), chunks {chunk_text}",
         "",
-        "| search | threads | wall s | Mcells/s (read → forms → Zarr) | peak RSS MB |",
-        "|---|---|---|---|---|",
+        "| cluster | search | threads | wall s (with Python start) | run s (summary line) | "
+        "Mcells/s wall | Mcells/s run (read → forms → Zarr) | peak RSS MB |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['search']} | {r['threads']} | {r['seconds']} | "
-                     f"{r['mcells_per_s']} | {r['peak_rss_mb']} |")
+        lines.append(f"| {r['cluster']} | {r['search']} | {r['threads']} | {r['seconds']} | "
+                     f"{r['run_seconds']} | {r['mcells_per_s']} | {r['mcells_per_s_run']} | "
+                     f"{r['peak_rss_mb']} |")
     worst = max(r["peak_rss_mb"] for r in rows)
     verdict = "holds" if worst <= bound_mb else "EXCEEDED"
     lines += ["", f"Memory bound stated: 750 MB + 256 MB GDAL cache + 12 float32 copies of one "
-                  f"region band ({args.chunks} x {size} cells) = {bound_mb:.0f} MB "
+                  f"region band ({chunk_rows} x {size} cells) = {bound_mb:.0f} MB "
                   f"({verdict}: worst peak {worst:.0f} MB); "
                   f"the mosaic as float32 twice over is {float32_twice_mb:.0f} MB.", ""]
     md.write_text("\n".join(lines))

@@ -1113,6 +1113,32 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
 
 
 @_jit
+def _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged):
+    """Turn the float32 accumulators into ``acc`` (fields A_*) and list in ``flagged`` the
+    columns with an undecided ray (not NULL); returns how many.  Undecided rays are rare
+    on most DEMs, so 16 columns at a time are tested with one OR first."""
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        acc[u] = np.int32(accf[0, u]) | (np.int32(accf[1, u]) << A_PLUS2)
+    fmask = (0xFF << A_FLAG) | (0xFF << A_FLAG2)
+    nres = 0
+    for c0 in range(lc_lo, lc_hi, 16):
+        c1 = min(c0 + 16, lc_hi)
+        seen = np.int32(0)
+        for c in range(c0, c1):
+            seen |= acc[_U(c)]
+        if not seen & fmask:
+            continue
+        for c in range(c0, c1):
+            if acc[c] & fmask:
+                gc = gc0 + c
+                if not (math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1):
+                    flagged[nres] = c
+                    nres += 1
+    return nres
+
+
+@_jit
 def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
               ternary_table, rotate_table, forms, iout, orow):
     """Forms (and integer outputs) of one row from the fast path's accumulators; cells
@@ -1270,16 +1296,7 @@ def geomorphon_block(
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acc,
                       acci, TILE)
-            fmask = (0xFF << A_FLAG) | (0xFF << A_FLAG2)
-            nres = 0
-            for c in range(lc_lo, lc_hi):
-                x = np.int32(accf[0, c]) | (np.int32(accf[1, c]) << A_PLUS2)
-                acc[c] = x
-                if x & fmask:
-                    gc = gc0 + c
-                    if not (math.isnan(zc[c]) or gc < k0 or gc > ncols - k0 - 1):
-                        flagged[nres] = c
-                        nres += 1
+            nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
                                  invs, dist, codes, thr, comparison, memo_h, memo_d, memo_v, hb,
