@@ -184,7 +184,8 @@ def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--memory-limit", metavar="SIZE", default=None,
                    help="memory per worker (local) or per job (slurm/pbs), e.g. 16GB")
     g.add_argument("--dashboard-address", metavar="ADDR", default=None,
-                   help="where the Dask dashboard listens, e.g. :8787 (local and batch)")
+                   help="where the Dask dashboard listens, e.g. :8787 (local: off unless "
+                        "given; batch: the jobqueue default unless given)")
     g.add_argument("--connect-timeout", type=float, metavar="SECONDS", default=None,
                    help=f"give up on --scheduler after this long (default "
                         f"{DEFAULT_CONNECT_TIMEOUT:g} s)")
@@ -473,8 +474,9 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
         kwargs = {"n_workers": workers, "threads_per_worker": threads, "processes": False}
         if o.memory_limit is not None:
             kwargs["memory_limit"] = o.memory_limit
-        if o.dashboard_address is not None:
-            kwargs["dashboard_address"] = o.dashboard_address
+        # off unless asked for: starting it costs ~0.35 s of a run, and batch jobs rarely
+        # have anyone watching
+        kwargs["dashboard_address"] = o.dashboard_address
         try:
             cluster = LocalCluster(**kwargs)
         except (RuntimeError, OSError, ValueError, TypeError) as exc:
@@ -482,7 +484,8 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
             raise PtrmgeoError(f"could not start a LocalCluster ({given}): {exc}") from exc
         stack.callback(_close, cluster, "cluster")
         log.info("LocalCluster: %d worker(s) x %d thread(s), dashboard %s", workers, threads,
-                 cluster.dashboard_link)
+                 cluster.dashboard_link if o.dashboard_address is not None
+                 else "off (--dashboard-address :8787 turns it on)")
     client = Client(cluster)
     stack.callback(_close, client, "client")
     return client

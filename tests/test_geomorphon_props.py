@@ -91,6 +91,22 @@ def test_one_and_many_threads_identical(dems):
         np.testing.assert_array_equal(one[o].values, many[o].values)
 
 
+def test_lazy_results_computed_together_stay_apart(dems):
+    """Two lazy results in one graph (other parameters, same DEM) keep their own keys."""
+    import dask
+
+    from ptrmgeo.io.dem import open_dem
+
+    dem = open_dem(dems / "srtm3_jacksboro_fault_tennessee.tif")
+    lazy = dem.chunk({"y": 100, "x": 128})
+    both = geomorphons(lazy, search=10, outputs=("forms", "ternary"))
+    a, b, c = dask.compute(geomorphons(lazy, search=3).data, geomorphons(lazy, search=10).data,
+                           both["ternary"].data)
+    np.testing.assert_array_equal(a, geomorphons(dem, search=3).values)
+    np.testing.assert_array_equal(b, geomorphons(dem, search=10).values)
+    np.testing.assert_array_equal(c, geomorphons(dem, search=10, outputs="ternary").values)
+
+
 @st.composite
 def chunkings(draw, n_rows: int, n_cols: int):
     """Random chunk sizes along both axes (cf. flox's strategies)."""

@@ -48,7 +48,7 @@ def _warm_kernels(client: object) -> str:
             f"(slowest warm-up {slowest:.2f} s)")
 
 
-def _describe_client(client: object) -> str:
+def _describe_client(client: object, dashboard: bool = True) -> str:
     info = client.scheduler_info()  # type: ignore[attr-defined]
     workers = info.get("workers", {})
     threads = sum(int(w.get("nthreads", 0)) for w in workers.values())
@@ -56,7 +56,7 @@ def _describe_client(client: object) -> str:
     from dask.utils import format_bytes
 
     return (f"scheduler {client.scheduler.address}\n"  # type: ignore[attr-defined]
-            f"dashboard {client.dashboard_link}\n"  # type: ignore[attr-defined]
+            f"dashboard {client.dashboard_link if dashboard else 'off'}\n"  # type: ignore[attr-defined]
             f"workers   {len(workers)} ({threads} threads, {format_bytes(memory)} memory limit)")
 
 
@@ -84,7 +84,10 @@ def handler(args: argparse.Namespace) -> int:
                         f"no Dask worker joined within {args.wait_workers:g} s "
                         "(batch jobs still queued?); see the dashboard or your queue"
                     ) from exc
-            print(_describe_client(client))
+            # a LocalCluster has no dashboard unless --dashboard-address asks for one
+            local = not args.scheduler and args.cluster in (None, "local")
+            shown = not local or args.dashboard_address is not None
+            print(_describe_client(client, dashboard=shown))
         warmed = parallel.warm_workers(client, _numba_probe, future_workers=False)
         bad = [w for w, value in warmed.items() if value != 2]
         print(f"numba     compiled and ran on {len(warmed) - len(bad)}/{len(warmed)} worker(s)")

@@ -157,6 +157,11 @@ def _fit_chunks(chunks: Sequence[int], depth: int, axis: str, src: str) -> tuple
     return tuple(out)
 
 
+def _float32_block(z: np.ndarray) -> np.ndarray:
+    """A chunk as contiguous float32 (no copy when it already is)."""
+    return np.ascontiguousarray(z, dtype=np.float32)
+
+
 def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     import dask.array as da
 
@@ -167,6 +172,11 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
         log.info("%s: last chunk shorter than the halo (%d x %d cells) merged into its "
                  "neighbour", src, depth_r, depth_c)
         data = data.rechunk((ch_r, ch_c))
+    # one task per chunk before the overlap: without it dask fuses every halo slice into a
+    # read of its own from the file (a 15-column halo of a row-striped SRTM .hgt then reads
+    # whole rows), measured ~25 % slower end to end
+    data = data.map_blocks(_float32_block, dtype=np.float32,
+                           meta=np.empty((0, 0), dtype=np.float32), token="geomorphon-input")
     starts_r = np.concatenate([[0], np.cumsum(ch_r)])
     starts_c = np.concatenate([[0], np.cumsum(ch_c)])
     # an axis in one chunk has no neighbour to borrow from
@@ -197,12 +207,12 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     if n_stack == 1:
         forms = da.map_blocks(
             block, overlapped, chunks=(ch_r, ch_c), dtype=np.uint8,
-            meta=np.empty((0, 0), dtype=np.uint8), name="geomorphon-forms",
+            meta=np.empty((0, 0), dtype=np.uint8), token="geomorphon-forms",
         )
         return {"forms": forms}
     stack = da.map_blocks(
         block, overlapped, chunks=((n_stack,), ch_r, ch_c), new_axis=0, dtype=np.float32,
-        meta=np.empty((0, 0, 0), dtype=np.float32), name="geomorphon-stack",
+        meta=np.empty((0, 0, 0), dtype=np.float32), token="geomorphon-stack",
     )
     out: dict[str, object] = {"forms": stack[0].astype(np.uint8)}
     k = 1
@@ -292,9 +302,7 @@ def geomorphons(
     if is_dask:
         import dask.array as da
 
-        if data.dtype != np.float32:
-            data = data.astype(np.float32)
-        results = _dask_outputs(da.asarray(data), plan, src)
+        results = _dask_outputs(da.asarray(data), plan, src)  # (made float32 per chunk)
     else:
         z = np.asarray(data, dtype=np.float32)
         if not np.isfinite(z).any():
