@@ -244,3 +244,23 @@ def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, ski
     exact = run_whole(z, make_plan(reg, k, (*ints, "intensity")), 1)
     for o in ints:
         np.testing.assert_array_equal(fast[o], exact[o], err_msg=o)
+
+
+def test_grid_and_crs_of_results_follow_the_dem(dems):
+    """The region comes from the DEM's coordinates exactly as rioxarray recalculates its
+    transform; every output keeps the DEM's CRS and grid (also after slicing)."""
+    from ptrmgeo.geomorphon.api import _grid_transform
+    from ptrmgeo.io.dem import open_dem
+
+    cases = [open_dem(p) for p in sorted(dems.glob("*.tif"))[:6]]
+    cases.append(open_dem(dems / "N42E001.hgt").isel(y=slice(7, 300), x=slice(13, 411)))
+    cases.append(dem_from_array(np.ones((9, 7), np.float32), transform=(0.3, 7.77, 0.3)))
+    for dem in cases:
+        assert _grid_transform(dem) == dem.rio.transform(recalc=True)
+    dem = cases[-2]
+    ds = geomorphons(dem, search=3, outputs=("forms", "ternary"))
+    one = geomorphons(dem, search=3)
+    for out in (ds["forms"], ds["ternary"], one):
+        assert out.rio.crs == dem.rio.crs
+        assert out.rio.transform() == dem.rio.transform()
+        assert out.rio.transform(recalc=True) == dem.rio.transform(recalc=True)

@@ -21,6 +21,7 @@ from ptrmgeo.geomorphon.blocks import (
     FLOAT_OUTPUTS,
     INT_OUTPUTS,
     Plan,
+    has_data,
     make_plan,
     run_block,
     run_whole,
@@ -88,6 +89,27 @@ def _as_2d(dem: xr.DataArray) -> xr.DataArray:
     return dem
 
 
+def _grid_transform(dem: xr.DataArray):
+    """``dem.rio.transform(recalc=True)``, the same floats from the 1-D x/y coordinates
+    without rioxarray's per-call indexing (~3 ms, a sixth of a 1201² run); other grids
+    (no coordinates, one row or column, a rotated cached transform) go to rioxarray."""
+    from affine import Affine
+
+    ydim, xdim = dem.dims
+    x, y = dem.coords.get(xdim), dem.coords.get(ydim)
+    cached = dem.rio._cached_transform()
+    if (x is None or y is None or x.ndim != 1 or y.ndim != 1 or x.size < 2 or y.size < 2
+            or (cached is not None and (cached.b != 0 or cached.d != 0))):
+        return dem.rio.transform(recalc=True)
+    xv, yv = x.values, y.values
+    left, right, top, bottom = float(xv[0]), float(xv[-1]), float(yv[0]), float(yv[-1])
+    res_x = (right - left) / (xv.size - 1)
+    res_y = (bottom - top) / (yv.size - 1)
+    left -= res_x / 2.0
+    top -= res_y / 2.0
+    return Affine.translation(left, top) * Affine.scale(res_x, res_y)
+
+
 def region_of(dem: xr.DataArray, *, units: str = "cells") -> Region:
     """The GRASS region of a DEM DataArray (from its transform and CRS)."""
     src = _source(dem)
@@ -97,7 +119,7 @@ def region_of(dem: xr.DataArray, *, units: str = "cells") -> Region:
     except Exception:  # pragma: no cover - rioxarray missing accessor data
         crs = None
     try:
-        transform = dem.rio.transform(recalc=True)
+        transform = _grid_transform(dem)
     except Exception as exc:
         raise InputError(f"{src}: cannot determine the grid (x/y coordinates): {exc}") from exc
     if transform.e > 0:
@@ -304,8 +326,8 @@ def geomorphons(
 
         results = _dask_outputs(da.asarray(data), plan, src)  # (made float32 per chunk)
     else:
-        z = np.asarray(data, dtype=np.float32)
-        if not np.isfinite(z).any():
+        z = np.ascontiguousarray(data, dtype=np.float32)
+        if not has_data(z):
             raise InputError(f"{src}: every cell is nodata")
         results = run_whole(z, plan, threads=threads)
 
@@ -317,7 +339,13 @@ def geomorphons(
         arrays[name] = arr
     crs = dem.rio.crs
     if crs is not None:
-        arrays = {name: arr.rio.write_crs(crs) for name, arr in arrays.items()}
+        if "spatial_ref" in coords and dem.rio.grid_mapping == "spatial_ref":
+            # the DEM's own CF grid mapping came along with the coords (write_crs would
+            # rebuild it: ~1.5 ms an output)
+            for arr in arrays.values():
+                arr.encoding["grid_mapping"] = "spatial_ref"
+        else:
+            arrays = {name: arr.rio.write_crs(crs) for name, arr in arrays.items()}
     if len(outs) == 1:
         return arrays[outs[0]]
     ds = xr.Dataset(arrays)

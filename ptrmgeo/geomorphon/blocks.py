@@ -132,6 +132,11 @@ def run_block(
     return _run(z, plan, _geometry(plan, origin, z.shape), origin, core)
 
 
+def has_data(z: np.ndarray) -> bool:
+    """Whether the float32 raster ``z`` holds any elevation (not only NaN); stops early."""
+    return bool(kernels.any_finite(np.ascontiguousarray(z, dtype=np.float32)))
+
+
 def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str, np.ndarray]:
     """All requested outputs of an in-memory raster, rows split over ``threads`` threads.
 

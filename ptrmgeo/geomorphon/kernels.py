@@ -1346,6 +1346,16 @@ def explain_ray(z, lr, lc, dr, dc, j0, jlim, win_lo, win_hi, gr, gc, ncols, s, d
 
 
 @_jit
+def any_finite(z):
+    """Whether any cell of ``z`` (2-D) holds a number; stops at the first."""
+    for r in range(z.shape[0]):
+        for c in range(z.shape[1]):
+            if math.isfinite(z[r, c]):
+                return True
+    return False
+
+
+@_jit
 def reduced_latitudes(lat, boa):
     """atan(boa * tan(rad(lat))) per latitude, with libm (GRASS's t1r/t2r)."""
     out = np.empty(lat.shape[0])
