@@ -296,6 +296,24 @@ def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pair
 
 
 @_jit
+def _track(t, j, m1, m2, jz, n1, n2, jn):
+    """Fold slope ``t`` of step j (NaN: no sample) into the two largest slopes m1 >= m2
+    (jz: the first step holding m1) and the two smallest n1 <= n2 (jn likewise)."""
+    if t == t:
+        upz = t > m1
+        lo = t if t < m1 else m1
+        m2 = lo if lo > m2 else m2
+        jz = j if upz else jz
+        m1 = t if upz else m1
+        upn = t < n1
+        hi = t if t > n1 else n1
+        n2 = hi if hi < n2 else n2
+        jn = j if upn else jn
+        n1 = t if upn else n1
+    return m1, m2, jz, n1, n2, jn
+
+
+@_jit
 def _cmp_slopes(t1, h1, d1, t2, h2, d2):
     """Sign of atan2(h1, d1) - atan2(h2, d2) given approximate slopes t1, t2."""
     diff = t1 - t2
@@ -335,6 +353,30 @@ def _degenerate_above(d, fd, fh, thr):
 
 
 @_jit
+def _digit_rule(comparison, zo, no, cmp, dz, dn):
+    """GRASS's ternary digit of a counted ray from its comparisons: ``zo``/``no`` |Z|/|A|
+    above the flatness threshold, ``cmp`` the sign of |Z| - |A|; ``dz``/``dn`` their
+    distances (anglev2_distance breaks ties with them)."""
+    if comparison == 0:
+        if zo or no:
+            return 1 if cmp > 0 else (-1 if cmp < 0 else 0)
+        return 0
+    if zo and no:
+        if cmp > 0:
+            return 1
+        if cmp < 0:
+            return -1
+        if comparison == 1:
+            return 1
+        return -1 if dn > dz else 1
+    if zo:
+        return 1
+    if no:
+        return -1
+    return 0
+
+
+@_jit
 def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr):
     """GRASS's ternary value of one counted ray, with the (e, d) stored for it.
 
@@ -347,33 +389,13 @@ def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr
         zo = _degenerate_above(dz, fd, fh, thr)
         no = _degenerate_above(dn, fd, fh, thr)
         cmp = 0  # |Z| == |A| == pi/2
-    p = 0
-    if comparison == 0:
-        if zo or no:
-            if cmp > 0:
-                p = 1
-            elif cmp < 0:
-                p = -1
-            else:
-                return 0, 0.0, 0.0  # anglev1 tie
-    else:
-        if zo and no:
-            if cmp > 0:
-                p = 1
-            elif cmp < 0:
-                p = -1
-            elif comparison == 1:
-                p = 1
-            else:
-                p = -1 if dn > dz else 1
-        elif zo:
-            p = 1
-        elif no:
-            p = -1
+    p = _digit_rule(comparison, zo, no, cmp, dz, dn)
     if p == 1:
         return 1, hz, dz
     if p == -1:
         return -1, hn, dn
+    if comparison == 0 and (zo or no):
+        return 0, 0.0, 0.0  # anglev1 tie
     return 0, 0.0, -1.0  # -1.0: "the search distance"
 
 
@@ -580,17 +602,7 @@ def _exact_cells(
                 for j in range(j0, je + 1):
                     k = 0 if dc == 0 else codes[sg, j, c]
                     t = (np.float64(z[lr + j * dr, c + j * dc]) - zc) * invs[ps, i, j, k]
-                    if t == t:
-                        upz = t > m1
-                        lo = t if t < m1 else m1
-                        m2 = lo if lo > m2 else m2
-                        jz = j if upz else jz
-                        m1 = t if upz else m1
-                        upn = t < n1
-                        hi = t if t > n1 else n1
-                        n2 = hi if hi < n2 else n2
-                        jn = j if upn else jn
-                        n1 = t if upn else n1
+                    m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
                 has = jz >= 0
                 if has:
                     tolz = TOL * (1.0 + m1 * m1)
@@ -838,17 +850,19 @@ def _memo_index(h, d, mask):
 
 @_jit
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
-                 thr, comparison, memo_h, memo_d, memo_v, hb, tb, db):
+                 thr, tan_thr, comparison, memo_h, memo_d, memo_v, hb, tb, db):
     """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
     ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
     slots of :func:`_exact_cells` get ``acc = -1`` and are listed first in ``flagged``;
     returns how many.  ``hb``/``tb``/``db``: scratch of one ray's heights, slopes and
     distances.
 
-    A ray's zenith (nadir) angle is the largest (smallest) libm ``atan2`` over the samples
-    whose slopes are within the tolerance of the extreme slope, as GRASS compares them;
-    ``atan2`` results are memoised (heights and distances repeat a lot on integer DEMs;
-    the key is compared exactly).  Everything is written out in this one function: calls
+    Each ray is walked again in float64 as :func:`_exact_cells` walks it: its zenith
+    (nadir) sample is the one with the extreme slope, or, where other samples come within
+    the tolerance, the first with the largest (smallest) libm ``atan2``, as GRASS
+    compares them (``atan2`` results memoised: heights and distances repeat a lot on
+    integer DEMs; the key is compared exactly); the digit follows from
+    :func:`_ternary_digit`.  Everything else is written out in this one function: calls
     with array arguments cost more than a ray."""
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
@@ -875,8 +889,14 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                     je = min(je, ncols - 1 - gc, wz - 1 - c)
                 elif dc < 0:
                     je = min(je, gc, c)
+                # the walk of the exact path: the two largest / smallest slopes and the
+                # first step holding the extreme
                 m1 = -np.inf
+                m2 = -np.inf
                 n1 = np.inf
+                n2 = np.inf
+                jz = -1
+                jn = -1
                 for j in range(j0, je + 1):
                     k = 0 if dc == 0 else codes[sg, j, c]
                     h = np.float64(z[lr + j * dr, c + j * dc]) - zc
@@ -884,86 +904,65 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                     hb[j] = h
                     tb[j] = t
                     db[j] = dist[i, j, k]
-                    m1 = t if t > m1 else m1
-                    n1 = t if t < n1 else n1
+                    m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
                 if not (math.isfinite(m1) and math.isfinite(n1)):
                     exact = True  # no finite sample: stale slots
                     continue
                 tolz = TOL * (1.0 + m1 * m1)
                 toln = TOL * (1.0 + n1 * n1)
-                za = -np.inf
-                na = np.inf
-                hz = 0.0
-                dz = 0.0
-                hn = 0.0
-                dn = 0.0
-                for j in range(j0, je + 1):
-                    t = tb[j]
-                    cz = t >= m1 - tolz
-                    cn = t <= n1 + toln
-                    if cz or cn:
-                        h = hb[j]
-                        d = db[j]
-                        slot = _memo_index(h, d, mask)
-                        if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
-                            aa = memo_v[slot]
-                        else:
-                            aa = math.atan2(h, d)
-                            if slot >= 0:
-                                memo_h[slot] = h
-                                memo_d[slot] = d
-                                memo_v[slot] = aa
-                        if cz and aa > za:
-                            za = aa
-                            hz = h
-                            dz = d
-                        if cn and aa < na:
-                            na = aa
-                            hn = h
-                            dn = d
-                # |Z| and |A| as the exact path computes them: atan2(|h|, d)
-                az = za
-                if hz < 0:
-                    slot = _memo_index(-hz, dz, mask)
-                    if slot >= 0 and memo_h[slot] == -hz and memo_d[slot] == dz:
-                        az = memo_v[slot]
-                    else:
-                        az = math.atan2(-hz, dz)
-                an = na
-                if hn < 0:
-                    slot = _memo_index(-hn, dn, mask)
-                    if slot >= 0 and memo_h[slot] == -hn and memo_d[slot] == dn:
-                        an = memo_v[slot]
-                    else:
-                        an = math.atan2(-hn, dn)
-                zo = az > thr
-                no = an > thr
-                p = 0
-                if comparison == 0:
-                    if zo or no:
-                        p = 1 if az > an else (-1 if az < an else 0)
-                elif zo and no:
-                    if az > an:
-                        p = 1
-                    elif az < an:
-                        p = -1
-                    elif comparison == 1:
-                        p = 1
-                    else:
-                        p = -1 if dn > dz else 1
-                elif zo:
-                    p = 1
-                elif no:
-                    p = -1
+                # only near ties between samples need libm atan2 to pick the extreme: the
+                # first step with the largest (smallest) atan2 wins, as GRASS compares
+                near_z = (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
+                near_n = (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
+                if near_z or near_n:
+                    za = -np.inf
+                    na = np.inf
+                    for j in range(j0, je + 1):
+                        t = tb[j]
+                        cz = near_z and t >= m1 - tolz
+                        cn = near_n and t <= n1 + toln
+                        if cz or cn:
+                            h = hb[j]
+                            d = db[j]
+                            slot = _memo_index(h, d, mask)
+                            if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
+                                aa = memo_v[slot]
+                            else:
+                                aa = math.atan2(h, d)
+                                if slot >= 0:
+                                    memo_h[slot] = h
+                                    memo_d[slot] = d
+                                    memo_v[slot] = aa
+                            if cz and aa > za:
+                                za = aa
+                                jz = j
+                            if cn and aa < na:
+                                na = aa
+                                jn = j
+                hz = hb[jz]
+                dz = db[jz]
+                hn = hb[jn]
+                dn = db[jn]
+                tz = tb[jz]
+                tn = tb[jn]
+                # the digit as the exact path decides it (slopes beyond the tolerance,
+                # libm atan2 otherwise); |Z| and |A| of one (|h|, d) are an exact tie
+                # (common on integer DEMs: +h and -h at one distance)
+                if abs(hz) == abs(hn) and dz == dn:
+                    up = _above(abs(tz), abs(hz), dz, 0.0, 0.0, thr, tan_thr)
+                    p = 1 if (comparison != 0 and up) else 0
+                else:
+                    p, _, _ = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, 0.0,
+                                             0.0, thr, tan_thr)
                 if ps == 0:
                     if p == 1:
                         x += 1 << A_PLUS
                     elif p == -1:
                         x += 1 << A_MINUS
                     xi += (p * pw) << A_CODE
-                    if za > thr:
+                    if _above(tz, hz, dz, 0.0, 0.0, thr, tan_thr):
                         xi += i << A_POS
-                    if hn < 0 and an > thr:
+                    if _above(-tn, -hn, dn, 0.0, 0.0, thr, tan_thr):
                         xi += i << A_NEG
                 elif p == 1:
                     x += 1 << A_PLUS2
@@ -1299,8 +1298,8 @@ def geomorphon_block(
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
-                                 invs, dist, codes, thr, comparison, memo_h, memo_d, memo_v, hb,
-                                 tb, db)
+                                 invs, dist, codes, thr, tan_thr, comparison, memo_h, memo_d,
+                                 memo_v, hb, tb, db)
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
         else:
