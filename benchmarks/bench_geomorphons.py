@@ -72,7 +72,7 @@ def run_grass(tif: Path, search: int, out: Path) -> float:
     return float(m.group(1))
 
 
-def run_ours(tif: Path, search: int, threads: int, repeats: int = 2) -> tuple[float, np.ndarray]:
+def run_ours(tif: Path, search: int, threads: int, repeats: int = 5) -> tuple[float, np.ndarray]:
     from ptrmgeo.geomorphon.api import geomorphons
     from ptrmgeo.io.dem import open_dem
 
@@ -107,6 +107,9 @@ def main() -> int:
     ap.add_argument("--grass-budget", type=float, default=120.0,
                     help="skip GRASS runs estimated to take longer (s)")
     ap.add_argument("--no-grass", action="store_true")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="ptrmgeo runs per configuration, the best counts (this 2-vCPU machine's "
+                         "timings vary by +-20 %% from run to run)")
     args = ap.parse_args()
     sizes = [1201] if args.quick else [int(s) for s in args.sizes.split(",")]
     searches = [3, 10] if args.quick else [int(s) for s in args.searches.split(",")]
@@ -122,8 +125,8 @@ def main() -> int:
                 write_tif(tif, z, latlon)
                 for search in searches:
                     cells = n * n
-                    t1, f1 = run_ours(tif, search, 1)
-                    tn, fn = run_ours(tif, search, args.threads)
+                    t1, f1 = run_ours(tif, search, 1, args.repeats)
+                    tn, fn = run_ours(tif, search, args.threads, args.repeats)
                     assert np.array_equal(f1, fn)
                     row = {
                         "size": n, "crs": "lat-lon" if latlon else "projected",
@@ -157,7 +160,7 @@ def main() -> int:
     run = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.machine()} {os.cpu_count()} cores",
-        "threads": args.threads, "rows": rows, "cli_start": warm,
+        "threads": args.threads, "repeats": args.repeats, "rows": rows, "cli_start": warm,
     }
     previous = history["runs"][-1] if history["runs"] else None
     history["runs"].append(run)
@@ -176,8 +179,9 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
         "# Geomorphon benchmark: ptrmgeo vs GRASS r.geomorphon (forms only)",
         "",
         f"Run {run['date']} on {run['machine']}; ptrmgeo in memory, {threads} threads "
-        "(and 1); GRASS 8.2.1 r.geomorphon is single-threaded. Forms identical to GRASS "
-        "where GRASS ran. Written by `benchmarks/bench_geomorphons.py`.",
+        f"(and 1), best of {run.get('repeats', 2)} runs; GRASS 8.2.1 r.geomorphon is "
+        "single-threaded. Forms identical to GRASS where GRASS ran. Written by "
+        "`benchmarks/bench_geomorphons.py`.",
         "",
         f"| DEM | CRS | search | ptrmgeo 1 thread Mcells/s | ptrmgeo {threads} threads "
         "Mcells/s | GRASS Mcells/s | speed-up vs GRASS | identical | vs previous run |",
