@@ -270,15 +270,16 @@ def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pair
                     if g == 0 and ring_row[slot] == tr and ring_done[slot, j, u]:
                         vals[g, j, u] = ring_vals[slot, j, u]
                     else:
-                        if not done[g, j, 0]:
+                        jp = 1 if g == 1 else j  # east-west: one row pair for every step
+                        if not done[g, jp, 0]:
                             t1, t2, t3, t4 = geo_pair(beta[lr], beta[tr])
-                            pairs[g, j, 0] = t1
-                            pairs[g, j, 1] = t2
-                            pairs[g, j, 2] = t3
-                            pairs[g, j, 3] = t4
-                            done[g, j, 0] = True
-                        vals[g, j, u] = geo_finish(pairs[g, j, 0], pairs[g, j, 1],
-                                                   pairs[g, j, 2], pairs[g, j, 3],
+                            pairs[g, jp, 0] = t1
+                            pairs[g, jp, 1] = t2
+                            pairs[g, jp, 2] = t3
+                            pairs[g, jp, 3] = t4
+                            done[g, jp, 0] = True
+                        vals[g, j, u] = geo_finish(pairs[g, jp, 0], pairs[g, jp, 1],
+                                                   pairs[g, jp, 2], pairs[g, jp, 3],
                                                    beta[lr] == beta[tr], usdl[j, u], a, f, ff64)
                     if g == 2:
                         ring_vals[me, j, u] = vals[g, j, u]
