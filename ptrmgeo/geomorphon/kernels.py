@@ -105,7 +105,10 @@ def _rotate8_table() -> np.ndarray:
 
 TERNARY_TABLE = _ternary_table()
 ROTATE8_TABLE = _rotate8_table()
-FORM_LUT = FORM_TABLE.astype(np.uint8)
+#: FORM_TABLE[minus, plus], padded to any two 4-bit counts (the fast path reads the counts
+#: straight from its bit fields, also for cells the exact path overwrites afterwards)
+FORM_LUT = np.zeros((16, 16), dtype=np.uint8)
+FORM_LUT[: FORM_TABLE.shape[0], : FORM_TABLE.shape[1]] = FORM_TABLE
 
 _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
 _U = np.uint64
@@ -951,7 +954,7 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 # (common on integer DEMs: +h and -h at one distance)
                 if abs(hz) == abs(hn) and dz == dn:
                     up = _above(abs(tz), abs(hz), dz, 0.0, 0.0, thr, tan_thr)
-                    p = 1 if (comparison != 0 and up) else 0
+                    p = _digit_rule(comparison, up, up, 0, dz, dn)
                 else:
                     p, _, _ = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, 0.0,
                                              0.0, thr, tan_thr)
@@ -1075,9 +1078,10 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
 
 @_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
-              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acc, acci, tile):
-    """Fill ``acc``/``acci`` over [lc_lo, lc_hi) for block row ``lr`` (fields A_*), with
-    relative slope tolerance ``rt``; ``zc`` gets the centres."""
+              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile):
+    """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
+    and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
+    with relative slope tolerance ``rt``; ``zc`` gets the centres."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
@@ -1146,8 +1150,6 @@ def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, 
     if not extended and not want_ints:
         # the common case, branch-free: the edge columns are NULL, cells marked -1 are
         # overwritten by the exact path afterwards
-        lut16 = np.zeros((16, 16), dtype=np.uint8)  # any 4-bit counts (cells marked -1)
-        lut16[:9, :9] = form_lut
         ia = max(lc_lo, k0 - gc0)
         ib = min(lc_hi, ncols - k0 - gc0)
         for c in range(lc_lo, lc_hi):
@@ -1155,7 +1157,7 @@ def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, 
                 forms[orow, c - lc_lo] = 0
         for c in range(ia, ib):
             u = _U(c)
-            f = lut16[(acc[u] >> A_MINUS) & 15, acc[u] & 15]
+            f = form_lut[(acc[u] >> A_MINUS) & 15, acc[u] & 15]
             forms[orow, _U(c - lc_lo)] = 0 if zc[u] != zc[u] else f
         return
     for c in range(lc_lo, lc_hi):
@@ -1294,8 +1296,8 @@ def geomorphon_block(
                 jlast_prev[:] = jlast
             rt = 4.0 * (TOL32 + 2.0**-24 + spread)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
-                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acc,
-                      acci, TILE)
+                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
+                      TILE)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
