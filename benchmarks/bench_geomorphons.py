@@ -86,6 +86,26 @@ def run_ours(tif: Path, search: int, threads: int, repeats: int = 5) -> tuple[fl
     return best, forms
 
 
+def ray_steps(tif: Path, search: int) -> int:
+    """Steps the eight rays of a cell in the DEM's middle row take (GRASS's rule: every
+    step closer than the search distance), the work per cell of the walk."""
+    from ptrmgeo.geomorphon import api, blocks, kernels
+    from ptrmgeo.geomorphon.grid import derive_constants
+    from ptrmgeo.io.dem import open_dem
+
+    dem = open_dem(tif)
+    region = api.region_of(dem)
+    k = derive_constants(region, search=search, skip=0, flat=1.0, dist=0.0,
+                         comparison="anglev1", units="cells", extended=False)
+    plan = blocks.make_plan(region, k, ("forms",))
+    north, beta, _, de_vals, de_n, f, ff64 = blocks._geometry(plan, (0, 0), dem.shape)
+    dist = np.empty((8, int(plan.jlims.max()) + 1, max(1, de_vals.shape[2])))
+    kernels.row_distances(dem.shape[0] // 2, north, beta, de_vals, de_n, region.latlon,
+                          region.meters_per_unit, region.ellipsoid_a, f, ff64, plan.jlims,
+                          k.search_distance, dist)
+    return int((dist[:, 1:, 0] < k.search_distance).sum())
+
+
 def cli_warm_start(tif: Path) -> dict:
     """Wall time of two consecutive CLI runs: the second shows the numba cache at work."""
     times = []
@@ -134,6 +154,7 @@ def main() -> int:
                         "ptrmgeo_1t_mcells": round(cells / t1 / 1e6, 2),
                         f"ptrmgeo_{args.threads}t_mcells": round(cells / tn / 1e6, 2),
                         "ptrmgeo_s": round(tn, 3),
+                        "ray_steps": ray_steps(tif, search),
                     }
                     est = cells / (grass_rate.get((latlon, search), 1e9) * 1e6)
                     if have_grass and est <= args.grass_budget:
@@ -183,9 +204,10 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
         "single-threaded. Forms identical to GRASS where GRASS ran. Written by "
         "`benchmarks/bench_geomorphons.py`.",
         "",
-        f"| DEM | CRS | search | ptrmgeo 1 thread Mcells/s | ptrmgeo {threads} threads "
-        "Mcells/s | GRASS Mcells/s | speed-up vs GRASS | identical | vs previous run |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"| DEM | CRS | search | ray steps per cell | ptrmgeo 1 thread Mcells/s | ptrmgeo "
+        f"{threads} threads Mcells/s | GRASS Mcells/s | speed-up vs GRASS | identical | "
+        "vs previous run |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in run["rows"]:
         p = prev.get((r["size"], r["crs"], r["search"]))
@@ -193,7 +215,8 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
         g = f"{r['grass_mcells']:.3f}" if r.get("grass_s") else r.get("grass_note", "–")
         sp = f"{r['speedup_vs_grass']:.0f}x" if r.get("grass_s") else "–"
         ident = {True: "yes", False: "NO"}.get(r.get("identical_to_grass"), "–")
-        lines.append(f"| {r['size']}² | {r['crs']} | {r['search']} | {r['ptrmgeo_1t_mcells']} "
+        lines.append(f"| {r['size']}² | {r['crs']} | {r['search']} | {r.get('ray_steps', '–')} "
+                     f"| {r['ptrmgeo_1t_mcells']} "
                      f"| {r[key]} | {g} | {sp} | {ident} | {vs} |")
     ll = {(r["size"], r["search"]): r[key] for r in run["rows"] if r["crs"] == "lat-lon"}
     pj = {(r["size"], r["search"]): r[key] for r in run["rows"] if r["crs"] == "projected"}
@@ -201,6 +224,15 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
     if ratios:
         lines += ["", f"Projected / lat-lon speed ratio: worst {max(ratios):.2f}x "
                       f"(target ≤ 1.2x)."]
+    steps = {(r["size"], r["search"], r["crs"]): r.get("ray_steps") for r in run["rows"]}
+    per_step = [pj[k] * steps[(*k, "projected")] / (ll[k] * steps[(*k, "lat-lon")])
+                for k in ll if k in pj and ll[k] and steps.get((*k, "projected"))
+                and steps.get((*k, "lat-lon"))]
+    if per_step:
+        lines += ["", "The same ratio per ray step (lat-lon rays at this latitude take more "
+                      "steps: a cell's east-west extent is a fraction of its north-south one, "
+                      f"and GRASS's search radius is a distance): worst {max(per_step):.2f}x, "
+                      f"best {min(per_step):.2f}x."]
     w = run["cli_start"]
     lines += ["", f"CLI wall time on the first DEM, two runs in a row: {w['first_s']} s, then "
                   f"{w['second_s']} s (numba kernels come from the on-disk cache)."]

@@ -42,6 +42,18 @@ def tile_name(lat: int, lon: int) -> str:
     return f"{'N' if lat >= 0 else 'S'}{abs(lat):02d}{'E' if lon >= 0 else 'W'}{abs(lon):03d}.hgt"
 
 
+def _vs_previous(runs: list[dict], row: dict) -> float | None:
+    """This row's run rate over the last earlier run's rate for the same mosaic, cluster,
+    search, threads and chunks (None when there is none)."""
+    same = ("tiles", "cluster", "search", "threads", "chunks")
+    for run_rec in reversed(runs):
+        for old in run_rec.get("rows", []):
+            if all(old.get(k, "local" if k == "cluster" else None) == row[k] for k in same) \
+                    and old.get("mcells_per_s_run"):
+                return round(row["mcells_per_s_run"] / old["mcells_per_s_run"], 2)
+    return None
+
+
 def synth_tiles(out: Path, n: int, lat0: int = 45, lon0: int = 7) -> list[Path]:
     """n x n SRTM 1" tiles of one continuous fractal surface (shared edges equal)."""
     size = (N1 - 1) * n + 1
@@ -140,6 +152,8 @@ def main() -> int:
     run_rec = {"date": datetime.now(UTC).isoformat(timespec="seconds"),
                "machine": f"{os.cpu_count()} cores", "size": size, "rows": rows,
                "memory_bound_mb": round(bound_mb), "mosaic_float32_x2_mb": round(float32_twice_mb)}
+    for r in rows:  # against the last earlier run of the same configuration
+        r["vs_previous_run"] = _vs_previous(history["runs"], r)
     history["runs"].append(run_rec)
     path.write_text(json.dumps(history, indent=1))
     md = RESULTS / "pipeline.md"
@@ -153,13 +167,15 @@ def main() -> int:
         f"({cells / 1e6:.0f} M cells), chunks {chunk_text}",
         "",
         "| cluster | search | threads | wall s (with Python start) | run s (summary line) | "
-        "Mcells/s wall | Mcells/s run (read → forms → Zarr) | peak RSS MB |",
-        "|---|---|---|---|---|---|---|---|",
+        "Mcells/s wall | Mcells/s run (read → forms → Zarr) | peak RSS MB | "
+        "run vs previous run |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        prev = r["vs_previous_run"]
         lines.append(f"| {r['cluster']} | {r['search']} | {r['threads']} | {r['seconds']} | "
                      f"{r['run_seconds']} | {r['mcells_per_s']} | {r['mcells_per_s_run']} | "
-                     f"{r['peak_rss_mb']} |")
+                     f"{r['peak_rss_mb']} | {'–' if prev is None else f'{prev:.2f}x'} |")
     worst = max(r["peak_rss_mb"] for r in rows)
     verdict = "holds" if worst <= bound_mb else "EXCEEDED"
     lines += ["", f"Memory bound stated: 750 MB + 256 MB GDAL cache + 12 float32 copies of one "

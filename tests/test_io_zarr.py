@@ -123,6 +123,67 @@ def test_empty_chunks_not_written(tmp_path):
     assert int((back["forms"] == 0).sum()) == 1500 and int(back["intensity"].isnull().sum()) == 1500
 
 
+def test_source_read_once(tmp_path, monkeypatch):
+    """Geomorphons of a lazy DEM written region by region read every source cell once,
+    though each region's halo reaches into the chunk rows above and below, and two outputs
+    share one kernel run per chunk."""
+    import threading
+
+    import rasterio
+    import rioxarray._io
+
+    import ptrmgeo
+
+    vals = np.random.default_rng(8).normal(500, 80, size=(60, 80)).astype(np.int16)
+    vals[20:23, 30:34] = -32768  # SRTM voids
+    path = tmp_path / "dem.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=80, height=60, count=1,
+                       dtype="int16", crs="EPSG:32633", nodata=-32768,
+                       transform=rasterio.transform.from_origin(500000, 4000000, 30, 30)) as f:
+        f.write(vals, 1)
+    read = {"cells": 0}
+    lock = threading.Lock()
+    wrapper = rioxarray._io.RasterioArrayWrapper
+    original = wrapper._getitem
+
+    def counting(self, key):
+        out = original(self, key)
+        with lock:
+            read["cells"] += out.size
+        return out
+
+    monkeypatch.setattr(wrapper, "_getitem", counting)
+    dem = open_dem(path, chunks=(15, 40))
+    for outputs in (("forms",), ("forms", "ternary")):
+        read["cells"] = 0
+        store = tmp_path / f"{len(outputs)}.zarr"
+        write_zarr(ptrmgeo.geomorphons(dem, search=3, outputs=outputs), store, params={},
+                   progress=False)
+        assert read["cells"] == vals.size, outputs
+        back = open_result(store)
+        whole = ptrmgeo.geomorphons(open_dem(path), search=3, outputs=outputs)
+        whole = whole.to_dataset() if isinstance(whole, xr.DataArray) else whole
+        for name in outputs:
+            np.testing.assert_array_equal(back[name].values, whole[name].values)
+
+
+def test_rerun_deletes_chunk_that_became_empty(tmp_path):
+    """An unmarked region rewritten with only nodata leaves no chunk file behind."""
+    vals = np.random.default_rng(6).normal(500, 50, size=(20, 20)).astype(np.float32)
+    store = tmp_path / "d.zarr"
+    write_zarr(_outputs(dem_from_array(vals, crs="EPSG:32633").chunk(10)), store,
+               params={"k": 3}, progress=False)
+    assert "forms/c/1/0" in _files(store)
+    (store / zarr_store.MARKER_GROUP / zarr_store.MARKER_ARRAY / "c" / "1").unlink()
+    vals[10:, :] = np.nan
+    s = write_zarr(_outputs(dem_from_array(vals, crs="EPSG:32633").chunk(10)), store,
+                   params={"k": 3}, progress=False)
+    assert (s["written"], s["skipped"]) == (1, 1)
+    assert sorted(k for k in _files(store) if k.startswith("forms/")) == [
+        "forms/c/0/0", "forms/c/0/1"]
+    assert int((open_result(store)["forms"][10:] == 0).sum()) == 200
+
+
 def test_store_chunks_narrower_than_dask_chunks(tmp_path):
     """Wide dask chunks (cheap per cell) can write square Zarr chunks; a rerun resumes."""
     vals = np.random.default_rng(5).normal(500, 50, size=(40, 70)).astype(np.float32)

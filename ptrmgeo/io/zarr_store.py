@@ -10,7 +10,8 @@ Layout of a store written by :func:`write_zarr` (a local folder):
   attributes; only CF is written.
 - Zarr chunks equal the (regular) dask chunks; irregular dask chunks are rechunked to
   the largest chunk size first, so dask chunks are always whole Zarr chunks.
-- chunks holding only the fill value are not written (``write_empty_chunks=False``).
+- chunks holding only the fill value are not written (checked per chunk by ptrmgeo;
+  a rerun deletes the file an earlier run wrote for such a chunk).
 - root attrs ``ptrmgeo:params`` (the caller's parameters) and ``ptrmgeo:layout``.
 - a group ``_ptrmgeo`` with the array ``regions_done``: one chunk per region (a band of
   whole chunk rows); chunk *i* is set to 1 after region *i*'s chunk files are written
@@ -29,6 +30,7 @@ import os
 import shutil
 import sys
 import time
+import uuid
 import warnings
 from pathlib import Path
 from typing import Any
@@ -327,19 +329,7 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
         log.info("%s: resuming, %d of %d regions already written", store, len(done), n_regions)
 
     names = [str(n) for n in dsx.data_vars]
-    data = dsx[names].drop_vars(list(dsx.coords))
-    tasks = []
-    import dask
-
-    for i in todo:
-        r0, r1 = i * rows, min(height, (i + 1) * rows)
-        region = data.isel(y=slice(r0, r1))
-        written = region.to_zarr(store, region={"y": slice(r0, r1), "x": slice(None)},
-                                 mode="r+", compute=False, zarr_format=3, consolidated=False,
-                                 write_empty_chunks=False)
-        chunk_rows = list(range(r0 // cy, -(-r1 // cy)))
-        tasks.append(dask.delayed(_mark_done, pure=False)(str(store), names, chunk_rows, i,
-                                                          written))
+    tasks = _region_tasks(dsx, names, store, todo, rows, cx)
     if tasks:
         _run(tasks, progress)
     if consolidated:
@@ -354,6 +344,90 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
              ", ".join(names), seconds)
     return {"store": str(store), "regions": n_regions, "written": len(todo),
             "skipped": len(done), "seconds": seconds}
+
+
+def _is_fill(part: np.ndarray, fill: float) -> bool:
+    """Whether ``part`` holds only ``fill`` (NaN: only NaN)."""
+    if fill != fill:
+        return bool(np.isnan(part).all())
+    if fill == 0:
+        return not part.any()
+    return not (part != part.dtype.type(fill)).any()
+
+
+def _store_block(block: np.ndarray, target: Any, folder: str, fill: float,
+                 store_width: int, block_info: Any = None) -> np.ndarray:
+    """Write one dask block (whole Zarr chunk rows) into ``target``, leaving out the Zarr
+    chunks that hold only ``fill`` (an earlier run's file for such a chunk is deleted).
+
+    Zarr's own check for empty chunks (``write_empty_chunks=False``) compares each chunk
+    through ``np.array_equal`` with a broadcast fill value, ~2 ms per 1024² uint8 chunk;
+    this one takes ~0.03 ms. Returns the number of chunks written, as a (1, 1) array."""
+    (r0, r1), (c0, c1) = block_info[0]["array-location"]
+    i = r0 // target.chunks[0]
+    written = 0
+    run_start = None
+    edges = list(range(0, c1 - c0, store_width)) + [c1 - c0]
+    for k in range(len(edges) - 1):
+        a, b = edges[k], edges[k + 1]
+        if _is_fill(block[:, a:b], fill):
+            if run_start is not None:
+                target[r0:r1, c0 + run_start:c0 + a] = block[:, run_start:a]
+                run_start = None
+            key = target.metadata.encode_chunk_key((i, (c0 + a) // store_width))
+            Path(folder, key).unlink(missing_ok=True)
+        else:
+            written += 1
+            run_start = a if run_start is None else run_start
+    if run_start is not None:
+        target[r0:r1, c0 + run_start:c1] = block[:, run_start:]
+    return np.array([[written]], dtype=np.int64)
+
+
+def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int],
+                  rows: int, store_width: int) -> list[Any]:
+    """The delayed write of the regions in ``todo`` (none when empty): one task per region
+    runs after the region's chunks are stored and marks the region done.
+
+    All regions share one optimised graph. Writing each region through its own
+    ``to_zarr`` call would give each its own copy of the upstream graph (dask renames a
+    collection's keys when a delayed call takes it), so every region would compute its
+    neighbours' halo input again.
+    """
+    import dask.array as dsa
+    import zarr
+    from dask.delayed import Delayed
+    from dask.highlevelgraph import HighLevelGraph
+    from dask.utils import ensure_dict
+
+    stored = []
+    for n in names:
+        data = ds[n].data
+        target = zarr.open_array(store / n, mode="r+", config={"write_empty_chunks": True})
+        _, fill = output_encoding(n, data.dtype)
+        stored.append(data.map_blocks(
+            _store_block, target=target, folder=str(store / n), fill=fill,
+            store_width=store_width, dtype=np.int64, meta=np.empty((0, 0), np.int64),
+            chunks=tuple((1,) * len(c) for c in data.chunks), token=f"store-{n}"))
+    # optimised as one graph: the outputs share the kernel's tasks and each input chunk
+    # stays one task (dask.optimize would fuse the shared tasks into every output)
+    graph = HighLevelGraph.merge(*(a.__dask_graph__() for a in stored))
+    keys = [a.__dask_keys__() for a in stored]  # [row][col] per output
+    graph = dict(ensure_dict(dsa.Array.__dask_optimize__(
+        graph, [k for ks in keys for row in ks for k in row])))
+    cy = ds.chunks["y"][0]
+    height = ds.sizes["y"]
+    run = uuid.uuid4().hex
+    marks = []
+    for i in todo:
+        r0, r1 = i * rows, min(height, (i + 1) * rows)
+        chunk_rows = list(range(r0 // cy, -(-r1 // cy)))
+        key = f"mark-region-{i}-{run}"
+        graph[key] = (_mark_done, str(store), names, chunk_rows, i,
+                      [k for ks in keys for r in chunk_rows for k in ks[r]])
+        marks.append(key)
+    graph[f"write-zarr-{run}"] = (list, marks)
+    return [Delayed(f"write-zarr-{run}", graph)] if marks else []
 
 
 def _run(tasks: list[Any], progress: bool) -> None:
