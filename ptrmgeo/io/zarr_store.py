@@ -386,8 +386,9 @@ def _store_block(block: np.ndarray, target: Any, folder: str, fill: float,
 
 def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int],
                   rows: int, store_width: int) -> list[Any]:
-    """The delayed write of the regions in ``todo`` (none when empty): one task per region
-    runs after the region's chunks are stored and marks the region done.
+    """One delayed task per region in ``todo``: it runs after the region's chunks are
+    stored and marks the region done. The tasks share one graph (built by hand: a
+    ``dask.delayed`` call per region would merge the whole graph once per region).
 
     All regions share one optimised graph. Writing each region through its own
     ``to_zarr`` call would give each its own copy of the upstream graph (dask renames a
@@ -426,8 +427,7 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int]
         graph[key] = (_mark_done, str(store), names, chunk_rows, i,
                       [k for ks in keys for r in chunk_rows for k in ks[r]])
         marks.append(key)
-    graph[f"write-zarr-{run}"] = (list, marks)
-    return [Delayed(f"write-zarr-{run}", graph)] if marks else []
+    return [Delayed(key, graph) for key in marks]
 
 
 def _run(tasks: list[Any], progress: bool) -> None:
