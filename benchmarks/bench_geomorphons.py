@@ -87,23 +87,15 @@ def run_ours(tif: Path, search: int, threads: int, repeats: int = 5) -> tuple[fl
 
 
 def ray_steps(tif: Path, search: int) -> int:
-    """Steps the eight rays of a cell in the DEM's middle row take (GRASS's rule: every
-    step closer than the search distance), the work per cell of the walk."""
-    from ptrmgeo.geomorphon import api, blocks, kernels
-    from ptrmgeo.geomorphon.grid import derive_constants
+    """Steps the eight rays of the DEM's centre cell take (GRASS's rule: every step closer
+    than the search distance), the work per cell of the walk, as ``ptrmgeo explain``
+    reports them."""
+    from ptrmgeo import explain
     from ptrmgeo.io.dem import open_dem
 
     dem = open_dem(tif)
-    region = api.region_of(dem)
-    k = derive_constants(region, search=search, skip=0, flat=1.0, dist=0.0,
-                         comparison="anglev1", units="cells", extended=False)
-    plan = blocks.make_plan(region, k, ("forms",))
-    north, beta, _, de_vals, de_n, f, ff64 = blocks._geometry(plan, (0, 0), dem.shape)
-    dist = np.empty((8, int(plan.jlims.max()) + 1, max(1, de_vals.shape[2])))
-    kernels.row_distances(dem.shape[0] // 2, north, beta, de_vals, de_n, region.latlon,
-                          region.meters_per_unit, region.ellipsoid_a, f, ff64, plan.jlims,
-                          k.search_distance, dist)
-    return int((dist[:, 1:, 0] < k.search_distance).sum())
+    rays = explain(dem, dem.shape[0] // 2, dem.shape[1] // 2, search=search).rays
+    return sum(len(ray.steps) for ray in rays)
 
 
 def cli_warm_start(tif: Path) -> dict:

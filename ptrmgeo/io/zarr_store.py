@@ -387,13 +387,13 @@ def _store_block(block: np.ndarray, target: Any, folder: str, fill: float,
 def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int],
                   rows: int, store_width: int) -> list[Any]:
     """One delayed task per region in ``todo``: it runs after the region's chunks are
-    stored and marks the region done. The tasks share one graph (built by hand: a
-    ``dask.delayed`` call per region would merge the whole graph once per region).
+    stored and marks the region done.
 
-    All regions share one optimised graph. Writing each region through its own
-    ``to_zarr`` call would give each its own copy of the upstream graph (dask renames a
+    The tasks share one optimised graph, built by hand. A ``to_zarr`` call per region
+    would give each region its own copy of the upstream graph (dask renames a
     collection's keys when a delayed call takes it), so every region would compute its
-    neighbours' halo input again.
+    neighbours' halo input again; a ``dask.delayed`` call per region would merge the
+    whole graph once per region.
     """
     import dask.array as dsa
     import zarr
