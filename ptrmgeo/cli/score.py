@@ -29,7 +29,9 @@ def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
     """--model and --reference."""
-    p.add_argument("--model", default="paper-eq1",
+    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+
+    p.add_argument("--model", default=DEFAULT_MODEL,
                    help="paper-eq1, paper-eq2 (the paper's coefficients, min-max over this "
                         "package's frozen reference), realism-v1 (the project's real-vs-"
                         "synthetic model, score in [0, 1]; docs/realism.md) or a model .json")

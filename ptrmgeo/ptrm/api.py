@@ -15,7 +15,7 @@ import xarray as xr
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.histogram import form_histogram
-from ptrmgeo.ptrm.model import PTRMModel, feat_col, frac_col
+from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
 from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare_dem
 
 log = logging.getLogger(__name__)
@@ -110,7 +110,7 @@ def compute_forms(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
 def ptrm(
     dem_or_forms: xr.DataArray | str | Path,
     *,
-    model: PTRMModel | str = "paper-eq1",
+    model: PTRMModel | str = DEFAULT_MODEL,
     resample: bool = True,
     target_res: float | None = None,
     sea_level: float | None = None,

@@ -47,6 +47,8 @@ KINDS = ("fraction", "identity", "minmax", "logratio")
 LINKS = ("identity", "logistic")
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
 REALISM_PRESETS = ("realism-v1",)
+#: the model `score`, `map` and `ptrm()` use when none is named (one place for it)
+DEFAULT_MODEL = "paper-eq1"
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 DEFAULT_GEOMORPHON: dict[str, Any] = {
     "search": 3,
