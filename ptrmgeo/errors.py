@@ -22,3 +22,11 @@ class InputError(PtrmgeoError):
 def in_file(path: object, problem: str) -> InputError:
     """Build an InputError whose message starts with the file's name."""
     return InputError(f"{path}: {problem}")
+
+
+class OutOfScaleError(InputError):
+    """A DEM or window does not fit the scale a model was calibrated at.
+
+    Raised instead of upsampling a coarse DEM (or scoring a window too small to mean
+    anything); batch scorers record it as ``status = "out_of_scale"`` with the message.
+    """
