@@ -29,7 +29,7 @@ def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
     """--model and --reference."""
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+    from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
     p.add_argument("--model", default=DEFAULT_MODEL,
                    help="paper-eq1, paper-eq2 (the paper's coefficients, min-max over this "

@@ -38,6 +38,7 @@ import pandas as pd
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported)
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +48,6 @@ KINDS = ("fraction", "identity", "minmax", "logratio")
 LINKS = ("identity", "logistic")
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
 REALISM_PRESETS = ("realism-v1",)
-#: the model `score`, `map` and `ptrm()` use when none is named (one place for it)
-DEFAULT_MODEL = "paper-eq1"
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 DEFAULT_GEOMORPHON: dict[str, Any] = {
     "search": 3,
