@@ -66,3 +66,30 @@ def test_plots_are_written(tmp_path):
         tsne_plot(df, tmp_path / "x.png", by="nope")
     with pytest.raises(ParameterError, match="at least 5"):
         tsne_embedding(df.head(3))
+
+
+def test_parameter_column_flat_is_not_the_flat_class(tmp_path):
+    """A scores table has the parameter ``flat`` (1.0) beside ``frac_flat``: use the class."""
+    df = table()
+    df["flat"] = 1.0  # the flat threshold in degrees, as ptrmgeo score writes it
+    df["search"], df["skip"], df["dist"] = 3, 0, 0.0
+    for name in PAPER_ORDER:  # normalized features are not fractions either
+        df["G_" + name] = 0.5
+    cols = fraction_columns(df)
+    assert cols == {n: f"frac_{n}" for n in PAPER_ORDER}
+    from ptrmgeo.study.analysis import fractions
+
+    f = fractions(df)
+    np.testing.assert_array_equal(f["flat"].to_numpy(), df["frac_flat"].to_numpy())
+    assert f["flat"].max() < 0.9  # not the parameter's 1.0
+    np.testing.assert_allclose(f.sum(axis=1), 1.0)
+
+
+def test_bare_class_names_beside_parameters_are_refused():
+    df = table(prefix="")
+    df["search"] = 3
+    with pytest.raises(ParameterError, match="ambiguous"):
+        fraction_columns(df)
+    both = table(prefix="").assign(pit=0.1)
+    with pytest.raises(ParameterError, match="'depression' and 'pit'"):
+        fraction_columns(both)

@@ -1,9 +1,20 @@
 """Analysis plots of geomorphon class fractions per DEM (paper's t-SNE and per-class figures).
 
-Input: a table with one row per DEM, the 10 class fractions in columns named by paper
-name (``depression``, ``summit``, ``flat``, ...; GRASS names and ``frac_``/``g_``
-prefixes are accepted too) and a grouping column (``group`` by default), as written by
-``ptrmgeo score``.  Class facts and order come from :mod:`ptrmgeo.forms`.
+Input: a table with one row per DEM, the 10 class fractions and a grouping column
+(``group`` by default), as written by ``ptrmgeo score``.  Class facts and order come
+from :mod:`ptrmgeo.forms`.
+
+Fraction columns are found by exact name, one naming per table, so that a class can
+never be confused with another column of the same name (``ptrmgeo score`` writes both
+the fraction ``frac_flat`` and the flat-threshold parameter ``flat``):
+
+* ``frac_<paper name>`` (what ``ptrmgeo score`` writes; :func:`ptrmgeo.ptrm.model.frac_col`):
+  used whenever the table has any ``frac_`` column;
+* otherwise bare class names, each the paper name or the GRASS name (``summit`` or
+  ``peak``) — refused for a table that also holds geomorphon parameter columns, where a
+  bare ``flat`` would be ambiguous.
+
+Normalized features (``G_<class>``) are never taken for fractions.
 """
 
 from __future__ import annotations
@@ -16,26 +27,51 @@ import pandas as pd
 
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+from ptrmgeo.ptrm.model import FRACTION_PREFIX, frac_col
 
 log = logging.getLogger(__name__)
 
-_PREFIXES = ("", "frac_", "fraction_", "g_", "p_", "share_")
+#: columns of a scores table that hold geomorphon parameters, not class fractions
+_PARAMETER_COLUMNS = ("search", "skip", "dist", "comparison", "units", "extended")
 
 
 def fraction_columns(table: pd.DataFrame) -> dict[str, str]:
-    """paper name -> the table's column holding that class fraction, in paper order."""
-    lower = {str(c).lower(): c for c in table.columns}
-    found, missing = {}, []
-    for paper in PAPER_ORDER:
-        names = {paper, BY_NAME[paper].name}
-        col = next((lower[p + n] for n in names for p in _PREFIXES if p + n in lower), None)
-        if col is None:
-            missing.append(paper)
-        else:
-            found[paper] = col
+    """Paper name -> the table's column holding that class fraction, in paper order.
+
+    Resolution is by exact column name (see the module docstring).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> from ptrmgeo.forms import PAPER_ORDER
+    >>> row = {"id": "a", "flat": 1.0, **{f"frac_{n}": 0.1 for n in PAPER_ORDER}}
+    >>> fraction_columns(pd.DataFrame([row]))["flat"]
+    'frac_flat'
+    """
+    columns = [str(c) for c in table.columns]
+    if any(c.startswith(FRACTION_PREFIX) for c in columns):
+        found = {p: frac_col(p) for p in PAPER_ORDER if frac_col(p) in columns}
+        expected = "the score-table names " + ", ".join(frac_col(p) for p in PAPER_ORDER)
+    else:
+        params = [c for c in _PARAMETER_COLUMNS if c in columns]
+        if params:
+            raise ParameterError(
+                f"table has geomorphon parameter column(s) {', '.join(params)} but no "
+                f"{FRACTION_PREFIX}<class> columns: a bare class column such as 'flat' would be "
+                f"ambiguous; name the fractions {frac_col('flat')}, {frac_col('summit')}, ...")
+        found = {}
+        for paper in PAPER_ORDER:
+            names = [n for n in dict.fromkeys((paper, BY_NAME[paper].name)) if n in columns]
+            if len(names) > 1:
+                raise ParameterError(f"table has both {names[0]!r} and {names[1]!r} for the "
+                                     f"class {paper!r}; keep one")
+            if names:
+                found[paper] = names[0]
+        expected = "the paper names " + ", ".join(PAPER_ORDER)
+    missing = [p for p in PAPER_ORDER if p not in found]
     if missing:
         raise ParameterError(f"table lacks class fraction column(s) {', '.join(missing)}; "
-                             f"expected the paper names {', '.join(PAPER_ORDER)}")
+                             f"expected {expected}")
     return found
 
 
