@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -113,3 +114,21 @@ def test_scores_recover_latent_order():
     truth = (latent - latent.mean()) / 0.5
     covered = ((s["bt_ci_low"] <= truth) & (truth <= s["bt_ci_high"])).mean()
     assert covered > 0.8
+
+
+@pytest.mark.parametrize("method", ["penalised", "glm"])
+def test_bradley_terry_equals_the_hand_written_newton_fit(method):
+    """choix's MAP fit gives the strengths and errors of the Newton solver it replaced.
+
+    ``bt_<method>_86d77e6.csv`` was written at 86d77e6 (hand-written Newton iterations for
+    the penalised fit) from the seeded responses in tests/fixtures/study.
+    """
+    fixtures = Path(__file__).parent / "fixtures" / "study"
+    pairs = pd.read_csv(fixtures / "pairs.csv", dtype=str, keep_default_na=False)
+    responses = pd.read_csv(fixtures / "responses.csv", dtype=str, keep_default_na=False)
+    valid, rejects = clean_responses(responses, pairs)
+    assert rejects.empty and len(valid) == 384
+    old = pd.read_csv(fixtures / f"bt_{method}_86d77e6.csv", index_col="id")
+    new = bradley_terry(valid, method=method)
+    assert list(new.index) == list(old.index)
+    np.testing.assert_allclose(new.to_numpy(float), old.to_numpy(), rtol=0, atol=1e-7)

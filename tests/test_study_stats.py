@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,6 +15,23 @@ from ptrmgeo.study.design import design_study
 from ptrmgeo.study.scoring import score_responses
 from ptrmgeo.study.simulate import latent_by_category, simulate_responses
 from ptrmgeo.study.stats import category_summary, study_stats, to_markdown, welch_t
+
+FIXTURES = Path(__file__).parent / "fixtures" / "study"
+
+
+def md_tables(text: str) -> list[list[list[str]]]:
+    """The Markdown tables in ``text``: per table its rows of stripped cells (no rule line)."""
+    tables, rows = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if not all(set(c) <= set(":-") and c for c in cells):
+                rows.append(cells)
+        elif rows:
+            tables.append(rows)
+            rows = []
+    return tables
+
 
 #: truth: RA > RB > SA > SB = SC (SB and SC equally realistic)
 TRUTH = {"RA": 0.80, "RB": 0.60, "SA": 0.40, "SB": 0.20, "SC": 0.20}
@@ -30,7 +49,7 @@ def test_category_summary_by_hand():
     half = sps.t.ppf(0.975, 3) * x["sem"]
     assert (x["ci95_low"], x["ci95_high"]) == pytest.approx((2 - half, 2 + half))
     assert list(s.index) == ["X", "Y"]  # sorted by mean
-    assert "| category |" in to_markdown(s.reset_index())
+    assert md_tables(to_markdown(s.reset_index()))[0][0][0] == "category"
 
 
 def test_welch_matches_scipy():
@@ -107,3 +126,25 @@ def test_e2_roles_order_and_tukey(tmp_path):
     tk = res["tukey_roles"].set_index(["a", "b"])["reject"]
     assert tk[("R", "S")] and tk[("R", "S2R")] and tk[("R2S", "S")] and tk[("R", "R2S")]
     assert set(res["ttests"]["a"] + "-" + res["ttests"]["b"]) >= {"R-S", "R-R2S", "R2S-S2R"}
+
+
+def test_report_and_ttests_equal_the_hand_written_versions(tmp_path):
+    """scipy's Welch t and DataFrame.to_markdown give what the hand-written code gave.
+
+    The fixtures were written at 86d77e6 (hand-written Welch t and Markdown writer) from
+    the seeded simulated study in tests/fixtures/study: same numbers (t, df, p to 1e-12
+    relative) and the same table cells; only the column padding differs.
+    """
+    scores = pd.read_csv(FIXTURES / "scores.csv", dtype={"id": str})
+    catalog = pd.read_csv(FIXTURES / "catalog.csv", dtype={"id": str})
+    catalog["role"] = [role_of(g, c) for g, c in zip(catalog["group"], catalog["category"],
+                                                     strict=True)]
+    res = study_stats(scores, catalog, tmp_path)
+    old = pd.read_csv(FIXTURES / "ttests_86d77e6.csv")
+    pd.testing.assert_frame_equal(res["ttests"], old, check_exact=False, rtol=1e-12,
+                                  check_dtype=False)
+    new_md = (tmp_path / "report.md").read_text()
+    old_md = (FIXTURES / "report_86d77e6.md").read_text()
+    assert md_tables(new_md) == md_tables(old_md) and len(md_tables(new_md)) == 4
+    strip = [ln for ln in new_md.splitlines() if not ln.startswith("|")]
+    assert strip == [ln for ln in old_md.splitlines() if not ln.startswith("|")]

@@ -2,7 +2,7 @@
 
 - Win score (paper §7): times chosen, divided by the largest count, so the top image is 1.0.
 - Bradley–Terry: P(i chosen over j) = 1 / (1 + exp(-(b_i - b_j))).  Default fit:
-  penalised maximum likelihood (Newton) with a weak Gaussian prior on each b
+  penalised maximum likelihood (``choix.opt_pairwise``) with a weak Gaussian prior on each b
   (``prior_sd``, default 3), which keeps b finite for images that won or lost every time;
   standard errors from the inverse of the penalised Hessian (Laplace).  ``method="glm"``
   fits the plain MLE as a statsmodels logistic GLM with a reference image (b = 0), as a
@@ -150,28 +150,20 @@ def _components(a: np.ndarray, b: np.ndarray, m: int) -> int:
     return int(connected_components(graph, directed=False)[0])
 
 
-def _bt_penalised(a, b, wa, n, m: int, prior_sd: float) -> tuple[np.ndarray, np.ndarray]:
-    """Newton iterations for the penalised BT log-likelihood; returns (b, covariance)."""
-    theta = np.zeros(m)
-    lam = 1.0 / prior_sd**2
-    for _ in range(100):
-        p = 1.0 / (1.0 + np.exp(-(theta[a] - theta[b])))
-        r = wa - n * p
-        grad = np.bincount(a, r, m) - np.bincount(b, r, m) - lam * theta
-        w = n * p * (1 - p)
-        hess = np.diag(np.bincount(a, w, m) + np.bincount(b, w, m) + lam)
-        np.add.at(hess, (a, b), -w)
-        np.add.at(hess, (b, a), -w)
-        step = np.linalg.solve(hess, grad)
-        theta += step
-        if np.max(np.abs(step)) < 1e-10:
-            break
-    p = 1.0 / (1.0 + np.exp(-(theta[a] - theta[b])))
-    w = n * p * (1 - p)
-    hess = np.diag(np.bincount(a, w, m) + np.bincount(b, w, m) + lam)
-    np.add.at(hess, (a, b), -w)
-    np.add.at(hess, (b, a), -w)
-    return theta, np.linalg.inv(hess)
+def _bt_penalised(winner: np.ndarray, loser: np.ndarray, m: int, prior_sd: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """MAP strengths under N(0, prior_sd²) priors (``choix.opt_pairwise``); (b, covariance).
+
+    choix minimises ``alpha * sum(b**2) - log L``, so ``alpha = 1 / (2 prior_sd²)``; the
+    covariance is the inverse of that objective's Hessian at the optimum (Laplace).
+    """
+    import choix
+    from choix.opt import PairwiseFcts
+
+    data = np.column_stack([winner, loser])
+    alpha = 0.5 / prior_sd**2
+    theta = choix.opt_pairwise(m, data, alpha=alpha, method="Newton-CG", tol=1e-12)
+    return theta, np.linalg.inv(PairwiseFcts(data, alpha).hessian(theta))
 
 
 def _bt_glm(a, b, wa, n, m: int, ref: int) -> tuple[np.ndarray, np.ndarray]:
@@ -238,7 +230,8 @@ def bradley_terry(
     if method == "penalised":
         if not prior_sd > 0:
             raise ParameterError(f"prior_sd={prior_sd}: must be > 0")
-        theta, cov = _bt_penalised(a, b, wa, n, m, prior_sd)
+        theta, cov = _bt_penalised(fit_ids.get_indexer(valid["winner"]),
+                                   fit_ids.get_indexer(valid["loser"]), m, prior_sd)
     elif method == "glm":
         ref = 0 if reference is None else fit_ids.get_loc(reference)
         theta, cov = _bt_glm(a, b, wa, n, m, ref)

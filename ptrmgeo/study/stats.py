@@ -64,11 +64,18 @@ def category_summary(df: pd.DataFrame, column: str = "score") -> pd.DataFrame:
 
 
 def welch_t(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
-    """Unpaired Welch t-test: (t, degrees of freedom, two-sided p)."""
-    va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
-    t = (np.mean(a) - np.mean(b)) / np.sqrt(va + vb)
-    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
-    return float(t), float(dof), float(2 * sps.t.sf(abs(t), dof))
+    """Unpaired Welch t-test (``scipy.stats.ttest_ind``, ``equal_var=False``): (t, df, p).
+
+    ``p`` is two-sided; ``df`` the Welch–Satterthwaite degrees of freedom.
+
+    Examples
+    --------
+    >>> t, dof, p = welch_t(np.array([1.0, 2.0, 3.0, 4.0]), np.array([2.0, 4.0, 6.0, 8.0]))
+    >>> round(t, 4), round(dof, 3), round(p, 4)
+    (-1.7321, 4.412, 0.1516)
+    """
+    res = sps.ttest_ind(a, b, equal_var=False)
+    return float(res.statistic), float(res.df), float(res.pvalue)
 
 
 def role_ttests(df: pd.DataFrame, column: str = "score", by: str = "role") -> pd.DataFrame:
@@ -136,20 +143,29 @@ def stars(p: float) -> str:
     return "***" if p < 0.001 else "**" if p < 0.01 else "*" if p < 0.05 else "ns"
 
 
+def _cell(v: object, digits: int) -> str:
+    """One table cell: floats with ``digits`` decimals (tiny ones in ``g`` format), NaN empty."""
+    if isinstance(v, float | np.floating):
+        if not np.isfinite(v):
+            return ""
+        return f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0 else f"{v:.{digits}f}"
+    return "" if v is None or v is pd.NA else str(v)
+
+
 def to_markdown(df: pd.DataFrame, digits: int = 3, index: bool = False) -> str:
-    """A GitHub-flavoured Markdown table (no extra dependency)."""
+    """A GitHub-flavoured Markdown table (``DataFrame.to_markdown``, cells formatted by ``_cell``).
+
+    Examples
+    --------
+    >>> print(to_markdown(pd.DataFrame({"a": ["x"], "p": [1.5e-6]})), end="")
+    | a   | p       |
+    |:----|:--------|
+    | x   | 1.5e-06 |
+    """
     d = df.reset_index() if index else df
-
-    def fmt(v: object) -> str:
-        if isinstance(v, float | np.floating):
-            return "" if not np.isfinite(v) else f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0 \
-                else f"{v:.{digits}f}"
-        return "" if v is None or (isinstance(v, float) and np.isnan(v)) else str(v)
-
-    lines = ["| " + " | ".join(map(str, d.columns)) + " |",
-             "|" + "|".join("---" for _ in d.columns) + "|"]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in d.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
+    cells = pd.DataFrame([[_cell(v, digits) for v in row] for row in d.itertuples(index=False)],
+                         columns=[str(c) for c in d.columns])
+    return cells.to_markdown(index=False, disable_numparse=True) + "\n"
 
 
 def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | Path) -> Path:
