@@ -93,3 +93,8 @@ def test_bare_class_names_beside_parameters_are_refused():
     both = table(prefix="").assign(pit=0.1)
     with pytest.raises(ParameterError, match="'depression' and 'pit'"):
         fraction_columns(both)
+
+
+def test_tsne_by_category_keeps_one_category_column():
+    emb = tsne_embedding(table(n=6), by="category", max_iter=250)
+    assert list(emb.columns) == ["id", "category", "tsne_x", "tsne_y"]

@@ -98,7 +98,8 @@ def tsne_embedding(table: pd.DataFrame, *, by: str = "group", seed: int = 0,
     perp = perplexity if perplexity is not None else float(min(30.0, (n - 1) / 3))
     emb = TSNE(n_components=2, perplexity=perp, random_state=seed, init="pca",
                learning_rate="auto", max_iter=max(250, max_iter)).fit_transform(f.to_numpy())
-    out = table.loc[f.index, [c for c in ("id", by, "category") if c in table.columns]].copy()
+    keep = [c for c in dict.fromkeys(("id", by, "category")) if c in table.columns]
+    out = table.loc[f.index, keep].copy()
     out["tsne_x"], out["tsne_y"] = emb[:, 0], emb[:, 1]
     return out.reset_index(drop=True)
 
