@@ -12,12 +12,13 @@ import xarray as xr
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.model import PTRMModel, load_reference
 from ptrmgeo.ptrm.reference import (
-    BUNDLED_DEMS,
     CorpusMember,
     build_reference,
     default_corpus,
     write_reference,
 )
+from tests.conftest import DEMS as BUNDLED_DEMS
+from tests.conftest import REPO
 
 HAVE_GEOMORPHONS = importlib.util.find_spec("ptrmgeo.geomorphon.api") is not None
 
@@ -59,7 +60,7 @@ def test_build_reference_min_max_and_recipe(tmp_path):
 
 def test_packaged_reference_matches_the_default_corpus():
     ref = load_reference()
-    corpus = default_corpus()
+    corpus = default_corpus(BUNDLED_DEMS)
     assert [m["id"] for m in ref["members"]] == [m.id for m in corpus]
     for member, spec in zip(ref["members"], corpus, strict=True):
         if spec.path:
@@ -76,10 +77,56 @@ def test_packaged_reference_matches_the_default_corpus():
 def test_packaged_reference_reproduces_for_real_members():
     """ptrmgeo.geomorphons gives the packaged (GRASS-built) fractions for the small real DEMs."""
     small = ("srtmgl3_boulder_creek_colorado", "srtm30m_bigtujunga_utm11")
-    corpus = [m for m in default_corpus() if m.id in small]
+    corpus = [m for m in default_corpus(BUNDLED_DEMS) if m.id in small]
     ref = build_reference(corpus)
     packaged = {m["id"]: m for m in load_reference()["members"]}
     for member in ref["members"]:
         for n in PAPER_ORDER:
             assert member["fractions"][n] == pytest.approx(
                 packaged[member["id"]]["fractions"][n], abs=1e-12)
+
+
+def test_packaged_reference_has_relative_paths_and_hashes_only():
+    """No path of the machine that built it: repository-relative paths, checked by hash."""
+    ref = load_reference()
+    real = [m for m in ref["members"] if m["group"] == "real"]
+    assert len(real) == 8
+    for m in real:
+        assert m["path"].startswith("catalogs/dems/") and not m["path"].startswith("/")
+        digest = hashlib.sha256((REPO / m["path"]).read_bytes()).hexdigest()
+        assert m["sha256"] == digest, m["id"]
+    for m in ref["members"]:
+        assert "path" in m or "synth" in m
+        assert len(m["sha256"]) == 64
+
+
+def test_member_paths_are_recorded_relative_to_root_and_checked(tmp_path, monkeypatch):
+    from ptrmgeo.cli import main
+
+    corpus = [CorpusMember("boulder", "real", "RG", path=str(BUNDLED_DEMS /
+                                                          "srtmgl3_boulder_creek_colorado.tif")),
+              CorpusMember("tn", "real", "RF", path=str(BUNDLED_DEMS /
+                                                       "srtm3_jacksboro_fault_tennessee.tif"))]
+    ref = build_reference(corpus, forms_fn=_quantile_forms, engine="test", root=REPO)
+    assert [m["path"] for m in ref["members"]] == [
+        "catalogs/dems/srtmgl3_boulder_creek_colorado.tif",
+        "catalogs/dems/srtm3_jacksboro_fault_tennessee.tif"]
+    path = write_reference(ref, tmp_path / "ref.json")
+    monkeypatch.chdir(REPO)
+    assert main(["reference", "--check", "--out", str(path)]) == 0
+    ref["members"][1]["sha256"] = "0" * 64
+    write_reference(ref, path)
+    assert main(["reference", "--check", "--out", str(path)]) == 1
+
+
+def test_reference_library_has_no_cli_and_does_not_import_the_model():
+    import ast
+    import inspect
+
+    import ptrmgeo.ptrm.reference as reference
+
+    tree = ast.parse(inspect.getsource(reference))
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert "argparse" not in imported and "ptrmgeo.ptrm.model" not in imported
+    assert not hasattr(reference, "main")

@@ -33,7 +33,6 @@ def register(subparsers: Any) -> None:
                    help="save the fit on all rows (default) or the mean of the split fits")
     p.add_argument("--name", default=None, help="model name (default: OUT's stem)")
     p.set_defaults(func=handler)
-    register_reference(subparsers)
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -69,17 +68,3 @@ def handler(args: argparse.Namespace) -> int:
         files = write_report(result, args.report, target=args.target)
         print("report -> " + ", ".join(str(f) for f in files))
     return 0
-
-
-def register_reference(subparsers: Any) -> None:
-    """``ptrmgeo reference``: rebuild the presets' min-max reference JSON."""
-    from ptrmgeo.ptrm import reference
-
-    p = subparsers.add_parser(
-        "reference",
-        help="rebuild the min-max reference of the paper presets (bundled + synthetic DEMs)",
-        description=reference.__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    reference.add_arguments(p)
-    p.set_defaults(func=reference.run)

@@ -12,16 +12,21 @@ prepared exactly as for scoring (:func:`ptrmgeo.ptrm.prepare.prepare_dem`, 200 m
 computed at the presets' geomorphon parameters.  The result, with the recipe and the
 fractions of every member, is written to ``ptrmgeo/data/ptrm_reference.json``.
 
-Rebuild: ``ptrmgeo reference --out ptrmgeo/data/ptrm_reference.json`` (or
-``python -m ptrmgeo.ptrm.reference``).
+The shipped JSON holds no machine's paths: a real member's ``path`` is relative to the
+folder the builder ran in (the repository root: ``catalogs/dems/N42E001.hgt``) and is
+checked by its ``sha256``; a synthetic member is its recipe and the hash of its heights.
+
+Rebuild, from the repository root: ``ptrmgeo reference`` (writes
+``ptrmgeo/data/ptrm_reference.json``; :mod:`ptrmgeo.cli.reference`).  Check that the
+members still hash as recorded: ``ptrmgeo reference --check``.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import logging
+import os
 import subprocess
 import tempfile
 import warnings
@@ -35,6 +40,7 @@ import numpy as np
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.params import GeomorphonParams
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -45,8 +51,8 @@ REFERENCE_FILE = "ptrm_reference.json"
 
 log = logging.getLogger(__name__)
 
-REPO = Path(__file__).resolve().parents[2]
-BUNDLED_DEMS = REPO / "catalogs" / "dems"
+#: folder of the bundled real DEMs, relative to the repository root (not package data)
+BUNDLED_DEMS = Path("catalogs") / "dems"
 
 #: bundled real DEMs in the default corpus: file -> (category, sea level or None)
 REAL_MEMBERS: dict[str, tuple[str, float | None]] = {
@@ -77,19 +83,40 @@ class CorpusMember:
     sha256: str | None = field(default=None, repr=False)  #: file, or generated float32 heights
 
 
-def default_corpus(dems: Path = BUNDLED_DEMS) -> list[CorpusMember]:
-    """The corpus behind the packaged reference (see the module docstring)."""
-    members = []
-    for name, (cat, sea) in REAL_MEMBERS.items():
-        members.append(CorpusMember(id=name.split(".")[0], group="real", category=cat,
-                                    path=str(dems / name), sea_level=sea))
-    for kind in SYNTH_KINDS:
-        for seed in SYNTH_SEEDS:
-            members.append(CorpusMember(
-                id=f"{kind}-{seed}", group="synthetic", category=kind,
-                synth={"kind": kind, "size": 512, "cell": 200.0, "seed": seed},
-            ))
+def default_corpus(dems: str | Path = BUNDLED_DEMS, *, seeds: int = len(SYNTH_SEEDS),
+                   synthetic: bool = True) -> list[CorpusMember]:
+    """The corpus behind the packaged reference (see the module docstring).
+
+    Parameters
+    ----------
+    dems : path
+        Folder of the bundled real DEMs (default ``catalogs/dems``, relative to the
+        working directory: run from the repository root).
+    seeds : int
+        Synthetic DEMs per category (seeds ``0 .. seeds-1``; default 3).
+    synthetic : bool
+        Include the synthetic members (default true).
+
+    Examples
+    --------
+    >>> corpus = default_corpus()
+    >>> len(corpus), corpus[0].path, corpus[-1].id
+    (26, 'catalogs/dems/N42E001.hgt', 'SC-2')
+    """
+    dems = Path(dems)
+    members = [CorpusMember(id=name.split(".")[0], group="real", category=cat,
+                            path=str(dems / name), sea_level=sea)
+               for name, (cat, sea) in REAL_MEMBERS.items()]
+    if synthetic:
+        members += [CorpusMember(id=f"{kind}-{seed}", group="synthetic", category=kind,
+                                 synth={"kind": kind, "size": 512, "cell": 200.0, "seed": seed})
+                    for kind in SYNTH_KINDS for seed in range(seeds)]
     return members
+
+
+def _relative(path: str, root: str | Path) -> str:
+    """``path`` relative to ``root`` with '/' separators, for the shipped JSON."""
+    return Path(os.path.relpath(Path(path).resolve(), Path(root).resolve())).as_posix()
 
 
 def _sha256(path: str) -> str:
@@ -139,13 +166,7 @@ def grass_forms(oracle: str | Path) -> Callable[[xr.DataArray, dict[str, Any]], 
     import rasterio
 
     def run(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
-        opts = [f"search={params['search']}", f"skip={params['skip']}",
-                f"flat={params['flat']}", f"dist={params['dist']}",
-                f"comparison={params['comparison']}"]
-        if params.get("units") == "meters":
-            opts.append("-m")
-        if params.get("extended"):
-            opts.append("-e")
+        opts = GeomorphonParams.from_dict(params).grass_options()
         with tempfile.TemporaryDirectory() as tmp:
             src, dst = Path(tmp) / "dem.tif", Path(tmp) / "forms.tif"
             dem.rio.to_raster(src, dtype="float32", nodata=np.nan)
@@ -164,25 +185,29 @@ def build_reference(
     corpus: Sequence[CorpusMember] | None = None,
     *,
     target_res: float = 200.0,
-    geomorphon: dict[str, Any] | None = None,
+    geomorphon: GeomorphonParams | dict[str, Any] | None = None,
     forms_fn: Callable[[xr.DataArray, dict[str, Any]], xr.DataArray] | None = None,
     engine: str = "ptrmgeo.geomorphons",
     name: str = "ptrmgeo-reference-v1",
+    root: str | Path = ".",
 ) -> dict[str, Any]:
     """Per-class min/max coverage over ``corpus`` (default :func:`default_corpus`).
 
     Returns a JSON-able dict: ``lo``/``hi`` per paper class, ``recipe`` (resolution,
-    geomorphon parameters, engine, members), ``members`` (each one's fractions).
-    ``forms_fn(dem, params)`` computes forms (default :func:`ptrmgeo.geomorphons`).
+    geomorphon parameters, engine, members), ``members`` (each one's fractions; a file's
+    ``path`` relative to ``root``, default the working directory, and its ``sha256``).
+    ``forms_fn(dem, params)`` computes forms (default :func:`ptrmgeo.geomorphons`);
+    ``geomorphon`` overrides the presets' parameters (GRASS defaults).
     """
     members = list(default_corpus() if corpus is None else corpus)
     if not members:
         raise ParameterError("reference corpus is empty")
     from ptrmgeo.ptrm.histogram import form_histogram
-    from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON
     from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
 
-    params = {**DEFAULT_GEOMORPHON, **(geomorphon or {})}
+    if not isinstance(geomorphon, GeomorphonParams):
+        geomorphon = GeomorphonParams.from_dict(geomorphon or {})
+    params = geomorphon.to_dict()
     fn = forms_fn or _forms_ptrmgeo
     rows = []
     for k, m in enumerate(members, start=1):
@@ -195,7 +220,10 @@ def build_reference(
         forms = fn(prepared, params)
         hist = form_histogram(forms)
         frac = {n: float(hist.loc[n, "fraction"]) for n in PAPER_ORDER}
-        rows.append({**{k2: v for k2, v in asdict(m).items() if v is not None},
+        record = {k2: v for k2, v in asdict(m).items() if v is not None}
+        if m.path is not None:
+            record["path"] = _relative(m.path, root)
+        rows.append({**record,
                      "cells": [int(s) for s in forms.shape], "n_valid": hist.attrs["n_valid"],
                      "fractions": frac})
         log.info("%d/%d %s: %d x %d cells", k, len(members), m.id, *forms.shape)
@@ -228,13 +256,18 @@ def build_reference(
     }
 
 
-def stale_members(ref: dict[str, Any]) -> list[str]:
-    """Ids of members whose file or generated heights no longer match the recorded hash."""
+def stale_members(ref: dict[str, Any], *, root: str | Path = ".") -> list[str]:
+    """Ids of members whose file or generated heights no longer match the recorded hash.
+
+    Relative member paths are taken from ``root`` (default the working directory).
+    """
     stale = []
     for row in ref.get("members", []):
+        path = row.get("path")
         member = CorpusMember(
             id=row["id"], group=row.get("group", ""), category=row.get("category", ""),
-            path=row.get("path"), synth=row.get("synth"), sea_level=row.get("sea_level"),
+            path=None if path is None else str(Path(root) / path), synth=row.get("synth"),
+            sea_level=row.get("sea_level"),
         )
         recorded = row.get("sha256")
         try:
@@ -254,62 +287,3 @@ def write_reference(ref: dict[str, Any], path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(ref, indent=1) + "\n")
     return path
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of the reference builder (shared by the CLI and ``python -m``)."""
-    default = Path(__file__).resolve().parents[1] / "data" / REFERENCE_FILE
-    p.add_argument("--out", default=str(default), help=f"output JSON (default {default})")
-    p.add_argument("--target-res", type=float, default=200.0)
-    p.add_argument("--seeds", type=int, default=len(SYNTH_SEEDS),
-                   help="synthetic DEMs per category (default 3)")
-    p.add_argument("--no-synthetic", action="store_true", help="bundled real DEMs only")
-    p.add_argument("--grass-oracle", default=None,
-                   help="compute forms with real GRASS through this oracle script instead")
-    p.add_argument("--check", action="store_true",
-                   help="only check that the members of the packaged reference (or --out, if "
-                        "it exists) still hash as recorded; exit 1 if any changed")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Build and write the reference from parsed options (or --check it)."""
-    if args.check:
-        from ptrmgeo.ptrm.model import load_reference
-
-        ref = load_reference(args.out if Path(args.out).exists() else None)
-        stale = stale_members(ref)
-        if stale:
-            print(f"stale members (rebuild the reference): {', '.join(stale)}")
-            return 1
-        print(f"all {len(ref['members'])} members hash as recorded")
-        return 0
-    corpus = [m for m in default_corpus()
-              if m.group == "real" or (not args.no_synthetic and m.synth
-                                       and m.synth["seed"] < args.seeds)]
-    if not args.no_synthetic:
-        corpus += [
-            CorpusMember(id=f"{k}-{s}", group="synthetic", category=k,
-                         synth={"kind": k, "size": 512, "cell": 200.0, "seed": s})
-            for k in SYNTH_KINDS for s in range(len(SYNTH_SEEDS), args.seeds)
-        ]
-    fn, engine = None, "ptrmgeo.geomorphons"
-    if args.grass_oracle:
-        fn, engine = grass_forms(args.grass_oracle), "GRASS r.geomorphon (oracle)"
-    ref = build_reference(corpus, target_res=args.target_res, forms_fn=fn, engine=engine)
-    out = write_reference(ref, args.out)
-    print(f"reference over {len(ref['members'])} DEMs -> {out}")
-    for n in PAPER_ORDER:
-        print(f"  {n:<11} lo {ref['lo'][n]:.4f}  hi {ref['hi'][n]:.4f}")
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ptrmgeo.ptrm.reference``."""
-    p = argparse.ArgumentParser(prog="python -m ptrmgeo.ptrm.reference", description=__doc__)
-    add_arguments(p)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    return run(p.parse_args(argv))
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
