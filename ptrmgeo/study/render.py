@@ -19,6 +19,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
+from ptrmgeo.geo import cell_size_m
 from ptrmgeo.study import _raster
 
 log = logging.getLogger(__name__)
@@ -28,7 +29,6 @@ SAND = (0.89, 0.80, 0.55)
 GRASS = (0.45, 0.62, 0.30)
 STONE = (0.62, 0.62, 0.62)
 
-_EARTH_M_PER_DEG = 111_320.0  # metres per degree of latitude / of longitude at the equator
 
 
 @dataclass(frozen=True)
@@ -85,23 +85,6 @@ def parse_size(text: str) -> tuple[int, int]:
     except ValueError:
         raise ParameterError(f"image size {text!r}: expected WIDTHxHEIGHT, e.g. 1024x768") from None
     return w, h
-
-
-def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
-    """Cell width and height in metres (geographic CRS converted at the centre latitude).
-
-    Without a CRS the transform's units are taken as metres.
-    """
-    try:
-        transform = dem.rio.transform()
-        crs = dem.rio.crs
-    except Exception:  # noqa: BLE001 - no georeference: unit cells
-        return 1.0, 1.0
-    cx, cy = abs(transform.a), abs(transform.e)
-    if crs is not None and crs.is_geographic:
-        lat = float(np.mean(dem["y"].values)) if "y" in dem.coords else 0.0
-        return cx * _EARTH_M_PER_DEG * math.cos(math.radians(lat)), cy * _EARTH_M_PER_DEG
-    return cx, cy
 
 
 def _block_mean(z: np.ndarray, factor: int) -> np.ndarray:

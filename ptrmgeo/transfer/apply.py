@@ -21,7 +21,8 @@ import torch
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
-from ptrmgeo.transfer.data import cell_size_m, denormalize, load_dem, prepare_dem
+from ptrmgeo.geo import cell_size_m
+from ptrmgeo.transfer.data import denormalize, load_dem, prepare_dem
 from ptrmgeo.transfer.model import CycleGAN
 from ptrmgeo.transfer.train import load_checkpoint, model_from_checkpoint, select_device
 

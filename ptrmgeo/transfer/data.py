@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import logging
-import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,14 +24,12 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
+from ptrmgeo.geo import cell_size_m
 
 log = logging.getLogger(__name__)
 
 #: target cell size of the PTRM scale, metres
 PTRM_CELL_M = 200.0
-#: metres per degree of latitude on the mean Earth sphere (R = 6 371 008.8 m)
-M_PER_DEG = 6_371_008.8 * math.pi / 180.0
-
 
 @dataclass(frozen=True)
 class CatalogItem:
@@ -114,22 +111,6 @@ def load_dem(path: str | Path) -> xr.DataArray:
     da.name = "elevation"
     da.attrs["source"] = str(path)
     return da
-
-
-def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
-    """Approximate (x, y) cell size in metres (lat-lon grids: at the DEM's centre latitude).
-
-    A DEM without CRS is taken to be in metres.
-    """
-    res_x, res_y = (abs(float(r)) for r in dem.rio.resolution())
-    crs = dem.rio.crs
-    if crs is not None and crs.is_geographic:
-        lat = float(dem["y"].mean())
-        return res_x * M_PER_DEG * math.cos(math.radians(lat)), res_y * M_PER_DEG
-    if crs is not None and crs.linear_units_factor is not None:
-        factor = float(crs.linear_units_factor[1])
-        return res_x * factor, res_y * factor
-    return res_x, res_y
 
 
 def resample_dem(dem: xr.DataArray, cell_m: float = PTRM_CELL_M) -> xr.DataArray:

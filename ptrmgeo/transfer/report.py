@@ -19,7 +19,7 @@ import xarray as xr
 
 from ptrmgeo.errors import PtrmgeoError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
-from ptrmgeo.transfer.data import cell_size_m
+from ptrmgeo.geo import cell_size_m
 
 log = logging.getLogger(__name__)
 
