@@ -291,6 +291,26 @@ def geomorphons(
     negative are uint16 with 65535 = NULL; the others float32 with NaN = NULL.  Dask input
     gives lazy dask output, identical to the in-memory result for any chunking.
     ``threads`` (in-memory input only) defaults to all cores.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import ptrmgeo
+    >>> dem = ptrmgeo.open_dem("catalogs/dems/srtmgl3_boulder_creek_colorado.tif")  # lat-lon
+    >>> forms = ptrmgeo.geomorphons(dem, search=10)
+    >>> forms.dtype, forms.shape
+    (dtype('uint8'), (144, 240))
+    >>> codes, counts = np.unique(forms.values[forms.values > 0], return_counts=True)
+    >>> ptrmgeo.forms.BY_CODE[int(codes[counts.argmax()])].name  # the commonest form
+    'slope'
+
+    Dask input gives the same cells, lazily; several outputs give a Dataset:
+
+    >>> ds = ptrmgeo.geomorphons(dem.chunk(64), search=10, outputs=("forms", "intensity"))
+    >>> list(ds.data_vars), ds["intensity"].attrs["units"]
+    (['forms', 'intensity'], 'm')
+    >>> bool((ds["forms"].values == forms.values).all())
+    True
     """
     outs = _normalise_outputs(outputs)
     dem = _as_2d(dem)

@@ -495,17 +495,51 @@ def _common_dtype(tiles: list[_Raster]) -> str:
 def open_dem(source: Any, *, chunks: Chunks = None) -> xr.DataArray:
     """Open a DEM (file, VRT, directory, glob or list of tiles) as a contract DataArray.
 
-    ``chunks``: None (one file: numpy-backed, read now), ``"auto"`` (dask chunks that are
-    whole multiples of the file's storage blocks, ~64 MiB of float32 each), an int,
-    ``(rows, cols)`` or ``{"y": rows, "x": cols}`` (cells; -1 = whole axis). Several tiles
-    always give a lazy dask-backed mosaic (``"auto"`` when ``chunks`` is None) read
-    through a VRT written to ``$PTRMGEO_CACHE/vrt`` (default ``~/.cache/ptrmgeo/vrt``);
-    SRTM's shared edge rows/columns are read once and gaps between tiles are NaN. A
-    directory, glob or list naming just one file opens that file like its path.
-    Unreadable tiles are skipped with a warning and listed in ``attrs["skipped_tiles"]``.
+    Parameters
+    ----------
+    source : str, path or list of them
+        A GeoTIFF/COG, SRTM ``.hgt``/``.hgt.zip``, VRT or any raster GDAL reads; a
+        directory, a glob or a list of tiles for a mosaic.  A directory, glob or list
+        naming just one file opens that file like its path.
+    chunks : None, "auto", int, (rows, cols) or {"y": rows, "x": cols}
+        None (one file: numpy-backed, read now), ``"auto"`` (dask chunks that are whole
+        multiples of the file's storage blocks, ~64 MiB of float32 each), or cells per
+        chunk (-1 = whole axis).  Several tiles always give a lazy dask-backed mosaic
+        (``"auto"`` when ``chunks`` is None) read through a VRT written to
+        ``$PTRMGEO_CACHE/vrt`` (default ``~/.cache/ptrmgeo/vrt``); SRTM's shared edge
+        rows/columns are read once and gaps between tiles are NaN.
 
-    Raises InputError for a missing, unreadable or corrupt file, a nodata-only raster,
-    a rotated grid, or tiles with differing CRS, resolution or grid alignment.
+    Returns
+    -------
+    xarray.DataArray
+        float32 elevations in metres on ``(y, x)`` with the file's CRS and transform
+        (rioxarray); nodata cells are NaN.  ``attrs``: ``source``, ``source_dtype``,
+        ``source_nodata``, ``crs_missing``, ``units``; unreadable tiles of a mosaic are
+        skipped with a warning and listed in ``attrs["skipped_tiles"]``.
+
+    Raises
+    ------
+    InputError
+        For a missing, unreadable or corrupt file, a nodata-only raster, a rotated grid,
+        or tiles with differing CRS, resolution or grid alignment (the message names the
+        file).
+
+    Examples
+    --------
+    >>> import ptrmgeo
+    >>> dem = ptrmgeo.open_dem("catalogs/dems/srtm30m_bigtujunga_utm11.tif")
+    >>> dem.shape, str(dem.dtype), dem.rio.crs.to_epsg(), dem.rio.resolution()
+    ((643, 1197), 'float32', 32611, (30.0, -30.0))
+    >>> dem.attrs["source_dtype"], dem.attrs["source_nodata"]
+    ('int16', 32767.0)
+
+    A raw SRTM tile, lazily in dask chunks; its voids (-32768) are NaN:
+
+    >>> hgt = ptrmgeo.open_dem("catalogs/dems/N42E001.hgt", chunks=(600, 600))
+    >>> hgt.chunks
+    ((600, 600, 1), (600, 600, 1))
+    >>> int(hgt.isnull().sum())
+    7652
     """
     paths, is_set = _expand(source)
     label = os.fspath(source) if isinstance(source, (str, os.PathLike)) else "; ".join(paths)

@@ -125,6 +125,18 @@ def ptrm(
     masks cells <= that height first.  Forms are computed at the model's geomorphon
     parameters; keyword arguments (``search``, ``skip``, ``flat``, ``dist``, ...)
     override them (with a logged warning).
+
+    Examples
+    --------
+    A bundled 3" SRTM DEM, prepared to the model's 200 m cells (it is smaller than the
+    calibrated extent, which the result's notes say):
+
+    >>> import ptrmgeo
+    >>> res = ptrmgeo.ptrm("catalogs/dems/srtm3_jacksboro_fault_tennessee.tif")
+    >>> res
+    PTRMResult(score=0.0671, model='paper-eq1', n_valid=23393)
+    >>> round(float(res.fractions["slope"]), 3), round(float(res.fractions.sum()), 9)
+    (0.27, 1.0)
     """
     mdl = PTRMModel.load(model)
     arr = _open(dem_or_forms)

@@ -35,6 +35,17 @@ def read_catalog(path: str | Path, *, require: tuple[str, ...] = ("id", "path"))
     """Catalog as a DataFrame: ``id`` (str), ``path`` (resolved), ``group``, ``category``, ``role``.
 
     Raises InputError naming the file for a missing file/column, empty table or duplicate id.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     csv = Path(tmp) / "catalog.csv"
+    ...     _ = csv.write_text("id,path,group,category\\n1,a.tif,real,RF\\n2,b.tif,synthetic,SP")
+    ...     cat = read_catalog(csv)
+    >>> cat[["id", "role"]].to_dict("list"), Path(cat["path"][0]).name
+    ({'id': ['1', '2'], 'role': ['R', 'S']}, 'a.tif')
     """
     path = Path(path)
     if not path.is_file():

@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.study.catalog import role_of
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +104,11 @@ def design_pairs(
     if k < 1:
         raise ParameterError(f"k={k}: each image needs at least one partner")
     rng = np.random.default_rng(seed)
+    if "role" not in catalog.columns:  # a DataFrame not read by read_catalog
+        catalog = catalog.assign(**{c: None for c in ("group", "category")
+                                    if c not in catalog.columns})
+        catalog["role"] = [role_of(g, c) for g, c in zip(catalog["group"], catalog["category"],
+                                                         strict=True)]
     paths = _image_paths(catalog, image_dir, image_ext)
     needed = {r for t in EXPERIMENTS[exp] for r in t}
     by_role = {r: catalog.index[catalog["role"] == r].to_numpy() for r in needed}
@@ -207,7 +213,51 @@ def design_study(
     seed: int = 0,
     image_dir: str | None = None,
 ) -> Design:
-    """Pairs and assignments of a study, checked against the rules before returning."""
+    """Pairs and assignments of a study, checked against the rules before returning.
+
+    Parameters
+    ----------
+    catalog : pandas.DataFrame
+        One row per image: ``id``, ``group`` and/or ``category`` (which decide the study
+        role R, S, R2S or S2R, see :func:`ptrmgeo.study.catalog.role_of`) and ``path`` or
+        ``image`` unless ``image_dir`` is given; :func:`~ptrmgeo.study.catalog.read_catalog`
+        reads one from CSV.
+    experiment : {"E1", "E2"}
+        E1: real vs synthetic; E2 adds the R2S and S2R pair types.
+    k : int
+        Partners per image; every image is used exactly ``k`` times per pair type.
+    viewers : int
+        Distinct participants per pair.
+    participants : int, optional
+        Number of participants (default: about 50 judgements each).
+    seed : int
+        Seed of the pairing, the left/right order and the assignments.
+    image_dir : str, optional
+        Stimuli folder: image paths become ``image_dir/<id>.png``.
+
+    Returns
+    -------
+    Design
+        ``pairs`` (pair_id, left/right id, path, role, category, pair_type) and
+        ``assignments`` (participant, pair_id).
+
+    Raises
+    ------
+    ParameterError
+        When the rules cannot be met (e.g. unequal numbers of real and synthetic images),
+        saying what would be possible.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> catalog = pd.DataFrame({"id": ["r1", "r2", "r3", "s1", "s2", "s3"],
+    ...                         "group": ["real"] * 3 + ["synthetic"] * 3})
+    >>> d = design_study(catalog, k=2, viewers=3, image_dir="stimuli")
+    >>> len(d.pairs), set(d.pairs["pair_type"]), len(d.assignments)
+    (6, {'R-S'}, 18)
+    >>> pd.concat([d.pairs["left_id"], d.pairs["right_id"]]).value_counts().unique()
+    array([2])
+    """
     pairs = design_pairs(catalog, experiment=experiment, k=k, seed=seed, image_dir=image_dir)
     assignments = assign_participants(pairs, viewers=viewers, participants=participants, seed=seed)
     problems = check_design(pairs, assignments, k=k, viewers=viewers)

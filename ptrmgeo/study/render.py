@@ -190,7 +190,18 @@ def _background(h: int) -> np.ndarray:
 def render(dem: xr.DataArray, settings: RenderSettings | None = None) -> np.ndarray:
     """Render a DEM (DataArray y/x, metres) into an sRGB uint8 image of shape (height, width, 3).
 
-    NaN cells are skipped (holes show the background).  Deterministic.
+    NaN cells are skipped (holes show the background).  Deterministic.  Horizontal
+    proportions are true metres (:func:`ptrmgeo.geo.cell_size_m`).
+
+    Examples
+    --------
+    >>> import ptrmgeo
+    >>> dem = ptrmgeo.open_dem("catalogs/dems/srtmgl3_boulder_creek_colorado.tif")
+    >>> img = render(dem, RenderSettings(width=64, height=48, supersample=1))
+    >>> img.shape, img.dtype
+    ((48, 64, 3), dtype('uint8'))
+    >>> bool((render(dem, RenderSettings(width=64, height=48, supersample=1)) == img).all())
+    True
     """
     s = settings or RenderSettings()
     s.validate()

@@ -210,8 +210,20 @@ def bradley_terry(
 ) -> pd.DataFrame:
     """Bradley–Terry strengths per image: bt_strength (centred log-odds), bt_se, bt_ci_low/high.
 
-    Images without any judgement get NaN.  ``method`` is "penalised" (default) or "glm"
-    (plain MLE, statsmodels, ``reference`` image fixed at 0; default the first id).
+    Images without any judgement get NaN.  ``method`` is "penalised" (default; MAP under
+    N(0, ``prior_sd``²) priors, ``choix.opt_pairwise``) or "glm" (plain MLE, statsmodels,
+    ``reference`` image fixed at 0; default the first id).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> valid = pd.DataFrame({"winner": ["a"] * 3 + ["b"] * 2 + ["a", "c"],
+    ...                       "loser": ["b"] * 3 + ["c"] * 2 + ["c", "a"]})
+    >>> bt = bradley_terry(valid)
+    >>> bt["bt_strength"].round(2).to_dict()
+    {'a': 0.89, 'b': -0.18, 'c': -0.71}
+    >>> bool((bt["bt_ci_low"] < bt["bt_strength"]).all())
+    True
     """
     if ids is None:
         ids = pd.Index(pd.unique(pd.concat([valid["winner"], valid["loser"]])), name="id")
@@ -267,7 +279,43 @@ def score_responses(
     method: str = "penalised",
     prior_sd: float = 3.0,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(image scores, rejects): one row per image of the pairs table, best first."""
+    """(image scores, rejects): one row per image of the pairs table, best first.
+
+    Parameters
+    ----------
+    responses : pandas.DataFrame
+        ``pair_id``, ``participant``, ``choice`` (left, right or the chosen image's id).
+    pairs : pandas.DataFrame
+        The design's pairs (:func:`ptrmgeo.study.design.design_study`).
+    assignments : pandas.DataFrame, optional
+        If given, responses to pairs a participant was not assigned are rejected.
+    method : {"penalised", "glm"}
+        Bradley–Terry fit (:func:`bradley_terry`).
+    prior_sd : float
+        sd of the Gaussian prior on the log-strengths (penalised fit).
+
+    Returns
+    -------
+    scores : pandas.DataFrame
+        Per image: id, role, category, shown, wins, win_rate, score (wins / max wins),
+        bt_strength, bt_se, bt_ci_low, bt_ci_high.
+    rejects : pandas.DataFrame
+        Every rejected response row with its 1-based ``row`` and a ``reason``.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> pairs = pd.DataFrame({"pair_id": ["p1", "p2", "p3"], "left_id": ["a", "b", "c"],
+    ...                       "right_id": ["b", "c", "a"]})
+    >>> responses = pd.DataFrame({"pair_id": ["p1", "p1", "p2", "p3", "p3", "p9"],
+    ...                           "participant": ["u1", "u2", "u1", "u1", "u2", "u1"],
+    ...                           "choice": ["left", "left", "right", "a", "right", "left"]})
+    >>> scores, rejects = score_responses(responses, pairs)
+    >>> scores[["id", "wins", "score"]].to_dict("list")
+    {'id': ['a', 'c', 'b'], 'wins': [4, 1, 0], 'score': [1.0, 0.25, 0.0]}
+    >>> rejects[["row", "reason"]].to_dict("records")
+    [{'row': 6, 'reason': "unknown pair_id 'p9'"}]
+    """
     valid, rejects = clean_responses(responses, pairs, assignments)
     if valid.empty:
         raise ParameterError("no valid responses to score (all rows rejected or none given)")

@@ -32,7 +32,15 @@ PAPER_CATEGORY_SCORES: dict[str, float] = {
 def latent_by_category(
     catalog: pd.DataFrame, means: Mapping[str, float], *, sd: float = 0.05, seed: int = 0
 ) -> pd.Series:
-    """Latent realism per image id: its category's mean plus N(0, sd²) image noise."""
+    """Latent realism per image id: its category's mean plus N(0, sd²) image noise.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> cat = pd.DataFrame({"id": ["a", "b", "c"], "category": ["RF", "RF", "SP"]})
+    >>> latent_by_category(cat, {"RF": 0.8, "SP": 0.3}, sd=0.0).to_dict()
+    {'a': 0.8, 'b': 0.8, 'c': 0.3}
+    """
     missing = sorted(set(catalog["category"].astype(str)) - set(means))
     if missing:
         raise ParameterError(f"no latent mean for category/ies {', '.join(missing)}")
@@ -52,7 +60,21 @@ def simulate_responses(
     left_bias: float = 0.0,
     seed: int = 0,
 ) -> pd.DataFrame:
-    """One response per assignment row: pair_id, participant, choice (left|right)."""
+    """One response per assignment row: pair_id, participant, choice (left|right).
+
+    ``model``: ``"bradley-terry"`` or ``"thurstone"`` (see the module docstring);
+    ``scale``: judgement noise on the latent scale; ``left_bias``: sd of each
+    participant's log-odds bias towards the left image; seeded.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> pairs = pd.DataFrame({"pair_id": ["p1"], "left_id": ["a"], "right_id": ["b"]})
+    >>> assign = pd.DataFrame({"participant": [f"u{i}" for i in range(200)], "pair_id": "p1"})
+    >>> resp = simulate_responses(pairs, assign, {"a": 0.8, "b": 0.3}, scale=0.25)
+    >>> round(float((resp["choice"] == "left").mean()), 1)  # sigmoid(0.5 / 0.25) = 0.88
+    0.9
+    """
     if scale <= 0:
         raise ParameterError(f"scale={scale}: must be > 0")
     lat = pd.Series(latent, dtype=float)

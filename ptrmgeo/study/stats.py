@@ -40,7 +40,20 @@ def attach_catalog(scores: pd.DataFrame, catalog: pd.DataFrame | None) -> pd.Dat
 
 
 def category_summary(df: pd.DataFrame, column: str = "score") -> pd.DataFrame:
-    """One row per category, sorted by mean (ascending, as in the paper's plots)."""
+    """One row per category, sorted by mean (ascending, as in the paper's plots).
+
+    Columns: category, group, role, n, mean, median, mode, min, max, range, std, sem,
+    ci95_low, ci95_high (Student t interval of the mean).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"score": [1, 2, 2, 3, 5, 7.0], "category": list("XXXXYY")})
+    >>> category_summary(df)[["category", "n", "mean", "mode", "std"]].round(3)
+      category  n  mean  mode    std
+    0        X  4   2.0   2.0  0.816
+    1        Y  2   6.0   5.0  1.414
+    """
     _need(df, column)
     rows = []
     for cat, grp in df.dropna(subset=[column, "category"]).groupby("category"):
@@ -202,7 +215,13 @@ def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | P
 
 def study_stats(scores: pd.DataFrame, catalog: pd.DataFrame | None, out_dir: str | Path, *,
                 column: str = "score") -> dict[str, object]:
-    """Everything above, written to ``out_dir`` (CSV tables, report.md, boxplot.png)."""
+    """Everything above, written to ``out_dir`` (CSV tables, report.md, boxplot.png).
+
+    ``scores``: per-image scores (:func:`ptrmgeo.study.scoring.score_responses`);
+    ``catalog``: group/category/role per id (wins over the scores' own), or None.
+    Returns the tables: summary, ttests, anova, tukey_categories, tukey_roles,
+    significance, data.  See :mod:`ptrmgeo.study` for an example.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     df = attach_catalog(scores, catalog)
