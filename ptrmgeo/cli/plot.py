@@ -12,28 +12,24 @@ def register(subparsers: Any) -> None:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--dpi", type=int, default=100, help="dots per inch (default 100)")
     common.add_argument("--title", default=None)
-    f = sub.add_parser("forms", parents=[common], help="forms raster in GRASS colours")
-    f.add_argument("input", metavar="FORMS.tif")
-    f.add_argument("output", metavar="OUT.png")
-    f.set_defaults(func=_forms)
-    h = sub.add_parser("histogram", parents=[common],
-                       help="10-class histogram of a forms raster (or of a DEM's forms)")
-    h.add_argument("input", metavar="FORMS.tif")
-    h.add_argument("output", metavar="OUT.png")
+
+    def kind(name: str, func: Any, metavar: str, help_text: str) -> argparse.ArgumentParser:
+        k = sub.add_parser(name, parents=[common], help=help_text)
+        k.add_argument("input", metavar=metavar)
+        k.add_argument("output", metavar="OUT.png")
+        k.set_defaults(func=func)
+        return k
+
+    kind("forms", _forms, "FORMS.tif", "forms raster in GRASS colours")
+    h = kind("histogram", _histogram, "FORMS.tif",
+             "10-class histogram of a forms raster (or of a DEM's forms)")
     h.add_argument("--reference", metavar="FORMS2.tif", help="a second forms raster to compare")
-    h.set_defaults(func=_histogram)
-    m = sub.add_parser("ptrm-map", parents=[common], help="PTRM map (from 'ptrmgeo map')")
-    m.add_argument("input", metavar="PTRM.tif|PTRM.zarr")
-    m.add_argument("output", metavar="OUT.png")
+    m = kind("ptrm-map", _ptrm_map, "PTRM.tif|PTRM.zarr", "PTRM map (from 'ptrmgeo map')")
     m.add_argument("--vmin", type=float, default=None)
     m.add_argument("--vmax", type=float, default=None)
-    m.set_defaults(func=_ptrm_map)
-    sc = sub.add_parser("scores", parents=[common],
-                        help="a scores table's PTRM (or another column) per category")
-    sc.add_argument("input", metavar="SCORES.csv|.parquet")
-    sc.add_argument("output", metavar="OUT.png")
+    sc = kind("scores", _scores, "SCORES.csv|.parquet",
+              "a scores table's PTRM (or another column) per category")
     sc.add_argument("--column", default="ptrm", help="column to plot (default ptrm)")
-    sc.set_defaults(func=_scores)
 
 
 def _forms(args: argparse.Namespace) -> int:

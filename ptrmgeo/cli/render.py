@@ -8,31 +8,35 @@ import logging
 log = logging.getLogger(__name__)
 
 
+#: RenderSettings fields offered as options, with their help (defaults: RenderSettings's)
+_OPTIONS = {
+    "exaggeration": "vertical exaggeration over true metres",
+    "azimuth": "compass direction from the terrain centre to the camera, degrees",
+    "elevation": "camera elevation above the horizon, degrees",
+    "supersample": "samples per pixel per axis (3 = 9 per pixel)",
+    "low": "normalised height below which flat ground is sand",
+    "high": "normalised height above which ground is stone",
+    "steep": "slope in degrees (rendered surface) above which ground is stone",
+}
+
+
 def _add_settings(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--size", default="1024x768", help="image size WIDTHxHEIGHT (default 1024x768)")
-    p.add_argument("--exaggeration", type=float, default=1.5,
-                   help="vertical exaggeration over true metres (default 1.5)")
-    p.add_argument("--azimuth", type=float, default=45.0,
-                   help="compass direction from the terrain centre to the camera, degrees (45)")
-    p.add_argument("--elevation", type=float, default=45.0,
-                   help="camera elevation above the horizon, degrees (45)")
-    p.add_argument("--supersample", type=int, default=3,
-                   help="samples per pixel per axis (default 3 = 9 per pixel)")
-    p.add_argument("--low", type=float, default=0.25,
-                   help="normalised height below which flat ground is sand (default 0.25)")
-    p.add_argument("--high", type=float, default=0.70,
-                   help="normalised height above which ground is stone (default 0.70)")
-    p.add_argument("--steep", type=float, default=35.0,
-                   help="slope in degrees (rendered surface) above which ground is stone (35)")
+    from ptrmgeo.study.settings import RenderSettings
+
+    d = RenderSettings()
+    p.add_argument("--size", default=f"{d.width}x{d.height}",
+                   help=f"image size WIDTHxHEIGHT (default {d.width}x{d.height})")
+    for name, text in _OPTIONS.items():
+        value = getattr(d, name)
+        p.add_argument(f"--{name}", type=type(value), default=value,
+                       help=f"{text} (default {value})")
 
 
 def _settings(args: argparse.Namespace):
-    from ptrmgeo.study.render import RenderSettings, parse_size
+    from ptrmgeo.study.settings import RenderSettings, parse_size
 
     w, h = parse_size(args.size)
-    s = RenderSettings(width=w, height=h, exaggeration=args.exaggeration, azimuth=args.azimuth,
-                       elevation=args.elevation, supersample=args.supersample, low=args.low,
-                       high=args.high, steep=args.steep)
+    s = RenderSettings(width=w, height=h, **{n: getattr(args, n) for n in _OPTIONS})
     s.validate()
     return s
 

@@ -16,11 +16,12 @@ def _sibling(path: str, suffix: str) -> Path:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``study`` with its sub-commands."""
-    study = subparsers.add_parser("study", help="perceptual 2AFC study: design, score, statistics",
-                                  description="Design a two-alternative forced-choice realism "
-                                  "study, score its responses and analyse the scores.")
-    sub = study.add_subparsers(dest="study_command", metavar="STEP")
-    study.set_defaults(func=lambda a: (study.print_help(), 2)[1])
+    from ptrmgeo.cli._group import command_group
+
+    sub = command_group(subparsers, "study", dest="study_command", metavar="STEP",
+                        help="perceptual 2AFC study: design, score, statistics",
+                        description="Design a two-alternative forced-choice realism study, "
+                        "score its responses and analyse the scores.")
 
     d = sub.add_parser("design", help="pairs + participant assignments from a catalog",
                        description="Every image of one set paired with k different images of "
@@ -174,15 +175,13 @@ def _analyse(args: argparse.Namespace) -> int:
     from ptrmgeo.errors import in_file
     from ptrmgeo.study.analysis import class_distribution_plot, tsne_plot
     from ptrmgeo.study.catalog import read_catalog
+    from ptrmgeo.study.stats import attach_catalog
 
     if not Path(args.table).is_file():
         raise in_file(args.table, "table not found")
     table = pd.read_csv(args.table, dtype={"id": str})
     if args.catalog:
-        cat = read_catalog(args.catalog, require=("id",))
-        cols = [c for c in ("group", "category", "role") if c in cat.columns]
-        table = table.drop(columns=[c for c in cols if c in table.columns]).merge(
-            cat[["id", *cols]], on="id", how="left")
+        table = attach_catalog(table, read_catalog(args.catalog, require=("id",)))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     emb = tsne_plot(table, out / "tsne.png", by=args.by, seed=args.seed)

@@ -8,14 +8,14 @@ from typing import Any
 
 def register(subparsers: Any) -> None:
     """Add ``transfer train`` and ``transfer apply``."""
-    p = subparsers.add_parser(
-        "transfer",
+    from ptrmgeo.cli._group import command_group
+
+    sub = command_group(
+        subparsers, "transfer", dest="transfer_command", metavar="ACTION",
         help="CycleGAN feature transfer between real and synthetic terrain (needs torch)",
         description="Unpaired CycleGAN translation between real (R) and synthetic (S) DEMs "
                     "(PTRM paper §9). Needs PyTorch: pip install 'ptrmgeo[transfer]'.",
     )
-    sub = p.add_subparsers(dest="transfer_command", metavar="ACTION")
-    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
     t = sub.add_parser("train", help="train a CycleGAN on two DEM catalogs",
                        description="Train G_R: S->R and G_S: R->S on random tiles of the DEMs "

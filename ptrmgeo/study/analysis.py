@@ -27,12 +27,14 @@ import pandas as pd
 
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.model import FRACTION_PREFIX, frac_col
 
 log = logging.getLogger(__name__)
 
-#: columns of a scores table that hold geomorphon parameters, not class fractions
-_PARAMETER_COLUMNS = ("search", "skip", "dist", "comparison", "units", "extended")
+#: columns of a scores table that hold geomorphon parameters, not class fractions (``flat``
+#: is one too, but in a table of bare class names it is the class)
+_PARAMETER_COLUMNS = tuple(n for n in GeomorphonParams.names() if n != "flat")
 
 
 def fraction_columns(table: pd.DataFrame) -> dict[str, str]:
