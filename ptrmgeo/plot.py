@@ -20,7 +20,8 @@ from ptrmgeo.forms import BY_CODE, FORMS, PAPER_ORDER
 log = logging.getLogger(__name__)
 
 
-def _figure(figsize: tuple[float, float], dpi: int):
+def figure(figsize: tuple[float, float], dpi: int):
+    """A matplotlib Figure on its own Agg canvas (no pyplot state; safe in threads)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -29,10 +30,11 @@ def _figure(figsize: tuple[float, float], dpi: int):
     return fig
 
 
-def _save(fig, out: str | Path) -> Path:
+def save(fig, out: str | Path) -> Path:
+    """Write ``fig`` as PNG (folders made; no software stamp, so same figure -> same bytes)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=fig.dpi, format="png")
+    fig.savefig(out, dpi=fig.dpi, format="png", metadata={"Software": None})
     log.info("wrote %s", out)
     return out
 
@@ -73,7 +75,7 @@ def plot_forms(
     data = _values(forms)
     if data.ndim != 2:
         raise InputError(f"forms must be 2-D, got shape {data.shape}")
-    fig = _figure(figsize, dpi)
+    fig = figure(figsize, dpi)
     ax = fig.add_axes((0.05, 0.08, 0.68, 0.84))
     cmap, norm = forms_colormap()
     ax.imshow(data, cmap=cmap, norm=norm, interpolation="nearest", extent=_extent(forms))
@@ -89,7 +91,7 @@ def plot_forms(
     ]
     fig.legend(handles=handles, loc="center left", bbox_to_anchor=(0.75, 0.5), fontsize=8,
                frameon=False, title="forms (GRASS)", title_fontsize=9)
-    return _save(fig, out)
+    return save(fig, out)
 
 
 def _fractions(hist: Any) -> pd.Series:
@@ -117,7 +119,7 @@ def plot_histogram(
 ) -> Path:
     """Bar chart of the ten class fractions (paper order), optionally beside a reference."""
     frac = _fractions(hist)
-    fig = _figure(figsize, dpi)
+    fig = figure(figsize, dpi)
     ax = fig.add_axes((0.09, 0.22, 0.88, 0.68))
     x = np.arange(len(PAPER_ORDER))
     colours = [tuple(c / 255 for c in BY_CODE[_code(n)].rgb) for n in PAPER_ORDER]
@@ -133,7 +135,7 @@ def plot_histogram(
     ax.set_xticklabels(PAPER_ORDER, rotation=35, ha="right", fontsize=8)
     ax.set_ylabel("coverage (%)")
     ax.set_title(title or "geomorphon class distribution (paper order)", fontsize=10)
-    return _save(fig, out)
+    return save(fig, out)
 
 
 def _code(paper_name: str) -> int:
@@ -156,7 +158,7 @@ def plot_ptrm_map(
     data = _values(ptrm_map).astype(float)
     if data.ndim != 2:
         raise InputError(f"PTRM map must be 2-D, got shape {data.shape}")
-    fig = _figure(figsize, dpi)
+    fig = figure(figsize, dpi)
     ax = fig.add_axes((0.08, 0.08, 0.74, 0.84))
     cax = fig.add_axes((0.85, 0.15, 0.03, 0.7))
     im = ax.imshow(np.ma.masked_invalid(data), cmap="viridis", vmin=vmin, vmax=vmax,
@@ -166,7 +168,7 @@ def plot_ptrm_map(
     ax.set_title(title or f"PTRM ({attrs.get('model', '')}, window {attrs.get('window', '?')})",
                  fontsize=10)
     ax.tick_params(labelsize=7)
-    return _save(fig, out)
+    return save(fig, out)
 
 
 def plot_observed_predicted(
@@ -180,7 +182,7 @@ def plot_observed_predicted(
     dpi: int = 100,
 ) -> Path:
     """Observed target vs fitted values (and held-out CV predictions)."""
-    fig = _figure(figsize, dpi)
+    fig = figure(figsize, dpi)
     ax = fig.add_axes((0.14, 0.12, 0.8, 0.8))
     ax.scatter(fitted, observed, s=12, alpha=0.7, label="fit on all rows")
     if cv is not None and len(cv):
@@ -192,7 +194,7 @@ def plot_observed_predicted(
     ax.set_xlabel("predicted PTRM")
     ax.set_ylabel(f"observed {target}")
     ax.legend(fontsize=8)
-    return _save(fig, out)
+    return save(fig, out)
 
 
 def plot_coefficients(
@@ -201,7 +203,7 @@ def plot_coefficients(
 ) -> Path:
     """Coefficients with 95 % CIs (where there are any), intercept left out."""
     c = coef.drop(index="const", errors="ignore")
-    fig = _figure(figsize, dpi)
+    fig = figure(figsize, dpi)
     ax = fig.add_axes((0.22, 0.12, 0.72, 0.8))
     y = np.arange(len(c))
     if "ci_low" in c.columns:
@@ -213,7 +215,7 @@ def plot_coefficients(
     ax.set_yticks(y)
     ax.set_yticklabels([str(i) for i in c.index], fontsize=8)
     ax.set_xlabel("coefficient (95% CI)")
-    return _save(fig, out)
+    return save(fig, out)
 
 
 def plot_scores(
@@ -240,7 +242,7 @@ def plot_scores(
         pd.Series("", index=df.index)
     order = sorted(cats.unique(), key=lambda c: (groups[cats == c].iloc[0], c))
     palette = {"real": "tab:green", "synthetic": "tab:orange", "transfer": "tab:purple"}
-    fig = _figure(figsize, dpi)
+    fig = figure(figsize, dpi)
     ax = fig.add_axes((0.08, 0.16, 0.9, 0.74))
     rng = np.random.default_rng(0)  # jitter only
     seen: set[str] = set()
@@ -259,4 +261,4 @@ def plot_scores(
     ax.set_ylabel(column)
     ax.legend(fontsize=8)
     ax.set_title(title or f"{column} per category (bar: mean)", fontsize=10)
-    return _save(fig, out)
+    return save(fig, out)

@@ -28,6 +28,7 @@ import pandas as pd
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.plot import figure, save
 from ptrmgeo.ptrm.model import FRACTION_PREFIX, frac_col
 
 log = logging.getLogger(__name__)
@@ -106,23 +107,14 @@ def tsne_embedding(table: pd.DataFrame, *, by: str = "group", seed: int = 0,
     return out.reset_index(drop=True)
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed: int = 0,
               max_iter: int = 1000) -> pd.DataFrame:
     """Scatter of the t-SNE embedding coloured by ``by``; saved as PNG; returns the embedding."""
     if by not in table.columns:
         raise ParameterError(f"grouping column {by!r} not in the table")
     emb = tsne_embedding(table, by=by, seed=seed, max_iter=max_iter)
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 5), dpi=120)
+    fig = figure((6, 5), 120)
+    ax = fig.subplots()
     for i, (g, grp) in enumerate(emb.groupby(by)):
         ax.scatter(grp["tsne_x"], grp["tsne_y"], s=18, label=str(g), color=f"C{i}", alpha=0.8)
     ax.set_title("t-SNE of geomorphon class fractions")
@@ -130,8 +122,7 @@ def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed:
     ax.set_yticks([])
     ax.legend(title=by, fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
     return emb
 
 
@@ -142,8 +133,8 @@ def class_distribution_plot(table: pd.DataFrame, path: str | Path, *, by: str = 
     f = fractions(table)
     groups = table.loc[f.index, by].astype(str)
     keys = sorted(groups.unique())
-    plt = _plt()
-    fig, axes = plt.subplots(2, 5, figsize=(15, 6), dpi=100, sharey=False)
+    fig = figure((15, 6), 100)
+    axes = fig.subplots(2, 5, sharey=False)
     for ax, cls in zip(axes.ravel(), PAPER_ORDER, strict=True):
         for i, g in enumerate(keys):
             v = f.loc[groups == g, cls].to_numpy()
@@ -160,6 +151,4 @@ def class_distribution_plot(table: pd.DataFrame, path: str | Path, *, by: str = 
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle(f"Geomorphon class fractions per {by} (paper order)")
     fig.tight_layout()
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path)

@@ -183,15 +183,13 @@ def to_markdown(df: pd.DataFrame, digits: int = 3, index: bool = False) -> str:
 
 def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | Path) -> Path:
     """Box-whisker plot per category, sorted by mean, coloured by role; saved as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ptrmgeo.plot import figure, save
 
     order = list(summary["category"])
     data = [df.loc[df["category"] == c, column].dropna().to_numpy(float) for c in order]
     palette = {"R": "#4c9a2a", "S": "#c8a040", "R2S": "#3f7fbf", "S2R": "#b05050"}
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.7 * len(order) + 2), 4.0), dpi=120)
+    fig = figure((max(5.0, 0.7 * len(order) + 2), 4.0), 120)
+    ax = fig.subplots()
     bp = ax.boxplot(data, patch_artist=True, showmeans=True, widths=0.6)
     ax.set_xticks(range(1, len(order) + 1), order)
     for patch, role in zip(bp["boxes"], summary["role"], strict=True):
@@ -207,10 +205,7 @@ def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | P
     ax.set_title(f"Perception {column} per category")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def study_stats(scores: pd.DataFrame, catalog: pd.DataFrame | None, out_dir: str | Path, *,
