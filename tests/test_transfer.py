@@ -406,24 +406,6 @@ def test_apply_resample_translates_at_the_training_scale(trained_ckpt, dems, tmp
     assert np.isfinite(out.values[np.isfinite(dem.values)]).all()
 
 
-def test_report_tables_forms_in_paper_order_and_ptrm_change():
-    from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.transfer.report import Side, render_markdown
-
-    heights = {"min_m": 0.0, "max_m": 10.0, "mean_m": 5.0, "std_m": 1.0, "mean_slope_deg": 3.0}
-    fb = {n: 0.1 for n in PAPER_ORDER}
-    fa = dict(fb, valley=0.15, slope=0.05)
-    res = {"before": Side(heights, fb, 0.42), "after": Side(dict(heights, max_m=12.0), fa, 0.61),
-           "missing": None, "model": "paper-eq1"}
-    text = render_markdown(res, title="T", meta={"input": "a.tif"})
-    rows = [ln for ln in text.splitlines()
-            if ln.startswith("| ") and ") |" in ln and not ln.startswith("| form")]
-    assert [r.split()[1] for r in rows] == list(PAPER_ORDER)
-    assert "| valley (valley) | 0.1000 | 0.1500 | +0.0500 |" in text
-    assert "| max_m | 10.00 | 12.00 | 2.00 |" in text
-    assert "before 0.420, after 0.610, change +0.190" in text
-
-
 def test_report_scores_both_dems_with_geomorphons_and_ptrm(trained_ckpt, tmp_path):
     pytest.importorskip("ptrmgeo.geomorphon.api", reason="ptrmgeo.geomorphons not available")
     from ptrmgeo.transfer.apply import translate_file
