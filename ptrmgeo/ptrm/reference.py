@@ -146,8 +146,21 @@ def _load(member: CorpusMember) -> xr.DataArray:
     return open_dem(member.path)
 
 
-def _synth_sea_level(dem: xr.DataArray) -> float | None:
-    """The sea level a synthetic generator used (coastal erosion), if it recorded one."""
+def synth_sea_level(dem: xr.DataArray) -> float | None:
+    """The sea level a synthetic generator used (coastal erosion), if it recorded one.
+
+    Read from ``attrs["params"]["sea_level_m"]`` (JSON) of a :func:`ptrmgeo.synth.api.synth`
+    DEM; None when absent.
+
+    Examples
+    --------
+    >>> import json
+    >>> import xarray as xr
+    >>> synth_sea_level(xr.DataArray([[0.0]], attrs={"params": json.dumps({"sea_level_m": 2})}))
+    2.0
+    >>> synth_sea_level(xr.DataArray([[0.0]])) is None
+    True
+    """
     try:
         level = json.loads(dem.attrs.get("params", "{}")).get("sea_level_m")
     except (TypeError, ValueError):
@@ -213,7 +226,7 @@ def build_reference(
     for k, m in enumerate(members, start=1):
         dem = _load(m)
         if m.synth is not None and m.sea_level is None:
-            m.sea_level = _synth_sea_level(dem)
+            m.sea_level = synth_sea_level(dem)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ScaleWarning)
             prepared = prepare_dem(dem, target_res=target_res, sea_level=m.sea_level)
