@@ -107,3 +107,21 @@ def test_command_line_programs_live_in_ptrmgeo_cli():
             if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "ArgumentParser":
                 offenders.append(f"{mod}: ArgumentParser()")
     assert offenders == []
+
+
+#: library modules still finding the repository through their own file (issue 17); the list
+#: may only shrink: package data goes through importlib.resources, repository files are
+#: passed in by the caller (the CLI defaults to repository-relative paths)
+SOURCE_TREE_PATHS = {"ptrmgeo.realism.corpus"}
+
+
+def test_library_code_does_not_locate_the_source_tree():
+    offenders = set()
+    for mod, path in _modules().items():
+        if mod.startswith("ptrmgeo.cli"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr == "parents" \
+                    and "__file__" in ast.dump(node.value):
+                offenders.add(mod)
+    assert offenders <= SOURCE_TREE_PATHS, sorted(offenders - SOURCE_TREE_PATHS)
