@@ -133,10 +133,12 @@ def ptrm(
 
     >>> import ptrmgeo
     >>> res = ptrmgeo.ptrm("catalogs/dems/srtm3_jacksboro_fault_tennessee.tif")
-    >>> res
-    PTRMResult(score=0.0671, model='paper-eq1', n_valid=23393)
+    >>> res.model, res.parameters["search"], res.parameters["n_valid"], len(res.notes)
+    ('paper-eq1', 3, 23393, 1)
     >>> round(float(res.fractions["slope"]), 3), round(float(res.fractions.sum()), 9)
     (0.27, 1.0)
+    >>> res.score == ptrmgeo.PTRMModel.load("paper-eq1").score(res.fractions)
+    True
     """
     mdl = PTRMModel.load(model)
     arr = _open(dem_or_forms)
