@@ -125,6 +125,20 @@ def ptrm(
     masks cells <= that height first.  Forms are computed at the model's geomorphon
     parameters; keyword arguments (``search``, ``skip``, ``flat``, ``dist``, ...)
     override them (with a logged warning).
+
+    Examples
+    --------
+    A bundled 3" SRTM DEM, prepared to the model's 200 m cells (it is smaller than the
+    calibrated extent, which the result's notes say):
+
+    >>> import ptrmgeo
+    >>> res = ptrmgeo.ptrm("catalogs/dems/srtm3_jacksboro_fault_tennessee.tif")
+    >>> res.model, res.parameters["search"], res.parameters["n_valid"], len(res.notes)
+    ('paper-eq1', 3, 23393, 1)
+    >>> round(float(res.fractions["slope"]), 3), round(float(res.fractions.sum()), 9)
+    (0.27, 1.0)
+    >>> res.score == ptrmgeo.PTRMModel.load("paper-eq1").score(res.fractions)
+    True
     """
     mdl = PTRMModel.load(model)
     arr = _open(dem_or_forms)

@@ -1,9 +1,20 @@
 """Analysis plots of geomorphon class fractions per DEM (paper's t-SNE and per-class figures).
 
-Input: a table with one row per DEM, the 10 class fractions in columns named by paper
-name (``depression``, ``summit``, ``flat``, ...; GRASS names and ``frac_``/``g_``
-prefixes are accepted too) and a grouping column (``group`` by default), as written by
-``ptrmgeo score``.  Class facts and order come from :mod:`ptrmgeo.forms`.
+Input: a table with one row per DEM, the 10 class fractions and a grouping column
+(``group`` by default), as written by ``ptrmgeo score``.  Class facts and order come
+from :mod:`ptrmgeo.forms`.
+
+Fraction columns are found by exact name, one naming per table, so that a class can
+never be confused with another column of the same name (``ptrmgeo score`` writes both
+the fraction ``frac_flat`` and the flat-threshold parameter ``flat``):
+
+* ``frac_<paper name>`` (what ``ptrmgeo score`` writes; :func:`ptrmgeo.ptrm.model.frac_col`):
+  used whenever the table has any ``frac_`` column;
+* otherwise bare class names, each the paper name or the GRASS name (``summit`` or
+  ``peak``) — refused for a table that also holds geomorphon parameter columns, where a
+  bare ``flat`` would be ambiguous.
+
+Normalized features (``G_<class>``) are never taken for fractions.
 """
 
 from __future__ import annotations
@@ -16,26 +27,54 @@ import pandas as pd
 
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.plot import figure, save
+from ptrmgeo.ptrm.model import FRACTION_PREFIX, frac_col
 
 log = logging.getLogger(__name__)
 
-_PREFIXES = ("", "frac_", "fraction_", "g_", "p_", "share_")
+#: columns of a scores table that hold geomorphon parameters, not class fractions (``flat``
+#: is one too, but in a table of bare class names it is the class)
+_PARAMETER_COLUMNS = tuple(n for n in GeomorphonParams.names() if n != "flat")
 
 
 def fraction_columns(table: pd.DataFrame) -> dict[str, str]:
-    """paper name -> the table's column holding that class fraction, in paper order."""
-    lower = {str(c).lower(): c for c in table.columns}
-    found, missing = {}, []
-    for paper in PAPER_ORDER:
-        names = {paper, BY_NAME[paper].name}
-        col = next((lower[p + n] for n in names for p in _PREFIXES if p + n in lower), None)
-        if col is None:
-            missing.append(paper)
-        else:
-            found[paper] = col
+    """Paper name -> the table's column holding that class fraction, in paper order.
+
+    Resolution is by exact column name (see the module docstring).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> from ptrmgeo.forms import PAPER_ORDER
+    >>> row = {"id": "a", "flat": 1.0, **{f"frac_{n}": 0.1 for n in PAPER_ORDER}}
+    >>> fraction_columns(pd.DataFrame([row]))["flat"]
+    'frac_flat'
+    """
+    columns = [str(c) for c in table.columns]
+    if any(c.startswith(FRACTION_PREFIX) for c in columns):
+        found = {p: frac_col(p) for p in PAPER_ORDER if frac_col(p) in columns}
+        expected = "the score-table names " + ", ".join(frac_col(p) for p in PAPER_ORDER)
+    else:
+        params = [c for c in _PARAMETER_COLUMNS if c in columns]
+        if params:
+            raise ParameterError(
+                f"table has geomorphon parameter column(s) {', '.join(params)} but no "
+                f"{FRACTION_PREFIX}<class> columns: a bare class column such as 'flat' would be "
+                f"ambiguous; name the fractions {frac_col('flat')}, {frac_col('summit')}, ...")
+        found = {}
+        for paper in PAPER_ORDER:
+            names = [n for n in dict.fromkeys((paper, BY_NAME[paper].name)) if n in columns]
+            if len(names) > 1:
+                raise ParameterError(f"table has both {names[0]!r} and {names[1]!r} for the "
+                                     f"class {paper!r}; keep one")
+            if names:
+                found[paper] = names[0]
+        expected = "the paper names " + ", ".join(PAPER_ORDER)
+    missing = [p for p in PAPER_ORDER if p not in found]
     if missing:
         raise ParameterError(f"table lacks class fraction column(s) {', '.join(missing)}; "
-                             f"expected the paper names {', '.join(PAPER_ORDER)}")
+                             f"expected {expected}")
     return found
 
 
@@ -62,18 +101,10 @@ def tsne_embedding(table: pd.DataFrame, *, by: str = "group", seed: int = 0,
     perp = perplexity if perplexity is not None else float(min(30.0, (n - 1) / 3))
     emb = TSNE(n_components=2, perplexity=perp, random_state=seed, init="pca",
                learning_rate="auto", max_iter=max(250, max_iter)).fit_transform(f.to_numpy())
-    out = table.loc[f.index, [c for c in ("id", by, "category") if c in table.columns]].copy()
+    keep = [c for c in dict.fromkeys(("id", by, "category")) if c in table.columns]
+    out = table.loc[f.index, keep].copy()
     out["tsne_x"], out["tsne_y"] = emb[:, 0], emb[:, 1]
     return out.reset_index(drop=True)
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed: int = 0,
@@ -82,8 +113,8 @@ def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed:
     if by not in table.columns:
         raise ParameterError(f"grouping column {by!r} not in the table")
     emb = tsne_embedding(table, by=by, seed=seed, max_iter=max_iter)
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 5), dpi=120)
+    fig = figure((6, 5), 120)
+    ax = fig.subplots()
     for i, (g, grp) in enumerate(emb.groupby(by)):
         ax.scatter(grp["tsne_x"], grp["tsne_y"], s=18, label=str(g), color=f"C{i}", alpha=0.8)
     ax.set_title("t-SNE of geomorphon class fractions")
@@ -91,8 +122,7 @@ def tsne_plot(table: pd.DataFrame, path: str | Path, *, by: str = "group", seed:
     ax.set_yticks([])
     ax.legend(title=by, fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
     return emb
 
 
@@ -103,8 +133,8 @@ def class_distribution_plot(table: pd.DataFrame, path: str | Path, *, by: str = 
     f = fractions(table)
     groups = table.loc[f.index, by].astype(str)
     keys = sorted(groups.unique())
-    plt = _plt()
-    fig, axes = plt.subplots(2, 5, figsize=(15, 6), dpi=100, sharey=False)
+    fig = figure((15, 6), 100)
+    axes = fig.subplots(2, 5, sharey=False)
     for ax, cls in zip(axes.ravel(), PAPER_ORDER, strict=True):
         for i, g in enumerate(keys):
             v = f.loc[groups == g, cls].to_numpy()
@@ -121,6 +151,4 @@ def class_distribution_plot(table: pd.DataFrame, path: str | Path, *, by: str = 
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle(f"Geomorphon class fractions per {by} (paper order)")
     fig.tight_layout()
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
-    return Path(path)
+    return save(fig, path)

@@ -2,7 +2,7 @@
 
 - Win score (paper §7): times chosen, divided by the largest count, so the top image is 1.0.
 - Bradley–Terry: P(i chosen over j) = 1 / (1 + exp(-(b_i - b_j))).  Default fit:
-  penalised maximum likelihood (Newton) with a weak Gaussian prior on each b
+  penalised maximum likelihood (``choix.opt_pairwise``) with a weak Gaussian prior on each b
   (``prior_sd``, default 3), which keeps b finite for images that won or lost every time;
   standard errors from the inverse of the penalised Hessian (Laplace).  ``method="glm"``
   fits the plain MLE as a statsmodels logistic GLM with a reference image (b = 0), as a
@@ -150,28 +150,20 @@ def _components(a: np.ndarray, b: np.ndarray, m: int) -> int:
     return int(connected_components(graph, directed=False)[0])
 
 
-def _bt_penalised(a, b, wa, n, m: int, prior_sd: float) -> tuple[np.ndarray, np.ndarray]:
-    """Newton iterations for the penalised BT log-likelihood; returns (b, covariance)."""
-    theta = np.zeros(m)
-    lam = 1.0 / prior_sd**2
-    for _ in range(100):
-        p = 1.0 / (1.0 + np.exp(-(theta[a] - theta[b])))
-        r = wa - n * p
-        grad = np.bincount(a, r, m) - np.bincount(b, r, m) - lam * theta
-        w = n * p * (1 - p)
-        hess = np.diag(np.bincount(a, w, m) + np.bincount(b, w, m) + lam)
-        np.add.at(hess, (a, b), -w)
-        np.add.at(hess, (b, a), -w)
-        step = np.linalg.solve(hess, grad)
-        theta += step
-        if np.max(np.abs(step)) < 1e-10:
-            break
-    p = 1.0 / (1.0 + np.exp(-(theta[a] - theta[b])))
-    w = n * p * (1 - p)
-    hess = np.diag(np.bincount(a, w, m) + np.bincount(b, w, m) + lam)
-    np.add.at(hess, (a, b), -w)
-    np.add.at(hess, (b, a), -w)
-    return theta, np.linalg.inv(hess)
+def _bt_penalised(winner: np.ndarray, loser: np.ndarray, m: int, prior_sd: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """MAP strengths under N(0, prior_sd²) priors (``choix.opt_pairwise``); (b, covariance).
+
+    choix minimises ``alpha * sum(b**2) - log L``, so ``alpha = 1 / (2 prior_sd²)``; the
+    covariance is the inverse of that objective's Hessian at the optimum (Laplace).
+    """
+    import choix
+    from choix.opt import PairwiseFcts
+
+    data = np.column_stack([winner, loser])
+    alpha = 0.5 / prior_sd**2
+    theta = choix.opt_pairwise(m, data, alpha=alpha, method="Newton-CG", tol=1e-12)
+    return theta, np.linalg.inv(PairwiseFcts(data, alpha).hessian(theta))
 
 
 def _bt_glm(a, b, wa, n, m: int, ref: int) -> tuple[np.ndarray, np.ndarray]:
@@ -218,8 +210,20 @@ def bradley_terry(
 ) -> pd.DataFrame:
     """Bradley–Terry strengths per image: bt_strength (centred log-odds), bt_se, bt_ci_low/high.
 
-    Images without any judgement get NaN.  ``method`` is "penalised" (default) or "glm"
-    (plain MLE, statsmodels, ``reference`` image fixed at 0; default the first id).
+    Images without any judgement get NaN.  ``method`` is "penalised" (default; MAP under
+    N(0, ``prior_sd``²) priors, ``choix.opt_pairwise``) or "glm" (plain MLE, statsmodels,
+    ``reference`` image fixed at 0; default the first id).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> valid = pd.DataFrame({"winner": ["a"] * 3 + ["b"] * 2 + ["a", "c"],
+    ...                       "loser": ["b"] * 3 + ["c"] * 2 + ["c", "a"]})
+    >>> bt = bradley_terry(valid)
+    >>> bt["bt_strength"].round(2).to_dict()
+    {'a': 0.89, 'b': -0.18, 'c': -0.71}
+    >>> bool((bt["bt_ci_low"] < bt["bt_strength"]).all())
+    True
     """
     if ids is None:
         ids = pd.Index(pd.unique(pd.concat([valid["winner"], valid["loser"]])), name="id")
@@ -238,7 +242,8 @@ def bradley_terry(
     if method == "penalised":
         if not prior_sd > 0:
             raise ParameterError(f"prior_sd={prior_sd}: must be > 0")
-        theta, cov = _bt_penalised(a, b, wa, n, m, prior_sd)
+        theta, cov = _bt_penalised(fit_ids.get_indexer(valid["winner"]),
+                                   fit_ids.get_indexer(valid["loser"]), m, prior_sd)
     elif method == "glm":
         ref = 0 if reference is None else fit_ids.get_loc(reference)
         theta, cov = _bt_glm(a, b, wa, n, m, ref)
@@ -274,7 +279,43 @@ def score_responses(
     method: str = "penalised",
     prior_sd: float = 3.0,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(image scores, rejects): one row per image of the pairs table, best first."""
+    """(image scores, rejects): one row per image of the pairs table, best first.
+
+    Parameters
+    ----------
+    responses : pandas.DataFrame
+        ``pair_id``, ``participant``, ``choice`` (left, right or the chosen image's id).
+    pairs : pandas.DataFrame
+        The design's pairs (:func:`ptrmgeo.study.design.design_study`).
+    assignments : pandas.DataFrame, optional
+        If given, responses to pairs a participant was not assigned are rejected.
+    method : {"penalised", "glm"}
+        Bradley–Terry fit (:func:`bradley_terry`).
+    prior_sd : float
+        sd of the Gaussian prior on the log-strengths (penalised fit).
+
+    Returns
+    -------
+    scores : pandas.DataFrame
+        Per image: id, role, category, shown, wins, win_rate, score (wins / max wins),
+        bt_strength, bt_se, bt_ci_low, bt_ci_high.
+    rejects : pandas.DataFrame
+        Every rejected response row with its 1-based ``row`` and a ``reason``.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> pairs = pd.DataFrame({"pair_id": ["p1", "p2", "p3"], "left_id": ["a", "b", "c"],
+    ...                       "right_id": ["b", "c", "a"]})
+    >>> responses = pd.DataFrame({"pair_id": ["p1", "p1", "p2", "p3", "p3", "p9"],
+    ...                           "participant": ["u1", "u2", "u1", "u1", "u2", "u1"],
+    ...                           "choice": ["left", "left", "right", "a", "right", "left"]})
+    >>> scores, rejects = score_responses(responses, pairs)
+    >>> scores[["id", "wins", "score"]].to_dict("list")
+    {'id': ['a', 'c', 'b'], 'wins': [4, 1, 0], 'score': [1.0, 0.25, 0.0]}
+    >>> rejects[["row", "reason"]].to_dict("records")
+    [{'row': 6, 'reason': "unknown pair_id 'p9'"}]
+    """
     valid, rejects = clean_responses(responses, pairs, assignments)
     if valid.empty:
         raise ParameterError("no valid responses to score (all rows rejected or none given)")

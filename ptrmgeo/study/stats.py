@@ -40,7 +40,20 @@ def attach_catalog(scores: pd.DataFrame, catalog: pd.DataFrame | None) -> pd.Dat
 
 
 def category_summary(df: pd.DataFrame, column: str = "score") -> pd.DataFrame:
-    """One row per category, sorted by mean (ascending, as in the paper's plots)."""
+    """One row per category, sorted by mean (ascending, as in the paper's plots).
+
+    Columns: category, group, role, n, mean, median, mode, min, max, range, std, sem,
+    ci95_low, ci95_high (Student t interval of the mean).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"score": [1, 2, 2, 3, 5, 7.0], "category": list("XXXXYY")})
+    >>> category_summary(df)[["category", "n", "mean", "mode", "std"]].round(3)
+      category  n  mean  mode    std
+    0        X  4   2.0   2.0  0.816
+    1        Y  2   6.0   5.0  1.414
+    """
     _need(df, column)
     rows = []
     for cat, grp in df.dropna(subset=[column, "category"]).groupby("category"):
@@ -64,11 +77,18 @@ def category_summary(df: pd.DataFrame, column: str = "score") -> pd.DataFrame:
 
 
 def welch_t(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
-    """Unpaired Welch t-test: (t, degrees of freedom, two-sided p)."""
-    va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
-    t = (np.mean(a) - np.mean(b)) / np.sqrt(va + vb)
-    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
-    return float(t), float(dof), float(2 * sps.t.sf(abs(t), dof))
+    """Unpaired Welch t-test (``scipy.stats.ttest_ind``, ``equal_var=False``): (t, df, p).
+
+    ``p`` is two-sided; ``df`` the Welch–Satterthwaite degrees of freedom.
+
+    Examples
+    --------
+    >>> t, dof, p = welch_t(np.array([1.0, 2.0, 3.0, 4.0]), np.array([2.0, 4.0, 6.0, 8.0]))
+    >>> round(t, 4), round(dof, 3), round(p, 4)
+    (-1.7321, 4.412, 0.1516)
+    """
+    res = sps.ttest_ind(a, b, equal_var=False)
+    return float(res.statistic), float(res.df), float(res.pvalue)
 
 
 def role_ttests(df: pd.DataFrame, column: str = "score", by: str = "role") -> pd.DataFrame:
@@ -136,33 +156,40 @@ def stars(p: float) -> str:
     return "***" if p < 0.001 else "**" if p < 0.01 else "*" if p < 0.05 else "ns"
 
 
+def _cell(v: object, digits: int) -> str:
+    """One table cell: floats with ``digits`` decimals (tiny ones in ``g`` format), NaN empty."""
+    if isinstance(v, float | np.floating):
+        if not np.isfinite(v):
+            return ""
+        return f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0 else f"{v:.{digits}f}"
+    return "" if v is None or v is pd.NA else str(v)
+
+
 def to_markdown(df: pd.DataFrame, digits: int = 3, index: bool = False) -> str:
-    """A GitHub-flavoured Markdown table (no extra dependency)."""
+    """A GitHub-flavoured Markdown table (``DataFrame.to_markdown``, cells formatted by ``_cell``).
+
+    Examples
+    --------
+    >>> print(to_markdown(pd.DataFrame({"a": ["x"], "p": [1.5e-6]})), end="")
+    | a   | p       |
+    |:----|:--------|
+    | x   | 1.5e-06 |
+    """
     d = df.reset_index() if index else df
-
-    def fmt(v: object) -> str:
-        if isinstance(v, float | np.floating):
-            return "" if not np.isfinite(v) else f"{v:.{digits}g}" if abs(v) < 1e-3 and v != 0 \
-                else f"{v:.{digits}f}"
-        return "" if v is None or (isinstance(v, float) and np.isnan(v)) else str(v)
-
-    lines = ["| " + " | ".join(map(str, d.columns)) + " |",
-             "|" + "|".join("---" for _ in d.columns) + "|"]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in d.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
+    cells = pd.DataFrame([[_cell(v, digits) for v in row] for row in d.itertuples(index=False)],
+                         columns=[str(c) for c in d.columns])
+    return cells.to_markdown(index=False, disable_numparse=True) + "\n"
 
 
 def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | Path) -> Path:
     """Box-whisker plot per category, sorted by mean, coloured by role; saved as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ptrmgeo.plot import figure, save
 
     order = list(summary["category"])
     data = [df.loc[df["category"] == c, column].dropna().to_numpy(float) for c in order]
     palette = {"R": "#4c9a2a", "S": "#c8a040", "R2S": "#3f7fbf", "S2R": "#b05050"}
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.7 * len(order) + 2), 4.0), dpi=120)
+    fig = figure((max(5.0, 0.7 * len(order) + 2), 4.0), 120)
+    ax = fig.subplots()
     bp = ax.boxplot(data, patch_artist=True, showmeans=True, widths=0.6)
     ax.set_xticks(range(1, len(order) + 1), order)
     for patch, role in zip(bp["boxes"], summary["role"], strict=True):
@@ -178,15 +205,18 @@ def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | P
     ax.set_title(f"Perception {column} per category")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def study_stats(scores: pd.DataFrame, catalog: pd.DataFrame | None, out_dir: str | Path, *,
                 column: str = "score") -> dict[str, object]:
-    """Everything above, written to ``out_dir`` (CSV tables, report.md, boxplot.png)."""
+    """Everything above, written to ``out_dir`` (CSV tables, report.md, boxplot.png).
+
+    ``scores``: per-image scores (:func:`ptrmgeo.study.scoring.score_responses`);
+    ``catalog``: group/category/role per id (wins over the scores' own), or None.
+    Returns the tables: summary, ttests, anova, tukey_categories, tukey_roles,
+    significance, data.  See :mod:`ptrmgeo.study` for an example.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     df = attach_catalog(scores, catalog)
