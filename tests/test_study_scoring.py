@@ -118,7 +118,7 @@ def test_scores_recover_latent_order():
 
 @pytest.mark.parametrize("method", ["penalised", "glm"])
 def test_bradley_terry_equals_the_hand_written_newton_fit(method):
-    """choix's MAP fit gives the strengths and errors of the Newton solver it replaced.
+    """The scipy MAP fit gives the strengths and errors of the Newton solver it replaced.
 
     ``bt_<method>_86d77e6.csv`` was written at 86d77e6 (hand-written Newton iterations for
     the penalised fit) from the seeded responses in tests/fixtures/study.

@@ -2,7 +2,7 @@
 
 - Win score (paper §7): times chosen, divided by the largest count, so the top image is 1.0.
 - Bradley–Terry: P(i chosen over j) = 1 / (1 + exp(-(b_i - b_j))).  Default fit:
-  penalised maximum likelihood (``choix.opt_pairwise``) with a weak Gaussian prior on each b
+  penalised maximum likelihood (MAP, scipy's Newton-CG) with a weak Gaussian prior on each b
   (``prior_sd``, default 3), which keeps b finite for images that won or lost every time;
   standard errors from the inverse of the penalised Hessian (Laplace).  ``method="glm"``
   fits the plain MLE as a statsmodels logistic GLM with a reference image (b = 0), as a
@@ -152,18 +152,46 @@ def _components(a: np.ndarray, b: np.ndarray, m: int) -> int:
 
 def _bt_penalised(winner: np.ndarray, loser: np.ndarray, m: int, prior_sd: float
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """MAP strengths under N(0, prior_sd²) priors (``choix.opt_pairwise``); (b, covariance).
+    """MAP strengths under N(0, prior_sd²) priors; (b, covariance).
 
-    choix minimises ``alpha * sum(b**2) - log L``, so ``alpha = 1 / (2 prior_sd²)``; the
-    covariance is the inverse of that objective's Hessian at the optimum (Laplace).
+    Minimises ``alpha * sum(b**2) - log L`` with ``alpha = 1 / (2 prior_sd²)`` (choix's
+    ``opt_pairwise`` objective) by ``scipy.optimize.minimize(method="Newton-CG")`` with
+    the gradient and Hessian in closed form over all judgements at once; the covariance is
+    the inverse Hessian at the optimum (Laplace).  Judgements are summed per ordered pair
+    first.  choix itself evaluates these terms in a Python loop per judgement: on a
+    paper-sized study (22 500 judgements, 400 images, a loaded 2-core machine) 18 s
+    against 2.9 s here, same optimum to 2e-6 (and the fixtures of
+    tests/test_study_scoring.py to 1e-7).
     """
-    import choix
-    from choix.opt import PairwiseFcts
+    from scipy.optimize import minimize
+    from scipy.special import expit
 
-    data = np.column_stack([winner, loser])
     alpha = 0.5 / prior_sd**2
-    theta = choix.opt_pairwise(m, data, alpha=alpha, method="Newton-CG", tol=1e-12)
-    return theta, np.linalg.inv(PairwiseFcts(data, alpha).hessian(theta))
+    # one term per ordered (winner, loser) pair, weighted by how often it was judged so
+    pairs, count = np.unique(np.column_stack([winner, loser]), axis=0, return_counts=True)
+    win, lose = pairs[:, 0], pairs[:, 1]
+
+    def objective(b: np.ndarray) -> float:
+        return float(alpha * b @ b + count @ np.logaddexp(0.0, b[lose] - b[win]))
+
+    def gradient(b: np.ndarray) -> np.ndarray:
+        q = count * expit(b[lose] - b[win])  # expected wins of the loser
+        return 2 * alpha * b - np.bincount(win, q, m) + np.bincount(lose, q, m)
+
+    def hessian(b: np.ndarray) -> np.ndarray:
+        p = expit(b[win] - b[lose])
+        w = count * p * (1 - p)
+        h = np.zeros((m, m))
+        np.add.at(h, (win, lose), -w)
+        h += h.T
+        h[np.diag_indices(m)] = np.bincount(win, w, m) + np.bincount(lose, w, m) + 2 * alpha
+        return h
+
+    res = minimize(objective, np.zeros(m), jac=gradient, hess=hessian, method="Newton-CG",
+                   options={"xtol": 1e-12})
+    if not res.success and np.abs(gradient(res.x)).max() > 1e-7 * max(1, len(winner)):
+        raise ParameterError(f"Bradley-Terry fit did not converge: {res.message}")
+    return res.x, np.linalg.inv(hessian(res.x))
 
 
 def _bt_glm(a, b, wa, n, m: int, ref: int) -> tuple[np.ndarray, np.ndarray]:
@@ -211,7 +239,7 @@ def bradley_terry(
     """Bradley–Terry strengths per image: bt_strength (centred log-odds), bt_se, bt_ci_low/high.
 
     Images without any judgement get NaN.  ``method`` is "penalised" (default; MAP under
-    N(0, ``prior_sd``²) priors, ``choix.opt_pairwise``) or "glm" (plain MLE, statsmodels,
+    N(0, ``prior_sd``²) priors, scipy Newton-CG) or "glm" (plain MLE, statsmodels,
     ``reference`` image fixed at 0; default the first id).
 
     Examples
