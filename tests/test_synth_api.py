@@ -10,10 +10,11 @@ import pytest
 
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth.api import KINDS, estimate_seconds, synth
+from ptrmgeo.synth.relief import median_local_relief
 
 FAST = {  # small, quick settings per kind (128² grids)
-    "SP": {}, "SR": {}, "SM": {}, "ST": {"iterations": 50}, "SF": {"rain": 0.3},
-    "SC": {"rain": 0.3},
+    "SP": {}, "SR": {}, "SM": {}, "ST": {"iterations": 50, "steps": 10}, "SF": {"steps": 10},
+    "SC": {"steps": 10},
 }
 
 
@@ -22,7 +23,11 @@ def test_dem_contract(kind):
     dem = synth(kind, size=(96, 128), cell=150.0, seed=3, **FAST[kind])
     assert dem.name == "elevation" and dem.dtype == np.float32
     assert dem.dims == ("y", "x") and dem.shape == (96, 128)
-    assert np.isfinite(dem.values).all()
+    if kind == "SC":  # the sea is nodata (NaN) at sea level 0 m
+        assert np.isnan(dem.values).any() and dem.attrs["sea_level"] == 0.0
+        assert dem.rio.nodata is not None and np.isnan(dem.rio.nodata)
+    else:
+        assert np.isfinite(dem.values).all() and "sea_level" not in dem.attrs
     assert dem.rio.crs.to_epsg() == 3857 and dem.rio.crs.is_projected
     t = dem.rio.transform()
     assert (t.a, t.e) == (150.0, -150.0)
@@ -32,10 +37,11 @@ def test_dem_contract(kind):
     assert dem.attrs["kind"] == kind and dem.attrs["seed"] == 3
     params = json.loads(dem.attrs["params"])
     assert {p.name for p in KINDS[kind].params} <= set(params)
-    lo, hi = float(dem.min()), float(dem.max())
-    assert 0.0 <= lo < hi <= 2000.0 + 1e-3
-    if kind in ("SP", "SR", "SM"):  # noise kinds are rescaled exactly
-        assert lo == 0.0 and hi == pytest.approx(2000.0)
+    # default relief: the "mountains" preset (ST: "alpine"), heights from 0 m up
+    assert dem.attrs["relief"] == ("alpine" if kind == "ST" else "mountains")
+    assert float(dem.min()) >= 0.0
+    if kind in ("SP", "SR", "SM", "SF"):  # scaled exactly onto the preset's local relief
+        assert median_local_relief(dem.values, 150.0) == pytest.approx(700.0, rel=1e-3)
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
@@ -44,20 +50,22 @@ def test_same_seed_same_bits_other_seed_differs(kind):
     b = synth(kind, size=64, seed=11, **FAST[kind]).values
     c = synth(kind, size=64, seed=12, **FAST[kind]).values
     assert a.tobytes() == b.tobytes()
-    assert np.abs(a - c).mean() > 10.0  # metres, on a 2000 m relief
+    assert np.nanmean(np.abs(a - c)) > 10.0  # metres, on a 700 m local relief
 
 
-def test_seed_bits_stable_across_numba_threads():
-    """Kernels are serial and draw nothing: thread count cannot change a bit."""
+@pytest.mark.parametrize("kind", ["SF", "SM"])
+def test_seed_bits_stable_across_threads(kind):
+    """numba kernels and fastscapelib are serial and draw nothing: the thread count cannot
+    change a bit."""
     import numba
 
     n = numba.config.NUMBA_NUM_THREADS
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        one = synth("SF", size=64, seed=5, rain=0.3).values
+        one = synth(kind, size=64, seed=5).values
         numba.set_num_threads(min(2, n))
-        two = synth("SF", size=64, seed=5, rain=0.3).values
+        two = synth(kind, size=64, seed=5).values
     finally:
         numba.set_num_threads(before)
     assert one.tobytes() == two.tobytes()
@@ -67,6 +75,7 @@ def test_relief_range_and_cell():
     dem = synth("SM", size=64, cell=30.0, relief=(-100.0, 400.0), seed=1)
     assert float(dem.min()) == pytest.approx(-100.0) and float(dem.max()) == pytest.approx(400.0)
     assert dem.attrs["relief"] == "-100,400" and dem.attrs["cell_size"] == 30.0
+    assert float(synth("SF", size=64, relief=(0, 1500), steps=10).max()) == pytest.approx(1500.0)
     assert float(synth("SP", size=32, relief=500.0).max()) == pytest.approx(500.0)
 
 
@@ -74,23 +83,24 @@ def test_kind_codes_case_insensitive_and_listed():
     assert list(KINDS) == ["SP", "SR", "SM", "ST", "SF", "SC"]
     assert synth("sm", size=32).attrs["kind"] == "SM"
     text = KINDS["ST"].describe()
-    assert "talus_quantile" in text and "default 0.5" in text
+    assert "talus" in text and "default 33" in text and "m/yr" in text
 
 
 @pytest.mark.parametrize(
     ("kind", "kwargs", "words"),
     [
         ("XX", {}, ["kind", "SP"]),
-        ("SM", {"hurst": 1.5}, ["hurst", "[0, 1]"]),
-        ("SM", {"hurst": "abc"}, ["hurst", "not a number"]),
+        ("SM", {"h": 2.5}, ["'h'", "[0, 2]"]),
+        ("SM", {"offset": "abc"}, ["offset", "not a number"]),
         ("SP", {"octaves": 2.5}, ["octaves", "integer"]),
         ("SP", {"octaves": 40}, ["octaves", "[1, 16]"]),
         ("SP", {"bogus": 1}, ["bogus", "wavelength"]),
         ("SP", {"wavelength": 100.0}, ["wavelength", "2 cells"]),
-        ("ST", {"talus": 95}, ["talus", "89"]),
+        ("ST", {"talus": 95}, ["talus", "(0, 90)"]),
         ("ST", {"rate": 0.9}, ["rate", "(0, 0.5]"]),
-        ("SF", {"rain": 0}, ["rain", "(0, 50]"]),
-        ("SC", {"band": float("nan")}, ["band", "finite"]),
+        ("SF", {"uplift": 0}, ["uplift", "(0, 0.1]"]),
+        ("SF", {"rain": 0.5}, ["rain", "unknown"]),
+        ("SC", {"sea_share": float("nan")}, ["sea_share", "finite"]),
     ],
 )
 def test_bad_parameters_rejected_clearly(kind, kwargs, words):
@@ -114,12 +124,12 @@ def test_bad_grid_arguments_rejected(kwargs, word):
 
 
 def test_hours_long_runs_refused_with_estimate(caplog):
-    est = estimate_seconds("SF", size=8192, rain=50.0, lifetime=1024)
+    est = estimate_seconds("SF", size=8192, steps=2000)
     assert est > 3600
     with pytest.raises(ParameterError, match=r"about \d+ min"):
-        synth("SF", size=8192, rain=50.0, lifetime=1024)
-    # the default 512² erosion is estimated at seconds, not minutes
-    assert estimate_seconds("SF") < 30 and estimate_seconds("ST") < 30
+        synth("SF", size=8192, steps=2000)
+    # the default 512² landscape evolution is estimated at seconds, not minutes
+    assert estimate_seconds("SF") < 30 and estimate_seconds("ST") < 60
     with caplog.at_level(logging.WARNING):
         with pytest.raises(ParameterError):
             synth("ST", size=4096, iterations=100000, max_seconds=10.0)

@@ -17,7 +17,7 @@ from ptrmgeo.synth.api import synth
 def test_synth_writes_tiled_deflate_float32_geotiff(tmp_path, capsys):
     out = tmp_path / "sm.tif"
     rc = main(["synth", "SM", str(out), "--size", "64", "--cell", "100", "--seed", "4",
-               "--param", "hurst=0.9", "--relief", "10", "510"])
+               "--param", "h=0.5", "--relief", "10", "510"])
     assert rc == 0 and "SM 64x64" in capsys.readouterr().out
     with rasterio.open(out) as src:
         assert src.dtypes == ("float32",) and src.crs.to_epsg() == 3857
@@ -25,14 +25,14 @@ def test_synth_writes_tiled_deflate_float32_geotiff(tmp_path, capsys):
         assert src.block_shapes == [(32, 32)]  # tiled
         assert src.res == (100.0, 100.0)
         z = src.read(1)
-    expect = synth("SM", size=64, cell=100.0, seed=4, hurst=0.9, relief=(10, 510)).values
+    expect = synth("SM", size=64, cell=100.0, seed=4, h=0.5, relief=(10, 510)).values
     np.testing.assert_array_equal(z, expect)
 
 
 def test_synth_bad_param_is_one_line_error(tmp_path, capsys):
     rc = main(["synth", "ST", str(tmp_path / "x.tif"), "--size", "32", "--param", "talus=120"])
     err = capsys.readouterr().err
-    assert rc == 2 and "talus" in err and "(0, 89]" in err and "Traceback" not in err
+    assert rc == 2 and "talus" in err and "(0, 90)" in err and "Traceback" not in err
     rc = main(["synth", "ST", str(tmp_path / "x.tif"), "--param", "talus"])
     assert rc == 2 and "NAME=VALUE" in capsys.readouterr().err
     assert not (tmp_path / "x.tif").exists()
@@ -81,7 +81,8 @@ def test_synth_set_rejects_unknown_kind(tmp_path, capsys):
 def test_synth_kinds_lists_every_parameter(capsys):
     assert main(["synth-kinds"]) == 0
     text = capsys.readouterr().out
-    words = ("SP:", "SR:", "SM:", "ST:", "SF:", "SC:", "hurst", "talus_quantile", "sea_quantile")
+    words = ("SP:", "SR:", "SM:", "ST:", "SF:", "SC:", "uplift", "diffusivity", "talus",
+             "sea_share")
     for word in words:
         assert word in text
 
@@ -114,3 +115,17 @@ def test_synth_base_erodes_an_existing_dem(tmp_path, capsys):
     assert abs(z1.sum() + exported - z0.sum()) / z0.sum() < 1e-5
     assert main(["synth", "SP", str(tmp_path / "x.tif"), "--base", str(sp)]) == 2
     assert "ST, SF or SC" in capsys.readouterr().err
+
+
+def test_synth_relief_preset_and_sea_nodata(tmp_path, capsys):
+    out = tmp_path / "sc.tif"
+    assert main(["synth", "SC", str(out), "--size", "64", "--relief", "hills",
+                 "--param", "steps=10"]) == 0
+    assert "sea (NaN)" in capsys.readouterr().out
+    with rasterio.open(out) as src:
+        z = src.read(1, masked=True)
+        assert np.isnan(src.nodata) and z.mask.any() and float(z.min()) > 0.0
+        assert src.tags()["relief"] == "hills"
+    rc = main(["synth", "SP", str(tmp_path / "x.tif"), "--size", "32", "--relief", "everest"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "everest" in err and "hills, mountains, alpine" in err

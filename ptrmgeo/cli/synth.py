@@ -14,8 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "synth",
         help="generate one synthetic DEM (GeoTIFF)",
         description="Generate one synthetic DEM of a PTRM category and write it as a Float32 "
-        "GeoTIFF (DEFLATE, tiled). Kinds: SP Perlin noise, SR ridged multifractal, SM spectral "
-        "fBm, ST thermal erosion, SF fluvial erosion, SC coastal erosion. "
+        "GeoTIFF (DEFLATE, tiled). Kinds: SP Perlin noise, SR ridged multifractal, SM hybrid "
+        "multifractal, ST thermal weathering (talus), SF fluvial landscape evolution, SC coast "
+        "(landscape evolution to the sea; sea written as nodata). "
         "See `ptrmgeo synth-kinds` for each kind's parameters.",
     )
     p.add_argument("kind", type=str.upper, choices=_KINDS, help="category code")
@@ -52,8 +53,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
     p.add_argument("--cell", type=float, default=200.0, help="cell size in m (default 200)")
-    p.add_argument("--relief", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                   help="elevation range in m (default 0 2000)")
+    p.add_argument("--relief", nargs="+", metavar="R", default=None, type=_relief_word,
+                   help="preset hills | mountains | alpine (a median 5-km local relief of "
+                   "200 / 700 / 1300 m; default mountains, ST alpine), or HI or LO HI in "
+                   "metres (exact elevation range)")
+
+
+def _relief_word(text: str) -> str | float:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _relief_arg(values: list | None):
+    """--relief words -> the ``relief`` argument of synth(): None, a preset, hi or (lo, hi)."""
+    from ptrmgeo.errors import ParameterError
+
+    if values is None:
+        return None
+    if len(values) == 1:
+        return values[0]
+    if len(values) == 2 and all(isinstance(v, float) for v in values):
+        return tuple(values)
+    raise ParameterError(f"--relief {' '.join(map(str, values))}: expected a preset, HI or LO HI")
 
 
 def _synth(args: argparse.Namespace) -> int:
@@ -69,11 +92,12 @@ def _synth(args: argparse.Namespace) -> int:
         dem = erode(args.kind, open_dem(str(args.base)), seed=args.seed, **params)
     else:
         dem = synth(args.kind, size=args.size, cell=args.cell, seed=args.seed,
-                    relief=args.relief, **params)
+                    relief=_relief_arg(args.relief), **params)
     write_geotiff(dem, args.out)
     cell = abs(dem.rio.transform().a)
+    sea = f", sea (NaN) {float(dem.isnull().mean()):.0%}" if "sea_level" in dem.attrs else ""
     print(f"{args.out}: {args.kind} {dem.shape[0]}x{dem.shape[1]} at {cell:g} m, "
-          f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m")
+          f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m{sea}")
     return 0
 
 
@@ -106,7 +130,8 @@ def _synth_set(args: argparse.Namespace) -> int:
             seed = derive_seed(master, ci, i)
             ident = f"{kind}_{i:03d}"
             rel = f"{kind}/{ident}.tif"
-            dem = synth(kind, size=args.size, cell=args.cell, seed=seed, relief=args.relief)
+            dem = synth(kind, size=args.size, cell=args.cell, seed=seed,
+                        relief=_relief_arg(args.relief))
             write_geotiff(dem, out / rel)
             rows.append({"id": ident, "path": rel, "group": "synthetic", "category": kind,
                          "score": ""})

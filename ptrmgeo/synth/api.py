@@ -5,19 +5,20 @@ code   generator
 =====  =====================================================================
 SP     Perlin gradient noise summed over octaves (fBm of Perlin noise)
 SR     Musgrave ridged multifractal of Perlin noise
-SM     fBm surface by spectral synthesis, P(k) ∝ k^-beta, beta = 2 H + 2
-ST     thermal erosion (talus-angle transport, Musgrave 1989) of an SP terrain
-SF     fluvial (hydraulic, droplet) erosion of an SP terrain
-SC     coastal erosion: hydraulic erosion in a band around sea level of an SP terrain
+SM     Musgrave hybrid multifractal of Perlin noise
+ST     thermal weathering to a talus angle (default 33°) of an SF landscape
+SF     fluvial landscape evolution: uplift, stream power, hillslope diffusion (fastscapelib)
+SC     coastal: the SF model with the sea as base level, then a sea-level rise (rias)
 =====  =====================================================================
 
-Every DEM is the DEM contract of :func:`ptrmgeo.open_dem` (float32 "elevation", metres,
-dims y/x, cell-centre coords, EPSG:3857 centred on the origin — see
-:mod:`ptrmgeo.synth.grid`).  The noise kinds are rescaled exactly onto ``relief``; the
-eroded kinds rescale their base terrain onto ``relief`` and then erode it (mass moves,
-so their range ends up close to it: usually inside, deposition can overshoot slightly).
-Same kind, size, cell, seed, relief and parameters give identical bits with the same
-numpy/numba versions on the same CPU architecture (see :mod:`ptrmgeo.synth.rng`).
+Every DEM is a float32 "elevation" DataArray in metres, dims y/x, cell-centre coords,
+EPSG:3857 centred on the origin (see :mod:`ptrmgeo.synth.grid`).  ``relief`` is a preset
+(``hills``, ``mountains`` — the default —, ``alpine``: a median 5-km local relief) or an
+exact range in metres (see :mod:`ptrmgeo.synth.relief`).  SC's sea is NaN (the GeoTIFF's
+nodata) at sea level 0 m, recorded as ``attrs["sea_level"]`` and
+``params["sea_level_m"]``; the other kinds have no NaN.  Same kind, size, cell, seed,
+relief and parameters give identical bits with the same library versions on the same CPU
+architecture, whatever the thread count (see :mod:`ptrmgeo.synth.rng`).
 """
 
 from __future__ import annotations
@@ -32,18 +33,16 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
-from ptrmgeo.synth import fbm, noise
-from ptrmgeo.synth.grid import rescale as _rescale
+from ptrmgeo.synth import erosion_kernels, lem, noise
 from ptrmgeo.synth.grid import to_dataarray
 from ptrmgeo.synth.hydraulic import HYDRAULIC_PARAMS, hydraulic_erode
 from ptrmgeo.synth.params import Param, validate
+from ptrmgeo.synth.relief import DEFAULT_PRESET, apply_relief, median_local_relief, parse_relief
 from ptrmgeo.synth.rng import check_seed
 from ptrmgeo.synth.thermal import THERMAL_PARAMS, thermal_erode
 
 log = logging.getLogger(__name__)
 
-#: default relief range (lo, hi) in metres
-DEFAULT_RELIEF = (0.0, 2000.0)
 MIN_SIZE, MAX_SIZE = 16, 8192
 #: estimated run times above this are logged as a warning
 WARN_SECONDS = 60.0
@@ -65,27 +64,37 @@ _SR = (
     Param("gain", 2.0, 0.5, 4.0, "", "weight of each octave by the previous signal"),
 )
 _SM = (
-    Param("hurst", 0.7, 0.0, 1.0, "", "Hurst exponent H (beta = 2 H + 2); ignored if beta given"),
-    Param("beta", None, 1.0, 5.0, "", "spectral exponent of P(k) ∝ k^-beta (overrides hurst)"),
-    Param("max_wavelength", None, 0.0, 1e9, "m",
-          "longest wavelength with power-law power (flat below that frequency)", lo_open=True),
+    *_NOISE,
+    Param("h", 0.25, 0.0, 2.0, "", "fractal increment H: octave weight is frequency**-H"),
+    Param("offset", 0.7, 0.0, 2.0, "", "offset added to the noise (signal = noise + offset)"),
 )
-_ST = (
-    *_SP,
-    *THERMAL_PARAMS,
-)
-_SF = (*_SP, *HYDRAULIC_PARAMS)
-_COAST = (
-    Param("sea_quantile", 0.35, 0.01, 0.99, "",
-          "sea level = this quantile of the base terrain's elevations"),
-    Param("band", 0.08, 0.0, 1.0, "",
-          "half-width (1/e) of the erosion band around sea level, as a share of the relief",
+#: ST's talus transport (absolute angle of repose: at mountain relief slopes exceed it)
+_TALUS = (
+    Param("talus", 33.0, 0.0, 90.0, "deg", "angle of repose of the talus", lo_open=True,
+          hi_open=True),
+    Param("iterations", 300, 1, 100000, "", "thermal iterations", integer=True),
+    Param("rate", 0.5, 0.0, 0.5, "", "fraction of the excess drop moved per iteration",
           lo_open=True),
 )
+_SF = (*_SP, *lem.LEM_PARAMS)
+_ST = (*_SF, *_TALUS)
+_COAST = (
+    Param("sea_share", 0.35, 0.05, 0.9, "",
+          "share of the grid that is sea while the landscape evolves (where uplift is lowest)"),
+    Param("sea_rise", 0.1, 0.0, 1.0, "",
+          "sea-level rise after the evolution, as a share of the land's median 5-km relief: "
+          "drowns the valley mouths into embayments (rias)"),
+)
 _SC = (*_SF, *_COAST)
-#: parameters of each erosion kind when applied to a given DEM (no base-noise parameters)
+#: parameters of each erosion kind when applied to a given DEM (:func:`erode`)
 EROSION_PARAMS: dict[str, tuple[Param, ...]] = {
-    "ST": THERMAL_PARAMS, "SF": HYDRAULIC_PARAMS, "SC": (*HYDRAULIC_PARAMS, *_COAST),
+    "ST": THERMAL_PARAMS, "SF": HYDRAULIC_PARAMS,
+    "SC": (*HYDRAULIC_PARAMS,
+           Param("sea_quantile", 0.35, 0.01, 0.99, "",
+                 "sea level = this quantile of the base terrain's elevations"),
+           Param("band", 0.08, 0.0, 1.0, "",
+                 "half-width (1/e) of the erosion band around sea level, as a share of the "
+                 "relief", lo_open=True)),
 }
 
 
@@ -96,82 +105,114 @@ class Kind:
     code: str
     title: str
     params: tuple[Param, ...]
-    make: Callable[[tuple[int, int], float, int, tuple[float, float], dict], np.ndarray]
+    #: (shape, cell, seed, relief, params) -> (heights in m, sea mask or None)
+    make: Callable[..., tuple[np.ndarray, np.ndarray | None]]
     cost: Callable[[int, dict], float]  #: estimated seconds for (cells, params)
+    lem: bool = False  #: runs the landscape-evolution model (needs MIN_LEM_SIDE cells)
+    relief: str = DEFAULT_PRESET  #: relief preset when none is given
 
     def describe(self) -> str:
         """Multi-line text: title and each parameter with default, range and unit."""
         lines = [f"{self.code}: {self.title}"]
         for p in self.params:
             default = "off" if p.default is None else f"{p.default:g}"
-            lines.append(f"  {p.name:<15} default {default:<8} {p.range_text():<22} "
+            lines.append(f"  {p.name:<17} default {default:<8} {p.range_text():<22} "
                          f"{p.unit or '-':<14} {p.doc}")
         return "\n".join(lines)
 
 
-def _sp(shape, cell, seed, relief, p) -> np.ndarray:
+def _octaves(p: dict, cell: float) -> None:
     p["octaves_used"] = noise.resolvable_octaves(p["wavelength"], cell, p["lacunarity"],
                                                  p["octaves"])
-    z = noise.perlin_fbm(shape, cell, seed, wavelength=p["wavelength"], octaves=p["octaves"],
-                         persistence=p["persistence"], lacunarity=p["lacunarity"])
-    return _rescale(z, relief)
 
 
-def _sr(shape, cell, seed, relief, p) -> np.ndarray:
-    p["octaves_used"] = noise.resolvable_octaves(p["wavelength"], cell, p["lacunarity"],
-                                                 p["octaves"])
+def _perlin(shape, cell, seed, p) -> np.ndarray:
+    _octaves(p, cell)
+    return noise.perlin_fbm(shape, cell, seed, wavelength=p["wavelength"], octaves=p["octaves"],
+                            persistence=p["persistence"], lacunarity=p["lacunarity"])
+
+
+def _scaled(z: np.ndarray, cell: float, relief, p: dict, *, base: float | None = None):
+    out, c = apply_relief(z, cell, relief, base=base)
+    p["relief_scale"] = round(float(c), 6)
+    return out
+
+
+def _sp(shape, cell, seed, relief, p):
+    return _scaled(_perlin(shape, cell, seed, p), cell, relief, p), None
+
+
+def _sr(shape, cell, seed, relief, p):
+    _octaves(p, cell)
     z = noise.ridged_multifractal(shape, cell, seed, wavelength=p["wavelength"],
                                   octaves=p["octaves"], lacunarity=p["lacunarity"], h=p["h"],
                                   offset=p["offset"], gain=p["gain"])
-    return _rescale(z, relief)
+    return _scaled(z, cell, relief, p), None
 
 
-def _sm(shape, cell, seed, relief, p) -> np.ndarray:
-    beta = p["beta"] if p["beta"] is not None else fbm.beta_from_hurst(p["hurst"])
-    z = fbm.spectral_fbm(shape, cell, seed, beta=beta, max_wavelength=p["max_wavelength"])
-    return _rescale(z, relief)
+def _sm(shape, cell, seed, relief, p):
+    _octaves(p, cell)
+    z = noise.hybrid_multifractal(shape, cell, seed, wavelength=p["wavelength"],
+                                  octaves=p["octaves"], lacunarity=p["lacunarity"], h=p["h"],
+                                  offset=p["offset"])
+    return _scaled(z, cell, relief, p), None
 
 
-def _base(shape, cell, seed, relief, p) -> xr.DataArray:
-    z = _sp(shape, cell, seed, relief, p)
-    return to_dataarray(z, cell, kind="SP", seed=seed, params={}, relief=relief)
+def _evolve(shape, cell, seed, p, sea_share=None):
+    """The LEM on the grid plus a margin of lem.MARGIN cells, cropped: the tile is a window
+    of a larger landscape, not an island whose border is at base level."""
+    m = lem.MARGIN
+    big = (shape[0] + 2 * m, shape[1] + 2 * m)
+    init = _perlin(big, cell, seed, p)
+    init = (init - init.min()) * (p["init_relief"] / max(1e-12, float(np.ptp(init))))
+    z, sea = lem.evolve(init, cell, seed, p, sea_share=sea_share)
+    return z[m:-m, m:-m], sea[m:-m, m:-m]
 
 
-def _erode(code: str, base: xr.DataArray, seed: int, p: dict) -> xr.DataArray:
-    """Erode ``base`` by kind ST, SF or SC with validated parameters ``p`` (which gains
-    the derived values talus_used_deg / sea_level_m)."""
-    if code == "ST":
-        out = thermal_erode(base, **{q.name: p[q.name] for q in THERMAL_PARAMS})
-        p["talus_used_deg"] = round(float(out.attrs["talus_deg"]), 4)
-        return out
-    hyd = {q.name: p[q.name] for q in HYDRAULIC_PARAMS}
-    if code == "SF":
-        return hydraulic_erode(base, seed=seed, **hyd)
-    z = np.asarray(base.values, dtype=np.float64)
-    sea = float(np.quantile(z, p["sea_quantile"]))
-    band = p["band"] * float(z.max() - z.min())
-    p["sea_level_m"] = round(sea, 3)
-    return hydraulic_erode(base, seed=seed, sea_level=sea, band=band, **hyd)
+def _effective_uplift(p: dict) -> None:
+    if p["n"] == 1.0:  # the model is linear in height: scaling = scaling the uplift
+        p["uplift_effective_m_per_yr"] = round(p["uplift"] * p["relief_scale"], 9)
 
 
-def _st(shape, cell, seed, relief, p) -> np.ndarray:
-    return _erode("ST", _base(shape, cell, seed, relief, p), seed, p).values
+def _sf(shape, cell, seed, relief, p):
+    z, _ = _evolve(shape, cell, seed, p)
+    z = _scaled(z, cell, relief, p, base=0.0)
+    _effective_uplift(p)
+    return z, None
 
 
-def _sf(shape, cell, seed, relief, p) -> np.ndarray:
-    return _erode("SF", _base(shape, cell, seed, relief, p), seed, p).values
+def _st(shape, cell, seed, relief, p):
+    z, _ = _sf(shape, cell, seed, relief, p)
+    t = math.tan(math.radians(p["talus"]))
+    return erosion_kernels.thermal(z, t, cell, p["iterations"], p["rate"]), None
 
 
-def _sc(shape, cell, seed, relief, p) -> np.ndarray:
-    return _erode("SC", _base(shape, cell, seed, relief, p), seed, p).values
+def _sc(shape, cell, seed, relief, p):
+    z, sea = _evolve(shape, cell, seed, p, sea_share=p["sea_share"])
+    land = np.where(sea, np.nan, z)
+    if isinstance(relief, str):
+        land = _scaled(land, cell, relief, p, base=0.0)
+        lo = 0.0
+    else:  # exact range: sea level at lo, the highest land at hi
+        lo, hi = relief
+        c = (hi - lo) / max(1e-12, float(np.nanmax(land)))
+        p["relief_scale"] = round(c, 6)
+        land = land * c
+    _effective_uplift(p)
+    rise = p["sea_rise"] * median_local_relief(land, cell)
+    p["sea_rise_m"] = round(rise, 3)
+    land = land - rise
+    land[~(land > 0)] = np.nan  # drowned valleys join the sea
+    p["sea_level_m"] = lo
+    return land + lo, np.isnan(land)
 
 
 # --- cost model: seconds per unit of work, measured with benchmarks/synth_bench.py (one core)
 _S_NOISE = 3.0e-8  # per cell and octave
 _S_RIDGED = 6.0e-8  # per cell and octave
-_S_FFT = 1.0e-8  # per cell and log2(cells)
 _S_THERMAL = 2.5e-8  # per cell and iteration
 _S_DROP = 1.0e-8  # per droplet step and brush cell
+_S_LEM = 8.0e-7  # per cell and time step
 
 
 def _cost_sp(n: int, p: dict) -> float:
@@ -187,20 +228,24 @@ def _cost_drop(n: int, p: dict) -> float:
     return _S_DROP * n * p["rain"] * p["lifetime"] * (brush + 4)
 
 
+def _cost_lem(n: int, p: dict) -> float:
+    return _cost_sp(n, p) + _S_LEM * n * p["steps"]
+
+
 KINDS: dict[str, Kind] = {
     k.code: k
     for k in (
         Kind("SP", "Perlin gradient noise with octaves (fBm)", _SP, _sp, _cost_sp),
         Kind("SR", "ridged multifractal (Musgrave) of Perlin noise", _SR, _sr,
              lambda n, p: _S_RIDGED * n * p["octaves"]),
-        Kind("SM", "fBm surface by spectral synthesis (Hurst H or spectral exponent beta)", _SM,
-             _sm, lambda n, p: _S_FFT * n * math.log2(max(n, 2))),
-        Kind("ST", "thermal erosion (Musgrave talus transport) of an SP terrain", _ST, _st,
-             lambda n, p: _cost_sp(n, p) + _cost_thermal(n, p)),
-        Kind("SF", "fluvial hydraulic (droplet) erosion of an SP terrain", _SF, _sf,
-             lambda n, p: _cost_sp(n, p) + _cost_drop(n, p)),
-        Kind("SC", "coastal hydraulic erosion (band around sea level) of an SP terrain", _SC, _sc,
-             lambda n, p: _cost_sp(n, p) + _cost_drop(n, p)),
+        Kind("SM", "hybrid multifractal (Musgrave) of Perlin noise", _SM, _sm,
+             lambda n, p: _S_RIDGED * n * p["octaves"]),
+        Kind("ST", "thermal weathering to a talus angle of an SF landscape", _ST, _st,
+             lambda n, p: _cost_lem(n, p) + _cost_thermal(n, p), lem=True, relief="alpine"),
+        Kind("SF", "fluvial landscape evolution (uplift, stream power, diffusion)", _SF, _sf,
+             _cost_lem, lem=True),
+        Kind("SC", "coast: landscape evolution to the sea as base level, then sea-level rise",
+             _SC, _sc, _cost_lem, lem=True),
     )
 }
 
@@ -213,25 +258,6 @@ def _shape(size: int | Sequence[int]) -> tuple[int, int]:
     if not all(MIN_SIZE <= d <= MAX_SIZE for d in dims):
         raise ParameterError(f"size = {size}: each side must be in [{MIN_SIZE}, {MAX_SIZE}] cells")
     return int(dims[0]), int(dims[1])
-
-
-def _relief(relief: float | Sequence[float] | None) -> tuple[float, float]:
-    if relief is None:
-        return DEFAULT_RELIEF
-    if isinstance(relief, int | float | np.number):
-        lo, hi = 0.0, float(relief)
-    else:
-        try:
-            lo, hi = (float(v) for v in relief)
-        except (TypeError, ValueError):
-            raise ParameterError(
-                f"relief: expected hi or (lo, hi) in metres, got {relief!r}"
-            ) from None
-    if not (math.isfinite(lo) and math.isfinite(hi)) or not hi > lo or hi - lo > 20000:
-        raise ParameterError(
-            f"relief = ({lo:g}, {hi:g}) m: need finite lo < hi with hi - lo <= 20000 m"
-        )
-    return lo, hi
 
 
 def estimate_seconds(kind: str, *, size: int | Sequence[int] = 512, **params: object) -> float:
@@ -254,26 +280,52 @@ def synth(
     size: int | Sequence[int] = 512,
     cell: float = 200.0,
     seed: int = 0,
-    relief: float | Sequence[float] | None = None,
+    relief: str | float | Sequence[float] | None = None,
     max_seconds: float = 3600.0,
     **params: object,
 ) -> xr.DataArray:
     """A synthetic DEM of category ``kind`` (SP, SR, SM, ST, SF, SC; see :data:`KINDS`).
 
-    ``size`` cells per side (or (rows, cols)), ``cell`` in metres (1..10000), ``seed`` an
-    integer ≥ 0, ``relief`` hi or (lo, hi) in metres (default 0..2000 m).  ``params`` are
-    the kind's documented parameters (``KINDS[kind].describe()``); bad values raise
-    ParameterError naming the parameter and its allowed range.  A run estimated above
-    ``max_seconds`` is refused (ParameterError with the estimate); above 60 s it is logged.
+    Parameters
+    ----------
+    kind : paper code, case-insensitive.
+    size : cells per side, or (rows, cols); 16..8192 (32 for the LEM kinds ST, SF, SC).
+    cell : cell size in metres (1..10000).
+    seed : integer ≥ 0.
+    relief : preset ``"hills"``, ``"mountains"`` (default; ST: ``"alpine"``, so that faces
+        exceed the angle of repose) or ``"alpine"`` (a median 5-km local relief of 200,
+        700, 1300 m), or ``hi`` / ``(lo, hi)`` in metres (exact range;
+        SC: sea level at lo, highest land at hi).  See :mod:`ptrmgeo.synth.relief`.
+    max_seconds : refuse runs estimated longer (ParameterError with the estimate).
+    **params : the kind's documented parameters (``KINDS[kind].describe()``).
+
+    Returns
+    -------
+    xarray.DataArray
+        float32 heights (m); SC's sea is NaN at sea level ``attrs["sea_level"]``.
+
+    Bad values raise ParameterError naming the parameter and its allowed range.
+
+    Example
+    -------
+    >>> import ptrmgeo
+    >>> dem = ptrmgeo.synth("SF", size=64, seed=1, relief="hills")
+    >>> dem.shape, dem.attrs["kind"]
+    ((64, 64), 'SF')
     """
     spec = _kind(kind)
     shape = _shape(size)
+    if spec.lem and min(shape) < lem.MIN_LEM_SIDE:
+        raise ParameterError(
+            f"size = {size}: {spec.code} runs a landscape-evolution model, which needs at "
+            f"least {lem.MIN_LEM_SIDE} cells per side"
+        )
     if isinstance(cell, bool) or not isinstance(cell, int | float | np.number) \
             or not 1.0 <= float(cell) <= 10000.0:
         raise ParameterError(f"cell = {cell!r}: cell size must be in [1, 10000] m")
     cell = float(cell)
     seed = check_seed(seed)
-    lohi = _relief(relief)
+    rel = parse_relief(spec.relief if relief is None else relief)
     p = validate(spec.code, spec.params, params)
     if "wavelength" in p and p["wavelength"] < 2 * cell:
         raise ParameterError(
@@ -281,8 +333,12 @@ def synth(
             f"({2 * cell:g} m)"
         )
     _check_time(spec.code, shape, spec.cost(shape[0] * shape[1], p), max_seconds)
-    z = spec.make(shape, cell, seed, lohi, p)
-    return to_dataarray(z, cell, kind=spec.code, seed=seed, params=p, relief=lohi)
+    z, _sea = spec.make(shape, cell, seed, rel, p)
+    out = to_dataarray(z, cell, kind=spec.code, seed=seed, params=p,
+                       relief=rel)
+    if "sea_level_m" in p:
+        out.attrs["sea_level"] = float(p["sea_level_m"])
+    return out
 
 
 def _check_time(code: str, shape: tuple[int, int], est: float, max_seconds: float) -> None:
@@ -300,11 +356,14 @@ def erode(
     kind: str, dem: xr.DataArray, *, seed: int = 0, max_seconds: float = 3600.0,
     **params: object,
 ) -> xr.DataArray:
-    """Apply the erosion of kind ST, SF or SC to an existing DEM (projected, metres, no NaN).
+    """Erode an existing DEM (projected, metres, no NaN): ST thermal, SF/SC droplets.
 
-    ``params`` are the kind's erosion parameters (:data:`EROSION_PARAMS`; e.g. SC's
-    ``sea_quantile`` and ``band`` are relative to this DEM's elevations).  Returns a
-    float32 DEM on ``dem``'s grid; attrs record kind, seed, params and the input source.
+    These are the surface-process filters of :mod:`ptrmgeo.synth.thermal` and
+    :mod:`ptrmgeo.synth.hydraulic` applied to any DEM (the generators' SF/SC run the
+    landscape-evolution model instead, which replaces the terrain rather than filtering
+    it).  ``params`` are :data:`EROSION_PARAMS` (e.g. SC's ``sea_quantile`` and ``band``
+    are relative to this DEM's elevations).  Returns a float32 DEM on ``dem``'s grid;
+    attrs record kind, seed, params and the input source.
     """
     code = str(kind).upper()
     if code not in EROSION_PARAMS:
@@ -314,7 +373,18 @@ def erode(
     shape = (int(dem.shape[0]), int(dem.shape[1])) if dem.ndim == 2 else (0, 0)
     cost = _cost_thermal if code == "ST" else _cost_drop
     _check_time(code, shape, cost(shape[0] * shape[1], p), max_seconds)
-    out = _erode(code, dem, seed, p)
+    if code == "ST":
+        out = thermal_erode(dem, **{q.name: p[q.name] for q in THERMAL_PARAMS})
+        p["talus_used_deg"] = round(float(out.attrs["talus_deg"]), 4)
+    else:
+        hyd = {q.name: p[q.name] for q in HYDRAULIC_PARAMS}
+        coast = {}
+        if code == "SC":
+            z = np.asarray(dem.values, dtype=np.float64)
+            coast = {"sea_level": float(np.quantile(z, p["sea_quantile"])),
+                     "band": p["band"] * float(z.max() - z.min())}
+            p["sea_level_m"] = round(coast["sea_level"], 3)
+        out = hydraulic_erode(dem, seed=seed, **hyd, **coast)
     source = str(dem.attrs.get("source", dem.name or "DEM"))
     out.attrs.update({"kind": code, "category": code, "seed": seed,
                       "params": json.dumps(p, sort_keys=True),

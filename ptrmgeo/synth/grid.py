@@ -19,13 +19,14 @@ CRS = "EPSG:3857"
 
 
 def to_dataarray(
-    z: np.ndarray, cell: float, *, kind: str, seed: int, params: dict, relief: tuple[float, float]
+    z: np.ndarray, cell: float, *, kind: str, seed: int, params: dict,
+    relief: tuple[float, float] | str,
 ) -> xr.DataArray:
     """Wrap elevations ``z`` (metres, row 0 = north) as the DEM-contract DataArray.
 
     float32, named "elevation", dims (y, x), cell-centre coords (y descending), CRS and
-    transform set; attrs: kind, seed, params (JSON), relief (requested "lo,hi" in metres),
-    cell_size (m), units, source.
+    transform set; attrs: kind, seed, params (JSON), relief (the preset name, or the
+    requested "lo,hi" in metres), cell_size (m), units, source.
     """
     import rioxarray  # noqa: F401  (registers .rio)
 
@@ -42,7 +43,7 @@ def to_dataarray(
             "category": kind,
             "seed": int(seed),
             "params": json.dumps(params, sort_keys=True),
-            "relief": f"{relief[0]:g},{relief[1]:g}",
+            "relief": relief if isinstance(relief, str) else f"{relief[0]:g},{relief[1]:g}",
             "cell_size": float(cell),
             "units": "m",
             "long_name": "synthetic elevation",
@@ -52,15 +53,6 @@ def to_dataarray(
     da = da.rio.write_crs(CRS)
     da = da.rio.write_transform(da.rio.transform(recalc=True))
     return da.rio.write_nodata(np.nan, encoded=False)
-
-
-def rescale(z: np.ndarray, relief: tuple[float, float]) -> np.ndarray:
-    """Affinely map ``z`` onto [lo, hi] metres (float64); a constant array maps to lo."""
-    lo, hi = relief
-    zmin, zmax = float(np.min(z)), float(np.max(z))
-    if zmax - zmin <= 0:
-        return np.full(z.shape, lo, dtype=np.float64)
-    return lo + (z - zmin) * ((hi - lo) / (zmax - zmin))
 
 
 def write_geotiff(dem: xr.DataArray, path: str | Path) -> None:

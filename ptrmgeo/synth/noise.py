@@ -1,4 +1,11 @@
-"""Gradient-noise terrains: Perlin fBm (SP) and ridged multifractal (SR).
+"""Gradient-noise terrains: Perlin fBm (SP), ridged (SR) and hybrid (SM) multifractals.
+
+Musgrave's definitions (F. K. Musgrave, "Procedural fractal terrains", ch. 16 of Ebert,
+Musgrave, Peachey, Perlin & Worley, *Texturing & Modeling: A Procedural Approach*, 3rd ed.,
+Morgan Kaufmann 2003): fBm sums octaves of noise with amplitude frequency**-H; the ridged
+multifractal sums (offset − |noise|)² weighted by the previous octave (gain); the hybrid
+multifractal sums (noise + offset) weighted by the running product of the previous
+octaves' values, so low areas stay smooth and high areas become rough.
 
 Random inputs are drawn here in numpy (see :mod:`ptrmgeo.synth.rng`); the kernels in
 :mod:`ptrmgeo.synth.noise_kernels` only do arithmetic.  Results are unscaled float64
@@ -76,6 +83,14 @@ def perlin_fbm(
     )
 
 
+def _multifractal_inputs(cell, seed, wavelength, octaves, lacunarity, h):
+    """Lattices and octave weights frequency**-H of Musgrave's multifractals."""
+    octaves = resolvable_octaves(wavelength, cell, lacunarity, octaves)
+    perms, grads, offsets = _lattices(seed, octaves)
+    weights = np.array([math.pow(lacunarity, -h * o) for o in range(octaves)])
+    return perms, grads, offsets, weights
+
+
 def ridged_multifractal(
     shape: tuple[int, int],
     cell: float,
@@ -90,10 +105,29 @@ def ridged_multifractal(
 ) -> np.ndarray:
     """Musgrave ridged multifractal of Perlin noise (octaves finer than 2 cells left out);
     first-octave ``wavelength`` in metres."""
-    octaves = resolvable_octaves(wavelength, cell, lacunarity, octaves)
-    perms, grads, offsets = _lattices(seed, octaves)
-    weights = np.array([math.pow(lacunarity, -h * o) for o in range(octaves)])
+    perms, grads, offsets, weights = _multifractal_inputs(cell, seed, wavelength, octaves,
+                                                          lacunarity, h)
     return noise_kernels.ridged_perlin(
         shape[0], shape[1], cell / wavelength, lacunarity, weights, offset, gain, perms, grads,
         offsets,
+    )
+
+
+def hybrid_multifractal(
+    shape: tuple[int, int],
+    cell: float,
+    seed: int,
+    *,
+    wavelength: float,
+    octaves: int,
+    lacunarity: float,
+    h: float,
+    offset: float,
+) -> np.ndarray:
+    """Musgrave hybrid multifractal of Perlin noise (octaves finer than 2 cells left out);
+    first-octave ``wavelength`` in metres."""
+    perms, grads, offsets, weights = _multifractal_inputs(cell, seed, wavelength, octaves,
+                                                          lacunarity, h)
+    return noise_kernels.hybrid_perlin(
+        shape[0], shape[1], cell / wavelength, lacunarity, weights, offset, perms, grads, offsets,
     )

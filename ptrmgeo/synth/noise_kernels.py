@@ -11,6 +11,10 @@ import math
 import numba
 import numpy as np
 
+#: 2-D Perlin noise with unit gradients lies in [-sqrt(2)/2, sqrt(2)/2]; times UNIT it spans
+#: [-1, 1], the range Musgrave's multifractal definitions (offset, gain) are written for
+UNIT = math.sqrt(2.0)
+
 
 @numba.njit(nogil=True, cache=True)
 def _fade(t: float) -> float:
@@ -44,6 +48,14 @@ def perlin2(x: float, y: float, perm: np.ndarray, grad: np.ndarray) -> float:
     nx0 = n00 + u * (n10 - n00)
     nx1 = n01 + u * (n11 - n01)
     return nx0 + v * (nx1 - nx0)
+
+
+@numba.njit(nogil=True, cache=True)
+def _unit_octave(i: int, j: int, s: float, o: int, perms: np.ndarray, grads: np.ndarray,
+                 offsets: np.ndarray) -> float:
+    """Octave ``o`` of Perlin noise times UNIT at cell (i, j); ``s`` = lattice step."""
+    return UNIT * perlin2((j + 0.5) * s + offsets[o, 0], (i + 0.5) * s + offsets[o, 1],
+                          perms[o], grads[o])
 
 
 @numba.njit(nogil=True, cache=True)
@@ -97,6 +109,7 @@ def ridged_perlin(
 ) -> np.ndarray:
     """Musgrave's ridged multifractal (Ebert et al., *Texturing & Modeling*) of Perlin noise.
 
+    noise is Perlin noise times :data:`UNIT` (range [-1, 1], as Musgrave's ``Noise3``);
     signal = (offset - |noise|)**2, each octave weighted by the previous octave's signal
     times ``gain`` (clamped to [0, 1]) and by ``weights[o]`` (frequency**-H, computed by
     the caller).  float64, unscaled.
@@ -110,9 +123,7 @@ def ridged_perlin(
             weight = 1.0
             for o in range(noct):
                 s = step * freq
-                n = perlin2((j + 0.5) * s + offsets[o, 0], (i + 0.5) * s + offsets[o, 1],
-                            perms[o], grads[o])
-                signal = offset - abs(n)
+                signal = offset - abs(_unit_octave(i, j, s, o, perms, grads, offsets))
                 signal *= signal
                 signal *= weight
                 result += signal * weights[o]
@@ -121,6 +132,45 @@ def ridged_perlin(
                     weight = 1.0
                 elif weight < 0.0:
                     weight = 0.0
+                freq *= lacunarity
+            out[i, j] = result
+    return out
+
+
+@numba.njit(nogil=True, cache=True)
+def hybrid_perlin(
+    ny: int,
+    nx: int,
+    step: float,
+    lacunarity: float,
+    weights: np.ndarray,
+    offset: float,
+    perms: np.ndarray,
+    grads: np.ndarray,
+    offsets: np.ndarray,
+) -> np.ndarray:
+    """Musgrave's hybrid multifractal (Ebert et al., *Texturing & Modeling*, ch. 16).
+
+    result = (noise_0 + offset)·w_0; weight = result; then per octave i ≥ 1:
+    weight = min(weight, 1); signal = (noise_i + offset)·w_i; result += weight·signal;
+    weight *= signal.  noise is Perlin noise times :data:`UNIT` ([-1, 1]); ``weights[i]``
+    = lacunarity**(-i·H) from the caller.  Valleys (low signal) stay smooth, peaks get
+    rough: the heterogeneity of real terrain.  float64, unscaled.
+    """
+    out = np.empty((ny, nx))
+    noct = perms.shape[0]
+    for i in range(ny):
+        for j in range(nx):
+            result = (_unit_octave(i, j, step, 0, perms, grads, offsets) + offset) * weights[0]
+            weight = result
+            freq = lacunarity
+            for o in range(1, noct):
+                if weight > 1.0:
+                    weight = 1.0
+                n = _unit_octave(i, j, step * freq, o, perms, grads, offsets)
+                signal = (n + offset) * weights[o]
+                result += weight * signal
+                weight *= signal
                 freq *= lacunarity
             out[i, j] = result
     return out

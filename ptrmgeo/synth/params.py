@@ -26,12 +26,14 @@ class Param:
     doc: str
     integer: bool = False
     lo_open: bool = False  #: lo itself is not allowed
+    hi_open: bool = False  #: hi itself is not allowed
 
     def range_text(self) -> str:
         """The allowed range as text, e.g. "(0, 0.5]"."""
         left = "(" if self.lo_open else "["
+        right = ")" if self.hi_open else "]"
         kind = "integer in " if self.integer else ""
-        return f"{kind}{left}{self.lo:g}, {self.hi:g}]"
+        return f"{kind}{left}{self.lo:g}, {self.hi:g}{right}"
 
     def allowed(self) -> str:
         """Range with its unit, e.g. "(0, 89] deg"."""
@@ -61,7 +63,8 @@ class Param:
         else:
             value = float(value)
         bad_lo = value <= self.lo if self.lo_open else value < self.lo
-        if bad_lo or value > self.hi:
+        bad_hi = value >= self.hi if self.hi_open else value > self.hi
+        if bad_lo or bad_hi:
             raise ParameterError(
                 f"{where} = {value:g} is out of range; allowed {self.allowed()}"
             )
