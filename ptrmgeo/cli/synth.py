@@ -49,6 +49,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     k = subparsers.add_parser("synth-kinds", help="list synthetic kinds and their parameters")
     k.set_defaults(func=_kinds)
 
+    g = subparsers.add_parser(
+        "synth-gallery",
+        help="render every synthetic kind at three seeds beside three real tiles (PNG)",
+        description="Render every synthetic kind (rows) at --seeds (columns) with the study "
+        "renderer, above three real tiles of ../shared/data resampled to 200 m; optionally "
+        "write the statistics table of docs/synth.md (slope, 5-km relief, drainage metrics, "
+        "geomorphon fractions per kind and relief preset, and the real corpus's bands).",
+    )
+    g.add_argument("out", type=Path, help="output PNG")
+    g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="default 1 2 3")
+    g.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
+    g.add_argument("--real", type=Path, default=None, metavar="DIR",
+                   help="real-data root with real/ and real2/ (default ../shared/data)")
+    g.add_argument("--table", type=Path, default=None, metavar="MD",
+                   help="also write the statistics table (Markdown) here")
+    g.set_defaults(func=_gallery)
+
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
@@ -155,4 +172,16 @@ def _kinds(args: argparse.Namespace) -> int:
     for kind in KINDS.values():
         print(kind.describe())
         print()
+    return 0
+
+
+def _gallery(args: argparse.Namespace) -> int:
+    from ptrmgeo.synth.gallery import gallery, table
+
+    seeds = tuple(args.seeds)
+    print(gallery(args.out, seeds=seeds, size=args.size, real_root=args.real))
+    if args.table is not None:
+        args.table.parent.mkdir(parents=True, exist_ok=True)
+        args.table.write_text(table(seeds=seeds, size=args.size, real_root=args.real))
+        print(args.table)
     return 0

@@ -212,7 +212,7 @@ _S_NOISE = 3.0e-8  # per cell and octave
 _S_RIDGED = 6.0e-8  # per cell and octave
 _S_THERMAL = 2.5e-8  # per cell and iteration
 _S_DROP = 1.0e-8  # per droplet step and brush cell
-_S_LEM = 8.0e-7  # per cell and time step
+_S_LEM = 8.0e-7  # per cell and time step (CPU: 2048² + margin, 30 steps = 104 s)
 
 
 def _cost_sp(n: int, p: dict) -> float:

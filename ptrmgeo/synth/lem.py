@@ -65,7 +65,7 @@ LEM_PARAMS: tuple[Param, ...] = (
     Param("n", 1.0, 0.5, 2.0, "", "slope exponent n of the stream-power law"),
     Param("diffusivity", 0.5, 0.0, 10.0, "m²/yr", "hillslope diffusivity D"),
     Param("duration", 4e6, 0.0, 1e9, "yr", "model run time", lo_open=True),
-    Param("steps", 40, 5, 2000, "", "implicit time steps", integer=True),
+    Param("steps", 30, 5, 2000, "", "implicit time steps", integer=True),
     Param("init_relief", 50.0, 0.0, 5000.0, "m", "relief of the initial noise surface",
           lo_open=True),
 )
@@ -78,6 +78,16 @@ def _uplift_field(shape: tuple[int, int], cell: float, seed: int, wavelength: fl
                          lacunarity=2.0)
     span = float(w.max() - w.min())
     return (w - w.min()) / span if span > 0 else np.zeros(shape)
+
+
+def _open_sea(low: np.ndarray) -> np.ndarray:
+    """The parts of ``low`` connected to the grid border (8-connected): enclosed low patches
+    are land (basins that drain across their rim), not inland seas."""
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(low, structure=np.ones((3, 3), bool))
+    edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    return np.isin(labels, edge[edge > 0])
 
 
 def evolve(
@@ -106,7 +116,7 @@ def evolve(
         span = float(np.ptp(init))
         rough = w + COAST_ROUGHNESS * (init - init.min()) / (span if span > 0 else 1.0)
         level = float(np.quantile(rough, sea_share))
-        sea = rough <= level
+        sea = _open_sea(rough <= level)
         level = float(np.quantile(w, sea_share))
         w = np.clip((w - level) / max(1e-12, 1.0 - level), 0.0, 1.0)
         from scipy import ndimage

@@ -1,0 +1,208 @@
+"""A gallery of every synthetic kind beside real tiles, and the statistics table of the docs.
+
+``ptrmgeo synth-gallery OUT.png [--table OUT.md]`` renders every kind at three seeds (rows)
+with the study renderer (:func:`ptrmgeo.study.render.render`) above a row of three real
+tiles (alpine, fluvial hills, coast) from the shared real corpus resampled to 200 m, and
+can write the Markdown table of ``docs/synth.md``: per kind and relief preset the slope
+mean and 90th percentile, 5-km relief, closed-depression share, concavity θ, Hack exponent
+(:func:`ptrmgeo.synth.stats.terrain_stats`) and the ten geomorphon fractions (search 3,
+flat 1°, the realism model's settings), next to the bands of the real corpus.
+
+Example
+-------
+>>> from ptrmgeo.synth.gallery import KIND_ORDER
+>>> KIND_ORDER
+('SP', 'SR', 'SM', 'ST', 'SF', 'SC')
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import warnings
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ptrmgeo.errors import InputError
+
+log = logging.getLogger(__name__)
+
+KIND_ORDER = ("SP", "SR", "SM", "ST", "SF", "SC")
+#: the three real tiles of the gallery: (folder under the real-data root, file, label, sea)
+GALLERY_REAL = (
+    ("real", "srtm3_N27E088_kangchenjunga.tif", "real: Kangchenjunga (alpine)", None),
+    ("real", "N49E011.hgt.zip", "real: Franconia (fluvial hills)", None),
+    ("real2", "vfp3_N36W122_monterey_big_sur.tif", "real: Big Sur (coast)", 0.0),
+)
+#: real-corpus groups of the table, by words of MANIFEST.csv's terrain guess
+REAL_GROUPS = (
+    ("alpine / glacial", ("glacial", "alpine", "himalaya")),
+    ("coastal", ("coast",)),
+    ("fluvial", ("fluvial",)),
+    ("basin and range", ("basin-and-range", "basin and range")),
+)
+_SEARCH, _FLAT = 3, 1.0
+
+
+def default_real_root() -> Path:
+    """``../shared/data`` beside the repository (the shared real corpus)."""
+    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+def _prepared(path: Path, sea: float | None) -> xr.DataArray:
+    from ptrmgeo.io.dem import open_dem
+    from ptrmgeo.ptrm.prepare import prepare_dem
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return prepare_dem(open_dem(str(path)), target_res=200.0, sea_level=sea)
+
+
+def _centre(dem: xr.DataArray, size: int) -> xr.DataArray:
+    ny, nx = dem.shape
+    r0, c0 = max(0, (ny - size) // 2), max(0, (nx - size) // 2)
+    return dem[r0:r0 + size, c0:c0 + size]
+
+
+def _label(img: np.ndarray, text: str) -> np.ndarray:
+    from PIL import Image, ImageDraw
+
+    im = Image.fromarray(img)
+    ImageDraw.Draw(im).text((8, 6), text, fill=(20, 20, 20))
+    return np.asarray(im)
+
+
+def gallery(
+    out_png: str | Path,
+    *,
+    seeds: tuple[int, ...] = (1, 2, 3),
+    size: int = 512,
+    tile: tuple[int, int] = (360, 270),
+    real_root: str | Path | None = None,
+) -> Path:
+    """Render every kind at ``seeds`` (one row per kind) and three real tiles (last row).
+
+    Returns the PNG path.  Real tiles missing from ``real_root`` are left out (logged).
+    """
+    from ptrmgeo.study.render import RenderSettings, render, write_png
+    from ptrmgeo.synth.api import synth
+
+    settings = RenderSettings(width=tile[0], height=tile[1], supersample=2)
+    rows = []
+    for kind in KIND_ORDER:
+        row = []
+        for seed in seeds:
+            dem = synth(kind, size=size, seed=seed)
+            row.append(_label(render(dem, settings), f"{kind} seed {seed} ({dem.attrs['relief']})"))
+            log.info("gallery: %s seed %d", kind, seed)
+        rows.append(np.concatenate(row, axis=1))
+    root = Path(real_root) if real_root is not None else default_real_root()
+    real = []
+    for folder, name, label, sea in GALLERY_REAL:
+        path = root / folder / name
+        if not path.exists():
+            log.warning("gallery: real tile %s not found; left out", path)
+            continue
+        real.append(_label(render(_centre(_prepared(path, sea), size), settings), label))
+    if real:
+        blank = np.full_like(real[0], 255)
+        real += [blank] * (len(seeds) - len(real))
+        rows.append(np.concatenate(real[:len(seeds)], axis=1))
+    return write_png(np.concatenate(rows, axis=0), out_png)
+
+
+def geomorphon_fractions(dem: xr.DataArray) -> dict[str, float]:
+    """Share of each of the ten geomorphons (paper names) over the valid cells."""
+    from ptrmgeo.forms import BY_CODE, CODES
+    from ptrmgeo.geomorphon.api import geomorphons
+
+    forms = np.asarray(geomorphons(dem, search=_SEARCH, flat=_FLAT).values)
+    valid = forms[forms > 0]
+    if valid.size == 0:
+        raise InputError(f"{dem.attrs.get('source', 'DEM')}: no valid geomorphon cell")
+    counts = np.bincount(valid, minlength=11)
+    return {BY_CODE[c].paper_name: float(counts[c] / valid.size) for c in CODES}
+
+
+def dem_row(dem: xr.DataArray) -> dict[str, float]:
+    """terrain_stats plus the ten geomorphon fractions of one DEM (200 m cells assumed)."""
+    from ptrmgeo.synth.stats import terrain_stats
+
+    cell = abs(float(dem.rio.transform().a))
+    return {**terrain_stats(np.asarray(dem.values, dtype=np.float64), cell),
+            **geomorphon_fractions(dem)}
+
+
+def real_rows(real_root: str | Path | None = None) -> list[dict]:
+    """dem_row of every real tile (both MANIFEST.csv folders), with file and group."""
+    root = Path(real_root) if real_root is not None else default_real_root()
+    out = []
+    for folder in ("real", "real2"):
+        manifest = root / folder / "MANIFEST.csv"
+        if not manifest.exists():
+            continue
+        with open(manifest, newline="") as fh:
+            for rec in csv.DictReader(fh):
+                guess = rec["terrain_type_guess"].lower()
+                group = next((g for g, words in REAL_GROUPS if any(w in guess for w in words)),
+                             "other")
+                sea = 0.0 if "coast" in guess or "sea" in guess else None
+                try:
+                    dem = _prepared(root / folder / rec["file"], sea)
+                    row = dem_row(dem)
+                except InputError as exc:  # too small at 200 m
+                    log.info("real tile %s left out: %s", rec["file"], exc)
+                    continue
+                out.append({"file": rec["file"], "group": group, **row})
+    return out
+
+
+_STAT_COLS = (("slope_mean", "slope mean °", 1), ("slope_p90", "slope p90 °", 1),
+              ("relief5_m", "5-km relief m", 0),
+              ("closed_depression_share", "closed depr.", 3), ("concavity", "θ", 2),
+              ("hack_exponent", "Hack h", 2))
+
+
+def _fmt(v: float, nd: int) -> str:
+    return "–" if not np.isfinite(v) else f"{v:.{nd}f}"
+
+
+def table(
+    *,
+    seeds: tuple[int, ...] = (1, 2, 3),
+    size: int = 512,
+    presets: tuple[str, ...] = ("hills", "mountains", "alpine"),
+    real_root: str | Path | None = None,
+) -> str:
+    """Markdown: per kind and preset the means over ``seeds``; per real group min–max."""
+    from ptrmgeo.forms import PAPER_ORDER
+    from ptrmgeo.synth.api import synth
+
+    head = (["kind / real group", "relief"] + [c[1] for c in _STAT_COLS]
+            + [f"{n} %" for n in PAPER_ORDER])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for kind in KIND_ORDER:
+        for preset in presets:
+            rows = [dem_row(synth(kind, size=size, seed=s, relief=preset)) for s in seeds]
+            mean = {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]}
+            cells = [_fmt(mean[k], nd) for k, _, nd in _STAT_COLS]
+            cells += [f"{100 * mean[n]:.1f}" for n in PAPER_ORDER]
+            lines.append(f"| {kind} | {preset} | " + " | ".join(cells) + " |")
+            log.info("table: %s %s", kind, preset)
+    real = real_rows(real_root)
+    for group, _ in (*REAL_GROUPS, ("other", ())):
+        rows = [r for r in real if r["group"] == group]
+        if not rows:
+            continue
+
+        def band(key, nd, scale=1.0, rows=rows):
+            v = np.array([r[key] for r in rows], dtype=float) * scale
+            v = v[np.isfinite(v)]
+            return "–" if v.size == 0 else f"{_fmt(v.min(), nd)}–{_fmt(v.max(), nd)}"
+
+        cells = [band(k, nd) for k, _, nd in _STAT_COLS]
+        cells += [band(n, 1, 100.0) for n in PAPER_ORDER]
+        lines.append(f"| real: {group} ({len(rows)} tiles) | – | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
