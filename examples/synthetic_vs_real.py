@@ -10,7 +10,8 @@ ptrm), and writes ``synthetic_vs_real.csv`` (PTRM and the ten class shares per D
 ``synthetic_vs_real.png`` (PTRM per category, real vs synthetic; slope vs valley+ridge).
 Real categories come from MANIFEST.csv's terrain guess (glacial → RG, fluvial → RF,
 coastal → RC; others are skipped).  Sea is excluded from the geomorphon histogram: cells
-at or below 0 m for real coastal DEMs and below the generator's sea level for SC.
+at or below 0 m for real coastal DEMs; SC's sea is already NaN (its ``sea_level``, 0 m,
+is passed too).
 Several bundled DEMs are far smaller or larger than the calibrated 512 x 512 cells at
 200 m once resampled; ptrm() logs a note for each.  The paper's claim to compare against:
 every real category scores above every synthetic one (but its feature normalization is

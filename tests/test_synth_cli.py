@@ -129,3 +129,24 @@ def test_synth_relief_preset_and_sea_nodata(tmp_path, capsys):
     rc = main(["synth", "SP", str(tmp_path / "x.tif"), "--size", "32", "--relief", "everest"])
     err = capsys.readouterr().err
     assert rc == 2 and "everest" in err and "hills, mountains, alpine" in err
+
+
+def test_synth_gallery_renders_every_kind(tmp_path, capsys):
+    from PIL import Image
+
+    from ptrmgeo.synth.gallery import KIND_ORDER, geomorphon_fractions
+
+    out = tmp_path / "g.png"
+    # no real corpus in this folder: the real row is left out, the six kinds are there
+    assert main(["synth-gallery", str(out), "--seeds", "1", "2", "--size", "32",
+                 "--real", str(tmp_path / "none")]) == 0
+    with Image.open(out) as im:
+        w, h = im.size
+        px = np.asarray(im.convert("RGB"))
+    assert (w, h) == (2 * 360, len(KIND_ORDER) * 270)
+    for row in range(len(KIND_ORDER)):  # every tile shows terrain, not only sky
+        tile = px[row * 270:(row + 1) * 270, :360].astype(int)
+        assert (np.abs(tile - tile[0, 0]).sum(axis=2) > 60).mean() > 0.1
+    f = geomorphon_fractions(synth("SF", size=64, seed=1))
+    assert len(f) == 10 and abs(sum(f.values()) - 1.0) < 1e-9
+    assert f["valley"] > 0.1 and f["ridge"] > 0.1  # a valley network between ridges
