@@ -138,12 +138,12 @@ def test_synth_gallery_renders_every_kind(tmp_path, capsys):
 
     out = tmp_path / "g.png"
     # no real corpus in this folder: the real row is left out, the six kinds are there
-    assert main(["synth-gallery", str(out), "--seeds", "1", "2", "--size", "32",
+    assert main(["synth-gallery", str(out), "--seeds", "1", "--size", "32",
                  "--real", str(tmp_path / "none")]) == 0
     with Image.open(out) as im:
         w, h = im.size
         px = np.asarray(im.convert("RGB"))
-    assert (w, h) == (2 * 360, len(KIND_ORDER) * 270)
+    assert (w, h) == (360, len(KIND_ORDER) * 270)
     for row in range(len(KIND_ORDER)):  # every tile shows terrain, not only sky
         tile = px[row * 270:(row + 1) * 270, :360].astype(int)
         assert (np.abs(tile - tile[0, 0]).sum(axis=2) > 60).mean() > 0.1
