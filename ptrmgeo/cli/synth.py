@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common(p)
     p.add_argument("--seed", type=int, default=0, help="random seed (integer >= 0; default 0)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", default=[],
-                   help="a generator parameter (repeatable), e.g. --param hurst=0.8")
+                   help="a generator parameter (repeatable), e.g. --param uplift=0.002")
     p.add_argument("--base", type=Path, default=None, metavar="DEM",
                    help="ST/SF/SC only: erode this DEM (projected CRS in metres, no nodata) "
                    "instead of a generated noise terrain; --size/--cell/--relief are ignored")
