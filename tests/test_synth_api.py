@@ -98,7 +98,7 @@ def test_kind_codes_case_insensitive_and_listed():
         ("SP", {"wavelength": 100.0}, ["wavelength", "2 cells"]),
         ("ST", {"talus": 95}, ["talus", "(0, 90)"]),
         ("ST", {"rate": 0.9}, ["rate", "(0, 0.5]"]),
-        ("SF", {"uplift": 0}, ["uplift", "(0, 0.1]"]),
+        ("SF", {"uplift": 0}, ["uplift", "[1e-06, 0.1]"]),
         ("SF", {"rain": 0.5}, ["rain", "unknown"]),
         ("SC", {"sea_share": float("nan")}, ["sea_share", "finite"]),
     ],

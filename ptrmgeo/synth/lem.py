@@ -53,9 +53,8 @@ MARGIN = 8
 MIN_LEM_SIDE = 32
 
 LEM_PARAMS: tuple[Param, ...] = (
-    Param("uplift", 1e-3, 0.0, 0.1, "m/yr",
-          "mean rock uplift rate (before the relief scaling; see uplift_effective_m_per_yr)",
-          lo_open=True),
+    Param("uplift", 1e-3, 1e-6, 0.1, "m/yr",
+          "mean rock uplift rate (before the relief scaling; see uplift_effective_m_per_yr)"),
     Param("uplift_contrast", 0.9, 0.0, 1.0, "",
           "share of the uplift that varies in space (low-frequency fBm field); 0 = uniform"),
     Param("uplift_wavelength", 51200.0, 0.0, 1e8, "m",
@@ -64,10 +63,9 @@ LEM_PARAMS: tuple[Param, ...] = (
     Param("m", 0.45, 0.1, 1.0, "", "drainage-area exponent m of the stream-power law"),
     Param("n", 1.0, 0.5, 2.0, "", "slope exponent n of the stream-power law"),
     Param("diffusivity", 0.5, 0.0, 10.0, "m²/yr", "hillslope diffusivity D"),
-    Param("duration", 4e6, 0.0, 1e9, "yr", "model run time", lo_open=True),
+    Param("duration", 4e6, 1e3, 1e9, "yr", "model run time"),
     Param("steps", 30, 5, 2000, "", "implicit time steps", integer=True),
-    Param("init_relief", 50.0, 0.0, 5000.0, "m", "relief of the initial noise surface",
-          lo_open=True),
+    Param("init_relief", 50.0, 0.01, 5000.0, "m", "relief of the initial noise surface"),
 )
 
 

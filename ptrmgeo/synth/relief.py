@@ -107,7 +107,12 @@ def parse_relief(relief: str | float | Sequence[float] | None) -> str | tuple[fl
 def scale_factor(z: np.ndarray, cell: float, preset: str, *, base: float = 0.0) -> float:
     """Constant c such that (z − base)·c has the preset's median 5-km local relief."""
     r = median_local_relief(np.asarray(z, dtype=np.float64) - base, cell)
-    return PRESETS[preset] / r if r > 0 else 1.0
+    if not r > 1e-6:
+        raise ParameterError(
+            f"relief {preset!r}: the generated terrain is flat (median 5-km relief {r:.3g} m), "
+            "so it cannot be scaled to the preset; raise the uplift, run time or initial relief"
+        )
+    return PRESETS[preset] / r
 
 
 def apply_relief(
