@@ -14,8 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "synth",
         help="generate one synthetic DEM (GeoTIFF)",
         description="Generate one synthetic DEM of a PTRM category and write it as a Float32 "
-        "GeoTIFF (DEFLATE, tiled). Kinds: SP Perlin noise, SR ridged multifractal, SM spectral "
-        "fBm, ST thermal erosion, SF fluvial erosion, SC coastal erosion. "
+        "GeoTIFF (DEFLATE, tiled). Kinds: SP Perlin noise, SR ridged multifractal, SM hybrid "
+        "multifractal, ST thermal weathering (talus), SF fluvial landscape evolution, SC coast "
+        "(landscape evolution to the sea; sea written as nodata). "
         "See `ptrmgeo synth-kinds` for each kind's parameters.",
     )
     p.add_argument("kind", type=str.upper, choices=_KINDS, help="category code")
@@ -23,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common(p)
     p.add_argument("--seed", type=int, default=0, help="random seed (integer >= 0; default 0)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", default=[],
-                   help="a generator parameter (repeatable), e.g. --param hurst=0.8")
+                   help="a generator parameter (repeatable), e.g. --param uplift=0.002")
     p.add_argument("--base", type=Path, default=None, metavar="DEM",
                    help="ST/SF/SC only: erode this DEM (projected CRS in metres, no nodata) "
                    "instead of a generated noise terrain; --size/--cell/--relief are ignored")
@@ -48,12 +49,51 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     k = subparsers.add_parser("synth-kinds", help="list synthetic kinds and their parameters")
     k.set_defaults(func=_kinds)
 
+    g = subparsers.add_parser(
+        "synth-gallery",
+        help="render every synthetic kind at three seeds beside three real tiles (PNG)",
+        description="Render every synthetic kind (rows) at --seeds (columns) with the study "
+        "renderer, above three real tiles of ../shared/data resampled to 200 m; optionally "
+        "write the statistics table of docs/synth.md (slope, 5-km relief, drainage metrics, "
+        "geomorphon fractions per kind and relief preset, and the real corpus's bands).",
+    )
+    g.add_argument("out", type=Path, help="output PNG")
+    g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="default 1 2 3")
+    g.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
+    g.add_argument("--real", type=Path, default=None, metavar="DIR",
+                   help="real-data root with real/ and real2/ (default ../shared/data)")
+    g.add_argument("--table", type=Path, default=None, metavar="MD",
+                   help="also write the statistics table (Markdown) here")
+    g.set_defaults(func=_gallery)
+
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
     p.add_argument("--cell", type=float, default=200.0, help="cell size in m (default 200)")
-    p.add_argument("--relief", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                   help="elevation range in m (default 0 2000)")
+    p.add_argument("--relief", nargs="+", metavar="R", default=None, type=_relief_word,
+                   help="preset hills | mountains | alpine (a median 5-km local relief of "
+                   "200 / 700 / 1300 m; default mountains, ST alpine), or HI or LO HI in "
+                   "metres (exact elevation range)")
+
+
+def _relief_word(text: str) -> str | float:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _relief_arg(values: list | None):
+    """--relief words -> the ``relief`` argument of synth(): None, a preset, hi or (lo, hi)."""
+    from ptrmgeo.errors import ParameterError
+
+    if values is None:
+        return None
+    if len(values) == 1:
+        return values[0]
+    if len(values) == 2 and all(isinstance(v, float) for v in values):
+        return tuple(values)
+    raise ParameterError(f"--relief {' '.join(map(str, values))}: expected a preset, HI or LO HI")
 
 
 def _synth(args: argparse.Namespace) -> int:
@@ -69,11 +109,12 @@ def _synth(args: argparse.Namespace) -> int:
         dem = erode(args.kind, open_dem(str(args.base)), seed=args.seed, **params)
     else:
         dem = synth(args.kind, size=args.size, cell=args.cell, seed=args.seed,
-                    relief=args.relief, **params)
+                    relief=_relief_arg(args.relief), **params)
     write_geotiff(dem, args.out)
     cell = abs(dem.rio.transform().a)
+    sea = f", sea (NaN) {float(dem.isnull().mean()):.0%}" if "sea_level" in dem.attrs else ""
     print(f"{args.out}: {args.kind} {dem.shape[0]}x{dem.shape[1]} at {cell:g} m, "
-          f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m")
+          f"{float(dem.min()):.1f}..{float(dem.max()):.1f} m{sea}")
     return 0
 
 
@@ -106,7 +147,8 @@ def _synth_set(args: argparse.Namespace) -> int:
             seed = derive_seed(master, ci, i)
             ident = f"{kind}_{i:03d}"
             rel = f"{kind}/{ident}.tif"
-            dem = synth(kind, size=args.size, cell=args.cell, seed=seed, relief=args.relief)
+            dem = synth(kind, size=args.size, cell=args.cell, seed=seed,
+                        relief=_relief_arg(args.relief))
             write_geotiff(dem, out / rel)
             rows.append({"id": ident, "path": rel, "group": "synthetic", "category": kind,
                          "score": ""})
@@ -130,4 +172,16 @@ def _kinds(args: argparse.Namespace) -> int:
     for kind in KINDS.values():
         print(kind.describe())
         print()
+    return 0
+
+
+def _gallery(args: argparse.Namespace) -> int:
+    from ptrmgeo.synth.gallery import gallery, table
+
+    seeds = tuple(args.seeds)
+    print(gallery(args.out, seeds=seeds, size=args.size, real_root=args.real))
+    if args.table is not None:
+        args.table.parent.mkdir(parents=True, exist_ok=True)
+        args.table.write_text(table(seeds=seeds, size=args.size, real_root=args.real))
+        print(args.table)
     return 0
