@@ -209,18 +209,10 @@ def test_numba_atan2_and_hypot_are_libm():
 # --- the fast path (forms, integer outputs) and the exact per-cell path agree ---------------
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**31 - 1), kind=st.sampled_from(["float", "int", "steps"]),
-       latlon=st.booleans(), comparison=st.sampled_from(["anglev1", "anglev2",
-                                                          "anglev2_distance"]),
-       search=st.integers(2, 9), skip=st.integers(0, 2), extended=st.booleans(),
-       voids=st.sampled_from([0.0, 0.05, 0.3]))
-def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, skip, extended,
-                                     voids):
-    """Asking for a float output switches the kernel to its exact per-cell walk; forms and
-    the integer outputs must not change (voids, exact ties and both CRS kinds)."""
-    from ptrmgeo.geomorphon.blocks import make_plan, run_whole
-    from ptrmgeo.geomorphon.grid import derive_constants, region_from_grid
+def _random_dem(seed: int, kind: str, voids: float, latlon: bool):
+    """A 40 x 37 random-walk DEM (float, integer or stepped: flats and exact ties) with a
+    share ``voids`` of NaN, on a lat-lon 3" grid or projected 30 x 20 m cells."""
+    from ptrmgeo.geomorphon.grid import region_from_grid
 
     rng = np.random.default_rng(seed)
     h, w = 40, 37
@@ -236,6 +228,23 @@ def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, ski
     else:
         reg = region_from_grid((500000.0, 30.0, 0.0, 4000000.0, 0.0, -20.0), z.shape,
                                latlon=False)
+    return z, reg
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), kind=st.sampled_from(["float", "int", "steps"]),
+       latlon=st.booleans(), comparison=st.sampled_from(["anglev1", "anglev2",
+                                                          "anglev2_distance"]),
+       search=st.integers(2, 9), skip=st.integers(0, 2), extended=st.booleans(),
+       voids=st.sampled_from([0.0, 0.05, 0.3]))
+def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, skip, extended,
+                                     voids):
+    """Asking for a float output switches the kernel to its exact per-cell walk; forms and
+    the integer outputs must not change (voids, exact ties and both CRS kinds)."""
+    from ptrmgeo.geomorphon.blocks import make_plan, run_whole
+    from ptrmgeo.geomorphon.grid import derive_constants
+
+    z, reg = _random_dem(seed, kind, voids, latlon)
     skip = min(skip, search - 1)
     k = derive_constants(reg, search=search, skip=skip, comparison=comparison,
                          extended=extended)
@@ -264,3 +273,26 @@ def test_grid_and_crs_of_results_follow_the_dem(dems):
         assert out.rio.crs == dem.rio.crs
         assert out.rio.transform() == dem.rio.transform()
         assert out.rio.transform(recalc=True) == dem.rio.transform(recalc=True)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), kind=st.sampled_from(["float", "int", "steps"]),
+       latlon=st.booleans(), comparison=st.sampled_from(["anglev1", "anglev2",
+                                                          "anglev2_distance"]),
+       search=st.integers(2, 9), skip=st.integers(0, 2), dist=st.sampled_from([0.0, 1.5, 4.0]),
+       extended=st.booleans(), voids=st.sampled_from([0.0, 0.05, 0.3]))
+def test_fast_float_outputs_equal_exact_path(seed, kind, latlon, comparison, search, skip, dist,
+                                             extended, voids):
+    """Every output of the fast path (float outputs and the flat distance included) equals
+    the exact per-cell walk's bit for bit (voids, exact ties and both CRS kinds)."""
+    from ptrmgeo.geomorphon.blocks import ALL_OUTPUTS, make_plan, run_whole
+    from ptrmgeo.geomorphon.grid import derive_constants
+
+    z, reg = _random_dem(seed, kind, voids, latlon)
+    skip = min(skip, search - 1)
+    k = derive_constants(reg, search=search, skip=skip, comparison=comparison, dist=dist,
+                         extended=extended)
+    fast = run_whole(z, make_plan(reg, k, ALL_OUTPUTS), 1)
+    exact = run_whole(z, make_plan(reg, k, ALL_OUTPUTS, exact=True), 1)
+    for o in ALL_OUTPUTS:
+        np.testing.assert_array_equal(fast[o], exact[o], err_msg=o)  # (NaN equals NaN here)

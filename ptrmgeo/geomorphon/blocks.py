@@ -30,6 +30,8 @@ class Plan:
     constants: Constants
     depth: tuple[int, int]  #: halo rows, cols
     outputs: tuple[str, ...]
+    #: every cell by the kernel's exact per-cell walk (tests of the fast path)
+    exact: bool = False
 
     @property
     def jlims(self) -> np.ndarray:
@@ -39,8 +41,9 @@ class Plan:
         return np.array([diag, dr, diag, dc, diag, dr, diag, dc], dtype=np.int64)
 
 
-def make_plan(region: Region, constants: Constants, outputs: tuple[str, ...]) -> Plan:
-    return Plan(region, constants, halo_depth(region, constants), outputs)
+def make_plan(region: Region, constants: Constants, outputs: tuple[str, ...], *,
+              exact: bool = False) -> Plan:
+    return Plan(region, constants, halo_depth(region, constants), outputs, exact)
 
 
 def _easting_codes(eastings: np.ndarray, jmax: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -114,7 +117,10 @@ def _run(
             k.skip_cells, k.row_radius, k.search_distance, k.flat_threshold,
             math.tan(k.flat_threshold), k.flat_distance, k.flat_height, k.comparison,
             k.extended, k.ext_search_distance,
-            want_ints, want_floats, kernels.TERNARY_TABLE, kernels.ROTATE8_TABLE,
+            want_ints, want_floats,
+            any(o in plan.outputs for o in ("intensity", "exposition", "range", "variance")),
+            any(o in plan.outputs for o in ("elongation", "azimuth", "extend", "width")),
+            plan.exact, kernels.TERNARY_TABLE, kernels.ROTATE8_TABLE,
             kernels.FORM_LUT, forms, iout, fout,
         )
     return forms, iout, fout

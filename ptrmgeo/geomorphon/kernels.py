@@ -406,7 +406,8 @@ def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr
 @_jit
 def _float_outputs(e, d, n, s, fout, r, c, x, y):
     """intensity ... width of one cell (spec section 9), written to fout[:, r, c]; ``x``,
-    ``y``: scratch of 8."""
+    ``y``: scratch of 8.  The exact path's; the fast path's are :func:`_heights_row`
+    and :func:`_octagon_outputs`."""
     f32 = np.float32
     nf = f32(n)
     acc = f32(0.0)
@@ -434,6 +435,14 @@ def _float_outputs(e, d, n, s, fout, r, c, x, y):
         var = f32(var + f32(dv * dv))
     fout[F_VARIANCE, r, c] = f32(var / nf)
 
+    _octagon_outputs(d, n, s, fout, r, c, x, y)
+
+
+@_jit
+def _octagon_outputs(d, n, s, fout, r, c, x, y):
+    """azimuth, elongation, width and extend of one cell from the rays' distances ``d``
+    (spec 9.2), written to fout[:, r, c]; ``x``, ``y``: scratch of 8."""
+    f32 = np.float32
     for i in range(8):
         x[i] = d[i] * SINS[i]
         y[i] = d[i] * COSS[i]
@@ -783,12 +792,21 @@ def _digit(a, b, okv, tt, w, q, comparison):
     are left to the exact path."""
     az = abs(a)
     an = abs(b)
-    zo = az > tt
-    no = an > tt
+    pp, pm, unc = _digit_of(az, an, az > tt, an > tt, abs(az - tt) <= w, abs(an - tt) <= w,
+                            q, comparison)
+    sure = okv & (unc ^ True)
+    return pp & sure, pm & sure, unc & okv
+
+
+@_jit
+def _digit_of(az, an, zo, no, uz, un, q, comparison):
+    """(+1 digit, -1 digit, undecided) of a ray from |largest| / |smallest| slope ``az`` /
+    ``an``, whether each is above its threshold (``zo``/``no``) and whether that is
+    uncertain (``uz``/``un``); see :func:`_digit`."""
     gt = az > an * q
     lt = an > az * q
     tie = gt == lt  # (q > 1: never both)
-    unc = (abs(az - tt) <= w) | (abs(an - tt) <= w) | (max(az, an) > np.float32(BIG_SLOPE))
+    unc = uz | un | (max(az, an) > np.float32(BIG_SLOPE))
     if comparison == 0:
         act = zo | no
         pp = act & gt
@@ -799,8 +817,7 @@ def _digit(a, b, okv, tt, w, q, comparison):
         pp = (both & gt) | (zo & (no ^ True))
         pm = (both & lt) | (no & (zo ^ True))
         unc = unc | (both & tie)
-    sure = okv & (unc ^ True)
-    return pp & sure, pm & sure, unc & okv
+    return pp, pm, unc
 
 
 @_jit
@@ -854,7 +871,8 @@ def _memo_index(h, d, mask):
 
 @_jit
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
-                 thr, tan_thr, comparison, memo_h, memo_d, memo_v, hb, tb, db):
+                 thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, step,
+                 esel, jsel):
     """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
     ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
     slots of :func:`_exact_cells` get ``acc = -1`` and are listed first in ``flagged``;
@@ -866,8 +884,10 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
     the tolerance, the first with the largest (smallest) libm ``atan2``, as GRASS
     compares them (``atan2`` results memoised: heights and distances repeat a lot on
     integer DEMs; the key is compared exactly); the digit follows from
-    :func:`_ternary_digit`.  Everything else is written out in this one function: calls
-    with array arguments cost more than a ray."""
+    :func:`_ternary_digit` (flat distance ``fd`` in the first pass).  With ``step``
+    the ray's float32 height and step go to ``esel``/``jsel`` (as :func:`_classify_steps`
+    writes them).  Everything else is written out in this one function: calls with array
+    arguments cost more than a ray."""
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
     nflag = 0
@@ -952,21 +972,34 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 # the digit as the exact path decides it (slopes beyond the tolerance,
                 # libm atan2 otherwise); |Z| and |A| of one (|h|, d) are an exact tie
                 # (common on integer DEMs: +h and -h at one distance)
+                fdp = fd if ps == 0 else 0.0
                 if abs(hz) == abs(hn) and dz == dn:
-                    up = _above(abs(tz), abs(hz), dz, 0.0, 0.0, thr, tan_thr)
+                    up = _above(abs(tz), abs(hz), dz, fdp, fh, thr, tan_thr)
                     p = _digit_rule(comparison, up, up, 0, dz, dn)
+                    tie = p == 0 and comparison == 0 and up
                 else:
-                    p, _, _ = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, 0.0,
-                                             0.0, thr, tan_thr)
+                    p, _, dv = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, fdp,
+                                              fh, thr, tan_thr)
+                    tie = p == 0 and dv == 0.0
+                if step and ps == 0:
+                    if p == 1:
+                        esel[i, c] = np.float32(hz)
+                        jsel[i, c] = np.float32(jz)
+                    elif p == -1:
+                        esel[i, c] = np.float32(hn)
+                        jsel[i, c] = np.float32(jn)
+                    else:
+                        esel[i, c] = 0.0
+                        jsel[i, c] = J_TIE if tie else J_SEARCH
                 if ps == 0:
                     if p == 1:
                         x += 1 << A_PLUS
                     elif p == -1:
                         x += 1 << A_MINUS
                     xi += (p * pw) << A_CODE
-                    if _above(tz, hz, dz, 0.0, 0.0, thr, tan_thr):
+                    if _above(tz, hz, dz, fd, fh, thr, tan_thr):
                         xi += i << A_POS
-                    if _above(-tn, -hn, dn, 0.0, 0.0, thr, tan_thr):
+                    if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
                         xi += i << A_NEG
                 elif p == 1:
                     x += 1 << A_PLUS2
@@ -981,6 +1014,13 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
             acc[c] = x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
             acci[c] = xi
     return nflag
+
+
+@_jit
+def _cols(oa, ob, wz, ncols, gc0, off):
+    """Columns [ca, cb) of [oa, ob) whose target ``off`` columns away is inside the block
+    and the raster."""
+    return max(oa, -off, -gc0 - off), min(ob, wz - off, ncols - gc0 - off)
 
 
 @_jit
@@ -1013,10 +1053,8 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
             o1 = o0 + dc
             o2 = o1 + dc
             o3 = o2 + dc
-            ca0 = max(oa, -o0, -gc0 - o0)
-            cb0 = min(ob, wz - o0, ncols - gc0 - o0)
-            ca3 = max(oa, -o3, -gc0 - o3)
-            cb3 = min(ob, wz - o3, ncols - gc0 - o3)
+            ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
+            ca3, cb3 = _cols(oa, ob, wz, ncols, gc0, o3)
             ia = max(ca0, ca3)  # the ranges shift monotonically with the step
             ib = min(cb0, cb3)
             z0 = z[lr + j * dr]
@@ -1052,8 +1090,7 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
             # the columns of each step outside the shared range
             for q in range(4):
                 oq = o0 + q * dc
-                caq = max(oa, -oq, -gc0 - oq)
-                cbq = min(ob, wz - oq, ncols - gc0 - oq)
+                caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
                 zq = z[lr + (j + q) * dr]
                 vq = invu[j + q]
                 _walk1(zq, oq, vq, caq, min(cbq, ia), zc, m1, n1)
@@ -1061,8 +1098,7 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
             j += 4
             continue
         off = j * dc
-        ca = max(oa, -off, -gc0 - off)
-        cb = min(ob, wz - off, ncols - gc0 - off)
+        ca, cb = _cols(oa, ob, wz, ncols, gc0, off)
         zr = z[lr + j * dr]
         if kd == K_UNIFORM:
             _walk1(zr, off, invu[j], ca, cb, zc, m1, n1)
@@ -1076,20 +1112,331 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
         j += 1
 
 
+# --- fast path with steps: float outputs and the flat distance --------------------------------
+#
+# The float outputs need the height and distance of the sample that holds each ray's zenith
+# (nadir), and with a flat distance the threshold itself depends on that distance.  The
+# step walk therefore also keeps, per column, the second largest (smallest) slope, the step
+# holding the extreme and its float32 height: where the extreme is ahead of the runner-up
+# by more than the rounding error, the exact path (which compares float64 slopes and,
+# within 1e-12, libm atan2) picks the same step, and float32(z - zc) equals GRASS's
+# float32 of the float64 difference (double rounding is innocuous for p >= 2p' + 2).
+
+#: rows of the step walk's state (per column, float32)
+S_M1, S_M2, S_JZ, S_HZ, S_N1, S_N2, S_JN, S_HN = 0, 1, 2, 3, 4, 5, 6, 7
+#: ``jsel`` values: the ray's (e, d) is (0, S) / an anglev1 tie (0, 0) / absent (0, 0)
+J_SEARCH, J_TIE, J_ABSENT = -1.0, -2.0, -3.0
+
+
+@_jit
+def _step_upd(t, h, jf, a, a2, ja, ha, b, b2, jb, hb):
+    """Fold slope ``t`` (height ``h``, step ``jf``) into the largest slope ``a`` (first step
+    ``ja``, height ``ha``) and the runner-up ``a2``, and likewise the smallest ``b``."""
+    up = t > a
+    lo = a if up else t
+    a2 = lo if lo > a2 else a2
+    a = t if up else a
+    ja = jf if up else ja
+    ha = h if up else ha
+    dn = t < b
+    hi = b if dn else t
+    b2 = hi if hi < b2 else b2
+    b = t if dn else b
+    jb = jf if dn else jb
+    hb = h if dn else hb
+    return a, a2, ja, ha, b, b2, jb, hb
+
+
+@_jit
+def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
+    """One uniform step of the step walk over columns [ca, cb)."""
+    for c in range(ca, cb):
+        u = _U(c)
+        h = zr[_U(c + off)] - zc[u]
+        (st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+         st[S_JN, u], st[S_HN, u]) = _step_upd(
+            h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u],
+            st[S_N2, u], st[S_JN, u], st[S_HN, u])
+
+
+@_jit
+def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st):
+    """:func:`_walk` keeping the step walk's state ``st`` (rows S_*), steps in increasing
+    order for every column (the first of equal slopes holds the extreme)."""
+    wz = z.shape[1]
+    j = j0
+    while j <= jl:
+        kd = kinds[j]
+        if kd == K_NONE:
+            j += 1
+            continue
+        if (kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM):
+            o0 = j * dc
+            o1 = o0 + dc
+            ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
+            ca1, cb1 = _cols(oa, ob, wz, ncols, gc0, o1)
+            ia = max(ca0, ca1)  # the ranges shift monotonically with the step
+            ib = min(cb0, cb1)
+            z0 = z[lr + j * dr]
+            z1 = z[lr + (j + 1) * dr]
+            v0 = invu[j]
+            v1 = invu[j + 1]
+            f0 = np.float32(j)
+            f1 = np.float32(j + 1)
+            if ia < ib:
+                for c in range(ia, ib):
+                    u = _U(c)
+                    zz = zc[u]
+                    a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
+                                                    st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+                                                    st[S_JN, u], st[S_HN, u])
+                    h = z0[_U(c + o0)] - zz
+                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b,
+                                                             b2, jb, hb)
+                    h = z1[_U(c + o1)] - zz
+                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v1, h, f1, a, a2, ja, ha, b,
+                                                             b2, jb, hb)
+                    st[S_M1, u] = a
+                    st[S_M2, u] = a2
+                    st[S_JZ, u] = ja
+                    st[S_HZ, u] = ha
+                    st[S_N1, u] = b
+                    st[S_N2, u] = b2
+                    st[S_JN, u] = jb
+                    st[S_HN, u] = hb
+            else:
+                ib = ia
+            # the columns of each step outside the shared range, in step order per column
+            for part in range(2):
+                for q in range(2):
+                    oq = o0 + q * dc
+                    caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
+                    if part == 0:
+                        cbq = min(cbq, ia)
+                    else:
+                        caq = max(caq, ib)
+                    _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq,
+                                 cbq, zc, st)
+            j += 2
+            continue
+        off = j * dc
+        ca, cb = _cols(oa, ob, wz, ncols, gc0, off)
+        zr = z[lr + j * dr]
+        jf = np.float32(j)
+        if kd == K_UNIFORM:
+            _walk1_steps(zr, off, invu[j], jf, ca, cb, zc, st)
+        else:
+            for c in range(ca, cb):
+                u = _U(c)
+                h = zr[_U(c + off)] - zc[u]
+                inv = invs32[j, _U(codes[j, u])]
+                (st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+                 st[S_JN, u], st[S_HN, u]) = _step_upd(
+                    h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u],
+                    st[S_N1, u], st[S_N2, u], st[S_JN, u], st[S_HN, u])
+        j += 1
+
+
+@_jit
+def _side(dist, de_n, i, j, fd):
+    """1: step j of direction i is beyond ``fd`` for every column, -1: within for every
+    column, 0: mixed."""
+    dc = DC[i]
+    nk = 1 if dc == 0 else de_n[(dc + 1) // 2, j]
+    beyond = 0
+    for k in range(nk):
+        if dist[i, j, k] > fd:
+            beyond += 1
+    return 1 if beyond == nk else (-1 if beyond == 0 else 0)
+
+
+@_jit
+def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
+    """For the flat distance: ``jflat[i] = (lo, hi)``: steps <= lo of direction i are within
+    ``fd`` for every column, steps > hi beyond it for every column (those between: some
+    columns each side, left to the exact path)."""
+    for i in range(8):
+        jl = jlast[0, i]
+        lo = j0 - 1
+        for j in range(j0, jl + 1):
+            if _side(dist, de_n, i, j, fd) < 0:
+                lo = j
+            else:
+                break
+        hi = jl
+        for j in range(jl, j0 - 1, -1):
+            if _side(dist, de_n, i, j, fd) > 0:
+                hi = j - 1
+            else:
+                break
+        jflat[i, 0] = np.float32(lo)
+        jflat[i, 1] = np.float32(max(hi, lo))
+
+
+@_jit
+def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
+                    pw, use_fd, fh, wf, jflo, jfhi, want_ints):
+    """:func:`_classify` (and :func:`_classify_ints`) for the step walk's state ``st``, with
+    the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
+    threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
+    also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  A ray is left
+    undecided also when the step its values come from is not certain: its extreme within
+    ``rt`` (relative) of the runner-up, unless both are exactly 0 (equal atan2: the first
+    step wins either way)."""
+    tt = np.float32(tt)
+    w = np.float32(w)
+    q = np.float32(q)
+    rt = np.float32(rt)
+    fh = np.float32(fh)
+    wf = np.float32(wf)
+    jflo = np.float32(jflo)
+    jfhi = np.float32(jfhi)
+    one = np.float32(1.0)
+    sixteen = np.float32(16.0)
+    zero = np.float32(0.0)
+    fw = np.float32(256 * 2**i)
+    ninf = np.float32(-np.inf)
+    pinf = np.float32(np.inf)
+    for c in range(ca, cb):
+        u = _U(c)
+        okv = zn[_U(c + dc)] == zn[_U(c + dc)]
+        a = st[S_M1, u]
+        a2 = st[S_M2, u]
+        b = st[S_N1, u]
+        b2 = st[S_N2, u]
+        jz = st[S_JZ, u]
+        jn = st[S_JN, u]
+        hz = st[S_HZ, u]
+        hn = st[S_HN, u]
+        az = abs(a)
+        an = abs(b)
+        zo = az > tt
+        no = an > tt
+        uz = abs(az - tt) <= w
+        un = abs(an - tt) <= w
+        if use_fd:
+            bz = jz > jfhi
+            bn = jn > jfhi
+            zo = (abs(hz) > fh) if bz else zo
+            no = (abs(hn) > fh) if bn else no
+            uz = (abs(abs(hz) - fh) <= wf) if bz else uz
+            un = (abs(abs(hn) - fh) <= wf) if bn else un
+            uz = uz | ((jz > jflo) & (bz ^ True))
+            un = un | ((jn > jflo) & (bn ^ True))
+        pp, pm, unc = _digit_of(az, an, zo, no, uz, un, q, comparison)
+        # the extreme's step is certain
+        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
+        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
+        if use_fd:
+            unc = unc | (sz ^ True) | (sn ^ True)
+        else:
+            unc = unc | (pp & (sz ^ True)) | (pm & (sn ^ True))
+        sure = okv & (unc ^ True)
+        accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
+                    + (fw if unc & okv else zero))
+        ev = hz if pp else (hn if pm else zero)
+        esel[u] = ev if okv else zero
+        js = jz if pp else (jn if pm else np.float32(J_SEARCH))
+        jsel[u] = js if okv else np.float32(J_ABSENT)
+        if want_ints:
+            acci[u] += ((np.int32(pp & sure) - np.int32(pm & sure)) * pw
+                        + ((np.int32(sure & zo & (a > zero)) * i) << A_POS)
+                        + ((np.int32(sure & no & (b < zero)) * i) << A_NEG))
+
+
+@_jit
+def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
+    """intensity, exposition, range and variance of one row from the rays' float32 heights
+    (spec 9.1), branch-free over the columns (NULL and exact-path cells are overwritten
+    afterwards)."""
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        oc = _U(c - lc_lo)
+        nf = f32(0.0)
+        acc = f32(0.0)
+        sm = f32(0.0)
+        mx = esel[0, u]
+        hi = mx
+        lo = mx
+        for i in range(8):
+            e = esel[i, u]
+            nf += f32(1.0) if jsel[i, u] != J_ABSENT else f32(0.0)
+            acc = acc - e
+            sm = sm + e
+            mx = e if abs(e) > abs(mx) else mx
+            hi = e if e > hi else hi
+            lo = e if e < lo else lo
+        sm = sm / nf
+        var = f32(0.0)
+        for i in range(8):
+            dv = sm - esel[i, u]
+            var = var + dv * dv
+        fout[F_INTENSITY, orow, oc] = acc / nf
+        fout[F_EXPOSITION, orow, oc] = -mx
+        fout[F_RANGE, orow, oc] = hi - lo
+        fout[F_VARIANCE, orow, oc] = var / nf
+
+
+@_jit
+def _emit_floats(acc, zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e,
+                 want_d, e8, d8, x8, y8, fout, orow):
+    """The float outputs of one row from the fast path's rays: the height outputs where
+    ``want_e``, the octagon outputs where ``want_d`` (cells marked -1 in ``acc`` are written
+    by :func:`_exact_cells`; NULL cells get NaN)."""
+    if want_e:
+        _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
+    for c in range(lc_lo, lc_hi):
+        oc = c - lc_lo
+        gc = gc0 + c
+        if zc[c] != zc[c] or gc < k0 or gc > ncols - k0 - 1:
+            for qq in range(8):
+                fout[qq, orow, oc] = np.nan
+            continue
+        if acc[c] < 0 or not want_d:
+            continue
+        n = 0
+        for i in range(8):
+            js = jsel[i, c]
+            e8[i] = esel[i, c]
+            if js >= 0:
+                j = np.int64(js)
+                dc = DC[i]
+                k = 0 if dc == 0 else codes[(dc + 1) // 2, j, c]
+                d8[i] = dist[i, j, k]
+                n += 1
+            elif js == J_SEARCH:
+                d8[i] = s
+                n += 1
+            else:
+                d8[i] = 0.0
+                n += 1 if js == J_TIE else 0
+        _octagon_outputs(d8, n, s, fout, orow, oc, x8, y8)
+
+
 @_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
-              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile):
+              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
+              step, use_fd, fh, jflat, st, esel, jsel):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
-    with relative slope tolerance ``rt``; ``zc`` gets the centres."""
+    with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
+    pass is the step walk (:func:`_walk_steps`, state ``st``), which also fills each ray's
+    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``)."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
         accf[0, _U(c)] = 0.0
         accf[1, _U(c)] = 0.0
         acci[_U(c)] = CODE_ZERO
+    if step:
+        for i in range(8):
+            for c in range(lc_lo, lc_hi):
+                esel[i, _U(c)] = 0.0
+                jsel[i, _U(c)] = J_ABSENT
     w = 2.5 * rt * tt
     q = 1.0 + 2.0 * rt
+    wf = 2.5 * rt * fh
     pw = 1
     for i in range(8):
         dr = DR[i]
@@ -1104,6 +1451,23 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                 if oa >= ob:
                     continue
                 for ps in range(npass):
+                    if step and ps == 0:
+                        for c in range(oa, ob):
+                            u = _U(c)
+                            st[S_M1, u] = np.float32(-np.inf)
+                            st[S_M2, u] = np.float32(-np.inf)
+                            st[S_N1, u] = np.float32(np.inf)
+                            st[S_N2, u] = np.float32(np.inf)
+                            st[S_JZ, u] = np.float32(-1.0)
+                            st[S_JN, u] = np.float32(-1.0)
+                            st[S_HZ, u] = np.float32(0.0)
+                            st[S_HN, u] = np.float32(0.0)
+                        _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i],
+                                    kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
+                        _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i], oa, ob,
+                                        dc, tt, w, q, rt, comparison, i, pw, use_fd, fh, wf,
+                                        jflat[i, 0], jflat[i, 1], want_ints)
+                        continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
                         n1[_U(c)] = np.float32(np.inf)
@@ -1193,7 +1557,7 @@ def geomorphon_block(
     z, gr0, gc0, cr0, cr1, cc0, cc1, nrows, ncols,
     north, beta, codes, de_vals, de_n, latlon, mpu, a, f, ff64, jlims,
     skip_cells, row_radius, s, thr, tan_thr, fd, fh, comparison, extended, s2,
-    want_ints, want_floats, ternary_table, rotate_table, form_lut,
+    want_ints, want_floats, want_e, want_d, exact, ternary_table, rotate_table, form_lut,
     forms, iout, fout,
 ):
     """Geomorphons of the core rows [cr0, cr1) x cols [cc0, cc1) (global indices).
@@ -1204,7 +1568,8 @@ def geomorphon_block(
     column lc and its j-th target (sign 0: dc = -1, 1: dc = +1), values in
     ``de_vals[sign, j, k]`` (``de_n`` of them).  ``jlims[i]``: most steps direction i
     can take.  Outputs are core-sized.  Returns (cells with rays resolved exactly, cells
-    computed by the exact per-cell walk), for diagnostics.
+    computed by the exact per-cell walk), for diagnostics.  ``exact``: every cell by the
+    exact per-cell walk (for tests of the fast path).
     """
     hz_, wz = z.shape
     j0 = skip_cells + 1
@@ -1253,7 +1618,15 @@ def geomorphon_block(
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
-    fast = not want_floats and not fd > 0 and tan_thr >= 1e-6
+    fast = not exact and tan_thr >= 1e-6
+    # the float outputs and the flat distance need each ray's zenith / nadir step
+    step = want_floats or fd > 0
+    use_fd = fd > 0
+    st = np.empty((8, wz if step else 1), dtype=np.float32)
+    esel = np.zeros((8, wz if step else 1), dtype=np.float32)
+    jsel = np.zeros((8, wz if step else 1), dtype=np.float32)
+    jflat = np.zeros((8, 2), dtype=np.float32)
+    tile = TILE // 2 if step else TILE
     n_exact = 0
     n_res = 0
     for gr in range(cr0, cr1):
@@ -1295,16 +1668,21 @@ def geomorphon_block(
                 spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32)
                 jlast_prev[:] = jlast
             rt = 4.0 * (TOL32 + 2.0**-24 + spread)
+            if use_fd:
+                _flat_steps(dist, de_n, fd, j0, jlast, jflat)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      TILE)
+                      tile, step, use_fd, fh, jflat, st, esel, jsel)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
-                                 invs, dist, codes, thr, tan_thr, comparison, memo_h, memo_d,
-                                 memo_v, hb, tb, db)
+                                 invs, dist, codes, thr, tan_thr, fd, fh, comparison, memo_h,
+                                 memo_d, memo_v, hb, tb, db, step, esel, jsel)
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
+            if want_floats:
+                _emit_floats(acc, zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
+                             want_e, want_d, e8, d8, x8, y8, fout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
