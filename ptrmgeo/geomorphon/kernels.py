@@ -1379,39 +1379,99 @@ def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
 
 
 @_jit
-def _emit_floats(acc, zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e,
-                 want_d, e8, d8, x8, y8, fout, orow):
+def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, csb, fout, orow):
+    """azimuth, elongation, width and extend of one row (spec 9.2; the operations of
+    :func:`_octagon_outputs` in the same order), branch-free over the columns but for the
+    libm atan / sin / cos of each cell.  ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``,
+    ``snb``, ``csb``: scratch (8, w) and (w,)."""
+    for i in range(8):
+        dc = DC[i]
+        sg = (dc + 1) // 2 if dc != 0 else 0
+        for c in range(lc_lo, lc_hi):
+            js = jsel[i, c]
+            j = np.int64(js) if js >= 0 else 0
+            k = 0 if dc == 0 else codes[sg, j, c]
+            dd = dist[i, j, k]
+            dbuf[i, c] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        n = 0.0
+        ay = 0.0
+        ax = 0.0
+        axx = 0.0
+        axy = 0.0
+        for i in range(8):
+            n += 1.0 if jsel[i, u] != J_ABSENT else 0.0
+            x = dbuf[i, u] * SINS[i]
+            y = dbuf[i, u] * COSS[i]
+            ay += y
+            ax += x
+            axx += x * x
+            axy += x * y
+        ay /= n
+        ax /= n
+        axy /= n
+        axx /= n
+        bbuf[u] = (axy - ax * ay) / (axx - ax * ax)
+    for c in range(lc_lo, lc_hi):
+        b = math.atan(bbuf[c])
+        bbuf[c] = b
+        snb[c] = math.sin(b)
+        csb[c] = math.cos(b)
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        oc = _U(c - lc_lo)
+        sn = snb[u]
+        cs = csb[u]
+        x0 = dbuf[0, u] * SINS[0]
+        y0 = dbuf[0, u] * COSS[0]
+        rxmin = rxmax = x0 * cs - y0 * sn
+        rymin = rymax = x0 * sn + y0 * cs
+        area = f32(0.0)
+        xp = x0
+        yp = y0
+        for i in range(1, 9):
+            x = dbuf[i % 8, u] * SINS[i % 8]
+            y = dbuf[i % 8, u] * COSS[i % 8]
+            area = f32(np.float64(area) + (xp * y - x * yp))
+            xp = x
+            yp = y
+            rx = x * cs - y * sn
+            ry = x * sn + y * cs
+            rxmin = rx if rx < rxmin else rxmin
+            rxmax = rx if rx > rxmax else rxmax
+            rymin = ry if ry < rymin else rymin
+            rymax = ry if ry > rymax else rymax
+        w1 = rxmax - rxmin
+        w2 = rymax - rymin
+        wide = w1 > w2
+        num = w1 if wide else w2
+        den = w2 if wide else w1
+        fout[F_AZIMUTH, orow, oc] = f32((PI2 - bbuf[u]) * DEG_PER_RAD)
+        fout[F_ELONGATION, orow, oc] = f32(np.float64(f32(num)) / den)
+        fout[F_WIDTH, orow, oc] = f32(w1 if w1 < w2 else w2)
+        half = f32(abs(np.float64(area)) / 2.0)
+        fout[F_EXTEND, orow, oc] = f32(np.float64(half) / ext_den)
+
+
+@_jit
+def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
+                 dbuf, bbuf, snb, csb, fout, orow):
     """The float outputs of one row from the fast path's rays: the height outputs where
-    ``want_e``, the octagon outputs where ``want_d`` (cells marked -1 in ``acc`` are written
-    by :func:`_exact_cells`; NULL cells get NaN)."""
+    ``want_e``, the octagon outputs where ``want_d``; NULL cells get NaN (cells of the
+    exact path are overwritten by :func:`_exact_cells` afterwards)."""
     if want_e:
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
+    if want_d:
+        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s,
+                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, snb, csb, fout,
+                     orow)
     for c in range(lc_lo, lc_hi):
-        oc = c - lc_lo
         gc = gc0 + c
         if zc[c] != zc[c] or gc < k0 or gc > ncols - k0 - 1:
             for qq in range(8):
-                fout[qq, orow, oc] = np.nan
-            continue
-        if acc[c] < 0 or not want_d:
-            continue
-        n = 0
-        for i in range(8):
-            js = jsel[i, c]
-            e8[i] = esel[i, c]
-            if js >= 0:
-                j = np.int64(js)
-                dc = DC[i]
-                k = 0 if dc == 0 else codes[(dc + 1) // 2, j, c]
-                d8[i] = dist[i, j, k]
-                n += 1
-            elif js == J_SEARCH:
-                d8[i] = s
-                n += 1
-            else:
-                d8[i] = 0.0
-                n += 1 if js == J_TIE else 0
-        _octagon_outputs(d8, n, s, fout, orow, oc, x8, y8)
+                fout[qq, orow, c - lc_lo] = np.nan
 
 
 @_jit
@@ -1627,6 +1687,11 @@ def geomorphon_block(
     jsel = np.zeros((8, wz if step else 1), dtype=np.float32)
     jflat = np.zeros((8, 2), dtype=np.float32)
     tile = TILE // 2 if step else TILE
+    wd = wz if want_d else 1
+    dbuf = np.empty((8, wd))
+    bbuf = np.empty(wd)
+    snb = np.empty(wd)
+    csb = np.empty(wd)
     n_exact = 0
     n_res = 0
     for gr in range(cr0, cr1):
@@ -1681,8 +1746,8 @@ def geomorphon_block(
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
             if want_floats:
-                _emit_floats(acc, zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
-                             want_e, want_d, e8, d8, x8, y8, fout, orow)
+                _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
+                             want_e, want_d, dbuf, bbuf, snb, csb, fout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
