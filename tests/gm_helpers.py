@@ -10,9 +10,9 @@ from rasterio.transform import from_origin
 from rasterio.windows import Window
 
 from ptrmgeo.io.dem import open_dem
+from ptrmgeo.outputs import FLOAT_NAMES as FLOAT_OUTPUTS
 
-FLOAT_OUTPUTS = ("intensity", "exposition", "range", "variance",
-                 "elongation", "azimuth", "extend", "width")
+__all__ = ["FLOAT_OUTPUTS", "crop", "grass_args", "mismatches", "ours", "write_dem"]
 
 
 def crop(src: Path, dst: Path, col: int, row: int, width: int, height: int) -> Path:

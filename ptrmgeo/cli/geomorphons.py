@@ -9,10 +9,15 @@ import time
 
 log = logging.getLogger(__name__)
 
-OUTPUT_NAMES = (
-    "forms", "ternary", "positive", "negative", "intensity", "exposition", "range",
-    "variance", "elongation", "azimuth", "extend", "width",
-)
+def _outputs_arg(text: str) -> str:
+    """``--outputs``: comma-separated names of :mod:`ptrmgeo.outputs`, checked here."""
+    from ptrmgeo.errors import ParameterError
+    from ptrmgeo.outputs import normalise
+
+    try:
+        return ",".join(normalise(text))
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_geomorphon_arguments(p: argparse.ArgumentParser) -> None:
@@ -150,8 +155,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="DEM file(s)")
     p.add_argument("output", metavar="OUTPUT", help="OUTPUT.tif or OUTPUT.zarr")
     add_geomorphon_arguments(p)
-    p.add_argument("--outputs", default="forms",
-                   help="comma-separated outputs: " + ",".join(OUTPUT_NAMES) + " (default forms)")
+    from ptrmgeo.outputs import NAMES
+
+    p.add_argument("--outputs", default="forms", type=_outputs_arg,
+                   help="comma-separated outputs: " + ",".join(NAMES) + " (default forms)")
     p.add_argument("--chunks", default=None,
                    help="dask chunks ROWS,COLS or 'auto' (storage-aligned, ~16 M cells); "
                         "default: in memory for one file written to GeoTIFF; 1024,8192 for "

@@ -15,17 +15,9 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo import forms as forms_table
+from ptrmgeo import outputs as registry
 from ptrmgeo.errors import InputError, ParameterError
-from ptrmgeo.geomorphon.blocks import (
-    ALL_OUTPUTS,
-    FLOAT_OUTPUTS,
-    INT_OUTPUTS,
-    Plan,
-    has_data,
-    make_plan,
-    run_block,
-    run_whole,
-)
+from ptrmgeo.geomorphon.blocks import Plan, has_data, make_plan, pick, run_block, run_whole
 from ptrmgeo.geomorphon.grid import (
     WGS84_A,
     WGS84_E2,
@@ -37,44 +29,8 @@ from ptrmgeo.geomorphon.grid import (
 
 log = logging.getLogger(__name__)
 
-#: units of the float outputs (m: metres of height; m2: area ratio is unitless)
-_UNITS = {
-    "intensity": "m", "exposition": "m", "range": "m", "variance": "m2",
-    "elongation": "1", "azimuth": "degree", "extend": "1", "width": "m",
-    "ternary": "1", "positive": "1", "negative": "1",
-}
-_LONG_NAMES = {
-    "forms": "geomorphon landform",
-    "ternary": "geomorphon ternary pattern code (rotation/mirror invariant)",
-    "positive": "geomorphon positive pattern code (GRASS 8.2.1 index-sum quirk)",
-    "negative": "geomorphon negative pattern code (GRASS 8.2.1 index-sum quirk)",
-    "intensity": "mean relative height of the visible neighbourhood (negated)",
-    "exposition": "largest absolute relative height (negated)",
-    "range": "range of relative heights of the visible neighbourhood",
-    "variance": "variance of relative heights of the visible neighbourhood",
-    "elongation": "elongation of the geomorphon octagon",
-    "azimuth": "azimuth of the geomorphon octagon",
-    "extend": "area of the geomorphon octagon relative to the search octagon",
-    "width": "width of the geomorphon octagon",
-}
-
-
 def _source(dem: xr.DataArray) -> str:
     return str(dem.attrs.get("source") or dem.name or "DEM")
-
-
-def _normalise_outputs(outputs: str | Iterable[str]) -> tuple[str, ...]:
-    if isinstance(outputs, str):
-        outputs = [o.strip() for o in outputs.split(",") if o.strip()]
-    outs = tuple(dict.fromkeys(outputs))
-    if not outs:
-        raise ParameterError("at least one output is needed")
-    bad = [o for o in outs if o not in ALL_OUTPUTS]
-    if bad:
-        raise ParameterError(
-            f"unknown output(s) {', '.join(bad)}; choose from {', '.join(ALL_OUTPUTS)}"
-        )
-    return outs
 
 
 def _as_2d(dem: xr.DataArray) -> xr.DataArray:
@@ -206,8 +162,9 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     overlapped = da.overlap.overlap(
         data, depth=depth, boundary="none", allow_rechunk=False
     )
-    want_ints = any(o in INT_OUTPUTS for o in plan.outputs)
-    want_floats = any(o in FLOAT_OUTPUTS for o in plan.outputs)
+    want_ints = registry.wants(plan.outputs, "pattern")
+    want_floats = registry.wants(plan.outputs, "height") or registry.wants(plan.outputs,
+                                                                          "octagon")
     n_stack = 1 + (3 if want_ints else 0) + (8 if want_floats else 0)
 
     def block(z: np.ndarray, block_info=None) -> np.ndarray:
@@ -236,29 +193,23 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
         block, overlapped, chunks=((n_stack,), ch_r, ch_c), new_axis=0, dtype=np.float32,
         meta=np.empty((0, 0, 0), dtype=np.float32), token="geomorphon-stack",
     )
-    out: dict[str, object] = {"forms": stack[0].astype(np.uint8)}
-    k = 1
-    if want_ints:
-        for name in INT_OUTPUTS:
-            out[name] = stack[k].astype(np.uint16)
-            k += 1
-    if want_floats:
-        for name in FLOAT_OUTPUTS:
-            out[name] = stack[k]
-            k += 1
-    return out
+    # the stack's layers: forms, then the integer slots, then the float slots
+    stacks = {"forms": stack[0], "pattern": stack[1:4],
+              "float": stack[4:] if want_ints else stack[1:]}
+    return {name: pick(stacks, name).astype(registry.by_name(name).dtype)
+            for name in plan.outputs}
 
 
 def _attrs(name: str, params: dict) -> dict:
-    attrs: dict = {"long_name": _LONG_NAMES[name]}
-    if name == "forms":
+    o = registry.by_name(name)
+    attrs: dict = {"long_name": o.long_name}
+    if o.group == "forms":
         attrs.update(forms_table.cf_attrs())
         attrs["_FillValue"] = np.uint8(forms_table.FORMS_NODATA)
-    elif name in INT_OUTPUTS:
-        attrs["units"] = _UNITS[name]
-        attrs["_FillValue"] = np.uint16(65535)
     else:
-        attrs["units"] = _UNITS[name]
+        attrs["units"] = o.units
+        if o.dtype.kind == "u":
+            attrs["_FillValue"] = o.dtype.type(o.nodata)
     attrs["grass_module"] = "r.geomorphon (GRASS GIS 8.2.1 semantics)"
     attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
     return attrs
@@ -292,7 +243,7 @@ def geomorphons(
     gives lazy dask output, identical to the in-memory result for any chunking.
     ``threads`` (in-memory input only) defaults to all cores.
     """
-    outs = _normalise_outputs(outputs)
+    outs = registry.normalise(outputs)
     dem = _as_2d(dem)
     src = _source(dem)
     region = region_of(dem, units=units)

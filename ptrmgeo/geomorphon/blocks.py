@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ptrmgeo import outputs as registry
 from ptrmgeo.geomorphon import kernels
 from ptrmgeo.geomorphon.grid import Constants, Region, halo_depth
 
-INT_OUTPUTS = kernels.INT_OUTPUTS
-FLOAT_OUTPUTS = kernels.FLOAT_OUTPUTS
-ALL_OUTPUTS: tuple[str, ...] = ("forms", *INT_OUTPUTS, *FLOAT_OUTPUTS)
+INT_OUTPUTS = registry.PATTERN_NAMES
+FLOAT_OUTPUTS = registry.FLOAT_NAMES
+ALL_OUTPUTS: tuple[str, ...] = registry.NAMES
 
 
 @dataclass(frozen=True)
@@ -76,9 +77,10 @@ def _easting_codes(eastings: np.ndarray, jmax: int) -> tuple[np.ndarray, np.ndar
     return codes, de_vals, de_n
 
 
-def _geometry(plan: Plan, origin: tuple[int, int], shape: tuple[int, int]) -> tuple:
-    """Per-block geometry for the kernel: northings, reduced latitudes, easting-difference
-    codes and the ellipsoid terms (depends on the block's origin and shape only)."""
+def _geometry(plan: Plan, origin: tuple[int, int], shape: tuple[int, int]
+              ) -> kernels.BlockGeometry:
+    """Per-block geometry for the kernel: northings, reduced latitudes and easting-difference
+    codes (depends on the block's origin and shape only)."""
     region = plan.region
     gr0, gc0 = origin
     jmax = int(plan.jlims.max())
@@ -88,41 +90,41 @@ def _geometry(plan: Plan, origin: tuple[int, int], shape: tuple[int, int]) -> tu
     east = np.asarray(region.easting(cols), dtype=np.float64)
     codes, de_vals, de_n = _easting_codes(east, jmax)
     boa = math.sqrt(1.0 - region.ellipsoid_e2)
-    f = 1.0 - boa
-    ff64 = f * f / 64.0
     beta = kernels.reduced_latitudes(north, boa) if region.latlon else np.zeros_like(north)
-    return north, beta, codes, de_vals, de_n, f, ff64
+    return kernels.BlockGeometry(gr0, gc0, north, beta, codes, de_vals, de_n)
+
+
+def run_params(plan: Plan) -> kernels.RunParams:
+    """The kernel's constants for ``plan`` (named: two swapped floats cannot pass)."""
+    region, k = plan.region, plan.constants
+    f = 1.0 - math.sqrt(1.0 - region.ellipsoid_e2)
+    outs = plan.outputs
+    return kernels.RunParams(
+        nrows=region.rows, ncols=region.cols, latlon=region.latlon,
+        mpu=float(region.meters_per_unit), a=float(region.ellipsoid_a), f=f, ff64=f * f / 64.0,
+        jlims=plan.jlims, skip_cells=k.skip_cells, row_radius=k.row_radius,
+        s=float(k.search_distance), thr=float(k.flat_threshold),
+        tan_thr=math.tan(k.flat_threshold), fd=float(k.flat_distance),
+        fh=float(k.flat_height), comparison=k.comparison, extended=bool(k.extended),
+        s2=float(k.ext_search_distance), want_ints=registry.wants(outs, "pattern"),
+        want_e=registry.wants(outs, "height"), want_d=registry.wants(outs, "octagon"),
+        exact=plan.exact,
+    )
 
 
 def _run(
-    z: np.ndarray, plan: Plan, geometry: tuple, origin: tuple[int, int],
+    z: np.ndarray, plan: Plan, geometry: kernels.BlockGeometry,
     core: tuple[int, int, int, int],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The kernel on contiguous float32 block ``z`` with its :func:`_geometry`."""
-    region, k = plan.region, plan.constants
-    north, beta, codes, de_vals, de_n, f, ff64 = geometry
-    gr0, gc0 = origin
     r0, r1, c0, c1 = core
     h, w = r1 - r0, c1 - c0
-    want_ints = any(o in INT_OUTPUTS for o in plan.outputs)
-    want_floats = any(o in FLOAT_OUTPUTS for o in plan.outputs)
+    prm = run_params(plan)
     forms = np.zeros((h, w), dtype=np.uint8)
-    iout = np.zeros((3, h, w) if want_ints else (3, 1, 1), dtype=np.uint16)
-    fout = np.zeros((8, h, w) if want_floats else (8, 1, 1), dtype=np.float32)
+    iout = np.zeros((3, h, w) if prm.want_ints else (3, 1, 1), dtype=np.uint16)
+    fout = np.zeros((8, h, w) if prm.want_e or prm.want_d else (8, 1, 1), dtype=np.float32)
     if h > 0 and w > 0:
-        kernels.geomorphon_block(
-            z, gr0, gc0, r0, r1, c0, c1, region.rows, region.cols,
-            north, beta, codes, de_vals, de_n, region.latlon, region.meters_per_unit,
-            region.ellipsoid_a, f, ff64, plan.jlims,
-            k.skip_cells, k.row_radius, k.search_distance, k.flat_threshold,
-            math.tan(k.flat_threshold), k.flat_distance, k.flat_height, k.comparison,
-            k.extended, k.ext_search_distance,
-            want_ints, want_floats,
-            any(o in plan.outputs for o in ("intensity", "exposition", "range", "variance")),
-            any(o in plan.outputs for o in ("elongation", "azimuth", "extend", "width")),
-            plan.exact, kernels.TERNARY_TABLE, kernels.ROTATE8_TABLE,
-            kernels.FORM_LUT, forms, iout, fout,
-        )
+        kernels.geomorphon_block(z, (r0, r1, c0, c1), geometry, prm, forms, iout, fout)
     return forms, iout, fout
 
 
@@ -135,7 +137,7 @@ def run_block(
     """Run the kernel on block ``z`` (global origin ``origin``) for the global ``core``
     rectangle (r0, r1, c0, c1).  Returns (forms uint8, ints uint16 (3,h,w), floats (8,h,w))."""
     z = np.ascontiguousarray(z, dtype=np.float32)
-    return _run(z, plan, _geometry(plan, origin, z.shape), origin, core)
+    return _run(z, plan, _geometry(plan, origin, z.shape), core)
 
 
 def has_data(z: np.ndarray) -> bool:
@@ -156,19 +158,24 @@ def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str
     geometry = _geometry(plan, (0, 0), z.shape)  # once: the bands share it
 
     def band(b: int):
-        return _run(z, plan, geometry, (0, 0), (int(edges[b]), int(edges[b + 1]), 0, ncols))
+        return _run(z, plan, geometry, (int(edges[b]), int(edges[b + 1]), 0, ncols))
 
     if n_bands == 1:
         parts = [band(0)]
     else:
         with ThreadPoolExecutor(max_workers=threads) as pool:
             parts = list(pool.map(band, range(n_bands)))
-    forms = np.concatenate([p[0] for p in parts], axis=0)
-    out: dict[str, np.ndarray] = {"forms": forms}
-    if any(o in INT_OUTPUTS for o in plan.outputs):
-        ints = np.concatenate([p[1] for p in parts], axis=1)
-        out.update({name: ints[i] for i, name in enumerate(INT_OUTPUTS)})
-    if any(o in FLOAT_OUTPUTS for o in plan.outputs):
-        floats = np.concatenate([p[2] for p in parts], axis=1)
-        out.update({name: floats[i] for i, name in enumerate(FLOAT_OUTPUTS)})
-    return {name: out[name] for name in plan.outputs}
+    stacks = {"forms": np.concatenate([p[0] for p in parts], axis=0)}
+    if registry.wants(plan.outputs, "pattern"):
+        stacks["pattern"] = np.concatenate([p[1] for p in parts], axis=1)
+    if registry.wants(plan.outputs, "height") or registry.wants(plan.outputs, "octagon"):
+        stacks["float"] = np.concatenate([p[2] for p in parts], axis=1)
+    return {name: pick(stacks, name) for name in plan.outputs}
+
+
+def pick(stacks: dict[str, np.ndarray], name: str) -> np.ndarray:
+    """Output ``name`` from the kernel's result stacks (``forms``, ``pattern``, ``float``)."""
+    o = registry.by_name(name)
+    if o.group == "forms":
+        return stacks["forms"]
+    return stacks["pattern" if o.group == "pattern" else "float"][o.slot]

@@ -18,7 +18,7 @@ from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_CODE
 from ptrmgeo.geomorphon import kernels
 from ptrmgeo.geomorphon.api import _as_2d, _source, region_of
-from ptrmgeo.geomorphon.blocks import _easting_codes, make_plan, run_block
+from ptrmgeo.geomorphon.blocks import _geometry, make_plan, run_block, run_params
 from ptrmgeo.geomorphon.grid import derive_constants
 
 DIRECTION_NAMES = ("NE", "N", "NW", "W", "SW", "S", "SE", "E")
@@ -120,17 +120,14 @@ def explain(
 
     jl = plan.jlims
     jmax = int(jl.max())
-    north = np.asarray(region.northing(np.arange(r0, r1, dtype=np.float64)))
-    east = np.asarray(region.easting(np.arange(c0, c1, dtype=np.float64)))
-    codes, de_vals, de_n = _easting_codes(east, jmax)
-    boa = math.sqrt(1.0 - region.ellipsoid_e2)
-    f = 1.0 - boa
-    beta = kernels.reduced_latitudes(north, boa) if region.latlon else np.zeros_like(north)
-    dist_tab = np.empty((8, jmax + 1, max(1, de_vals.shape[2])))
+    geo = _geometry(plan, (r0, c0), z.shape)  # the kernel's own geometry of this block
+    prm = run_params(plan)
+    dist_tab = np.empty((8, jmax + 1, max(1, geo.de_vals.shape[2])))
     lr, lc = row - r0, col - c0
     s = k.search_distance
-    kernels.row_distances(lr, north, beta, de_vals, de_n, region.latlon, region.meters_per_unit,
-                          region.ellipsoid_a, f, f * f / 64.0, jl, s, dist_tab)
+    kernels.row_distances(lr, geo.north, geo.beta, geo.de_vals, geo.de_n, region.latlon,
+                          prm.mpu, prm.a, prm.f, prm.ff64, jl, s, dist_tab)
+    codes = geo.codes
     win_lo, win_hi = (int(v) for v in kernels.row_window(row, region.rows, k.row_radius))
     j0 = k.skip_cells + 1
     zc = float(z[lr, lc])

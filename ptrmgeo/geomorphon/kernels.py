@@ -33,10 +33,12 @@ constants, so chunked results equal unchunked ones bit for bit, whatever the thr
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
+from ptrmgeo import outputs as _outputs
 from ptrmgeo.forms import FORM_TABLE
 
 PI2 = 2.0 * math.atan(1.0)
@@ -61,15 +63,13 @@ STALE_ZH, STALE_ZD, STALE_NH, STALE_ND = (float(v) for v in _STALE)
 
 FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
 
-#: output slots of the float stack
-F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE = 0, 1, 2, 3
-F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = 4, 5, 6, 7
-FLOAT_OUTPUTS = (
-    "intensity", "exposition", "range", "variance", "elongation", "azimuth", "extend", "width"
-)
+#: output slots of the float stack (from the registry)
+F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = (
+    _outputs.by_name(n).slot for n in ("intensity", "exposition", "range", "variance",
+                                      "elongation", "azimuth", "extend", "width"))
 #: output slots of the integer stack
-I_TERNARY, I_POSITIVE, I_NEGATIVE = 0, 1, 2
-INT_OUTPUTS = ("ternary", "positive", "negative")
+I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
+                                     for n in ("ternary", "positive", "negative"))
 
 TOL = 1e-12
 #: relative error bound of a float32 slope (z - zc) * inv of the fast path: three roundings
@@ -1612,25 +1612,66 @@ def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, 
             iout[I_NEGATIVE, orow, oc] = rotate_table[(xi >> A_NEG) & 0xFF]
 
 
-@_jit
-def geomorphon_block(
-    z, gr0, gc0, cr0, cr1, cc0, cc1, nrows, ncols,
-    north, beta, codes, de_vals, de_n, latlon, mpu, a, f, ff64, jlims,
-    skip_cells, row_radius, s, thr, tan_thr, fd, fh, comparison, extended, s2,
-    want_ints, want_floats, want_e, want_d, exact, ternary_table, rotate_table, form_lut,
-    forms, iout, fout,
-):
-    """Geomorphons of the core rows [cr0, cr1) x cols [cc0, cc1) (global indices).
+class BlockGeometry(NamedTuple):
+    """Where a block lies and its per-row / per-column geometry (``blocks._geometry``)."""
 
-    ``z`` is the float32 block including its halo; its [0, 0] is global (gr0, gc0).
-    ``north``/``beta``: northing and reduced latitude of each block row;
-    ``codes[sign, j, lc]``: index of the distinct easting difference between block
-    column lc and its j-th target (sign 0: dc = -1, 1: dc = +1), values in
-    ``de_vals[sign, j, k]`` (``de_n`` of them).  ``jlims[i]``: most steps direction i
-    can take.  Outputs are core-sized.  Returns (cells with rays resolved exactly, cells
-    computed by the exact per-cell walk), for diagnostics.  ``exact``: every cell by the
-    exact per-cell walk (for tests of the fast path).
+    gr0: int  #: global row of the block's row 0 (its halo included)
+    gc0: int  #: global column of its column 0
+    north: np.ndarray  #: northing (latitude) of each block row, float64
+    beta: np.ndarray  #: reduced latitude of each block row (lat-lon), radians
+    #: ``codes[sign, j, lc]``: index of the distinct easting difference between block column
+    #: lc and its j-th target (sign 0: dc = -1, 1: dc = +1), int8
+    codes: np.ndarray
+    de_vals: np.ndarray  #: ``de_vals[sign, j, k]``: the distinct easting differences
+    de_n: np.ndarray  #: how many of them per (sign, j)
+
+
+class RunParams(NamedTuple):
+    """The region's and the parameters' constants of a run, and what to compute."""
+
+    nrows: int
+    ncols: int
+    latlon: bool
+    mpu: float  #: metres per map unit (projected)
+    a: float  #: ellipsoid semi-major axis, m
+    f: float  #: 1 - sqrt(1 - e2)
+    ff64: float  #: f * f / 64
+    jlims: np.ndarray  #: most steps direction i can take (int64, 8)
+    skip_cells: int
+    row_radius: int  #: R of GRASS's row buffer
+    s: float  #: search distance
+    thr: float  #: flatness threshold, radians
+    tan_thr: float
+    fd: float  #: flat distance (0: off)
+    fh: float  #: flat height
+    comparison: int  #: index into grid.COMPARISONS
+    extended: bool  #: -e active
+    s2: float  #: search distance of -e's second pass
+    want_ints: bool  #: ternary / positive / negative
+    want_e: bool  #: intensity, exposition, range, variance
+    want_d: bool  #: elongation, azimuth, extend, width
+    exact: bool  #: every cell by the exact per-cell walk (tests of the fast path)
+
+
+@_jit
+def geomorphon_block(z, core, geo, prm, forms, iout, fout):
+    """Geomorphons of the core rows [r0, r1) x cols [c0, c1) (global indices; ``core`` is
+    (r0, r1, c0, c1)).
+
+    ``z`` is the float32 block including its halo, ``geo`` its :class:`BlockGeometry`,
+    ``prm`` the :class:`RunParams`.  Outputs are core-sized: ``forms`` uint8, ``iout``
+    (3, h, w) uint16, ``fout`` (8, h, w) float32 (slots of :mod:`ptrmgeo.outputs`).
+    Returns (cells with rays resolved exactly, cells computed by the exact per-cell
+    walk), for diagnostics.
     """
+    cr0, cr1, cc0, cc1 = core
+    gr0, gc0, north, beta, codes, de_vals, de_n = geo
+    (nrows, ncols, latlon, mpu, a, f, ff64, jlims, skip_cells, row_radius, s, thr, tan_thr, fd,
+     fh, comparison, extended, s2, want_ints, want_e, want_d, exact) = prm
+    want_floats = want_e or want_d
+    ternary_table = TERNARY_TABLE
+    rotate_table = ROTATE8_TABLE
+    form_lut = FORM_LUT
     hz_, wz = z.shape
     j0 = skip_cells + 1
     k0 = skip_cells + 1

@@ -38,26 +38,27 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo import __version__
+from ptrmgeo import outputs as registry
 from ptrmgeo.errors import InputError, ParameterError, in_file
-from ptrmgeo.forms import FORMS, FORMS_NODATA, GRASS_NAMES, colormap
+from ptrmgeo.forms import FORMS, GRASS_NAMES, colormap
 
 log = logging.getLogger(__name__)
 
-#: outputs stored as UInt16 with nodata 65535 (ternary code 0 is a valid pattern)
-UINT16_OUTPUTS: frozenset[str] = frozenset({"ternary", "positive", "negative"})
-UINT16_NODATA = 65535
 #: attrs describing the input DEM's file, which would mislabel an output file as tags
 _DEM_ONLY_ATTRS = frozenset({"source_dtype", "source_nodata", "_FillValue", "scale_factor",
                              "add_offset"})
 
 
 def output_encoding(name: str | None, dtype: Any = None) -> tuple[np.dtype, float]:
-    """(numpy dtype, nodata) of the GeoTIFF for output ``name`` (an unnamed uint8 is forms)."""
-    if name == "forms" or (name is None and np.dtype(dtype or "f4") == np.uint8):
-        return np.dtype(np.uint8), float(FORMS_NODATA)
-    if name in UINT16_OUTPUTS:
-        return np.dtype(np.uint16), float(UINT16_NODATA)
-    return np.dtype(np.float32), float("nan")
+    """(numpy dtype, nodata) of the GeoTIFF for output ``name`` (:mod:`ptrmgeo.outputs`;
+    an unnamed uint8 is forms, any other name or unnamed array float32 with NaN)."""
+    if name is None and np.dtype(dtype or "f4") == np.uint8:
+        name = "forms"
+    try:
+        o = registry.by_name(str(name))
+    except ParameterError:
+        return np.dtype(np.float32), float("nan")
+    return o.dtype, float(o.nodata)
 
 
 def _stem(path: Path) -> Path:
