@@ -49,3 +49,34 @@ def test_cli_refuses_unknown_outputs(tmp_path, dems, capsys):
         main(["geomorphons", str(dems / "srtm3_jacksboro_fault_tennessee.tif"),
               str(tmp_path / "o.tif"), "--outputs", "forms,slope"])
     assert "unknown output(s) slope" in capsys.readouterr().err
+
+
+def test_geotiff_of_several_lazy_outputs_runs_the_kernel_once(tmp_path, dems, monkeypatch):
+    """Writing a lazy Dataset of several outputs computes each chunk once for all files."""
+    import dask
+    import rasterio
+
+    import ptrmgeo.geomorphon.api as api
+    from ptrmgeo.io.write import write_geotiff
+
+    calls = []
+    real = api.run_block
+
+    def counting(*args, **kw):
+        calls.append(args[2])  # the block's origin
+        return real(*args, **kw)
+
+    monkeypatch.setattr(api, "run_block", counting)
+    dem = open_dem(dems / "srtm3_jacksboro_fault_tennessee.tif", chunks=(100, 200))
+    outs = ("forms", "ternary", "intensity", "width")
+    ds = geomorphons(dem, search=5, outputs=outs)
+    with dask.config.set(scheduler="synchronous"):
+        paths = write_geotiff(ds, tmp_path / "o.tif")
+    n_chunks = len(ds.forms.chunks[0]) * len(ds.forms.chunks[1])
+    assert n_chunks > 1 and len(calls) == n_chunks  # not once per output file
+    ref = geomorphons(dem.compute(), search=5, outputs=outs)
+    for name, p in zip(outs, paths, strict=True):
+        with rasterio.open(p) as src:
+            got = src.read(1)
+        want = ref[name].values
+        assert np.array_equal(got, want, equal_nan=want.dtype.kind == "f"), name

@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 import os
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import escape
@@ -154,57 +155,105 @@ def _remove(*paths: Path) -> None:
                 pass
 
 
-def _write_one(da: xr.DataArray, name: str | None, final: Path, *, cog: bool) -> Path:
-    import rasterio
-    import rasterio.shutil
+@dataclass
+class _Job:
+    """One file of :func:`write_geotiff` between its pixel write and its renaming."""
+
+    name: str | None
+    final: Path
+    tmp: Path
+    tmp_cog: Path
+    block: int
+    is_forms: bool
+    shape: tuple[int, int]
+
+
+def _start(da: xr.DataArray, name: str | None, final: Path) -> tuple[_Job, Any]:
+    """Write ``da``'s pixels to a temporary file: now for in-memory data, else the dask
+    ``Delayed`` of the write (computed with the other files' in one graph)."""
     import rioxarray  # noqa: F401  (registers .rio)
-    from rasterio.errors import RasterioError
 
     attrs = dict(da.attrs)
     enc, nodata = _encode(da, name)
-    is_forms = enc.dtype == np.uint8
     block = _blocksize(enc.shape)
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp.tif")
-    tmp_cog = final.with_name(f".{final.name}.{os.getpid()}.cog.tmp.tif")
+    job = _Job(name, final, final.with_name(f".{final.name}.{os.getpid()}.tmp.tif"),
+               final.with_name(f".{final.name}.{os.getpid()}.cog.tmp.tif"), block,
+               enc.dtype == np.uint8, enc.shape)
     kw: dict[str, Any] = dict(driver="GTiff", tiled=True, blockxsize=block, blockysize=block,
                               compress="DEFLATE", dtype=enc.dtype.name,
                               tags=_tags(xr.DataArray(attrs=attrs)), BIGTIFF="IF_SAFER",
                               recalc_transform=False)  # the grid's exact transform
     enc = enc.rio.write_nodata(nodata, encoded=False)  # rioxarray takes nodata from here
-    try:
-        if enc.chunks is not None:
-            enc = _align_chunks(enc, block)
-            enc.rio.to_raster(tmp, lock=_lock(tmp), compute=True, **kw)
-        else:
-            enc.rio.to_raster(tmp, **kw)
-        with rasterio.open(tmp, "r+") as dst:
-            dst.update_tags(1, output=name or ("forms" if is_forms else "data"))
-            if is_forms:
-                dst.write_colormap(1, colormap())
-                dst.update_tags(1, **{f"CATEGORY_{f.code}": f.name for f in FORMS},
-                                flag_meanings=" ".join(GRASS_NAMES))
-        written = tmp
-        if cog:
-            rasterio.shutil.copy(tmp, tmp_cog, driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
-                                 RESAMPLING="NEAREST", OVERVIEWS="AUTO", BIGTIFF="IF_SAFER")
-            written = tmp_cog
-        os.replace(written, final)
-        aux = Path(f"{final}.aux.xml")
-        if is_forms:
-            tmp_aux = aux.with_name(f".{aux.name}.{os.getpid()}.tmp")
-            tmp_aux.write_text(_pam_categories())
-            os.replace(tmp_aux, aux)
-        elif aux.exists():
-            aux.unlink()  # a stale sidecar of an earlier file would mislabel this one
-    except RasterioError as exc:
-        raise in_file(final, f"cannot write GeoTIFF ({exc})") from None
-    except OSError as exc:
-        raise in_file(final, f"cannot write GeoTIFF ({exc.strerror or exc})") from None
-    finally:
-        _remove(tmp, tmp_cog)
-    log.info("wrote %s (%s, %s, %d x %d)", final, name or enc.dtype.name,
-             "COG" if cog else "tiled GeoTIFF", enc.shape[0], enc.shape[1])
+    if enc.chunks is not None:
+        enc = _align_chunks(enc, block)
+        return job, enc.rio.to_raster(job.tmp, lock=_lock(job.tmp), compute=False, **kw)
+    enc.rio.to_raster(job.tmp, **kw)
+    return job, None
+
+
+def _finish(job: _Job, *, cog: bool) -> Path:
+    """Tags, colours and categories, the COG conversion, and the rename to the final name."""
+    import rasterio
+    import rasterio.shutil
+
+    final = job.final
+    with rasterio.open(job.tmp, "r+") as dst:
+        dst.update_tags(1, output=job.name or ("forms" if job.is_forms else "data"))
+        if job.is_forms:
+            dst.write_colormap(1, colormap())
+            dst.update_tags(1, **{f"CATEGORY_{f.code}": f.name for f in FORMS},
+                            flag_meanings=" ".join(GRASS_NAMES))
+    written = job.tmp
+    if cog:
+        rasterio.shutil.copy(job.tmp, job.tmp_cog, driver="COG", COMPRESS="DEFLATE",
+                             BLOCKSIZE=job.block, RESAMPLING="NEAREST", OVERVIEWS="AUTO",
+                             BIGTIFF="IF_SAFER")
+        written = job.tmp_cog
+    os.replace(written, final)
+    aux = Path(f"{final}.aux.xml")
+    if job.is_forms:
+        tmp_aux = aux.with_name(f".{aux.name}.{os.getpid()}.tmp")
+        tmp_aux.write_text(_pam_categories())
+        os.replace(tmp_aux, aux)
+    elif aux.exists():
+        aux.unlink()  # a stale sidecar of an earlier file would mislabel this one
+    log.info("wrote %s (%s, %s, %d x %d)", final, job.name or "data",
+             "COG" if cog else "tiled GeoTIFF", job.shape[0], job.shape[1])
     return final
+
+
+def _write_all(arrays: dict[str, tuple[xr.DataArray, str | None]], targets: dict[str, Path], *,
+               cog: bool) -> list[Path]:
+    """Write every array to its target; dask-backed ones in one ``dask.compute``, so the
+    geomorphon kernel runs once for all outputs (they share its graph)."""
+    import dask
+    from rasterio.errors import RasterioError
+
+    jobs: list[_Job] = []
+    current = next(iter(targets.values()))
+    try:
+        delayed = []
+        for key, (da, enc_name) in arrays.items():
+            current = targets[key]
+            job, todo = _start(da, enc_name, current)
+            jobs.append(job)
+            if todo is not None:
+                delayed.append(todo)
+        if delayed:
+            current = Path(targets[next(iter(targets))]).parent  # a failure of any of them
+            dask.compute(*delayed)
+        done = []
+        for job in jobs:
+            current = job.final
+            done.append(_finish(job, cog=cog))
+        return done
+    except RasterioError as exc:
+        raise in_file(current, f"cannot write GeoTIFF ({exc})") from None
+    except OSError as exc:
+        raise in_file(current, f"cannot write GeoTIFF ({exc.strerror or exc})") from None
+    finally:
+        for job in jobs:
+            _remove(job.tmp, job.tmp_cog)
 
 
 def write_geotiff(obj: xr.DataArray | xr.Dataset, path: str | os.PathLike, *,
@@ -228,7 +277,6 @@ def write_geotiff(obj: xr.DataArray | xr.Dataset, path: str | os.PathLike, *,
         if "x" not in da.dims or "y" not in da.dims:
             raise ParameterError(f"write_geotiff: {name} must have dims (y, x), got {da.dims}")
     if isinstance(obj, xr.DataArray):  # an unnamed DataArray is encoded by its dtype
-        (name, target), = targets.items()
-        enc_name = None if obj.name is None else name
-        return [_write_one(obj, enc_name, target, cog=cog)]
-    return [_write_one(arrays[n], n, p, cog=cog) for n, p in targets.items()]
+        (name, _), = targets.items()
+        return _write_all({name: (obj, None if obj.name is None else name)}, targets, cog=cog)
+    return _write_all({n: (arrays[n], n) for n in targets}, targets, cog=cog)
