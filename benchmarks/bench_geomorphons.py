@@ -98,6 +98,105 @@ def ray_steps(tif: Path, search: int) -> int:
     return sum(len(ray.steps) for ray in rays)
 
 
+#: real int16 SRTM tiles (``../shared/data/real``): lat-lon with voids, lat-lon steep, projected
+REAL_TILES = (
+    ("N42E001.hgt", "lat-lon, 7652 voids"),
+    ("srtm3_N27E088_kangchenjunga.tif", "lat-lon"),
+    ("srtm30m_bigtujunga_utm11.tif", "projected (UTM 11N, 30 m)"),
+)
+REAL = HERE.parent.parent / "shared" / "data" / "real"
+FLOATS = ("intensity", "exposition", "range", "variance", "elongation", "azimuth", "extend",
+          "width")
+ALL12 = ("forms", "ternary", "positive", "negative", *FLOATS)
+#: (label, outputs, extra parameters) of the real-tile rows; GRASS runs the first three
+REAL_CASES = (
+    ("forms", ("forms",), {}),
+    ("all 12 outputs", ALL12, {}),
+    ("forms, dist=3", ("forms",), {"dist": 3}),
+    *((f"{o} alone", (o,), {}) for o in ("ternary", *FLOATS)),
+)
+
+
+def run_grass_outputs(tif: Path, search: int, outputs: tuple[str, ...], extra: dict,
+                      out: Path) -> tuple[float, dict[str, np.ndarray]]:
+    """GRASS with the same outputs and parameters: (r.geomorphon wall s, arrays)."""
+    import rasterio
+
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = [str(ORACLE), str(tif), str(out / "forms.tif") if "forms" in outputs else "-"]
+    for name in outputs:
+        if name != "forms":
+            cmd += ["--out", f"{name}={out / (name + '.tif')}"]
+    cmd += [f"search={search}", *(f"{k}={v}" for k, v in extra.items())]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    wall = float(re.search(r"wall_s=([0-9.]+)", proc.stderr).group(1))
+    arrays = {}
+    for name in outputs:
+        with rasterio.open(out / f"{name}.tif") as src:
+            arrays[name] = src.read(1)
+    return wall, arrays
+
+
+def _identical(ours, ref: dict[str, np.ndarray], outputs: tuple[str, ...]) -> bool:
+    for name in outputs:
+        a = np.asarray(ours[name].values if len(outputs) > 1 else ours.values)
+        b = ref[name]
+        same = (a == b) | (np.isnan(a) & np.isnan(b)) if a.dtype.kind == "f" else a == b
+        if not same.all():
+            return False
+    return True
+
+
+def real_rows(search: int, threads: int, repeats: int, have_grass: bool, tmp: Path) -> list:
+    """Rows for the real SRTM tiles: every case's time relative to forms alone, measured
+    in one loop (cases interleaved, best of ``repeats``), and GRASS with the same outputs."""
+    from ptrmgeo.geomorphon.api import geomorphons
+    from ptrmgeo.io.dem import open_dem
+
+    rows = []
+    for fname, note in REAL_TILES:
+        tif = REAL / fname
+        if not tif.is_file():
+            continue
+        dem = open_dem(tif).load()
+        cells = int(dem.shape[0] * dem.shape[1])
+        best = {}
+        results = {}
+        for _ in range(repeats):  # interleaved: load on the shared machine hits all alike
+            for label, outs, extra in REAL_CASES:
+                t0 = time.perf_counter()
+                results[label] = geomorphons(dem, search=search, outputs=outs, threads=threads,
+                                             **extra)
+                best[label] = min(best.get(label, 1e9), time.perf_counter() - t0)
+        for label, outs, extra in REAL_CASES:
+            row = {"dem": fname, "crs": note, "shape": list(dem.shape), "search": search,
+                   "case": label, "cells": cells, "ptrmgeo_s": round(best[label], 4),
+                   f"ptrmgeo_{threads}t_mcells": round(cells / best[label] / 1e6, 2),
+                   "x_forms": round(best[label] / best["forms"], 2)}
+            if have_grass and label in ("forms", "all 12 outputs", "forms, dist=3"):
+                g, ref = run_grass_outputs(tif, search, outs, extra, tmp / "g")
+                row.update(grass_s=round(g, 3), grass_mcells=round(cells / g / 1e6, 3),
+                           speedup_vs_grass=round(g / best[label], 1),
+                           identical_to_grass=_identical(results[label], ref, outs))
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return rows
+
+
+def cpu_info() -> dict:
+    """The CPU's model and SIMD instruction sets (from /proc/cpuinfo)."""
+    model, flags = platform.processor() or "unknown", set()
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        model = re.search(r"model name\s*:\s*(.*)", text).group(1).strip()
+        flags = set(re.search(r"flags\s*:\s*(.*)", text).group(1).split())
+    except (OSError, AttributeError):
+        pass
+    simd = [f for f in ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl")
+            if f in flags]
+    return {"model": model, "simd": simd, "avx512": "avx512f" in flags}
+
+
 def cli_warm_start(tif: Path) -> dict:
     """Wall time of two consecutive CLI runs: the second shows the numba cache at work."""
     times = []
@@ -119,6 +218,11 @@ def main() -> int:
     ap.add_argument("--grass-budget", type=float, default=120.0,
                     help="skip GRASS runs estimated to take longer (s)")
     ap.add_argument("--no-grass", action="store_true")
+    ap.add_argument("--real-search", type=int, default=10,
+                    help="search of the real-tile rows (default 10)")
+    ap.add_argument("--no-real", action="store_true", help="skip the real SRTM tiles")
+    ap.add_argument("--load-note", default="",
+                    help="what else ran on the machine (written to the results)")
     ap.add_argument("--repeats", type=int, default=5,
                     help="ptrmgeo runs per configuration, the best counts (this 2-vCPU machine's "
                          "timings vary by +-20 %% from run to run)")
@@ -166,6 +270,8 @@ def main() -> int:
                     rows.append(row)
                     print(json.dumps(row), flush=True)
         warm = cli_warm_start(d / f"dem_{sizes[0]}_utm.tif")
+        real = ([] if args.no_real else
+                real_rows(args.real_search, args.threads, args.repeats, have_grass, d))
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / "geomorphons.json"
@@ -173,7 +279,9 @@ def main() -> int:
     run = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.machine()} {os.cpu_count()} cores",
+        "cpu": cpu_info(), "load_note": args.load_note,
         "threads": args.threads, "repeats": args.repeats, "rows": rows, "cli_start": warm,
+        "real_rows": real,
     }
     previous = history["runs"][-1] if history["runs"] else None
     history["runs"].append(run)
@@ -191,7 +299,8 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
     lines = [
         "# Geomorphon benchmark: ptrmgeo vs GRASS r.geomorphon (forms only)",
         "",
-        f"Run {run['date']} on {run['machine']}; ptrmgeo in memory, {threads} threads "
+        f"Run {run['date']} on {run['machine']} ({_cpu_text(run)}); ptrmgeo in memory, "
+        f"{threads} threads "
         f"(and 1), best of {run.get('repeats', 2)} runs; GRASS 8.2.1 r.geomorphon is "
         "single-threaded. Forms identical to GRASS where GRASS ran. Written by "
         "`benchmarks/bench_geomorphons.py`.",
@@ -225,10 +334,50 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
                       "steps: a cell's east-west extent is a fraction of its north-south one, "
                       f"and GRASS's search radius is a distance): worst {max(per_step):.2f}x, "
                       f"best {min(per_step):.2f}x."]
+    lines += real_markdown(run, previous, threads)
     w = run["cli_start"]
     lines += ["", f"CLI wall time on the first DEM, two runs in a row: {w['first_s']} s, then "
                   f"{w['second_s']} s (numba kernels come from the on-disk cache)."]
     (RESULTS / "geomorphons.md").write_text("\n".join(lines) + "\n")
+
+
+def _cpu_text(run: dict) -> str:
+    cpu = run.get("cpu") or {}
+    simd = ", ".join(cpu.get("simd", [])) or "unknown"
+    return (f"{cpu.get('model', 'CPU unknown')}; SIMD: {simd}; "
+            f"{'AVX-512' if cpu.get('avx512') else 'no AVX-512'}")
+
+
+def real_markdown(run: dict, previous: dict | None, threads: int) -> list[str]:
+    """The real-tile table: each case's time over forms alone (one run), GRASS with the same
+    outputs, and the previous run's ratio beside each."""
+    rows = run.get("real_rows") or []
+    if not rows:
+        return []
+    prev = {(r["dem"], r["search"], r["case"]): r
+            for r in (previous or {}).get("real_rows", []) or []}
+    key = f"ptrmgeo_{threads}t_mcells"
+    note = run.get("load_note") or ""
+    lines = ["", "## Real int16 SRTM tiles (`../shared/data/real`), every output and `dist`", "",
+             f"search {rows[0]['search']}, {threads} threads, each case best of "
+             f"{run.get('repeats')} runs with the cases interleaved in one loop, so the ratios "
+             "to forms alone come from one run on the same load. "
+             "GRASS ran with the same outputs and parameters (one run each; its wall time of "
+             f"the r.geomorphon call). {note}", "",
+             "| DEM | CRS | case | ptrmgeo Mcells/s | time / forms alone | previous run's "
+             "time / forms | GRASS Mcells/s | speed-up vs GRASS | previous speed-up | "
+             "identical to GRASS |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        p = prev.get((r["dem"], r["search"], r["case"]), {})
+        g = f"{r['grass_mcells']:.3f}" if r.get("grass_s") else "–"
+        sp = f"{r['speedup_vs_grass']:.0f}x" if r.get("grass_s") else "–"
+        psp = f"{p['speedup_vs_grass']:.0f}x" if p.get("speedup_vs_grass") else "–"
+        ident = {True: "yes", False: "NO"}.get(r.get("identical_to_grass"), "–")
+        px = f"{p['x_forms']:.2f}x" if p.get("x_forms") else "–"
+        lines.append(f"| {r['dem']} {r['shape'][0]}×{r['shape'][1]} | {r['crs']} | {r['case']} "
+                     f"| {r[key]} | {r['x_forms']:.2f}x | {px} | {g} | {sp} | {psp} | {ident} |")
+    return lines
 
 
 if __name__ == "__main__":

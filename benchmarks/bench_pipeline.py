@@ -104,6 +104,33 @@ def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: str |
             "peak_rss_mb": round(peak_kib / 1024, 1), "summary": summary}
 
 
+_COMPUTE_ONLY = """
+import sys, time
+import dask
+from ptrmgeo.cli.geomorphons import DEFAULT_CHUNKS
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import open_dem
+what, search, threads, tiles = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]
+t0 = time.perf_counter()
+dem = open_dem(tiles, chunks=DEFAULT_CHUNKS)
+x = dem.data if what == "read" else geomorphons(dem, search=search).data
+with dask.config.set(scheduler="threads", num_workers=threads):
+    (x == 0).sum().compute()  # a reduction: nothing kept, nothing written
+print("SECONDS", time.perf_counter() - t0)
+"""
+
+
+def run_without_write(tiles: list[Path], what: str, search: int, threads: int) -> float:
+    """Seconds to read the mosaic (``what="read"``) or read it and compute the forms
+    (``"compute"``), the CLI's chunks, threaded scheduler, reduced to one number so that
+    nothing is written: the rates the end-to-end run is compared with."""
+    proc = subprocess.run([sys.executable, "-c", _COMPUTE_ONLY, what, str(search), str(threads),
+                           *map(str, tiles)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    return float(proc.stdout.split("SECONDS")[-1])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tiles", type=int, default=2, help="tiles per side (default 2)")
@@ -116,6 +143,9 @@ def main() -> int:
     ap.add_argument("--memory", action="store_true",
                     help="the 6x6-tile memory run (21601², default chunks, 2 threads, search 10)")
     ap.add_argument("--workdir", default=None, help="where tiles and stores go (default tmp)")
+    ap.add_argument("--no-compute-only", action="store_true",
+                    help="skip the read-only and read + compute (no write) runs")
+    ap.add_argument("--load-note", default="", help="what else ran on the machine")
     args = ap.parse_args()
     if args.memory:
         args.tiles, args.searches, args.threads = 6, "10", "2"
@@ -127,6 +157,7 @@ def main() -> int:
     rows = []
     chunk_rows = int(args.chunks.replace("x", ",").split(",")[0]) if args.chunks else 1024
     chunk_text = args.chunks or "1024,8192 (CLI default; Zarr chunks 1024,1024)"
+    without_write: dict[tuple[str, int, int], float] = {}  # (what, search, threads) -> s
     for cluster in args.clusters.split(","):
         for search in (int(s) for s in args.searches.split(",")):
             for threads in (int(t) for t in args.threads.split(",")):
@@ -136,6 +167,18 @@ def main() -> int:
                          tiles=f"{args.tiles}x{args.tiles}", cells=cells, chunks=chunk_text,
                          mcells_per_s=round(cells / r["seconds"] / 1e6, 2),
                          mcells_per_s_run=round(cells / r["run_seconds"] / 1e6, 2))
+                if not args.no_compute_only:
+                    # right after the end-to-end run, so that both see the same load
+                    for what, s_ in (("read", 0), ("compute", search)):
+                        key = (what, s_, threads)
+                        if key not in without_write:
+                            without_write[key] = run_without_write(tiles, what, s_, threads)
+                    rd = without_write[("read", 0, threads)]
+                    cp = without_write[("compute", search, threads)]
+                    r.update(read_s=round(rd, 2), compute_s=round(cp, 2),
+                             mcells_per_s_read=round(cells / rd / 1e6, 2),
+                             mcells_per_s_compute=round(cells / cp / 1e6, 2),
+                             run_over_compute=round(cp / r["run_seconds"], 2))
                 rows.append(r)
                 print(json.dumps(r), flush=True)
                 shutil.rmtree(store, ignore_errors=True)
@@ -150,7 +193,8 @@ def main() -> int:
     path = RESULTS / "pipeline.json"
     history = json.loads(path.read_text()) if path.exists() else {"runs": []}
     run_rec = {"date": datetime.now(UTC).isoformat(timespec="seconds"),
-               "machine": f"{os.cpu_count()} cores", "size": size, "rows": rows,
+               "machine": f"{os.cpu_count()} cores", "load_note": args.load_note,
+               "size": size, "rows": rows,
                "memory_bound_mb": round(bound_mb), "mosaic_float32_x2_mb": round(float32_twice_mb)}
     for r in rows:  # against the last earlier run of the same configuration
         r["vs_previous_run"] = _vs_previous(history["runs"], r)
@@ -166,16 +210,21 @@ def main() -> int:
         f"## {run_rec['date']}: {args.tiles}x{args.tiles} SRTM 1\" tiles = {size}² "
         f"({cells / 1e6:.0f} M cells), chunks {chunk_text}",
         "",
+        *([args.load_note, ""] if args.load_note else []),
         "| cluster | search | threads | wall s (with Python start) | run s (summary line) | "
-        "Mcells/s wall | Mcells/s run (read → forms → Zarr) | peak RSS MB | "
+        "Mcells/s wall | Mcells/s run (read → forms → Zarr) | Mcells/s read + forms, no "
+        "write | Mcells/s read only | end-to-end / (read + forms) | peak RSS MB | "
         "run vs previous run |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         prev = r["vs_previous_run"]
+        share = f"{r['run_over_compute'] * 100:.0f} %" if r.get("run_over_compute") else "–"
         lines.append(f"| {r['cluster']} | {r['search']} | {r['threads']} | {r['seconds']} | "
                      f"{r['run_seconds']} | {r['mcells_per_s']} | {r['mcells_per_s_run']} | "
-                     f"{r['peak_rss_mb']} | {'–' if prev is None else f'{prev:.2f}x'} |")
+                     f"{r.get('mcells_per_s_compute', '–')} | "
+                     f"{r.get('mcells_per_s_read', '–')} | {share} | {r['peak_rss_mb']} | "
+                     f"{'–' if prev is None else f'{prev:.2f}x'} |")
     worst = max(r["peak_rss_mb"] for r in rows)
     verdict = "holds" if worst <= bound_mb else "EXCEEDED"
     lines += ["", f"Memory bound stated: 750 MB + 256 MB GDAL cache + 12 float32 copies of one "

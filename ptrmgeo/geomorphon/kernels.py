@@ -4,19 +4,22 @@ GRASS compares ``atan2`` angles; the kernel compares slopes h/d wherever their o
 is certain and falls back to libm ``atan2`` (and GRASS's strict comparisons) where it
 is not.  Three paths, all exact:
 
-* **fast path** (forms and integer outputs, no flat distance): per output row, for
-  each direction and step, a branch-free loop over a contiguous run of columns keeps
-  the running largest / smallest float32 slope (vectorised, 8 columns per AVX2
-  vector); one more loop per direction turns them into ternary digits.  A digit is
-  taken only when every comparison it needs (|Z| vs tan(threshold), |Z| vs |A|) holds
-  with a margin far above the slopes' rounding error (float32: a few 1e-7
-  relative), since only the *values* of the zenith/nadir angles matter here;
-* **ray resolution**: a ray whose digit is not certain is walked again in float64
-  and decided from libm ``atan2`` of the samples whose slopes are within 1e-12 of
-  the extreme ones (``atan2`` results memoised per block);
-* **exact cells** (float outputs, flat distance, rays without any sample that read
-  GRASS's stale slots): the per-cell walk, where slopes decide only when they differ by
-  more than a relative 1e-12 and near ties are re-walked with ``atan2``.
+* **fast path** (every output, any flat distance): per output row, for each direction
+  and step, a branch-free loop over a contiguous run of columns keeps the running
+  largest / smallest float32 slope (vectorised, 8 columns per AVX2 vector); one more
+  loop per direction turns them into ternary digits.  A digit is taken only when every
+  comparison it needs (|Z| vs tan(threshold), |Z| vs |A|) holds with a margin far above
+  the slopes' rounding error (float32: a few 1e-7 relative).  For the float outputs and
+  the flat distance the *step walk* also keeps the runner-up slope, the step holding the
+  extreme and its float32 height, so that the zenith / nadir sample is known where it is
+  certain; the height outputs are then computed per row branch-free, the octagon outputs
+  per row with libm ``atan``/``sin``/``cos`` per cell;
+* **ray resolution**: a ray whose digit (or zenith / nadir step) is not certain is walked
+  again in float64 and decided from libm ``atan2`` of the samples whose slopes are within
+  1e-12 of the extreme ones (``atan2`` results memoised per block);
+* **exact cells** (rays without any sample that read GRASS's stale slots, or every cell
+  with ``RunParams.exact``): the per-cell walk, where slopes decide only when they differ
+  by more than a relative 1e-12 and near ties are re-walked with ``atan2``.
 
 Distances are GRASS's own (``G_distance`` on cell-centre coordinates computed as
 GRASS computes them), looked up from small per-row tables: the easting difference
