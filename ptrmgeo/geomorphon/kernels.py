@@ -873,6 +873,63 @@ def _memo_index(h, d, mask):
 
 
 @_jit
+def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
+                  memo_v, hb, tb, db, want_z, want_n):
+    """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
+    return (any finite sample, zenith step, nadir step): the step with the extreme slope,
+    or, where other samples come within the tolerance, the first with the largest
+    (smallest) libm ``atan2``, as GRASS compares them (memoised; only for the extremes
+    asked for).  ``hb``/``tb``/``db`` get the ray's heights, slopes and distances."""
+    wz = z.shape[1]
+    mask = memo_h.shape[0] - 1
+    zc = np.float64(z[lr, c])
+    dr = DR[i]
+    dc = DC[i]
+    sg = (dc + 1) // 2 if dc != 0 else 0
+    je = jlast[ps, i]
+    if dc > 0:
+        je = min(je, ncols - 1 - gc, wz - 1 - c)
+    elif dc < 0:
+        je = min(je, gc, c)
+    m1 = -np.inf
+    m2 = -np.inf
+    n1 = np.inf
+    n2 = np.inf
+    jz = -1
+    jn = -1
+    for j in range(j0, je + 1):
+        k = 0 if dc == 0 else codes[sg, j, c]
+        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+        t = h * invs[ps, i, j, k]
+        hb[j] = h
+        tb[j] = t
+        db[j] = dist[i, j, k]
+        m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
+    if not (math.isfinite(m1) and math.isfinite(n1)):
+        return False, jz, jn
+    tolz = TOL * (1.0 + m1 * m1)
+    toln = TOL * (1.0 + n1 * n1)
+    near_z = want_z and (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
+    near_n = want_n and (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
+    if near_z or near_n:
+        za = -np.inf
+        na = np.inf
+        for j in range(j0, je + 1):
+            t = tb[j]
+            cz = near_z and t >= m1 - tolz
+            cn = near_n and t <= n1 + toln
+            if cz or cn:
+                aa = _memo_atan2(hb[j], db[j], memo_h, memo_d, memo_v, mask)
+                if cz and aa > za:
+                    za = aa
+                    jz = j
+                if cn and aa < na:
+                    na = aa
+                    jn = j
+    return True, jz, jn
+
+
+@_jit
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
                  thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, step,
                  esel, jsel):
@@ -882,22 +939,15 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
     returns how many.  ``hb``/``tb``/``db``: scratch of one ray's heights, slopes and
     distances.
 
-    Each ray is walked again in float64 as :func:`_exact_cells` walks it: its zenith
-    (nadir) sample is the one with the extreme slope, or, where other samples come within
-    the tolerance, the first with the largest (smallest) libm ``atan2``, as GRASS
-    compares them (``atan2`` results memoised: heights and distances repeat a lot on
-    integer DEMs; the key is compared exactly); the digit follows from
-    :func:`_ternary_digit` (flat distance ``fd`` in the first pass).  With ``step``
-    the ray's float32 height and step go to ``esel``/``jsel`` (as :func:`_classify_steps`
-    writes them).  Everything else is written out in this one function: calls with array
-    arguments cost more than a ray."""
-    wz = z.shape[1]
-    mask = memo_h.shape[0] - 1
+    Each ray is walked again in float64 by :func:`_ray_extremes` (``atan2`` results
+    memoised: heights and distances repeat a lot on integer DEMs; the key is compared
+    exactly); the digit follows from :func:`_ternary_digit` (flat distance ``fd`` in the
+    first pass).  With ``step`` the ray's float32 height and step go to
+    ``esel``/``jsel`` (as :func:`_classify_steps` writes them)."""
     nflag = 0
     for q in range(nres):
         c = flagged[q]
         gc = gc0 + c
-        zc = np.float64(z[lr, c])
         x = np.int64(acc[c])
         xi = np.int64(acci[c])
         exact = False
@@ -908,64 +958,12 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 if exact or not rays & (1 << i):
                     pw *= 3
                     continue
-                dr = DR[i]
-                dc = DC[i]
-                sg = (dc + 1) // 2 if dc != 0 else 0
-                je = jlast[ps, i]
-                if dc > 0:
-                    je = min(je, ncols - 1 - gc, wz - 1 - c)
-                elif dc < 0:
-                    je = min(je, gc, c)
-                # the walk of the exact path: the two largest / smallest slopes and the
-                # first step holding the extreme
-                m1 = -np.inf
-                m2 = -np.inf
-                n1 = np.inf
-                n2 = np.inf
-                jz = -1
-                jn = -1
-                for j in range(j0, je + 1):
-                    k = 0 if dc == 0 else codes[sg, j, c]
-                    h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                    t = h * invs[ps, i, j, k]
-                    hb[j] = h
-                    tb[j] = t
-                    db[j] = dist[i, j, k]
-                    m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
-                if not (math.isfinite(m1) and math.isfinite(n1)):
+                ok, jz, jn = _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist,
+                                           codes, memo_h, memo_d, memo_v, hb, tb, db, True,
+                                           True)
+                if not ok:
                     exact = True  # no finite sample: stale slots
                     continue
-                tolz = TOL * (1.0 + m1 * m1)
-                toln = TOL * (1.0 + n1 * n1)
-                # only near ties between samples need libm atan2 to pick the extreme: the
-                # first step with the largest (smallest) atan2 wins, as GRASS compares
-                near_z = (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
-                near_n = (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
-                if near_z or near_n:
-                    za = -np.inf
-                    na = np.inf
-                    for j in range(j0, je + 1):
-                        t = tb[j]
-                        cz = near_z and t >= m1 - tolz
-                        cn = near_n and t <= n1 + toln
-                        if cz or cn:
-                            h = hb[j]
-                            d = db[j]
-                            slot = _memo_index(h, d, mask)
-                            if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
-                                aa = memo_v[slot]
-                            else:
-                                aa = math.atan2(h, d)
-                                if slot >= 0:
-                                    memo_h[slot] = h
-                                    memo_d[slot] = d
-                                    memo_v[slot] = aa
-                            if cz and aa > za:
-                                za = aa
-                                jz = j
-                            if cn and aa < na:
-                                na = aa
-                                jn = j
                 hz = hb[jz]
                 dz = db[jz]
                 hn = hb[jn]
@@ -1017,6 +1015,47 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
             acc[c] = x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
             acci[c] = xi
     return nflag
+
+
+@_jit
+def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs, dist,
+                   codes, memo_h, memo_d, memo_v, hb, tb, db):
+    """The zenith (J_STEP_Z) or nadir (J_STEP_N) step of rays whose digit the fast path
+    decided but whose extreme slope has a close runner-up: the ray is walked in float64
+    and the step picked as :func:`_resolve_row` picks it (the extreme slope, or among
+    slopes within 1e-12 the first with the largest / smallest libm ``atan2``); its
+    float32 height goes to ``esel``.  Cells of the exact path (``acc`` < 0) are left."""
+    for c in range(lc_lo, lc_hi):
+        marked = False
+        for i in range(8):
+            marked = marked | (jsel[i, c] <= J_STEP_Z)
+        if not marked or acc[c] < 0:
+            continue
+        gc = gc0 + c
+        for i in range(8):
+            mark = jsel[i, c]
+            if mark > J_STEP_Z:
+                continue
+            want_z = mark == J_STEP_Z
+            _, jz, jn = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist, codes,
+                                      memo_h, memo_d, memo_v, hb, tb, db, want_z, not want_z)
+            js = jz if want_z else jn
+            esel[i, c] = np.float32(hb[js])
+            jsel[i, c] = np.float32(js)
+
+
+@_jit
+def _memo_atan2(h, d, memo_h, memo_d, memo_v, mask):
+    """libm atan2(h, d), memoised (see :func:`_memo_index`)."""
+    slot = _memo_index(h, d, mask)
+    if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
+        return memo_v[slot]
+    aa = math.atan2(h, d)
+    if slot >= 0:
+        memo_h[slot] = h
+        memo_d[slot] = d
+        memo_v[slot] = aa
+    return aa
 
 
 @_jit
@@ -1129,6 +1168,9 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
 S_M1, S_M2, S_JZ, S_HZ, S_N1, S_N2, S_JN, S_HN = 0, 1, 2, 3, 4, 5, 6, 7
 #: ``jsel`` values: the ray's (e, d) is (0, S) / an anglev1 tie (0, 0) / absent (0, 0)
 J_SEARCH, J_TIE, J_ABSENT = -1.0, -2.0, -3.0
+#: ``jsel`` of a ray whose digit is certain but not its zenith (nadir) step:
+#: :func:`_resolve_steps` finds it
+J_STEP_Z, J_STEP_N = -4.0, -5.0
 
 
 @_jit
@@ -1331,15 +1373,16 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
         sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
         sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
         if use_fd:
-            unc = unc | (sz ^ True) | (sn ^ True)
-        else:
-            unc = unc | (pp & (sz ^ True)) | (pm & (sn ^ True))
+            unc = unc | (sz ^ True) | (sn ^ True)  # the digit itself needs the step
         sure = okv & (unc ^ True)
         accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
                     + (fw if unc & okv else zero))
         ev = hz if pp else (hn if pm else zero)
         esel[u] = ev if okv else zero
         js = jz if pp else (jn if pm else np.float32(J_SEARCH))
+        # without the flat distance a certain digit keeps; only its step is looked for
+        js = np.float32(J_STEP_Z) if pp & (sz ^ True) else js
+        js = np.float32(J_STEP_N) if pm & (sn ^ True) else js
         jsel[u] = js if okv else np.float32(J_ABSENT)
         if want_ints:
             acci[u] += ((np.int32(pp & sure) - np.int32(pm & sure)) * pw
@@ -1790,6 +1833,8 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
             if want_floats:
+                _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
+                               dist, codes, memo_h, memo_d, memo_v, hb, tb, db)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
                              want_e, want_d, dbuf, bbuf, snb, csb, fout, orow)
         else:
