@@ -239,8 +239,8 @@ def _random_dem(seed: int, kind: str, voids: float, latlon: bool):
        voids=st.sampled_from([0.0, 0.05, 0.3]))
 def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, skip, extended,
                                      voids):
-    """Asking for a float output switches the kernel to its exact per-cell walk; forms and
-    the integer outputs must not change (voids, exact ties and both CRS kinds)."""
+    """The fast path's forms and integer outputs equal the exact per-cell walk's (voids,
+    exact ties and both CRS kinds)."""
     from ptrmgeo.geomorphon.blocks import make_plan, run_whole
     from ptrmgeo.geomorphon.grid import derive_constants
 
@@ -250,7 +250,7 @@ def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, ski
                          extended=extended)
     ints = ("forms", "ternary", "positive", "negative")
     fast = run_whole(z, make_plan(reg, k, ints), 1)
-    exact = run_whole(z, make_plan(reg, k, (*ints, "intensity")), 1)
+    exact = run_whole(z, make_plan(reg, k, ints, exact=True), 1)
     for o in ints:
         np.testing.assert_array_equal(fast[o], exact[o], err_msg=o)
 
