@@ -4,19 +4,22 @@ GRASS compares ``atan2`` angles; the kernel compares slopes h/d wherever their o
 is certain and falls back to libm ``atan2`` (and GRASS's strict comparisons) where it
 is not.  Three paths, all exact:
 
-* **fast path** (forms and integer outputs, no flat distance): per output row, for
-  each direction and step, a branch-free loop over a contiguous run of columns keeps
-  the running largest / smallest float32 slope (vectorised, 8 columns per AVX2
-  vector); one more loop per direction turns them into ternary digits.  A digit is
-  taken only when every comparison it needs (|Z| vs tan(threshold), |Z| vs |A|) holds
-  with a margin far above the slopes' rounding error (float32: a few 1e-7
-  relative), since only the *values* of the zenith/nadir angles matter here;
-* **ray resolution**: a ray whose digit is not certain is walked again in float64
-  and decided from libm ``atan2`` of the samples whose slopes are within 1e-12 of
-  the extreme ones (``atan2`` results memoised per block);
-* **exact cells** (float outputs, flat distance, rays without any sample that read
-  GRASS's stale slots): the per-cell walk, where slopes decide only when they differ by
-  more than a relative 1e-12 and near ties are re-walked with ``atan2``.
+* **fast path** (every output, any flat distance): per output row, for each direction
+  and step, a branch-free loop over a contiguous run of columns keeps the running
+  largest / smallest float32 slope (vectorised, 8 columns per AVX2 vector); one more
+  loop per direction turns them into ternary digits.  A digit is taken only when every
+  comparison it needs (|Z| vs tan(threshold), |Z| vs |A|) holds with a margin far above
+  the slopes' rounding error (float32: a few 1e-7 relative).  For the float outputs and
+  the flat distance the *step walk* also keeps the runner-up slope, the step holding the
+  extreme and its float32 height, so that the zenith / nadir sample is known where it is
+  certain; the height outputs are then computed per row branch-free, the octagon outputs
+  per row with libm ``atan``/``sin``/``cos`` per cell;
+* **ray resolution**: a ray whose digit (or zenith / nadir step) is not certain is walked
+  again in float64 and decided from libm ``atan2`` of the samples whose slopes are within
+  1e-12 of the extreme ones (``atan2`` results memoised per block);
+* **exact cells** (rays without any sample that read GRASS's stale slots, or every cell
+  with ``RunParams.exact``): the per-cell walk, where slopes decide only when they differ
+  by more than a relative 1e-12 and near ties are re-walked with ``atan2``.
 
 Distances are GRASS's own (``G_distance`` on cell-centre coordinates computed as
 GRASS computes them), looked up from small per-row tables: the easting difference
@@ -33,10 +36,12 @@ constants, so chunked results equal unchunked ones bit for bit, whatever the thr
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
+from ptrmgeo import outputs as _outputs
 from ptrmgeo.forms import FORM_TABLE
 
 PI2 = 2.0 * math.atan(1.0)
@@ -61,15 +66,13 @@ STALE_ZH, STALE_ZD, STALE_NH, STALE_ND = (float(v) for v in _STALE)
 
 FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
 
-#: output slots of the float stack
-F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE = 0, 1, 2, 3
-F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = 4, 5, 6, 7
-FLOAT_OUTPUTS = (
-    "intensity", "exposition", "range", "variance", "elongation", "azimuth", "extend", "width"
-)
+#: output slots of the float stack (from the registry)
+F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = (
+    _outputs.by_name(n).slot for n in ("intensity", "exposition", "range", "variance",
+                                      "elongation", "azimuth", "extend", "width"))
 #: output slots of the integer stack
-I_TERNARY, I_POSITIVE, I_NEGATIVE = 0, 1, 2
-INT_OUTPUTS = ("ternary", "positive", "negative")
+I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
+                                     for n in ("ternary", "positive", "negative"))
 
 TOL = 1e-12
 #: relative error bound of a float32 slope (z - zc) * inv of the fast path: three roundings
@@ -406,7 +409,8 @@ def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr
 @_jit
 def _float_outputs(e, d, n, s, fout, r, c, x, y):
     """intensity ... width of one cell (spec section 9), written to fout[:, r, c]; ``x``,
-    ``y``: scratch of 8."""
+    ``y``: scratch of 8.  The exact path's; the fast path's are :func:`_heights_row`
+    and :func:`_octagon_outputs`."""
     f32 = np.float32
     nf = f32(n)
     acc = f32(0.0)
@@ -434,6 +438,14 @@ def _float_outputs(e, d, n, s, fout, r, c, x, y):
         var = f32(var + f32(dv * dv))
     fout[F_VARIANCE, r, c] = f32(var / nf)
 
+    _octagon_outputs(d, n, s, fout, r, c, x, y)
+
+
+@_jit
+def _octagon_outputs(d, n, s, fout, r, c, x, y):
+    """azimuth, elongation, width and extend of one cell from the rays' distances ``d``
+    (spec 9.2), written to fout[:, r, c]; ``x``, ``y``: scratch of 8."""
+    f32 = np.float32
     for i in range(8):
         x[i] = d[i] * SINS[i]
         y[i] = d[i] * COSS[i]
@@ -783,12 +795,21 @@ def _digit(a, b, okv, tt, w, q, comparison):
     are left to the exact path."""
     az = abs(a)
     an = abs(b)
-    zo = az > tt
-    no = an > tt
+    pp, pm, unc = _digit_of(az, an, az > tt, an > tt, abs(az - tt) <= w, abs(an - tt) <= w,
+                            q, comparison)
+    sure = okv & (unc ^ True)
+    return pp & sure, pm & sure, unc & okv
+
+
+@_jit
+def _digit_of(az, an, zo, no, uz, un, q, comparison):
+    """(+1 digit, -1 digit, undecided) of a ray from |largest| / |smallest| slope ``az`` /
+    ``an``, whether each is above its threshold (``zo``/``no``) and whether that is
+    uncertain (``uz``/``un``); see :func:`_digit`."""
     gt = az > an * q
     lt = an > az * q
     tie = gt == lt  # (q > 1: never both)
-    unc = (abs(az - tt) <= w) | (abs(an - tt) <= w) | (max(az, an) > np.float32(BIG_SLOPE))
+    unc = uz | un | (max(az, an) > np.float32(BIG_SLOPE))
     if comparison == 0:
         act = zo | no
         pp = act & gt
@@ -799,8 +820,7 @@ def _digit(a, b, okv, tt, w, q, comparison):
         pp = (both & gt) | (zo & (no ^ True))
         pm = (both & lt) | (no & (zo ^ True))
         unc = unc | (both & tie)
-    sure = okv & (unc ^ True)
-    return pp & sure, pm & sure, unc & okv
+    return pp, pm, unc
 
 
 @_jit
@@ -853,28 +873,81 @@ def _memo_index(h, d, mask):
 
 
 @_jit
+def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
+                  memo_v, hb, tb, db, want_z, want_n):
+    """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
+    return (any finite sample, zenith step, nadir step): the step with the extreme slope,
+    or, where other samples come within the tolerance, the first with the largest
+    (smallest) libm ``atan2``, as GRASS compares them (memoised; only for the extremes
+    asked for).  ``hb``/``tb``/``db`` get the ray's heights, slopes and distances."""
+    wz = z.shape[1]
+    mask = memo_h.shape[0] - 1
+    zc = np.float64(z[lr, c])
+    dr = DR[i]
+    dc = DC[i]
+    sg = (dc + 1) // 2 if dc != 0 else 0
+    je = jlast[ps, i]
+    if dc > 0:
+        je = min(je, ncols - 1 - gc, wz - 1 - c)
+    elif dc < 0:
+        je = min(je, gc, c)
+    m1 = -np.inf
+    m2 = -np.inf
+    n1 = np.inf
+    n2 = np.inf
+    jz = -1
+    jn = -1
+    for j in range(j0, je + 1):
+        k = 0 if dc == 0 else codes[sg, j, c]
+        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
+        t = h * invs[ps, i, j, k]
+        hb[j] = h
+        tb[j] = t
+        db[j] = dist[i, j, k]
+        m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
+    if not (math.isfinite(m1) and math.isfinite(n1)):
+        return False, jz, jn
+    tolz = TOL * (1.0 + m1 * m1)
+    toln = TOL * (1.0 + n1 * n1)
+    near_z = want_z and (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
+    near_n = want_n and (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
+    if near_z or near_n:
+        za = -np.inf
+        na = np.inf
+        for j in range(j0, je + 1):
+            t = tb[j]
+            cz = near_z and t >= m1 - tolz
+            cn = near_n and t <= n1 + toln
+            if cz or cn:
+                aa = _memo_atan2(hb[j], db[j], memo_h, memo_d, memo_v, mask)
+                if cz and aa > za:
+                    za = aa
+                    jz = j
+                if cn and aa < na:
+                    na = aa
+                    jn = j
+    return True, jz, jn
+
+
+@_jit
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
-                 thr, tan_thr, comparison, memo_h, memo_d, memo_v, hb, tb, db):
+                 thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, step,
+                 esel, jsel):
     """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
     ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
     slots of :func:`_exact_cells` get ``acc = -1`` and are listed first in ``flagged``;
     returns how many.  ``hb``/``tb``/``db``: scratch of one ray's heights, slopes and
     distances.
 
-    Each ray is walked again in float64 as :func:`_exact_cells` walks it: its zenith
-    (nadir) sample is the one with the extreme slope, or, where other samples come within
-    the tolerance, the first with the largest (smallest) libm ``atan2``, as GRASS
-    compares them (``atan2`` results memoised: heights and distances repeat a lot on
-    integer DEMs; the key is compared exactly); the digit follows from
-    :func:`_ternary_digit`.  Everything else is written out in this one function: calls
-    with array arguments cost more than a ray."""
-    wz = z.shape[1]
-    mask = memo_h.shape[0] - 1
+    Each ray is walked again in float64 by :func:`_ray_extremes` (``atan2`` results
+    memoised: heights and distances repeat a lot on integer DEMs; the key is compared
+    exactly); the digit follows from :func:`_ternary_digit` (flat distance ``fd`` in the
+    first pass).  With ``step`` the ray's float32 height and step go to
+    ``esel``/``jsel`` (as :func:`_classify_steps` writes them)."""
     nflag = 0
     for q in range(nres):
         c = flagged[q]
         gc = gc0 + c
-        zc = np.float64(z[lr, c])
         x = np.int64(acc[c])
         xi = np.int64(acci[c])
         exact = False
@@ -885,64 +958,12 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 if exact or not rays & (1 << i):
                     pw *= 3
                     continue
-                dr = DR[i]
-                dc = DC[i]
-                sg = (dc + 1) // 2 if dc != 0 else 0
-                je = jlast[ps, i]
-                if dc > 0:
-                    je = min(je, ncols - 1 - gc, wz - 1 - c)
-                elif dc < 0:
-                    je = min(je, gc, c)
-                # the walk of the exact path: the two largest / smallest slopes and the
-                # first step holding the extreme
-                m1 = -np.inf
-                m2 = -np.inf
-                n1 = np.inf
-                n2 = np.inf
-                jz = -1
-                jn = -1
-                for j in range(j0, je + 1):
-                    k = 0 if dc == 0 else codes[sg, j, c]
-                    h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-                    t = h * invs[ps, i, j, k]
-                    hb[j] = h
-                    tb[j] = t
-                    db[j] = dist[i, j, k]
-                    m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
-                if not (math.isfinite(m1) and math.isfinite(n1)):
+                ok, jz, jn = _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist,
+                                           codes, memo_h, memo_d, memo_v, hb, tb, db, True,
+                                           True)
+                if not ok:
                     exact = True  # no finite sample: stale slots
                     continue
-                tolz = TOL * (1.0 + m1 * m1)
-                toln = TOL * (1.0 + n1 * n1)
-                # only near ties between samples need libm atan2 to pick the extreme: the
-                # first step with the largest (smallest) atan2 wins, as GRASS compares
-                near_z = (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
-                near_n = (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
-                if near_z or near_n:
-                    za = -np.inf
-                    na = np.inf
-                    for j in range(j0, je + 1):
-                        t = tb[j]
-                        cz = near_z and t >= m1 - tolz
-                        cn = near_n and t <= n1 + toln
-                        if cz or cn:
-                            h = hb[j]
-                            d = db[j]
-                            slot = _memo_index(h, d, mask)
-                            if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
-                                aa = memo_v[slot]
-                            else:
-                                aa = math.atan2(h, d)
-                                if slot >= 0:
-                                    memo_h[slot] = h
-                                    memo_d[slot] = d
-                                    memo_v[slot] = aa
-                            if cz and aa > za:
-                                za = aa
-                                jz = j
-                            if cn and aa < na:
-                                na = aa
-                                jn = j
                 hz = hb[jz]
                 dz = db[jz]
                 hn = hb[jn]
@@ -952,21 +973,34 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                 # the digit as the exact path decides it (slopes beyond the tolerance,
                 # libm atan2 otherwise); |Z| and |A| of one (|h|, d) are an exact tie
                 # (common on integer DEMs: +h and -h at one distance)
+                fdp = fd if ps == 0 else 0.0
                 if abs(hz) == abs(hn) and dz == dn:
-                    up = _above(abs(tz), abs(hz), dz, 0.0, 0.0, thr, tan_thr)
+                    up = _above(abs(tz), abs(hz), dz, fdp, fh, thr, tan_thr)
                     p = _digit_rule(comparison, up, up, 0, dz, dn)
+                    tie = p == 0 and comparison == 0 and up
                 else:
-                    p, _, _ = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, 0.0,
-                                             0.0, thr, tan_thr)
+                    p, _, dv = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, fdp,
+                                              fh, thr, tan_thr)
+                    tie = p == 0 and dv == 0.0
+                if step and ps == 0:
+                    if p == 1:
+                        esel[i, c] = np.float32(hz)
+                        jsel[i, c] = np.float32(jz)
+                    elif p == -1:
+                        esel[i, c] = np.float32(hn)
+                        jsel[i, c] = np.float32(jn)
+                    else:
+                        esel[i, c] = 0.0
+                        jsel[i, c] = J_TIE if tie else J_SEARCH
                 if ps == 0:
                     if p == 1:
                         x += 1 << A_PLUS
                     elif p == -1:
                         x += 1 << A_MINUS
                     xi += (p * pw) << A_CODE
-                    if _above(tz, hz, dz, 0.0, 0.0, thr, tan_thr):
+                    if _above(tz, hz, dz, fd, fh, thr, tan_thr):
                         xi += i << A_POS
-                    if _above(-tn, -hn, dn, 0.0, 0.0, thr, tan_thr):
+                    if _above(-tn, -hn, dn, fd, fh, thr, tan_thr):
                         xi += i << A_NEG
                 elif p == 1:
                     x += 1 << A_PLUS2
@@ -981,6 +1015,54 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
             acc[c] = x & ~((0xFF << A_FLAG) | (0xFF << A_FLAG2))
             acci[c] = xi
     return nflag
+
+
+@_jit
+def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs, dist,
+                   codes, memo_h, memo_d, memo_v, hb, tb, db):
+    """The zenith (J_STEP_Z) or nadir (J_STEP_N) step of rays whose digit the fast path
+    decided but whose extreme slope has a close runner-up: the ray is walked in float64
+    and the step picked as :func:`_resolve_row` picks it (the extreme slope, or among
+    slopes within 1e-12 the first with the largest / smallest libm ``atan2``); its
+    float32 height goes to ``esel``.  Cells of the exact path (``acc`` < 0) are left."""
+    for c in range(lc_lo, lc_hi):
+        marked = False
+        for i in range(8):
+            marked = marked | (jsel[i, c] <= J_STEP_Z)
+        if not marked or acc[c] < 0:
+            continue
+        gc = gc0 + c
+        for i in range(8):
+            mark = jsel[i, c]
+            if mark > J_STEP_Z:
+                continue
+            want_z = mark == J_STEP_Z
+            _, jz, jn = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist, codes,
+                                      memo_h, memo_d, memo_v, hb, tb, db, want_z, not want_z)
+            js = jz if want_z else jn
+            esel[i, c] = np.float32(hb[js])
+            jsel[i, c] = np.float32(js)
+
+
+@_jit
+def _memo_atan2(h, d, memo_h, memo_d, memo_v, mask):
+    """libm atan2(h, d), memoised (see :func:`_memo_index`)."""
+    slot = _memo_index(h, d, mask)
+    if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
+        return memo_v[slot]
+    aa = math.atan2(h, d)
+    if slot >= 0:
+        memo_h[slot] = h
+        memo_d[slot] = d
+        memo_v[slot] = aa
+    return aa
+
+
+@_jit
+def _cols(oa, ob, wz, ncols, gc0, off):
+    """Columns [ca, cb) of [oa, ob) whose target ``off`` columns away is inside the block
+    and the raster."""
+    return max(oa, -off, -gc0 - off), min(ob, wz - off, ncols - gc0 - off)
 
 
 @_jit
@@ -1013,10 +1095,8 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
             o1 = o0 + dc
             o2 = o1 + dc
             o3 = o2 + dc
-            ca0 = max(oa, -o0, -gc0 - o0)
-            cb0 = min(ob, wz - o0, ncols - gc0 - o0)
-            ca3 = max(oa, -o3, -gc0 - o3)
-            cb3 = min(ob, wz - o3, ncols - gc0 - o3)
+            ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
+            ca3, cb3 = _cols(oa, ob, wz, ncols, gc0, o3)
             ia = max(ca0, ca3)  # the ranges shift monotonically with the step
             ib = min(cb0, cb3)
             z0 = z[lr + j * dr]
@@ -1052,8 +1132,7 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
             # the columns of each step outside the shared range
             for q in range(4):
                 oq = o0 + q * dc
-                caq = max(oa, -oq, -gc0 - oq)
-                cbq = min(ob, wz - oq, ncols - gc0 - oq)
+                caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
                 zq = z[lr + (j + q) * dr]
                 vq = invu[j + q]
                 _walk1(zq, oq, vq, caq, min(cbq, ia), zc, m1, n1)
@@ -1061,8 +1140,7 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
             j += 4
             continue
         off = j * dc
-        ca = max(oa, -off, -gc0 - off)
-        cb = min(ob, wz - off, ncols - gc0 - off)
+        ca, cb = _cols(oa, ob, wz, ncols, gc0, off)
         zr = z[lr + j * dr]
         if kd == K_UNIFORM:
             _walk1(zr, off, invu[j], ca, cb, zc, m1, n1)
@@ -1076,20 +1154,395 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
         j += 1
 
 
+# --- fast path with steps: float outputs and the flat distance --------------------------------
+#
+# The float outputs need the height and distance of the sample that holds each ray's zenith
+# (nadir), and with a flat distance the threshold itself depends on that distance.  The
+# step walk therefore also keeps, per column, the second largest (smallest) slope, the step
+# holding the extreme and its float32 height: where the extreme is ahead of the runner-up
+# by more than the rounding error, the exact path (which compares float64 slopes and,
+# within 1e-12, libm atan2) picks the same step, and float32(z - zc) equals GRASS's
+# float32 of the float64 difference (double rounding is innocuous for p >= 2p' + 2).
+
+#: rows of the step walk's state (per column, float32)
+S_M1, S_M2, S_JZ, S_HZ, S_N1, S_N2, S_JN, S_HN = 0, 1, 2, 3, 4, 5, 6, 7
+#: ``jsel`` values: the ray's (e, d) is (0, S) / an anglev1 tie (0, 0) / absent (0, 0)
+J_SEARCH, J_TIE, J_ABSENT = -1.0, -2.0, -3.0
+#: ``jsel`` of a ray whose digit is certain but not its zenith (nadir) step:
+#: :func:`_resolve_steps` finds it
+J_STEP_Z, J_STEP_N = -4.0, -5.0
+
+
+@_jit
+def _step_upd(t, h, jf, a, a2, ja, ha, b, b2, jb, hb):
+    """Fold slope ``t`` (height ``h``, step ``jf``) into the largest slope ``a`` (first step
+    ``ja``, height ``ha``) and the runner-up ``a2``, and likewise the smallest ``b``."""
+    up = t > a
+    lo = a if up else t
+    a2 = lo if lo > a2 else a2
+    a = t if up else a
+    ja = jf if up else ja
+    ha = h if up else ha
+    dn = t < b
+    hi = b if dn else t
+    b2 = hi if hi < b2 else b2
+    b = t if dn else b
+    jb = jf if dn else jb
+    hb = h if dn else hb
+    return a, a2, ja, ha, b, b2, jb, hb
+
+
+@_jit
+def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
+    """One uniform step of the step walk over columns [ca, cb)."""
+    for c in range(ca, cb):
+        u = _U(c)
+        h = zr[_U(c + off)] - zc[u]
+        (st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+         st[S_JN, u], st[S_HN, u]) = _step_upd(
+            h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u],
+            st[S_N2, u], st[S_JN, u], st[S_HN, u])
+
+
+@_jit
+def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st):
+    """:func:`_walk` keeping the step walk's state ``st`` (rows S_*), steps in increasing
+    order for every column (the first of equal slopes holds the extreme)."""
+    wz = z.shape[1]
+    j = j0
+    while j <= jl:
+        kd = kinds[j]
+        if kd == K_NONE:
+            j += 1
+            continue
+        if (kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM):
+            o0 = j * dc
+            o1 = o0 + dc
+            ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
+            ca1, cb1 = _cols(oa, ob, wz, ncols, gc0, o1)
+            ia = max(ca0, ca1)  # the ranges shift monotonically with the step
+            ib = min(cb0, cb1)
+            z0 = z[lr + j * dr]
+            z1 = z[lr + (j + 1) * dr]
+            v0 = invu[j]
+            v1 = invu[j + 1]
+            f0 = np.float32(j)
+            f1 = np.float32(j + 1)
+            if ia < ib:
+                for c in range(ia, ib):
+                    u = _U(c)
+                    zz = zc[u]
+                    a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
+                                                    st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+                                                    st[S_JN, u], st[S_HN, u])
+                    h = z0[_U(c + o0)] - zz
+                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b,
+                                                             b2, jb, hb)
+                    h = z1[_U(c + o1)] - zz
+                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v1, h, f1, a, a2, ja, ha, b,
+                                                             b2, jb, hb)
+                    st[S_M1, u] = a
+                    st[S_M2, u] = a2
+                    st[S_JZ, u] = ja
+                    st[S_HZ, u] = ha
+                    st[S_N1, u] = b
+                    st[S_N2, u] = b2
+                    st[S_JN, u] = jb
+                    st[S_HN, u] = hb
+            else:
+                ib = ia
+            # the columns of each step outside the shared range, in step order per column
+            for part in range(2):
+                for q in range(2):
+                    oq = o0 + q * dc
+                    caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
+                    if part == 0:
+                        cbq = min(cbq, ia)
+                    else:
+                        caq = max(caq, ib)
+                    _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq,
+                                 cbq, zc, st)
+            j += 2
+            continue
+        off = j * dc
+        ca, cb = _cols(oa, ob, wz, ncols, gc0, off)
+        zr = z[lr + j * dr]
+        jf = np.float32(j)
+        if kd == K_UNIFORM:
+            _walk1_steps(zr, off, invu[j], jf, ca, cb, zc, st)
+        else:
+            for c in range(ca, cb):
+                u = _U(c)
+                h = zr[_U(c + off)] - zc[u]
+                inv = invs32[j, _U(codes[j, u])]
+                (st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+                 st[S_JN, u], st[S_HN, u]) = _step_upd(
+                    h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u],
+                    st[S_N1, u], st[S_N2, u], st[S_JN, u], st[S_HN, u])
+        j += 1
+
+
+@_jit
+def _side(dist, de_n, i, j, fd):
+    """1: step j of direction i is beyond ``fd`` for every column, -1: within for every
+    column, 0: mixed."""
+    dc = DC[i]
+    nk = 1 if dc == 0 else de_n[(dc + 1) // 2, j]
+    beyond = 0
+    for k in range(nk):
+        if dist[i, j, k] > fd:
+            beyond += 1
+    return 1 if beyond == nk else (-1 if beyond == 0 else 0)
+
+
+@_jit
+def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
+    """For the flat distance: ``jflat[i] = (lo, hi)``: steps <= lo of direction i are within
+    ``fd`` for every column, steps > hi beyond it for every column (those between: some
+    columns each side, left to the exact path)."""
+    for i in range(8):
+        jl = jlast[0, i]
+        lo = j0 - 1
+        for j in range(j0, jl + 1):
+            if _side(dist, de_n, i, j, fd) < 0:
+                lo = j
+            else:
+                break
+        hi = jl
+        for j in range(jl, j0 - 1, -1):
+            if _side(dist, de_n, i, j, fd) > 0:
+                hi = j - 1
+            else:
+                break
+        jflat[i, 0] = np.float32(lo)
+        jflat[i, 1] = np.float32(max(hi, lo))
+
+
+@_jit
+def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
+                    pw, use_fd, fh, wf, jflo, jfhi, want_ints):
+    """:func:`_classify` (and :func:`_classify_ints`) for the step walk's state ``st``, with
+    the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
+    threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
+    also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  A ray is left
+    undecided also when the step its values come from is not certain: its extreme within
+    ``rt`` (relative) of the runner-up, unless both are exactly 0 (equal atan2: the first
+    step wins either way)."""
+    tt = np.float32(tt)
+    w = np.float32(w)
+    q = np.float32(q)
+    rt = np.float32(rt)
+    fh = np.float32(fh)
+    wf = np.float32(wf)
+    jflo = np.float32(jflo)
+    jfhi = np.float32(jfhi)
+    one = np.float32(1.0)
+    sixteen = np.float32(16.0)
+    zero = np.float32(0.0)
+    fw = np.float32(256 * 2**i)
+    ninf = np.float32(-np.inf)
+    pinf = np.float32(np.inf)
+    for c in range(ca, cb):
+        u = _U(c)
+        okv = zn[_U(c + dc)] == zn[_U(c + dc)]
+        a = st[S_M1, u]
+        a2 = st[S_M2, u]
+        b = st[S_N1, u]
+        b2 = st[S_N2, u]
+        jz = st[S_JZ, u]
+        jn = st[S_JN, u]
+        hz = st[S_HZ, u]
+        hn = st[S_HN, u]
+        az = abs(a)
+        an = abs(b)
+        zo = az > tt
+        no = an > tt
+        uz = abs(az - tt) <= w
+        un = abs(an - tt) <= w
+        if use_fd:
+            bz = jz > jfhi
+            bn = jn > jfhi
+            zo = (abs(hz) > fh) if bz else zo
+            no = (abs(hn) > fh) if bn else no
+            uz = (abs(abs(hz) - fh) <= wf) if bz else uz
+            un = (abs(abs(hn) - fh) <= wf) if bn else un
+            uz = uz | ((jz > jflo) & (bz ^ True))
+            un = un | ((jn > jflo) & (bn ^ True))
+        pp, pm, unc = _digit_of(az, an, zo, no, uz, un, q, comparison)
+        # the extreme's step is certain
+        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
+        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
+        if use_fd:
+            unc = unc | (sz ^ True) | (sn ^ True)  # the digit itself needs the step
+        sure = okv & (unc ^ True)
+        accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
+                    + (fw if unc & okv else zero))
+        ev = hz if pp else (hn if pm else zero)
+        esel[u] = ev if okv else zero
+        js = jz if pp else (jn if pm else np.float32(J_SEARCH))
+        # without the flat distance a certain digit keeps; only its step is looked for
+        js = np.float32(J_STEP_Z) if pp & (sz ^ True) else js
+        js = np.float32(J_STEP_N) if pm & (sn ^ True) else js
+        jsel[u] = js if okv else np.float32(J_ABSENT)
+        if want_ints:
+            acci[u] += ((np.int32(pp & sure) - np.int32(pm & sure)) * pw
+                        + ((np.int32(sure & zo & (a > zero)) * i) << A_POS)
+                        + ((np.int32(sure & no & (b < zero)) * i) << A_NEG))
+
+
+@_jit
+def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
+    """intensity, exposition, range and variance of one row from the rays' float32 heights
+    (spec 9.1), branch-free over the columns (NULL and exact-path cells are overwritten
+    afterwards)."""
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        oc = _U(c - lc_lo)
+        nf = f32(0.0)
+        acc = f32(0.0)
+        sm = f32(0.0)
+        mx = esel[0, u]
+        hi = mx
+        lo = mx
+        for i in range(8):
+            e = esel[i, u]
+            nf += f32(1.0) if jsel[i, u] != J_ABSENT else f32(0.0)
+            acc = acc - e
+            sm = sm + e
+            mx = e if abs(e) > abs(mx) else mx
+            hi = e if e > hi else hi
+            lo = e if e < lo else lo
+        sm = sm / nf
+        var = f32(0.0)
+        for i in range(8):
+            dv = sm - esel[i, u]
+            var = var + dv * dv
+        fout[F_INTENSITY, orow, oc] = acc / nf
+        fout[F_EXPOSITION, orow, oc] = -mx
+        fout[F_RANGE, orow, oc] = hi - lo
+        fout[F_VARIANCE, orow, oc] = var / nf
+
+
+@_jit
+def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, csb, fout, orow):
+    """azimuth, elongation, width and extend of one row (spec 9.2; the operations of
+    :func:`_octagon_outputs` in the same order), branch-free over the columns but for the
+    libm atan / sin / cos of each cell.  ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``,
+    ``snb``, ``csb``: scratch (8, w) and (w,)."""
+    for i in range(8):
+        dc = DC[i]
+        sg = (dc + 1) // 2 if dc != 0 else 0
+        for c in range(lc_lo, lc_hi):
+            js = jsel[i, c]
+            j = np.int64(js) if js >= 0 else 0
+            k = 0 if dc == 0 else codes[sg, j, c]
+            dd = dist[i, j, k]
+            dbuf[i, c] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        n = 0.0
+        ay = 0.0
+        ax = 0.0
+        axx = 0.0
+        axy = 0.0
+        for i in range(8):
+            n += 1.0 if jsel[i, u] != J_ABSENT else 0.0
+            x = dbuf[i, u] * SINS[i]
+            y = dbuf[i, u] * COSS[i]
+            ay += y
+            ax += x
+            axx += x * x
+            axy += x * y
+        ay /= n
+        ax /= n
+        axy /= n
+        axx /= n
+        bbuf[u] = (axy - ax * ay) / (axx - ax * ax)
+    for c in range(lc_lo, lc_hi):
+        b = math.atan(bbuf[c])
+        bbuf[c] = b
+        snb[c] = math.sin(b)
+        csb[c] = math.cos(b)
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        oc = _U(c - lc_lo)
+        sn = snb[u]
+        cs = csb[u]
+        x0 = dbuf[0, u] * SINS[0]
+        y0 = dbuf[0, u] * COSS[0]
+        rxmin = rxmax = x0 * cs - y0 * sn
+        rymin = rymax = x0 * sn + y0 * cs
+        area = f32(0.0)
+        xp = x0
+        yp = y0
+        for i in range(1, 9):
+            x = dbuf[i % 8, u] * SINS[i % 8]
+            y = dbuf[i % 8, u] * COSS[i % 8]
+            area = f32(np.float64(area) + (xp * y - x * yp))
+            xp = x
+            yp = y
+            rx = x * cs - y * sn
+            ry = x * sn + y * cs
+            rxmin = rx if rx < rxmin else rxmin
+            rxmax = rx if rx > rxmax else rxmax
+            rymin = ry if ry < rymin else rymin
+            rymax = ry if ry > rymax else rymax
+        w1 = rxmax - rxmin
+        w2 = rymax - rymin
+        wide = w1 > w2
+        num = w1 if wide else w2
+        den = w2 if wide else w1
+        fout[F_AZIMUTH, orow, oc] = f32((PI2 - bbuf[u]) * DEG_PER_RAD)
+        fout[F_ELONGATION, orow, oc] = f32(np.float64(f32(num)) / den)
+        fout[F_WIDTH, orow, oc] = f32(w1 if w1 < w2 else w2)
+        half = f32(abs(np.float64(area)) / 2.0)
+        fout[F_EXTEND, orow, oc] = f32(np.float64(half) / ext_den)
+
+
+@_jit
+def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
+                 dbuf, bbuf, snb, csb, fout, orow):
+    """The float outputs of one row from the fast path's rays: the height outputs where
+    ``want_e``, the octagon outputs where ``want_d``; NULL cells get NaN (cells of the
+    exact path are overwritten by :func:`_exact_cells` afterwards)."""
+    if want_e:
+        _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
+    if want_d:
+        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s,
+                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, snb, csb, fout,
+                     orow)
+    for c in range(lc_lo, lc_hi):
+        gc = gc0 + c
+        if zc[c] != zc[c] or gc < k0 or gc > ncols - k0 - 1:
+            for qq in range(8):
+                fout[qq, orow, c - lc_lo] = np.nan
+
+
 @_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
-              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile):
+              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
+              step, use_fd, fh, jflat, st, esel, jsel):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
-    with relative slope tolerance ``rt``; ``zc`` gets the centres."""
+    with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
+    pass is the step walk (:func:`_walk_steps`, state ``st``), which also fills each ray's
+    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``)."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
         accf[0, _U(c)] = 0.0
         accf[1, _U(c)] = 0.0
         acci[_U(c)] = CODE_ZERO
+    if step:
+        for i in range(8):
+            for c in range(lc_lo, lc_hi):
+                esel[i, _U(c)] = 0.0
+                jsel[i, _U(c)] = J_ABSENT
     w = 2.5 * rt * tt
     q = 1.0 + 2.0 * rt
+    wf = 2.5 * rt * fh
     pw = 1
     for i in range(8):
         dr = DR[i]
@@ -1104,6 +1557,23 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                 if oa >= ob:
                     continue
                 for ps in range(npass):
+                    if step and ps == 0:
+                        for c in range(oa, ob):
+                            u = _U(c)
+                            st[S_M1, u] = np.float32(-np.inf)
+                            st[S_M2, u] = np.float32(-np.inf)
+                            st[S_N1, u] = np.float32(np.inf)
+                            st[S_N2, u] = np.float32(np.inf)
+                            st[S_JZ, u] = np.float32(-1.0)
+                            st[S_JN, u] = np.float32(-1.0)
+                            st[S_HZ, u] = np.float32(0.0)
+                            st[S_HN, u] = np.float32(0.0)
+                        _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i],
+                                    kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
+                        _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i], oa, ob,
+                                        dc, tt, w, q, rt, comparison, i, pw, use_fd, fh, wf,
+                                        jflat[i, 0], jflat[i, 1], want_ints)
+                        continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
                         n1[_U(c)] = np.float32(np.inf)
@@ -1188,24 +1658,66 @@ def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, 
             iout[I_NEGATIVE, orow, oc] = rotate_table[(xi >> A_NEG) & 0xFF]
 
 
-@_jit
-def geomorphon_block(
-    z, gr0, gc0, cr0, cr1, cc0, cc1, nrows, ncols,
-    north, beta, codes, de_vals, de_n, latlon, mpu, a, f, ff64, jlims,
-    skip_cells, row_radius, s, thr, tan_thr, fd, fh, comparison, extended, s2,
-    want_ints, want_floats, ternary_table, rotate_table, form_lut,
-    forms, iout, fout,
-):
-    """Geomorphons of the core rows [cr0, cr1) x cols [cc0, cc1) (global indices).
+class BlockGeometry(NamedTuple):
+    """Where a block lies and its per-row / per-column geometry (``blocks._geometry``)."""
 
-    ``z`` is the float32 block including its halo; its [0, 0] is global (gr0, gc0).
-    ``north``/``beta``: northing and reduced latitude of each block row;
-    ``codes[sign, j, lc]``: index of the distinct easting difference between block
-    column lc and its j-th target (sign 0: dc = -1, 1: dc = +1), values in
-    ``de_vals[sign, j, k]`` (``de_n`` of them).  ``jlims[i]``: most steps direction i
-    can take.  Outputs are core-sized.  Returns (cells with rays resolved exactly, cells
-    computed by the exact per-cell walk), for diagnostics.
+    gr0: int  #: global row of the block's row 0 (its halo included)
+    gc0: int  #: global column of its column 0
+    north: np.ndarray  #: northing (latitude) of each block row, float64
+    beta: np.ndarray  #: reduced latitude of each block row (lat-lon), radians
+    #: ``codes[sign, j, lc]``: index of the distinct easting difference between block column
+    #: lc and its j-th target (sign 0: dc = -1, 1: dc = +1), int8
+    codes: np.ndarray
+    de_vals: np.ndarray  #: ``de_vals[sign, j, k]``: the distinct easting differences
+    de_n: np.ndarray  #: how many of them per (sign, j)
+
+
+class RunParams(NamedTuple):
+    """The region's and the parameters' constants of a run, and what to compute."""
+
+    nrows: int
+    ncols: int
+    latlon: bool
+    mpu: float  #: metres per map unit (projected)
+    a: float  #: ellipsoid semi-major axis, m
+    f: float  #: 1 - sqrt(1 - e2)
+    ff64: float  #: f * f / 64
+    jlims: np.ndarray  #: most steps direction i can take (int64, 8)
+    skip_cells: int
+    row_radius: int  #: R of GRASS's row buffer
+    s: float  #: search distance
+    thr: float  #: flatness threshold, radians
+    tan_thr: float
+    fd: float  #: flat distance (0: off)
+    fh: float  #: flat height
+    comparison: int  #: index into grid.COMPARISONS
+    extended: bool  #: -e active
+    s2: float  #: search distance of -e's second pass
+    want_ints: bool  #: ternary / positive / negative
+    want_e: bool  #: intensity, exposition, range, variance
+    want_d: bool  #: elongation, azimuth, extend, width
+    exact: bool  #: every cell by the exact per-cell walk (tests of the fast path)
+
+
+@_jit
+def geomorphon_block(z, core, geo, prm, forms, iout, fout):
+    """Geomorphons of the core rows [r0, r1) x cols [c0, c1) (global indices; ``core`` is
+    (r0, r1, c0, c1)).
+
+    ``z`` is the float32 block including its halo, ``geo`` its :class:`BlockGeometry`,
+    ``prm`` the :class:`RunParams`.  Outputs are core-sized: ``forms`` uint8, ``iout``
+    (3, h, w) uint16, ``fout`` (8, h, w) float32 (slots of :mod:`ptrmgeo.outputs`).
+    Returns (cells with rays resolved exactly, cells computed by the exact per-cell
+    walk), for diagnostics.
     """
+    cr0, cr1, cc0, cc1 = core
+    gr0, gc0, north, beta, codes, de_vals, de_n = geo
+    (nrows, ncols, latlon, mpu, a, f, ff64, jlims, skip_cells, row_radius, s, thr, tan_thr, fd,
+     fh, comparison, extended, s2, want_ints, want_e, want_d, exact) = prm
+    want_floats = want_e or want_d
+    ternary_table = TERNARY_TABLE
+    rotate_table = ROTATE8_TABLE
+    form_lut = FORM_LUT
     hz_, wz = z.shape
     j0 = skip_cells + 1
     k0 = skip_cells + 1
@@ -1253,7 +1765,20 @@ def geomorphon_block(
     lc_lo = cc0 - gc0
     lc_hi = cc1 - gc0
     npass = 2 if extended else 1
-    fast = not want_floats and not fd > 0 and tan_thr >= 1e-6
+    fast = not exact and tan_thr >= 1e-6
+    # the float outputs and the flat distance need each ray's zenith / nadir step
+    step = want_floats or fd > 0
+    use_fd = fd > 0
+    st = np.empty((8, wz if step else 1), dtype=np.float32)
+    esel = np.zeros((8, wz if step else 1), dtype=np.float32)
+    jsel = np.zeros((8, wz if step else 1), dtype=np.float32)
+    jflat = np.zeros((8, 2), dtype=np.float32)
+    tile = TILE // 2 if step else TILE
+    wd = wz if want_d else 1
+    dbuf = np.empty((8, wd))
+    bbuf = np.empty(wd)
+    snb = np.empty(wd)
+    csb = np.empty(wd)
     n_exact = 0
     n_res = 0
     for gr in range(cr0, cr1):
@@ -1295,16 +1820,23 @@ def geomorphon_block(
                 spread = _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32)
                 jlast_prev[:] = jlast
             rt = 4.0 * (TOL32 + 2.0**-24 + spread)
+            if use_fd:
+                _flat_steps(dist, de_n, fd, j0, jlast, jflat)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      TILE)
+                      tile, step, use_fd, fh, jflat, st, esel, jsel)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
-                                 invs, dist, codes, thr, tan_thr, comparison, memo_h, memo_d,
-                                 memo_v, hb, tb, db)
+                                 invs, dist, codes, thr, tan_thr, fd, fh, comparison, memo_h,
+                                 memo_d, memo_v, hb, tb, db, step, esel, jsel)
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
+            if want_floats:
+                _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
+                               dist, codes, memo_h, memo_d, memo_v, hb, tb, db)
+                _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
+                             want_e, want_d, dbuf, bbuf, snb, csb, fout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
