@@ -47,8 +47,9 @@ _SEARCH, _FLAT = 3, 1.0
 
 
 def default_real_root() -> Path:
-    """``../shared/data`` beside the repository (the shared real corpus)."""
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+    """``../shared/data`` from the working directory (the shared real corpus beside a
+    checkout, when run from the repository root); ``--real`` names another folder."""
+    return Path.cwd().parent / "shared" / "data"
 
 
 def _prepared(path: Path, sea: float | None) -> xr.DataArray:
