@@ -373,3 +373,20 @@ def test_region_rows_and_summary_log(tmp_path, caplog):
     back = open_result(tmp_path / "r.zarr")
     assert back.attrs["ptrmgeo:layout"]["region_rows"] == 24
     np.testing.assert_array_equal(back["elevation"].values, dem.values)
+
+
+def test_plain_open_zarr_gives_crs_transform_and_no_warning(tmp_path):
+    import warnings
+
+    dem = dem_from_array(np.arange(40 * 30, dtype=np.float32).reshape(40, 30),
+                         transform=(500000.0, 4000000.0, 30.0), crs="EPSG:32633").chunk(16)
+    write_zarr(_outputs(dem), tmp_path / "p.zarr", params={"inputs": ["tiles/*.hgt"]},
+               progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning (no consolidated metadata, ...) fails
+        ds = xr.open_zarr(tmp_path / "p.zarr")
+    assert "spatial_ref" in ds.coords and "spatial_ref" not in ds.data_vars
+    assert ds["intensity"].rio.crs == dem.rio.crs
+    assert ds["intensity"].rio.transform() == dem.rio.transform()
+    assert ds.attrs["ptrmgeo:params"] == {"inputs": ["tiles/*.hgt"]}
+    assert ds.attrs["ptrmgeo:version"]

@@ -103,7 +103,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
         if to_zarr:
             from ptrmgeo.io.zarr_store import write_zarr
 
-            params = dict(kwargs, outputs=list(outputs), source=str(dem.attrs.get("source")))
+            params = dict(kwargs, outputs=list(outputs), inputs=list(args.inputs))
             info = write_zarr(result, out, params=params, overwrite=args.overwrite,
                               progress=not args.no_progress, store_chunks=store_chunks)
             log.info("%s: %s regions written, %s already done", out, info.get("written"),

@@ -12,13 +12,19 @@ Layout of a store written by :func:`write_zarr` (a local folder):
   the largest chunk size first, so dask chunks are always whole Zarr chunks.
 - chunks holding only the fill value are not written (checked per chunk by ptrmgeo;
   a rerun deletes the file an earlier run wrote for such a chunk).
-- root attrs ``ptrmgeo:params`` (the caller's parameters) and ``ptrmgeo:layout``.
+- root attrs ``ptrmgeo:params`` (the caller's parameters: the inputs as the user gave
+  them, the options), ``ptrmgeo:version`` and ``ptrmgeo:layout``.
+- ``spatial_ref`` is recorded as a coordinate of every output (CF ``coordinates``), so a
+  plain ``xr.open_zarr(store)`` gives ``ds["forms"].rio.crs`` and ``.rio.transform()``.
 - a group ``_ptrmgeo`` with the array ``regions_done``: one chunk per region (a band of
   whole chunk rows); chunk *i* is set to 1 after region *i*'s chunk files are written
   and fsynced. A rerun with the same params writes only the regions not marked, so an
   interrupted run (even by SIGKILL) resumes and ends identical to an uninterrupted one.
-- consolidated metadata is off by default (it is not part of the Zarr v3 spec);
-  ``consolidated=True`` writes it at the end.
+- consolidated metadata is written once every region is marked done (``consolidated=True``,
+  the default), so ``xr.open_zarr(store)`` opens a finished store without a warning; an
+  unfinished one has none (xarray then warns), and a resumed run writes it when it ends.
+  Zarr v3 does not specify consolidated metadata; zarr-python and xarray read it, and
+  ``consolidated=False`` leaves it out.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ log = logging.getLogger(__name__)
 
 PARAMS_ATTR = "ptrmgeo:params"
 LAYOUT_ATTR = "ptrmgeo:layout"
+VERSION_ATTR = "ptrmgeo:version"
 MARKER_GROUP = "_ptrmgeo"
 MARKER_ARRAY = "regions_done"
 #: Zarr chunk size per axis for numpy-backed input
@@ -143,9 +150,10 @@ def _prepare(ds: xr.Dataset, store_chunks: tuple[int, int] | None = None
             log.info("rechunking %s to regular chunks (whole Zarr chunks)", want)
             new = new.chunk(want)
     cy, cx = _store_chunks(new.chunks, store_chunks)
-    if "spatial_ref" in new.coords:  # CF: each output names its grid mapping
-        for v in new.data_vars.values():
+    if "spatial_ref" in new.coords:  # CF: each output names its grid mapping, and
+        for v in new.data_vars.values():  # spatial_ref reads back as a coordinate
             v.attrs["grid_mapping"] = "spatial_ref"
+            v.encoding = {"coordinates": "spatial_ref"}
     enc = {}
     for name, v in new.data_vars.items():
         _, nodata = output_encoding(str(name), v.dtype)
@@ -268,7 +276,7 @@ def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Path, n_regions
 
 def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
                params: dict[str, Any], overwrite: bool = False, progress: bool = True,
-               consolidated: bool = False, region_rows: int | None = None,
+               consolidated: bool = True, region_rows: int | None = None,
                store_chunks: tuple[int, int] | None = None) -> dict[str, Any]:
     """Write ``ds`` (outputs on one y/x grid) to a resumable Zarr v3 store (a local folder).
 
@@ -278,7 +286,8 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     naming the differing keys, unless ``overwrite=True`` (the store is then replaced).
     ``region_rows``: rows per region (rounded to whole chunk rows; default one chunk row).
     ``progress``: a progress bar on stderr (``distributed.progress`` under a Client).
-    ``consolidated``: also write consolidated metadata (not part of the Zarr v3 spec).
+    ``consolidated``: write consolidated metadata once every region is done (default; not
+    part of the Zarr v3 spec, but what ``xr.open_zarr`` looks for first).
     ``store_chunks``: (rows, cols) of the Zarr chunks when they should be narrower than
     the dask chunks (same rows; the width must divide every dask chunk's width): wide
     dask chunks cost less per cell, square store chunks serve windowed reads.
@@ -296,6 +305,9 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     layout = _layout(dsx, (cy, cx), rows)
     dsx.attrs[PARAMS_ATTR] = wanted
     dsx.attrs[LAYOUT_ATTR] = layout
+    from ptrmgeo import __version__
+
+    dsx.attrs[VERSION_ATTR] = __version__
 
     attrs = _root_attrs(store) if store.is_dir() else None
     markers = None
@@ -332,7 +344,7 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     tasks = _region_tasks(dsx, names, store, todo, rows, cx)
     if tasks:
         _run(tasks, progress)
-    if consolidated:
+    if consolidated and len(_done_regions(markers, n_regions)) == n_regions:
         import zarr
 
         with warnings.catch_warnings():  # "not part of the v3 spec": the caller chose it
