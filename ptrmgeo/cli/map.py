@@ -1,24 +1,31 @@
-"""``ptrmgeo map``: sliding-window PTRM map of a DEM or a forms raster."""
+"""``ptrmgeo map``: sliding-window PTRM map of a DEM, mosaic or forms raster, out of core."""
 
 from __future__ import annotations
 
 import argparse
+import logging
 from typing import Any
+
+log = logging.getLogger(__name__)
 
 
 def register(subparsers: Any) -> None:
     from ptrmgeo.cli.score import add_geomorphon_options, add_model_options
+    from ptrmgeo.parallel import add_cluster_arguments
 
     p = subparsers.add_parser(
         "map",
-        help="sliding-window PTRM map (GeoTIFF or Zarr)",
+        help="sliding-window PTRM map (GeoTIFF or Zarr), of any extent",
         description=(
-            "PTRM of every window x window block on a grid with step spacing. IN is a DEM "
-            "(resampled to the model's 200 m and turned into forms first) or a uint8 forms "
-            "raster (used as is). Lengths: cells (25) or metres ('5000m', '100km')."
+            "PTRM of every window x window block on a grid with step spacing. IN is a DEM, "
+            "a mosaic (VRT, directory, glob, several tiles; missing tiles are gaps), "
+            "reprojected block by block to the model's 200 m grid in a projection chosen "
+            "for the extent, or a uint8 forms raster (used as is). Nothing is held whole in "
+            "memory; OUT.zarr is written region by region and a rerun resumes a killed run. "
+            "Lengths: cells (25) or metres ('5000m', '100km')."
         ),
     )
-    p.add_argument("input", metavar="IN", help="DEM or forms GeoTIFF")
+    p.add_argument("inputs", nargs="+", metavar="IN", help="DEM(s), mosaic or forms GeoTIFF")
     p.add_argument("output", metavar="OUT", help="output .tif or .zarr")
     p.add_argument("--window", default="100km", help="window size (default 100km)")
     p.add_argument("--step", default="10km", help="output spacing (default 10km)")
@@ -27,10 +34,21 @@ def register(subparsers: Any) -> None:
                    help="least valid share of a window's cells, else NaN (default 0.5)")
     p.add_argument("--target-res", type=float, default=None, help="DEM: metres per cell")
     p.add_argument("--no-resample", action="store_true", help="DEM: keep its own resolution")
-    p.add_argument("--sea-level", type=float, default=None, help="DEM: cells <= Z are nodata")
+    p.add_argument("--sea-level", type=float, default=0.0,
+                   help="DEM: cells <= Z (m) in large regions touching the extent's edge are "
+                        "sea, i.e. nodata (default 0)")
+    p.add_argument("--keep-sea", action="store_true", help="DEM: mask no sea")
+    p.add_argument("--crs", default=None,
+                   help="DEM: projection of the map (e.g. EPSG:3035); default: the DEM's if "
+                        "projected and true to 1%%, else azimuthal equidistant on the extent")
     p.add_argument("--chunks", type=int, default=None,
-                   help="process lazily in blocks of this many cells per side (dask)")
+                   help="forms input: dask blocks of this many cells per side (default 1024)")
+    p.add_argument("--cog", action="store_true", help="write a Cloud-Optimized GeoTIFF")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUT (a Zarr store made with other parameters is refused "
+                        "without it; one with the same parameters is resumed)")
     add_geomorphon_options(p)
+    add_cluster_arguments(p)
     p.set_defaults(func=handler)
 
 
@@ -39,62 +57,51 @@ def handler(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from ptrmgeo import __version__, parallel
     from ptrmgeo.cli.score import geomorphon_overrides, load_model
     from ptrmgeo.errors import ParameterError
-    from ptrmgeo.ptrm.api import compute_forms, geomorphon_params, is_forms_file, open_forms
-    from ptrmgeo.ptrm.window import ptrm_map
+    from ptrmgeo.pipeline.maps import map_dem, write_map
+    from ptrmgeo.ptrm.api import is_forms_file, open_forms
 
     out = Path(args.output)
     if out.suffix.lower() not in (".tif", ".tiff", ".zarr"):
         raise ParameterError(f"{out}: output must end in .tif or .zarr")
+    if (code := parallel.dry_run(args)) is not None:
+        return code
     model = load_model(args)
-    chunks = {"y": args.chunks, "x": args.chunks} if args.chunks else None
-    if model.stack and is_forms_file(args.input):
-        raise ParameterError(f"{args.input}: model {model.name!r} stacks geomorphons at "
+    one = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
+    forms_in = len(args.inputs) == 1 and is_forms_file(args.inputs[0])
+    if forms_in and model.stack:
+        raise ParameterError(f"{args.inputs[0]}: model {model.name!r} stacks geomorphons at "
                              "several settings; give it the DEM, not a forms raster")
-    forms = None
-    if not model.stack and is_forms_file(args.input):
-        forms = open_forms(args.input, chunks=chunks)
-    else:
-        from ptrmgeo.io.dem import open_dem
-        from ptrmgeo.ptrm.prepare import mask_sea, prepare_dem
-
-        dem = open_dem(args.input)
-        if args.no_resample:
-            dem = mask_sea(dem, args.sea_level)
-        else:
-            res = args.target_res or model.resolution
-            dem = prepare_dem(dem, target_res=res, sea_level=args.sea_level)
-        if chunks and not model.stack:  # stacked models are scored in memory
-            dem = dem.chunk(chunks)
-        if not model.stack:
-            forms = compute_forms(dem, geomorphon_params(model, geomorphon_overrides(args)))
-    if forms is None:  # a model on several geomorphon settings (e.g. realism-v1)
-        from ptrmgeo.realism.maps import stacked_map
-
-        result = stacked_map(dem, model, window=args.window, step=args.step,
-                             min_valid=args.min_valid, overrides=geomorphon_overrides(args))
-    else:
-        result = ptrm_map(forms, window=args.window, step=args.step, model=model,
-                          min_valid=args.min_valid)
-    result.attrs["source"] = str(args.input)
-    # the map is small (one cell per step): compute it once, then write it
-    result = result.compute()
-    out.parent.mkdir(parents=True, exist_ok=True)
+    params = {"inputs": list(args.inputs), "model": model.name, "window": str(args.window),
+              "step": str(args.step), "min_valid": float(args.min_valid),
+              "target_res": args.target_res, "resample": not args.no_resample,
+              "sea_level": None if args.keep_sea else float(args.sea_level),
+              "crs": args.crs, "geomorphon": geomorphon_overrides(args), "version": __version__}
+    with parallel.compute_context(args) as client:
+        source = open_forms(args.inputs[0], chunks=args.chunks or 1024) if forms_in else one
+        result = map_dem(source, model=model, window=args.window, step=args.step,
+                         min_valid=args.min_valid, target_res=args.target_res,
+                         resample=not args.no_resample, sea_level=args.sea_level,
+                         keep_sea=args.keep_sea, crs=args.crs,
+                         geomorphon=geomorphon_overrides(args) or None)
+        result.attrs["source"] = " ".join(args.inputs)
+        info = write_map(result, out, params=params, overwrite=args.overwrite,
+                         progress=parallel.ClusterOptions.from_any(args).progress,
+                         client=client, cog=args.cog)
     if out.suffix.lower() == ".zarr":
-        from ptrmgeo.io.zarr_store import write_zarr
+        from ptrmgeo.io.zarr_store import open_result
 
-        params = {"input": str(args.input), "model": model.name, "window": str(args.window),
-                  "step": str(args.step), "min_valid": float(args.min_valid)}
-        write_zarr(result.to_dataset(name="ptrm"), out, params=params, overwrite=True,
-                   progress=False)
+        values = open_result(out)["ptrm"].values
     else:
-        from ptrmgeo.io.write import write_geotiff
+        import rasterio
 
-        write_geotiff(result, out)
-    valid = np.isfinite(np.asarray(result.values))
-    vals = np.asarray(result.values)[valid]
+        with rasterio.open(out) as f:
+            values = f.read(1)
+    vals = values[np.isfinite(values)]
     summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"
-    print(f"PTRM map {result.shape[1]}x{result.shape[0]} ({result.attrs['window_cells']} cell "
-          f"windows, step {result.attrs['step_cells']}): {summary} -> {out}")
+    rate = parallel.throughput_summary(info["input_cells"], info["seconds"])
+    print(f"PTRM map {values.shape[1]}x{values.shape[0]} ({result.attrs['window_cells']} cell "
+          f"windows, step {result.attrs['step_cells']}): {summary}; {rate} of input -> {out}")
     return 0

@@ -1,4 +1,8 @@
-"""Sliding-window PTRM maps over a forms raster.
+"""Sliding-window PTRM maps: the one window-map path for every model.
+
+:func:`ptrm_map` takes a forms raster (single-setting models) or a DEM on the model's
+grid (any model: linear presets, logistic, models stacking several geomorphon settings,
+whose forms are computed here, one raster per setting, lazily for dask input).
 
 The output grid has one cell per ``step x step`` block of input cells (a coarse
 grid that tiles the input, same CRS, transform scaled by the step).  The value of
@@ -27,7 +31,7 @@ import xarray as xr
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
 from ptrmgeo.ptrm.integral import N_FORMS, window_counts
-from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
 
 log = logging.getLogger(__name__)
 
@@ -85,10 +89,12 @@ def _block_counts(
     n_out: tuple[int, int],
     block_info: dict | None = None,
 ) -> np.ndarray:
+    out_chunks = block_info[None]["chunk-shape"]
+    if not block.any():  # all NULL (sea, void, outside the data): no window has a cell
+        return np.zeros(out_chunks, dtype=np.int32)
     loc = block_info[None]["chunk-location"]
     ky0 = int(starts[0][loc[1]]) // step[0]
     kx0 = int(starts[1][loc[2]]) // step[1]
-    out_chunks = block_info[None]["chunk-shape"]
     origin = (int(starts[0][loc[1]]) - depth[0], int(starts[1][loc[2]]) - depth[1])
     return window_counts(
         block, window=window, step=step, k0=(ky0, kx0), n_out=out_chunks[1:], origin=origin
@@ -112,6 +118,11 @@ def window_class_counts(
     win = to_cells(window, forms, "window")
     stp = to_cells(step, forms, "step")
     ny, nx = forms.shape
+    if win[0] > ny and win[1] > nx:
+        raise ParameterError(
+            f"{forms.attrs.get('source', 'raster')}: the window ({window}: {win[1]} x {win[0]} "
+            f"cells) is larger than the extent ({nx} x {ny} cells); every window would be the "
+            "whole raster: use a smaller --window, or 'ptrmgeo score' for one value")
     n_out = (-(-ny // stp[0]), -(-nx // stp[1]))
     data = forms.data
     if hasattr(data, "dask"):
@@ -201,15 +212,47 @@ def _georef(out: xr.DataArray, forms: xr.DataArray, stp: tuple[int, int]) -> xr.
     return out
 
 
-def _score_block(counts: np.ndarray, *, model: PTRMModel, min_valid: float, area: int):
-    counts = np.asarray(counts, dtype=np.float64)
-    valid = counts.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = counts / valid
-    frac = np.moveaxis(frac[[c - 1 for c in PAPER_ORDER_CODES]], 0, -1)
-    score = model.score_array(frac)
-    score[(valid < min_valid * area) | (valid == 0)] = np.nan
-    return score.astype(np.float32)
+def _score_block(*counts: np.ndarray, model: PTRMModel, min_valid: float, area: int
+                 ) -> np.ndarray:
+    """PTRM of each window from the class counts of every setting (primary first)."""
+    ok = None
+    fracs = []
+    for c in counts:
+        c = np.asarray(c, dtype=np.float64)
+        n = c.sum(axis=0)
+        good = (n >= min_valid * area) & (n > 0)
+        ok = good if ok is None else ok & good
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fracs.append(np.moveaxis((c / n)[[k - 1 for k in PAPER_ORDER_CODES]], 0, -1))
+    score = np.full(ok.shape, np.nan, dtype=np.float32)
+    if ok.any():  # windows of sea or void only are skipped
+        score[ok] = model.score_array(np.concatenate(fracs, axis=-1)[ok])
+    return score
+
+
+def window_scores(counts: list[xr.DataArray], model: PTRMModel, *,
+                  min_valid: float = 0.5) -> xr.DataArray:
+    """PTRM per window from :func:`window_class_counts` of each of ``model``'s settings
+    (primary first; one array for a single-setting model): float32 on the step grid,
+    NaN where a setting has less than ``min_valid`` of the window valid."""
+    if len(counts) != 1 + len(model.stack):
+        raise ParameterError(f"model {model.name!r} needs the window counts of "
+                             f"{1 + len(model.stack)} geomorphon setting(s), got {len(counts)}")
+    wy, wx = (int(v) for v in counts[0].attrs["window_cells"].split(" x "))
+    kwargs = {"model": model, "min_valid": float(min_valid), "area": wy * wx}
+    datas = [c.data for c in counts]
+    if any(hasattr(d, "dask") for d in datas):
+        import dask.array as da
+
+        score = da.map_blocks(_score_block, *[da.asarray(d) for d in datas], drop_axis=0,
+                              dtype=np.float32, meta=np.empty((0, 0), dtype=np.float32),
+                              **kwargs)
+    else:
+        score = _score_block(*datas, **kwargs)
+    first = counts[0]
+    out = xr.DataArray(score, dims=("y", "x"), coords={"y": first.y.values, "x": first.x.values},
+                       name="ptrm", attrs={**first.attrs})
+    return out
 
 
 def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
@@ -229,52 +272,67 @@ def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
 
 
 def ptrm_map(
-    forms: xr.DataArray,
+    dem_or_forms: xr.DataArray,
     *,
     window: int | str = "100km",
     step: int | str = "10km",
-    model: PTRMModel | str = "paper-eq1",
+    model: PTRMModel | str = DEFAULT_MODEL,
     min_valid: float = 0.5,
+    geomorphon: dict[str, Any] | None = None,
 ) -> xr.DataArray:
     """Sliding-window PTRM on the step grid (float32, NaN where too little is valid).
 
-    ``window``/``step``: cells (int or "25") or metres ("5000m", "100km").
-    ``min_valid``: least share of the window area (0..1) that must be valid cells.
+    Parameters
+    ----------
+    dem_or_forms
+        A forms raster (integer codes 1..10, 0 = NULL) for a single-setting model, or a
+        DEM (float, NaN = nodata) already on the model's grid (see
+        :func:`ptrmgeo.ptrm.prepare.prepare_dem`, or :func:`ptrmgeo.pipeline.maps.map_dem`
+        for whole mosaics): forms are then computed at each of the model's settings.
+        Dask input stays lazy.
+    window, step
+        Cells (``25``) or metres (``"5000m"``, ``"100km"``).
+    model
+        A :class:`PTRMModel` or its name (default :data:`ptrmgeo.ptrm.model.DEFAULT_MODEL`).
+    min_valid
+        Least share of the window area (0..1) that must be valid cells (every setting).
+    geomorphon
+        DEM input: parameters overriding the model's primary setting.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr
+    >>> forms = xr.DataArray(np.random.default_rng(0).integers(1, 11, (60, 60)).astype("u1"),
+    ...                      dims=("y", "x"))
+    >>> ptrm_map(forms, window=20, step=10).shape
+    (6, 6)
     """
     if not 0.0 <= float(min_valid) <= 1.0:
         raise ParameterError(f"min_valid must be within 0..1, got {min_valid!r}")
     mdl = PTRMModel.load(model)
-    _warn_scale(forms, mdl)
-    counts = window_class_counts(forms, window=window, step=step)
-    wy, wx = (int(v) for v in counts.attrs["window_cells"].split(" x "))
-    area = wy * wx
-    data = counts.data
-    if hasattr(data, "dask"):
-        import dask.array as da
-
-        score = da.map_blocks(
-            _score_block,
-            data,
-            model=mdl,
-            min_valid=float(min_valid),
-            area=area,
-            drop_axis=0,
-            dtype=np.float32,
-            meta=np.empty((0, 0), dtype=np.float32),
-        )
+    src = dem_or_forms.attrs.get("source", "raster")
+    if np.issubdtype(dem_or_forms.dtype, np.integer):
+        if mdl.stack:
+            raise ParameterError(f"{src}: model {mdl.name!r} stacks geomorphons at several "
+                                 "settings; give it the DEM, not a forms raster")
+        if geomorphon:
+            raise ParameterError(f"{src}: geomorphon parameters apply to a DEM, not to forms")
+        rasters = [dem_or_forms]
     else:
-        score = _score_block(data, model=mdl, min_valid=float(min_valid), area=area)
-    out = xr.DataArray(
-        score,
-        dims=("y", "x"),
-        coords={"y": counts.y.values, "x": counts.x.values},
-        name="ptrm",
-        attrs={
-            **counts.attrs,
-            "long_name": "Perceived Terrain Realism Metric (sliding window)",
-            "model": mdl.name,
-            "min_valid": float(min_valid),
-        },
-    )
-    out = _georef(out, forms, tuple(int(v) for v in counts.attrs["step_cells"].split(" x ")))
+        from ptrmgeo.ptrm.api import compute_forms, geomorphon_params
+
+        primary = geomorphon_params(mdl, geomorphon or {})
+        rasters = [compute_forms(dem_or_forms, {**primary, **o}) for o in [{}, *mdl.stack]]
+    _warn_scale(rasters[0], mdl)
+    counts = [window_class_counts(f, window=window, step=step) for f in rasters]
+    out = window_scores(counts, mdl, min_valid=min_valid)
+    out.attrs.update({
+        "long_name": "Perceived Terrain Realism Metric (sliding window)",
+        "model": mdl.name,
+        "min_valid": float(min_valid),
+    })
+    if mdl.stack:
+        out.attrs["settings"] = ", ".join(mdl.labels[1:])
+    stp = tuple(int(v) for v in counts[0].attrs["step_cells"].split(" x "))
+    out = _georef(out, rasters[0], stp)
     return out.rio.write_nodata(np.nan, encoded=False)

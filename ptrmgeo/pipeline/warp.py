@@ -1,0 +1,200 @@
+"""Lazy reprojection / resampling to a :class:`~ptrmgeo.pipeline.grid.TargetGrid`.
+
+One task per block of the target grid, *average* when the target cells are coarser than
+the source's, *bilinear* when finer, as :func:`ptrmgeo.ptrm.prepare.prepare_dem`:
+
+* a DEM read from a file (a GeoTIFF, ``.hgt``, or the VRT of a mosaic): the block is
+  read from a GDAL ``WarpedVRT`` of the file on the whole target grid, so GDAL warps
+  in its own chunks exactly as ``prepare_dem``'s whole-array warp does: the blocks are
+  bit-identical to it (tested), and a task holds one block and its source window;
+* any other (dask or numpy) DEM: the window of the source under the block's footprint
+  (plus a margin) is warped with :func:`rasterio.warp.reproject`; equal to a whole-array
+  warp up to GDAL's approximate transformer (0.125 px): a few metres on steep terrain.
+
+Sea (:mod:`ptrmgeo.pipeline.sea`) is masked on the target grid after the warp.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ptrmgeo.pipeline.grid import TargetGrid
+from ptrmgeo.pipeline.sea import SeaOverview
+
+#: source cells added around a block's footprint (covers bilinear's neighbours)
+MARGIN = 3
+
+
+def _file_of(dem: xr.DataArray) -> str | None:
+    """What GDAL opens to read ``dem`` as it is, or None (an array, or a modified DEM)."""
+    source = str(dem.attrs.get("source", ""))
+    if not source or not os.path.isfile(source) or not hasattr(dem.data, "dask"):
+        return None
+    import rasterio
+
+    from ptrmgeo.io.dem import _gdal_path
+
+    try:
+        path = _gdal_path(source)
+        with rasterio.open(path) as src:
+            same = (src.height, src.width) == dem.shape and src.transform == dem.rio.transform()
+    except Exception:  # noqa: BLE001 - not readable as it was: warp the array instead
+        return None
+    return path if same else None
+
+
+def _warped_vrt(src: Any, grid: TargetGrid, shape: tuple[int, int], transform: Any,
+                method: Any) -> Any:
+    from rasterio.crs import CRS
+    from rasterio.vrt import WarpedVRT
+
+    placeholder = CRS.from_epsg(3857)
+    return WarpedVRT(src, src_crs=src.crs or placeholder, crs=grid.crs or placeholder,
+                     transform=transform, width=shape[1], height=shape[0], resampling=method,
+                     dtype="float32", nodata=np.nan, src_nodata=src.nodata)
+
+
+def _read_warped(path: str, *, grid: TargetGrid, method: Any, window: tuple[int, int, int, int]
+                 ) -> np.ndarray:
+    """Rows r0:r1, columns c0:c1 of ``path`` warped onto the whole ``grid``."""
+    import rasterio
+    from rasterio.windows import Window
+
+    r0, r1, c0, c1 = window
+    with rasterio.open(path) as src, _warped_vrt(src, grid, grid.shape, grid.transform,
+                                                 method) as vrt:
+        return vrt.read(1, window=Window(c0, r0, c1 - c0, r1 - r0))
+
+
+def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transform: Any,
+                dst_crs: Any, shape: tuple[int, int], method: Any) -> np.ndarray:
+    from rasterio.warp import reproject
+
+    out = np.full(shape, np.nan, dtype=np.float32)
+    z = np.asarray(src, dtype=np.float32)
+    if not np.isfinite(z).any():  # all void: nothing to warp
+        return out
+    reproject(z, out, src_transform=src_transform, src_crs=src_crs, src_nodata=np.nan,
+              dst_transform=dst_transform, dst_crs=dst_crs, dst_nodata=np.nan,
+              resampling=method)
+    return out
+
+
+def _mask_block(z: np.ndarray, *, sea: SeaOverview, block_info: Any = None) -> np.ndarray:
+    (r0, _), (c0, _) = block_info[0]["array-location"]
+    return sea.apply(z, r0, c0)
+
+
+def _source_window(t: Any, dst_crs: Any, src_crs: Any, src_transform: Any, src_shape: tuple,
+                   r: tuple[int, int], c: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    """(row0, row1, col0, col1) of the source cells under the target rows ``r`` and
+    columns ``c`` of the grid with transform ``t`` (plus :data:`MARGIN`)."""
+    from rasterio.warp import transform_bounds
+
+    x0, x1 = t.c + t.a * c[0], t.c + t.a * c[1]
+    y0, y1 = t.f + t.e * r[1], t.f + t.e * r[0]
+    try:
+        left, bottom, right, top = transform_bounds(dst_crs, src_crs, x0, y0, x1, y1,
+                                                    densify_pts=21)
+    except Exception:  # noqa: BLE001 - a footprint that does not project: take no source
+        return None
+    if not all(map(math.isfinite, (left, bottom, right, top))):
+        return None
+    inv = ~src_transform
+    cs, rs = zip(*(inv @ (x, y) for x in (left, right) for y in (bottom, top)), strict=True)
+    row0 = max(0, math.floor(min(rs)) - MARGIN)
+    row1 = min(src_shape[0], math.ceil(max(rs)) + MARGIN)
+    col0 = max(0, math.floor(min(cs)) - MARGIN)
+    col1 = min(src_shape[1], math.ceil(max(cs)) + MARGIN)
+    if row0 >= row1 or col0 >= col1:
+        return None
+    return row0, row1, col0, col1
+
+
+def resampling_method(dem: xr.DataArray, target_res: float) -> Any:
+    """GDAL resampling for ``dem`` -> ``target_res`` m: average down, bilinear up."""
+    from rasterio.enums import Resampling
+
+    from ptrmgeo.ptrm.prepare import cell_size_m
+
+    return Resampling.average if target_res >= max(cell_size_m(dem)) else Resampling.bilinear
+
+
+def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
+             target_res: float) -> np.ndarray:
+    """``dem`` on ``grid`` at ``shape`` cells (coarser: averaged), read now, NaN = nodata."""
+    path = _file_of(dem) if grid.resample else None
+    method = resampling_method(dem, target_res)
+    if path is not None:
+        import rasterio
+        from affine import Affine
+
+        coarse = grid.transform @ Affine.scale(grid.shape[1] / shape[1], grid.shape[0] / shape[0])
+        with rasterio.open(path) as src, _warped_vrt(src, grid, shape, coarse, method) as vrt:
+            return vrt.read(1)
+    lazy = warp_to_grid(dem, grid, target_res=target_res, chunk=2048).data
+    rows = (np.arange(shape[0]) * grid.shape[0]) // shape[0]
+    cols = (np.arange(shape[1]) * grid.shape[1]) // shape[1]
+    return np.asarray(lazy[rows][:, cols].compute(), dtype=np.float32)
+
+
+def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chunk: int,
+                 sea: SeaOverview | None = None) -> xr.DataArray:
+    """``dem`` on ``grid``: a lazy float32 "elevation" DataArray in ``chunk``-cell blocks,
+    sea cells (``sea``) set to NaN."""
+    import dask
+    import dask.array as da
+    from affine import Affine
+    from rasterio.crs import CRS
+
+    if not grid.resample:
+        data = da.asarray(dem.data).astype(np.float32).rechunk(chunk)
+        out = dem.copy(data=data)
+    else:
+        placeholder = CRS.from_epsg(3857)
+        src_crs, dst_crs = dem.rio.crs or placeholder, grid.crs or placeholder
+        src_transform = dem.rio.transform()
+        method = resampling_method(dem, target_res)
+        path = _file_of(dem)
+        data = None if path is not None else da.asarray(dem.data)
+        h, w = grid.shape
+        blocks = []
+        for r in [(r, min(h, r + chunk)) for r in range(0, h, chunk)]:
+            line = []
+            for c in [(c, min(w, c + chunk)) for c in range(0, w, chunk)]:
+                shape = (r[1] - r[0], c[1] - c[0])
+                win = _source_window(grid.transform, dst_crs, src_crs, src_transform,
+                                     dem.shape, r, c)
+                if win is None:  # nothing of the source under this block
+                    line.append(da.full(shape, np.nan, dtype=np.float32))
+                    continue
+                if path is not None:
+                    block = dask.delayed(_read_warped, pure=True)(
+                        path, grid=grid, method=method, window=(*r, *c))
+                else:
+                    r0, r1, c0, c1 = win
+                    block = dask.delayed(_warp_block, pure=True)(
+                        data[r0:r1, c0:c1], src_transform=src_transform @
+                        Affine.translation(c0, r0), src_crs=src_crs,
+                        dst_transform=grid.transform @ Affine.translation(c[0], r[0]),
+                        dst_crs=dst_crs, shape=shape, method=method)
+                line.append(da.from_delayed(block, shape, dtype=np.float32,
+                                            meta=np.empty((0, 0), np.float32)))
+            blocks.append(line)
+        ys = grid.transform.f + grid.transform.e * (np.arange(h) + 0.5)
+        xs = grid.transform.c + grid.transform.a * (np.arange(w) + 0.5)
+        out = xr.DataArray(da.block(blocks), dims=("y", "x"), coords={"y": ys, "x": xs},
+                           name="elevation", attrs={k: v for k, v in dem.attrs.items()
+                                                    if k not in ("_FillValue", "scale_factor")})
+        if grid.crs is not None:
+            out = out.rio.write_crs(grid.crs)
+        out = out.rio.write_transform(grid.transform).rio.write_nodata(np.nan, encoded=False)
+    if sea is not None:
+        out = out.copy(data=out.data.map_blocks(_mask_block, sea=sea, dtype=np.float32,
+                                                meta=np.empty((0, 0), np.float32)))
+    return out
