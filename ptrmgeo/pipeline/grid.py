@@ -9,7 +9,8 @@ the lazy map and the in-memory path share their grid cell for cell:
   projection centred on the DEM (WGS84), its grid from GDAL's
   ``calculate_default_transform`` at ``target_res``;
 * ``crs=`` (``--crs``) overrides the projection; a CRS that cannot represent the extent
-  (points that do not transform, or do not transform back) raises :class:`ParameterError`.
+  (points that do not transform, or do not transform back, or a scale off by more than
+  :data:`CRS_SCALE_LIMIT` somewhere on the extent) raises :class:`ParameterError`.
 
 The worst scale error over the extent (largest ``|Tissot axis - 1|`` on a 21 x 21 grid of
 points) is logged and stored: windows in metres are measured at the centre, so a window
@@ -35,6 +36,9 @@ log = logging.getLogger(__name__)
 #: worst scale error over the extent above which the log warns (windows at the edge are
 #: then more than 2 % longer or shorter on the ground than at the centre)
 SCALE_ERROR_BOUND = 0.02
+#: a --crs whose worst scale error over the extent exceeds this cannot represent it: windows
+#: of "100 km" would cover ground 10 % larger or smaller than that
+CRS_SCALE_LIMIT = 0.10
 #: a projected CRS is kept when its scale at the centre is within this of true
 KEEP_CRS_TOLERANCE = 0.01
 #: sample points per axis for the scale error and the CRS check
@@ -167,6 +171,12 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
             else:
                 dst, why = src_crs, "kept the DEM's CRS"
         err = worst_scale_error(dst, lon, lat)
+        if crs is not None and not err <= CRS_SCALE_LIMIT:
+            raise ParameterError(
+                f"--crs {crs} cannot represent the extent (lon {lon.min():.3f}.."
+                f"{lon.max():.3f}, lat {lat.min():.3f}..{lat.max():.3f}) at true scale: its "
+                f"scale is off by up to {err:.0%} there (limit {CRS_SCALE_LIMIT:.0%}); choose "
+                "a CRS made for the region, or leave --crs out")
     same_res = (dst is None or dst == src_crs) and abs(dy - target_res) <= 0.01 * target_res \
         and abs(dx - target_res) <= 0.01 * target_res and crs is None
     if same_res:

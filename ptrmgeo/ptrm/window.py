@@ -118,11 +118,6 @@ def window_class_counts(
     win = to_cells(window, forms, "window")
     stp = to_cells(step, forms, "step")
     ny, nx = forms.shape
-    if win[0] > ny and win[1] > nx:
-        raise ParameterError(
-            f"{forms.attrs.get('source', 'raster')}: the window ({window}: {win[1]} x {win[0]} "
-            f"cells) is larger than the extent ({nx} x {ny} cells); every window would be the "
-            "whole raster: use a smaller --window, or 'ptrmgeo score' for one value")
     n_out = (-(-ny // stp[0]), -(-nx // stp[1]))
     data = forms.data
     if hasattr(data, "dask"):
@@ -324,6 +319,13 @@ def ptrm_map(
         primary = geomorphon_params(mdl, geomorphon or {})
         rasters = [compute_forms(dem_or_forms, {**primary, **o}) for o in [{}, *mdl.stack]]
     _warn_scale(rasters[0], mdl)
+    win = to_cells(window, rasters[0], "window")
+    ny, nx = rasters[0].shape
+    if win[0] > ny and win[1] > nx:
+        raise ParameterError(
+            f"{src}: the window ({window}: {win[1]} x {win[0]} cells) is larger than the "
+            f"extent ({nx} x {ny} cells); every window would be the whole raster: use a "
+            "smaller --window, or 'ptrmgeo score' for one value")
     counts = [window_class_counts(f, window=window, step=step) for f in rasters]
     out = window_scores(counts, mdl, min_valid=min_valid)
     out.attrs.update({
