@@ -21,6 +21,8 @@ _LAZY: dict[str, str] = {
     "ptrm_map": "ptrmgeo.ptrm.window",
     "form_histogram": "ptrmgeo.ptrm.histogram",
     "PTRMModel": "ptrmgeo.ptrm.model",
+    "score_catalog": "ptrmgeo.pipeline.score",
+    "map_dem": "ptrmgeo.pipeline.maps",
 }
 #: public names that are also subpackages: the packages are callable
 #: (``ptrmgeo.ptrm(dem)``, ``ptrmgeo.synth("SF")``), so the name means one object

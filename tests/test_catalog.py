@@ -215,3 +215,66 @@ def test_parquet_journal_survives_a_kill(tmp_path):
         again.append({"id": "c", "status": "error", "ptrm": np.nan})
     assert not journal.exists()
     assert list(read_results(path)["status"]) == ["ok", "ok", "error"]
+
+
+def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatch):
+    import ptrmgeo
+    import ptrmgeo.ptrm.api as api
+    from ptrmgeo.errors import OutOfScaleError
+
+    paths = [_forms_tif(tmp_path / f"f{i}.tif", 30 + i, size=64) for i in range(5)]
+    cat = _catalog(tmp_path, [f"d{i},{p.name},real,RF," for i, p in enumerate(paths)])
+    one = ptrmgeo.score_catalog(cat, tmp_path / "a.parquet", realism=None, jobs=1)
+    two = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", realism=None, jobs=2)
+    assert (one.ok, two.ok, one.failed, one.skipped) == (5, 5, 0, 0) and two.dems_per_s > 0
+    a, b = read_results(tmp_path / "a.parquet"), read_results(tmp_path / "b.parquet")
+    assert list(b["id"]) == [f"d{i}" for i in range(5)]  # catalog order, not completion
+    pd.testing.assert_series_equal(a["ptrm"], b["ptrm"])
+    again = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", realism=None)
+    assert again.skipped == 5 and again.ok == 0 and "5 already done" in str(again)
+
+    real = api.ptrm
+
+    def too_coarse(path, **kw):
+        if str(path).endswith("f2.tif"):
+            raise OutOfScaleError(f"{path}: cells of 1000 m are coarser than 200 m")
+        return real(path, **kw)
+
+    monkeypatch.setattr(api, "ptrm", too_coarse)
+    s = ptrmgeo.score_catalog(cat, tmp_path / "c.csv", realism=None)
+    df = read_results(tmp_path / "c.csv")
+    assert s.out_of_scale == 1 and s.failed == 0
+    assert df.loc[2, "status"] == "out_of_scale" and "coarser than 200 m" in df.loc[2, "error"]
+
+
+def test_score_killed_mid_catalog_resumes_to_the_same_table(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    paths = [_forms_tif(tmp_path / f"f{i}.tif", 50 + i, size=256) for i in range(40)]
+    cat = _catalog(tmp_path, [f"d{i},{p.name},real,RF," for i, p in enumerate(paths)])
+    out = tmp_path / "s.parquet"
+    journal = tmp_path / "s.parquet.journal.jsonl"
+    cmd = [sys.executable, "-m", "ptrmgeo", "-q", "score", str(cat), "--out", str(out),
+           "--realism-model", "none", "--jobs", "1"]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if journal.exists() and journal.read_text().count("\n") >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = read_results(out)
+    assert 3 <= len(partial) < 40  # killed midway, the rows so far readable
+    assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
+    clean = tmp_path / "clean.parquet"
+    assert main(["-q", "score", str(cat), "--out", str(clean), "--realism-model", "none"]) == 0
+    a, b = read_results(out), read_results(clean)
+    assert list(a["id"]) == list(b["id"]) == [f"d{i}" for i in range(40)]
+    pd.testing.assert_series_equal(a["ptrm"], b["ptrm"])
+    assert not journal.exists()

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
-import time
 from typing import Any
 
 log = logging.getLogger("ptrmgeo.score")
@@ -92,6 +90,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--realism-model", default="realism-v1", metavar="NAME|FILE.json",
                    help="model of the 'realism' column, at its own calibrated geomorphon "
                         "parameters (default realism-v1; 'none' leaves the column empty)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="DEMs scored at once in this process (default: one per core); "
+                        "the compute options run them on a Dask cluster instead")
     p.add_argument("--diagnose", action="store_true",
                    help="add a 'diagnosis' column: which classes fall outside the real "
                         "reference of the realism model, and in which direction")
@@ -102,146 +103,23 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=handler)
 
 
-def _columns() -> list[str]:
-    from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.ptrm.model import feat_col, frac_col
-
-    return [
-        "id", "path", "group", "category", "score",
-        *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
-        "ptrm", "model", "realism", "realism_model", "diagnosis", "input",
-        "search", "skip", "flat", "dist", "comparison", "units", "extended",
-        "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
-        "status", "error", "notes", "seconds",
-    ]
-
-
-def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
-    """One results row for one catalog item; failures become rows with the reason.
-
-    ``options``: resample, target_res, sea_level (default for items without their own),
-    geomorphon overrides.  Runs in this process or on a Dask worker.
-    """
-    from ptrmgeo.errors import PtrmgeoError
-    from ptrmgeo.ptrm.api import ptrm
-
-    base = {"id": item.id, "path": item.path, "group": item.group,
-            "category": item.category, "score": item.score}
-    t0 = time.perf_counter()
-    sea = item.sea_level if math.isfinite(item.sea_level) else options["sea_level"]
-    try:
-        res = ptrm(item.path, model=model, resample=options["resample"],
-                   target_res=options["target_res"], sea_level=sea, **options["geomorphon"])
-        row = {**base, **res.to_row(), "status": "ok", "error": ""}
-        row.pop("source", None)
-        row.pop("prepare", None)
-        try:
-            row.update(realism_columns(item.path, res, options, sea))
-        except PtrmgeoError as exc:  # the main score stands; say why realism is missing
-            row.update({"realism": float("nan"), "realism_model": options["realism"].name})
-            row["notes"] = " | ".join(x for x in (row.get("notes", ""),
-                                                  f"realism not computed: {exc}") if x)
-    except PtrmgeoError as exc:
-        row = {**base, "model": model.name, "status": "error", "error": str(exc)}
-    except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
-        row = {**base, "model": model.name, "status": "error",
-               "error": f"{type(exc).__name__}: {exc}"}
-        log.debug("%s: traceback", item.id, exc_info=True)
-    row["seconds"] = round(time.perf_counter() - t0, 3)
-    return row
-
-
-def realism_columns(path: Any, res: Any, options: dict[str, Any],
-                    sea: float | None) -> dict[str, Any]:
-    """``realism``/``realism_model``/``diagnosis`` of one DEM (empty without a realism model).
-
-    The realism model is evaluated at its own geomorphon parameters and resolution; when
-    they match the main model's run (and no override was given) its fractions are reused.
-    """
-    rmodel = options.get("realism")
-    if rmodel is None:
-        return {}
-    from ptrmgeo.ptrm.api import GEOMORPHON_KEYS, ptrm
-
-    if res.parameters.get("input") == "forms":
-        if rmodel.stack:  # needs geomorphons at several settings: a forms raster has one
-            return {"realism": float("nan"), "realism_model": rmodel.name}
-        same = True
-    else:
-        same_res = (not options["resample"]
-                    or res.parameters.get("target_res") == rmodel.resolution)
-        same = (not rmodel.stack and not options["geomorphon"] and same_res
-                and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
-                        for k in GEOMORPHON_KEYS))
-    if same:
-        fractions = res.fractions
-        realism = float(rmodel.score(fractions))
-    else:
-        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea)
-        fractions, realism = rres.all_fractions(), rres.score
-    out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
-    if options.get("diagnose"):
-        from ptrmgeo.realism.diagnose import diagnose
-
-        out["diagnosis"] = diagnose(fractions, rmodel).attrs["text"]
-    return out
-
-
 def _cluster_requested(args: argparse.Namespace) -> bool:
     return bool(getattr(args, "scheduler", None) or getattr(args, "cluster", None)
                 or getattr(args, "workers", None))
 
 
-def _rows(pending: list, model: Any, options: dict[str, Any], args: argparse.Namespace):
-    """Rows in completion order: in this process, or on a Dask cluster when one is asked for."""
-    if not _cluster_requested(args):
-        for item in pending:
-            yield score_one(item, model, options)
-        return
-    from distributed import as_completed
-
-    from ptrmgeo.parallel import compute_context
-
-    with compute_context(args) as client:
-        if client is None:  # --cluster none: dask threads inside each DEM, DEMs in turn
-            for item in pending:
-                yield score_one(item, model, options)
-            return
-        futures = [client.submit(score_one, it, model, options, pure=False, key=f"score-{it.id}")
-                   for it in pending]
-        for fut in as_completed(futures):
-            yield fut.result()
-            fut.release()
-
-
 def handler(args: argparse.Namespace) -> int:
-    from ptrmgeo.io.catalog import ResultsTable, items_from_args
-    from ptrmgeo.parallel import dry_run
+    from ptrmgeo.parallel import ClusterOptions, dry_run
+    from ptrmgeo.pipeline.score import score_catalog
 
     if (code := dry_run(args)) is not None:
         return code
-    model = load_model(args)
-    items = items_from_args(args.inputs)
-    table = ResultsTable(args.out, _columns())
-    done = set() if args.rescore else table.done
-    pending = [it for it in items if it.id not in done]
-    n, n_skip = len(items), len(items) - len(pending)
-    if n_skip:
-        log.info("%d of %d already scored ok in %s: skipped", n_skip, n, args.out)
-    options = {"resample": not args.no_resample, "target_res": args.target_res,
-               "sea_level": args.sea_level, "geomorphon": geomorphon_overrides(args),
-               "realism": load_realism(args.realism_model, args.diagnose),
-               "diagnose": bool(args.diagnose)}
-    n_ok = n_err = 0
-    with table:  # a Parquet table is written in full on the way out, even when interrupted
-        for k, row in enumerate(_rows(pending, model, options, args), start=n_skip + 1):
-            table.append(row)
-            if row["status"] == "ok":
-                n_ok += 1
-                log.info("%d/%d %s ptrm=%.4f realism=%s", k, n, row["id"], row["ptrm"],
-                         f"{row['realism']:.3f}" if "realism" in row else "-")
-            else:
-                n_err += 1
-                log.warning("%d/%d %s error: %s", k, n, row["id"], row["error"])
-    print(f"{n_ok} scored, {n_err} failed, {n_skip} already done -> {args.out}")
-    return 0 if n_err == 0 else 1
+    summary = score_catalog(
+        args.inputs, args.out, model=load_model(args), resample=not args.no_resample,
+        target_res=args.target_res, sea_level=args.sea_level,
+        geomorphon=geomorphon_overrides(args),
+        realism=load_realism(args.realism_model, args.diagnose), diagnose=args.diagnose,
+        rescore=args.rescore, jobs=args.jobs,
+        cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None)
+    print(summary)
+    return 0 if summary.failed == 0 else 1

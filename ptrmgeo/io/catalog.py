@@ -207,73 +207,76 @@ def items_from_args(sources: Sequence[str]) -> list[CatalogItem]:
 
 
 class ResultsTable:
-    """A results table on disk (``.csv`` or ``.parquet``), one row per item id.
+    """A results table on disk (``.csv`` or ``.parquet``), one row per item id, streamed.
 
-    Rows are persisted as they come.  CSV: each row is appended and flushed.  Parquet:
-    each row is appended (flushed) to a journal ``OUT.parquet.journal.jsonl`` and the
-    Parquet file is rewritten atomically (temp file + rename) at most every
-    ``rewrite_seconds`` and on :meth:`close`; readers merge the journal, so a kill loses
-    nothing.  On reading, the last row of an id wins, so a retried item replaces its
-    failure.  ``done`` holds the ids whose last row has ``status == "ok"``.
+    Rows are persisted as they come and not kept in memory (only each id's last status).
+    CSV: each row is appended and flushed.  Parquet: each row is appended (flushed,
+    fsynced) to a journal ``OUT.parquet.journal.jsonl``; the journal is merged into the
+    Parquet file atomically (temp file + rename) on opening an existing table, on
+    :meth:`close`, and at most every ``rewrite_seconds`` (and never more often than 20x
+    the time a merge took, so a huge table is not rewritten over and over); readers merge
+    the journal, so a kill loses nothing.  On reading, the last row of an id wins, so a
+    retried item replaces its failure.  ``done`` holds the ids whose last row is ok.
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], *,
-                 rewrite_seconds: float = 10.0):
+                 rewrite_seconds: float = 60.0):
         self.path = Path(path)
         self.kind = _kind(self.path)
         self.columns = list(columns)
         self.rewrite_seconds = float(rewrite_seconds)
-        self.rows: list[dict[str, Any]] = []
+        self._status: dict[str, str] = {}
+        self._merge_cost = 0.0
         journal = _journal(self.path)
+        self._csv_header_ok = False
         if (self.path.exists() and self.path.stat().st_size > 0) or journal.exists():
             old = read_results(self.path)
             for c in old.columns:
                 if c not in self.columns:
                     self.columns.append(c)
-            self.rows = old.to_dict("records")
-        self._csv_header_ok = False
+            if "id" in old.columns:
+                self._status = dict(zip(old["id"].astype(str),
+                                        old.get("status", pd.Series([""] * len(old)))
+                                        .astype(str), strict=True))
+            self._write(old)  # normalise the header to the full column list
         self._last_write = time.monotonic()
-        if self.rows:
-            self._rewrite()  # normalise the header to the full column list
 
     @property
     def done(self) -> set[str]:
         """Ids whose last row is ok."""
-        last: dict[str, str] = {}
-        for r in self.rows:
-            last[str(r.get("id"))] = str(r.get("status"))
-        return {k for k, v in last.items() if v == "ok"}
+        return {k for k, v in self._status.items() if v == "ok"}
 
     def append(self, row: dict[str, Any]) -> None:
         """Add one row and persist it now."""
         extra = [k for k in row if k not in self.columns]
-        self.rows.append(row)
+        self._status[str(row.get("id"))] = str(row.get("status"))
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.columns.extend(extra)
         if self.kind == "parquet":
             with open(_journal(self.path), "a", encoding="utf-8") as fh:
                 fh.write(json.dumps(row, default=_json_default) + "\n")
                 fh.flush()
                 os.fsync(fh.fileno())
-            self.columns.extend(extra)
-            if time.monotonic() - self._last_write >= self.rewrite_seconds:
-                self._rewrite()
+            wait = max(self.rewrite_seconds, 20 * self._merge_cost)
+            if time.monotonic() - self._last_write >= wait:
+                self._merge()
             return
-        if extra:
-            self.columns.extend(extra)
-            self._rewrite()
+        if extra or not self._csv_header_ok:
+            old = read_results(self.path) if self.path.exists() and \
+                self.path.stat().st_size > 0 else pd.DataFrame(columns=self.columns)
+            self._write(pd.concat([old, pd.DataFrame([row])], ignore_index=True)
+                        if len(old) else pd.DataFrame([row], columns=self.columns))
             return
-        new = not self._csv_header_ok
         frame = pd.DataFrame([row], columns=self.columns)
-        with open(self.path, "a" if not new else "w", newline="", encoding="utf-8") as fh:
-            frame.to_csv(fh, header=new, index=False)
+        with open(self.path, "a", newline="", encoding="utf-8") as fh:
+            frame.to_csv(fh, header=False, index=False)
             fh.flush()
             os.fsync(fh.fileno())
-        self._csv_header_ok = True
 
     def close(self) -> None:
-        """Write the Parquet file in full (and drop its journal); no-op for CSV."""
-        if self.kind == "parquet" and (self.rows or _journal(self.path).exists()):
-            self._rewrite()
+        """Merge a Parquet table's journal into its file; no-op for CSV."""
+        if self.kind == "parquet" and _journal(self.path).exists():
+            self._merge()
 
     def __enter__(self) -> ResultsTable:
         return self
@@ -282,13 +285,20 @@ class ResultsTable:
         self.close()
 
     def frame(self) -> pd.DataFrame:
-        """The table (last row per id), in the order ids were first seen."""
-        return _dedup(pd.DataFrame(self.rows, columns=self.columns))
+        """The table (last row per id), in the order ids were first seen (read from disk)."""
+        if not self.path.exists() and not _journal(self.path).exists():
+            return pd.DataFrame(columns=self.columns)
+        return read_results(self.path).reindex(columns=self.columns)
 
-    def _rewrite(self) -> None:
+    def _merge(self) -> None:
+        t0 = time.monotonic()
+        self._write(read_results(self.path))
+        self._merge_cost = time.monotonic() - t0
+
+    def _write(self, df: pd.DataFrame) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.name + ".tmp")
-        df = pd.DataFrame(self.rows, columns=self.columns)
+        df = _dedup(df).reindex(columns=self.columns)
         if self.kind == "csv":
             df.to_csv(tmp, index=False)
         else:

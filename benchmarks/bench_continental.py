@@ -1,0 +1,170 @@
+"""Continental-scale benchmark: ``ptrmgeo map`` and ``ptrmgeo geomorphons`` on mosaics of
+0.1, 0.4 and >= 1 G input cells, and ``ptrmgeo score`` on a 10 000-row catalog.
+
+Mosaics are VRT grids of one bundled SRTM 3" tile (Kangchenjunga, 1201 x 1201 cells)
+repeated n x n times on its 1-degree grid (shared edge rows read once: (1200 n + 1)^2
+cells). Each command runs in its own process; peak RSS is that process tree's maximum
+resident set (sampled every 0.1 s with psutil). The eager path (open the mosaic in
+memory, ``prepare_dem``, ``ptrm_map``) runs beside where memory allows.
+
+    python benchmarks/bench_continental.py --sizes 8 16 27 --catalog 10000 \
+        --out benchmarks/results/continental.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+TILE = REPO / "catalogs" / "dems" / "srtm3_N27E088_kangchenjunga.tif"
+
+
+def mosaic_vrt(n: int, folder: Path) -> tuple[Path, int]:
+    """A VRT of ``TILE`` repeated n x n (1-degree steps); returns (path, cells)."""
+    import rasterio
+
+    with rasterio.open(TILE) as src:
+        crs, nodata = src.crs.to_wkt(), src.nodata
+        t = src.transform
+    size = 1200 * n + 1
+    parts = [f'<VRTDataset rasterXSize="{size}" rasterYSize="{size}">',
+             f"<SRS>{crs.replace('&', '&amp;').replace('<', '&lt;')}</SRS>",
+             f"<GeoTransform>{t.c!r}, {t.a!r}, 0.0, {t.f + (n - 1)!r}, 0.0, {t.e!r}"
+             "</GeoTransform>",
+             '<VRTRasterBand dataType="Float32" band="1"><NoDataValue>nan</NoDataValue>']
+    for i in range(n):
+        for j in range(n):
+            parts.append(
+                f'<ComplexSource><SourceFilename relativeToVRT="0">{TILE}</SourceFilename>'
+                '<SourceBand>1</SourceBand><SrcRect xOff="0" yOff="0" xSize="1201" '
+                f'ySize="1201"/><DstRect xOff="{1200 * j}" yOff="{1200 * i}" xSize="1201" '
+                f'ySize="1201"/><NODATA>{nodata!r}</NODATA></ComplexSource>')
+    parts.append("</VRTRasterBand></VRTDataset>")
+    path = folder / f"mosaic{n}x{n}.vrt"
+    path.write_text("\n".join(parts))
+    return path, size * size
+
+
+def run_measured(cmd: list[str], env: dict | None = None) -> tuple[float, float, str]:
+    """(seconds, peak RSS in GB of the process tree, last output line) of ``cmd``."""
+    import psutil
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env)
+    peak = 0
+    stop = False
+
+    def sample() -> None:
+        nonlocal peak
+        p = psutil.Process(proc.pid)
+        while not stop:
+            try:
+                rss = p.memory_info().rss + sum(c.memory_info().rss
+                                                for c in p.children(recursive=True))
+                peak = max(peak, rss)
+            except psutil.Error:
+                pass
+            time.sleep(0.1)
+
+    th = threading.Thread(target=sample, daemon=True)
+    th.start()
+    out, _ = proc.communicate()
+    stop = True
+    th.join()
+    seconds = time.perf_counter() - t0
+    if proc.returncode:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{out[-3000:]}")
+    last = [line for line in out.splitlines() if line.strip()]
+    return seconds, peak / 1e9, last[-1] if last else ""
+
+
+EAGER = """
+import sys, warnings
+warnings.simplefilter("ignore")
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.ptrm.prepare import prepare_dem
+from ptrmgeo.ptrm.window import ptrm_map
+dem = open_dem(sys.argv[1]).compute()
+m = ptrm_map(prepare_dem(dem), window="100km", step="10km")
+print(float(m.mean()))
+"""
+
+
+def catalog_csv(n: int, folder: Path) -> Path:
+    """A CSV catalog of ``n`` rows cycling through the bundled SRTM 3" tiles."""
+    tiles = ["srtm3_N27E088_kangchenjunga.tif", "srtm3_jacksboro_fault_tennessee.tif",
+             "srtmgl3_boulder_creek_colorado.tif", "N42E001.hgt"]
+    path = folder / f"catalog{n}.csv"
+    with open(path, "w") as fh:
+        fh.write("id,path\n")
+        for i in range(n):
+            fh.write(f"dem{i:06d},{REPO / 'catalogs' / 'dems' / tiles[i % len(tiles)]}\n")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[8, 16, 27],
+                    help="mosaics of n x n tiles (8: 0.09 G, 16: 0.37 G, 27: 1.05 G cells)")
+    ap.add_argument("--eager-max", type=int, default=16, help="largest n run eagerly too")
+    ap.add_argument("--geomorphons", action="store_true", help="also time geomorphons")
+    ap.add_argument("--catalog", type=int, default=0, help="rows of the score benchmark")
+    ap.add_argument("--out", default=None, help="append a Markdown table here")
+    args = ap.parse_args(argv)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    py = [sys.executable, "-m", "ptrmgeo", "-q"]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench-cont-") as tmp:
+        folder = Path(tmp)
+        for n in args.sizes:
+            vrt, cells = mosaic_vrt(n, folder)
+            load = os.getloadavg()[0]
+            s, gb, line = run_measured([*py, "map", str(vrt), str(folder / f"m{n}.zarr"),
+                                        "--no-progress"], env)
+            rows.append(("map (lazy)", n, cells, s, gb, load, line))
+            print(rows[-1], flush=True)
+            if args.geomorphons:
+                s, gb, line = run_measured([*py, "geomorphons", str(vrt),
+                                            str(folder / f"g{n}.zarr"), "--no-progress"], env)
+                rows.append(("geomorphons", n, cells, s, gb, os.getloadavg()[0], line))
+                print(rows[-1], flush=True)
+            if n <= args.eager_max:
+                s, gb, line = run_measured([sys.executable, "-c", EAGER, str(vrt)], env)
+                rows.append(("map (eager, in memory)", n, cells, s, gb, os.getloadavg()[0],
+                             line))
+                print(rows[-1], flush=True)
+            for p in folder.glob("*.zarr"):
+                import shutil
+
+                shutil.rmtree(p)
+        if args.catalog:
+            cat = catalog_csv(args.catalog, folder)
+            s, gb, line = run_measured([*py, "score", str(cat), "--out",
+                                        str(folder / "scores.parquet"), "--realism-model",
+                                        "none"], env)
+            rows.append((f"score {args.catalog} DEMs", 0, 0, s, gb, os.getloadavg()[0], line))
+            print(rows[-1], flush=True)
+    table = ["| command | tiles | input cells | seconds | Mcells/s | peak RSS (GB) | "
+             "load (1 min) | output |", "|---|---|---|---|---|---|---|---|"]
+    for what, n, cells, s, gb, load, line in rows:
+        rate = f"{cells / s / 1e6:.1f}" if cells else "-"
+        table.append(f"| {what} | {n} x {n} | {cells / 1e9:.3f} G | {s:.1f} | {rate} | "
+                     f"{gb:.2f} | {load:.1f} | {line[:90]} |")
+    text = "\n".join(table) + "\n"
+    print(text)
+    if args.out:
+        with open(args.out, "a") as fh:
+            fh.write(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

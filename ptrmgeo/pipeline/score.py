@@ -1,0 +1,293 @@
+"""Score a catalog of DEMs into a results table: streaming, parallel, resumable.
+
+:func:`score_catalog` is what ``ptrmgeo score`` runs.  Items are read from the catalogs
+(CSV / STAC) and DEM paths given; those whose last row in ``out`` is ok are skipped; the
+others are scored a few at a time (at most :data:`IN_FLIGHT_PER_WORKER` per worker in
+flight, so a 10 000-row catalog never has 10 000 tasks or results in memory) and each row
+is persisted as it arrives (:class:`ptrmgeo.io.catalog.ResultsTable`: CSV appended, or a
+Parquet journal merged into the final file at the end; a kill loses nothing and a rerun
+resumes).  Where DEMs run:
+
+* no cluster options: a pool of threads in this process, one DEM per thread
+  (``jobs``; default: one per core; the geomorphon kernels and GDAL release the GIL);
+* ``cluster=`` (``--cluster``/``--scheduler``/``--workers``): one task per DEM on the Dask
+  deployment of :func:`ptrmgeo.parallel.compute_context` (a LocalCluster, a running
+  scheduler, SLURM/PBS jobs).
+
+A DEM that cannot be scored gives a row with ``status="error"`` (or ``"out_of_scale"``
+for :class:`ptrmgeo.errors.OutOfScaleError`) and the message; the batch goes on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+#: tasks kept in flight per worker thread (enough to hide scheduling latency)
+IN_FLIGHT_PER_WORKER = 2
+#: seconds between progress lines
+PROGRESS_EVERY_S = 10.0
+
+
+@dataclass(frozen=True)
+class CatalogSummary:
+    """What :func:`score_catalog` did."""
+
+    out: str
+    total: int  #: items in the inputs
+    skipped: int  #: already ok in ``out``
+    ok: int
+    failed: int  #: status "error"
+    out_of_scale: int  #: status "out_of_scale"
+    seconds: float
+
+    @property
+    def dems_per_s(self) -> float:
+        """DEMs scored (any status) per second of this run."""
+        n = self.ok + self.failed + self.out_of_scale
+        return n / self.seconds if self.seconds > 0 else math.inf
+
+    def __str__(self) -> str:
+        return (f"{self.ok} scored, {self.failed} failed, {self.out_of_scale} out of scale, "
+                f"{self.skipped} already done in {self.seconds:.1f} s "
+                f"({self.dems_per_s:.2f} DEMs/s) -> {self.out}")
+
+
+def columns() -> list[str]:
+    """Column order of a results table."""
+    from ptrmgeo.forms import PAPER_ORDER
+    from ptrmgeo.ptrm.model import feat_col, frac_col
+
+    return [
+        "id", "path", "group", "category", "score",
+        *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
+        "ptrm", "model", "realism", "realism_model", "diagnosis", "input",
+        "search", "skip", "flat", "dist", "comparison", "units", "extended",
+        "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
+        "status", "error", "notes", "seconds",
+    ]
+
+
+def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
+    """One results row for one catalog item; failures become rows with the reason.
+
+    ``options``: resample, target_res, sea_level (default for items without their own),
+    geomorphon overrides, realism model, diagnose.  Runs in this process or on a worker.
+    """
+    from ptrmgeo.errors import OutOfScaleError, PtrmgeoError
+    from ptrmgeo.ptrm.api import ptrm
+
+    base = {"id": item.id, "path": item.path, "group": item.group,
+            "category": item.category, "score": item.score}
+    t0 = time.perf_counter()
+    sea = item.sea_level if math.isfinite(item.sea_level) else options["sea_level"]
+    try:
+        res = ptrm(item.path, model=model, resample=options["resample"],
+                   target_res=options["target_res"], sea_level=sea, **options["geomorphon"])
+        row = {**base, **res.to_row(), "status": "ok", "error": ""}
+        row.pop("source", None)
+        row.pop("prepare", None)
+        try:
+            row.update(realism_columns(item.path, res, options, sea))
+        except PtrmgeoError as exc:  # the main score stands; say why realism is missing
+            row.update({"realism": float("nan"), "realism_model": options["realism"].name})
+            row["notes"] = " | ".join(x for x in (row.get("notes", ""),
+                                                  f"realism not computed: {exc}") if x)
+    except OutOfScaleError as exc:
+        row = {**base, "model": model.name, "status": "out_of_scale", "error": str(exc)}
+    except PtrmgeoError as exc:
+        row = {**base, "model": model.name, "status": "error", "error": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
+        row = {**base, "model": model.name, "status": "error",
+               "error": f"{type(exc).__name__}: {exc}"}
+        log.debug("%s: traceback", item.id, exc_info=True)
+    row["seconds"] = round(time.perf_counter() - t0, 3)
+    return row
+
+
+def realism_columns(path: Any, res: Any, options: dict[str, Any],
+                    sea: float | None) -> dict[str, Any]:
+    """``realism``/``realism_model``/``diagnosis`` of one DEM (empty without a realism model).
+
+    The realism model is evaluated at its own geomorphon parameters and resolution; when
+    they match the main model's run (and no override was given) its fractions are reused.
+    """
+    rmodel = options.get("realism")
+    if rmodel is None:
+        return {}
+    from ptrmgeo.ptrm.api import GEOMORPHON_KEYS, ptrm
+
+    if res.parameters.get("input") == "forms":
+        if rmodel.stack:  # needs geomorphons at several settings: a forms raster has one
+            return {"realism": float("nan"), "realism_model": rmodel.name}
+        same = True
+    else:
+        same_res = (not options["resample"]
+                    or res.parameters.get("target_res") == rmodel.resolution)
+        same = (not rmodel.stack and not options["geomorphon"] and same_res
+                and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
+                        for k in GEOMORPHON_KEYS))
+    if same:
+        fractions = res.fractions
+        realism = float(rmodel.score(fractions))
+    else:
+        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea)
+        fractions, realism = rres.all_fractions(), rres.score
+    out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
+    if options.get("diagnose"):
+        from ptrmgeo.realism.diagnose import diagnose
+
+        out["diagnosis"] = diagnose(fractions, rmodel).attrs["text"]
+    return out
+
+
+def _local_rows(items: Iterator[Any], model: Any, options: dict[str, Any],
+                jobs: int) -> Iterator[dict[str, Any]]:
+    """Rows in catalog order from a pool of ``jobs`` threads (in turn for 1)."""
+    if jobs <= 1:
+        for item in items:
+            yield score_one(item, model, options)
+        return
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="ptrmgeo-score") as pool:
+        running: deque = deque()
+        for item in items:
+            running.append(pool.submit(score_one, item, model, options))
+            if len(running) >= IN_FLIGHT_PER_WORKER * jobs:
+                yield running.popleft().result()
+        while running:
+            yield running.popleft().result()
+
+
+def _cluster_rows(items: Iterator[Any], model: Any, options: dict[str, Any],
+                  client: Any) -> Iterator[dict[str, Any]]:
+    """Rows in completion order from Dask tasks, a bounded number in flight."""
+    from distributed import as_completed
+
+    threads = sum(int(w.get("nthreads", 1))
+                  for w in client.scheduler_info().get("workers", {}).values()) or 1
+    limit = IN_FLIGHT_PER_WORKER * threads
+    pending = as_completed()
+    for item in items:
+        pending.add(client.submit(score_one, item, model, options, pure=False,
+                                  key=f"score-{item.id}-{time.monotonic_ns()}"))
+        if pending.count() >= limit:
+            fut = next(pending)
+            yield fut.result()
+            fut.release()
+    for fut in pending:
+        yield fut.result()
+        fut.release()
+
+
+def _items(inputs: Any) -> list[Any]:
+    from ptrmgeo.io.catalog import CatalogItem, items_from_args
+
+    if isinstance(inputs, str | Path):
+        return items_from_args([str(inputs)])
+    inputs = list(inputs)
+    if inputs and all(isinstance(i, CatalogItem) for i in inputs):
+        return inputs
+    return items_from_args([str(i) for i in inputs])
+
+
+def score_catalog(
+    inputs: str | Path | Sequence[str | Path] | Iterable[Any],
+    out: str | Path,
+    *,
+    model: Any = None,
+    resample: bool = True,
+    target_res: float | None = None,
+    sea_level: float | None = None,
+    geomorphon: dict[str, Any] | None = None,
+    realism: Any = "realism-v1",
+    diagnose: bool = False,
+    rescore: bool = False,
+    jobs: int | None = None,
+    cluster: Any = None,
+) -> CatalogSummary:
+    """Score every DEM of ``inputs`` into the results table ``out`` (.csv or .parquet).
+
+    Parameters
+    ----------
+    inputs
+        Catalog files (.csv, STAC .json), DEM paths, or :class:`~ptrmgeo.io.catalog.CatalogItem`.
+    out
+        Results table; rows already ok there are skipped unless ``rescore``.
+    model
+        :class:`~ptrmgeo.ptrm.model.PTRMModel` or its name (default
+        :data:`ptrmgeo.ptrm.model.DEFAULT_MODEL`).
+    resample, target_res, sea_level, geomorphon
+        As :func:`ptrmgeo.ptrm` (a catalog's ``sea_level`` column overrides ``sea_level``).
+    realism, diagnose
+        Model of the ``realism`` column (None: left empty) and the diagnosis column.
+    jobs
+        Threads for DEMs in this process (default: one per core) when ``cluster`` is None.
+    cluster
+        :class:`ptrmgeo.parallel.ClusterOptions` (or CLI namespace / mapping) to run DEMs
+        as Dask tasks instead.
+
+    Returns
+    -------
+    CatalogSummary
+        Counts, seconds and DEMs/s (``str()`` gives the one-line summary).
+
+    Examples
+    --------
+    >>> s = score_catalog("catalogs/sample.csv", "/tmp/scores.parquet",
+    ...                   realism=None)  # doctest: +SKIP
+    >>> s.ok  # doctest: +SKIP
+    12
+    """
+    from ptrmgeo.io.catalog import ResultsTable
+    from ptrmgeo.parallel import _cpu_count, compute_context
+    from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+
+    mdl = PTRMModel.load(model if model is not None else DEFAULT_MODEL)
+    rmodel = None if realism is None or str(realism).lower() == "none" \
+        else PTRMModel.load(realism)
+    items = _items(inputs)
+    table = ResultsTable(out, columns())
+    done = set() if rescore else table.done
+    n = len(items)
+    todo = (it for it in items if it.id not in done)
+    skipped = n - sum(1 for it in items if it.id not in done)
+    if skipped:
+        log.info("%d of %d already scored ok in %s: skipped", skipped, n, out)
+    options = {"resample": resample, "target_res": target_res, "sea_level": sea_level,
+               "geomorphon": dict(geomorphon or {}), "realism": rmodel,
+               "diagnose": bool(diagnose)}
+    counts = {"ok": 0, "error": 0, "out_of_scale": 0}
+    t0 = last = time.perf_counter()
+    context = compute_context(cluster) if cluster is not None else contextlib.nullcontext()
+    with table, context as client:
+        if client is not None:
+            rows = _cluster_rows(todo, mdl, options, client)
+        else:
+            rows = _local_rows(todo, mdl, options, jobs or _cpu_count())
+        for k, row in enumerate(rows, start=skipped + 1):
+            table.append(row)
+            status = row["status"]
+            counts[status if status in counts else "error"] += 1
+            if status == "ok":
+                log.info("%d/%d %s ptrm=%.4f realism=%s", k, n, row["id"], row["ptrm"],
+                         f"{row['realism']:.3f}" if "realism" in row else "-")
+            else:
+                log.warning("%d/%d %s %s: %s", k, n, row["id"], status, row["error"])
+            now = time.perf_counter()
+            if now - last >= PROGRESS_EVERY_S:
+                last = now
+                log.warning("%d/%d DEMs (%.2f DEMs/s)", k, n, (k - skipped) / (now - t0))
+    return CatalogSummary(out=str(out), total=n, skipped=skipped, ok=counts["ok"],
+                          failed=counts["error"], out_of_scale=counts["out_of_scale"],
+                          seconds=time.perf_counter() - t0)
