@@ -30,7 +30,7 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
-from ptrmgeo.ptrm.integral import N_FORMS, window_counts
+from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
 
 log = logging.getLogger(__name__)
@@ -143,7 +143,12 @@ def window_class_counts(
 def _dask_counts(data: Any, win: tuple[int, int], stp: tuple[int, int], n_out: tuple[int, int]):
     import dask.array as da
 
-    want = [max(0, math.ceil((w - s) / 2)) for w, s in zip(win, stp, strict=True)]
+    # halo: the windows' reach beyond a chunk, rounded up to the lattice of window edges
+    # (so each padded block keeps the coarse histogram of ptrmgeo.ptrm.integral)
+    want = []
+    for w, s in zip(win, stp, strict=True):
+        g = lattice(s, w)
+        want.append(-(-max(0, math.ceil((w - s) / 2)) // g) * g)
     chunks = []
     depth_l = []
     for axis in range(2):
