@@ -390,3 +390,22 @@ def test_plain_open_zarr_gives_crs_transform_and_no_warning(tmp_path):
     assert ds["intensity"].rio.transform() == dem.rio.transform()
     assert ds.attrs["ptrmgeo:params"] == {"inputs": ["tiles/*.hgt"]}
     assert ds.attrs["ptrmgeo:version"]
+
+
+def test_geomorphons_cli_store_opens_plainly_naming_the_inputs(dems, tmp_path):
+    import warnings
+
+    from ptrmgeo.cli import main
+    from ptrmgeo.io.dem import open_dem
+
+    src = dems / "srtm3_N27E088_kangchenjunga.tif"
+    out = tmp_path / "g.zarr"
+    assert main(["-q", "geomorphons", str(src), str(out), "--chunks", "512,512",
+                 "--cluster", "none", "--no-progress"]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = xr.open_zarr(out)
+    dem = open_dem(str(src))
+    assert ds["forms"].rio.crs == dem.rio.crs
+    assert ds["forms"].rio.transform() == dem.rio.transform()
+    assert ds.attrs["ptrmgeo:params"]["inputs"] == [str(src)]
