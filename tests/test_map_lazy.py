@@ -125,3 +125,12 @@ def test_mosaic_across_the_antimeridian_is_one_clear_message():
     dem = dem_from_array(z, transform=(-180.0, 60.0, 0.1), crs="EPSG:4326")
     with pytest.raises(InputError, match="antimeridian"):
         map_dem(dem)
+
+
+def test_real_topobathy_sea_is_masked_from_the_file_overview(dems):
+    path = str(dems / "merc_topobathy_salish_sea.tif")  # Web Mercator, sea below 0 m
+    masked = map_dem(path, window="40km", step="10km")
+    kept = map_dem(path, window="40km", step="10km", keep_sea=True)
+    n_masked, n_kept = (int(np.isfinite(m.values).sum()) for m in (masked, kept))
+    assert 0.3 * n_kept < n_masked < 0.8 * n_kept
+    assert "connected to the edge" in masked.attrs["sea"]

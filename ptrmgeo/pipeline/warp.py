@@ -127,16 +127,33 @@ def resampling_method(dem: xr.DataArray, target_res: float) -> Any:
 
 def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
              target_res: float) -> np.ndarray:
-    """``dem`` on ``grid`` at ``shape`` cells (coarser: averaged), read now, NaN = nodata."""
+    """``dem`` on ``grid`` at ``shape`` cells (coarser), read now, NaN = nodata.
+
+    From a file: GDAL reads the source decimated (every k-th cell, so about ``shape``
+    cells are read), then that small array is warped (nearest) onto the coarse grid.
+    """
     path = _file_of(dem) if grid.resample else None
-    method = resampling_method(dem, target_res)
+    from affine import Affine
+
+    coarse = grid.transform @ Affine.scale(grid.shape[1] / shape[1], grid.shape[0] / shape[0])
     if path is not None:
         import rasterio
-        from affine import Affine
+        from rasterio.crs import CRS
+        from rasterio.enums import Resampling
+        from rasterio.warp import reproject
 
-        coarse = grid.transform @ Affine.scale(grid.shape[1] / shape[1], grid.shape[0] / shape[0])
-        with rasterio.open(path) as src, _warped_vrt(src, grid, shape, coarse, method) as vrt:
-            return vrt.read(1)
+        with rasterio.open(path) as src:
+            k = max(1, int(math.sqrt(src.height * src.width / (shape[0] * shape[1]))))
+            small = (max(1, src.height // k), max(1, src.width // k))
+            z = src.read(1, out_shape=small, resampling=Resampling.nearest, masked=True)
+            z = np.ma.filled(z.astype(np.float32), np.nan)
+            src_t = src.transform @ Affine.scale(src.width / small[1], src.height / small[0])
+            placeholder = CRS.from_epsg(3857)
+            out = np.full(shape, np.nan, dtype=np.float32)
+            reproject(z, out, src_transform=src_t, src_crs=src.crs or placeholder,
+                      src_nodata=np.nan, dst_transform=coarse, dst_crs=grid.crs or placeholder,
+                      dst_nodata=np.nan, resampling=Resampling.nearest)
+            return out
     lazy = warp_to_grid(dem, grid, target_res=target_res, chunk=2048).data
     rows = (np.arange(shape[0]) * grid.shape[0]) // shape[0]
     cols = (np.arange(shape[1]) * grid.shape[1]) // shape[1]
