@@ -99,9 +99,9 @@ print(float(m.mean()))
 
 
 def catalog_csv(n: int, folder: Path) -> Path:
-    """A CSV catalog of ``n`` rows cycling through the bundled SRTM 3" tiles."""
-    tiles = ["srtm3_N27E088_kangchenjunga.tif", "srtm3_jacksboro_fault_tennessee.tif",
-             "srtmgl3_boulder_creek_colorado.tif", "N42E001.hgt"]
+    """A CSV catalog of ``n`` rows cycling through small bundled DEMs (SRTM 3" and 1")."""
+    tiles = ["srtm3_jacksboro_fault_tennessee.tif", "srtmgl3_boulder_creek_colorado.tif",
+             "srtm30m_bigtujunga_utm11.tif"]
     path = folder / f"catalog{n}.csv"
     with open(path, "w") as fh:
         fh.write("id,path\n")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 from typing import Any
 
@@ -58,7 +59,7 @@ def handler(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ptrmgeo import __version__, parallel
-    from ptrmgeo.cli.score import geomorphon_overrides, load_model
+    from ptrmgeo.cli.score import _cluster_requested, geomorphon_overrides, load_model
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.pipeline.maps import map_dem, write_map
     from ptrmgeo.ptrm.api import is_forms_file, open_forms
@@ -79,7 +80,11 @@ def handler(args: argparse.Namespace) -> int:
               "target_res": args.target_res, "resample": not args.no_resample,
               "sea_level": None if args.keep_sea else float(args.sea_level),
               "crs": args.crs, "geomorphon": geomorphon_overrides(args), "version": __version__}
-    with parallel.compute_context(args) as client:
+    # no compute options: dask's threaded scheduler (measured 2x faster than a LocalCluster
+    # of threads on a 23 M-cell mosaic, 2 cores); any option: that Dask deployment
+    context = (parallel.compute_context(args) if _cluster_requested(args)
+               else contextlib.nullcontext())
+    with context as client:
         source = open_forms(args.inputs[0], chunks=args.chunks or 1024) if forms_in else one
         result = map_dem(source, model=model, window=args.window, step=args.step,
                          min_valid=args.min_valid, target_res=args.target_res,
