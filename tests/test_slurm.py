@@ -60,8 +60,9 @@ def slurm_env():
                        timeout=60)
 
 
-def _ptrmgeo(env: dict, *args: str) -> subprocess.CompletedProcess:
-    out = subprocess.run([sys.executable, "-m", "ptrmgeo", "-q", *args], env=env,
+def _ptrmgeo(env: dict, cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    """Run ptrmgeo in ``cwd`` (where sbatch leaves the jobs' slurm-<id>.out logs)."""
+    out = subprocess.run([sys.executable, "-m", "ptrmgeo", "-q", *args], env=env, cwd=cwd,
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
     return out
@@ -74,9 +75,9 @@ def test_score_on_slurm_equals_local(slurm_env, tmp_path):
     tiles = ["srtm3_N27E088_kangchenjunga.tif", "srtm3_jacksboro_fault_tennessee.tif",
              "srtmgl3_boulder_creek_colorado.tif", "N42E001.hgt"]
     cat.write_text("id,path\n" + "".join(f"d{i},{DEMS / t}\n" for i, t in enumerate(tiles)))
-    _ptrmgeo(slurm_env, "score", str(cat), "--out", str(tmp_path / "slurm.parquet"),
+    _ptrmgeo(slurm_env, tmp_path, "score", str(cat), "--out", str(tmp_path / "slurm.parquet"),
              "--realism-model", "none", *SLURM)
-    _ptrmgeo(slurm_env, "score", str(cat), "--out", str(tmp_path / "local.parquet"),
+    _ptrmgeo(slurm_env, tmp_path, "score", str(cat), "--out", str(tmp_path / "local.parquet"),
              "--realism-model", "none")
     a = read_results(tmp_path / "slurm.parquet").set_index("id")
     b = read_results(tmp_path / "local.parquet").set_index("id")
@@ -86,7 +87,7 @@ def test_score_on_slurm_equals_local(slurm_env, tmp_path):
 
 def test_geomorphons_on_slurm_equals_local(slurm_env, tmp_path):
     for where, extra in (("slurm", SLURM), ("local", [])):
-        _ptrmgeo(slurm_env, "geomorphons", str(KANG), str(tmp_path / f"{where}.zarr"),
+        _ptrmgeo(slurm_env, tmp_path, "geomorphons", str(KANG), str(tmp_path / f"{where}.zarr"),
                  "--search", "5", "--chunks", "512,512", "--outputs", "forms,intensity", *extra)
     a, b = xr.open_zarr(tmp_path / "slurm.zarr"), xr.open_zarr(tmp_path / "local.zarr")
     assert a["forms"].rio.crs == b["forms"].rio.crs
@@ -95,7 +96,7 @@ def test_geomorphons_on_slurm_equals_local(slurm_env, tmp_path):
 
 def test_map_on_slurm_equals_local(slurm_env, tmp_path):
     for where, extra in (("slurm", SLURM), ("local", [])):
-        _ptrmgeo(slurm_env, "map", str(KANG), str(tmp_path / f"{where}.zarr"), "--window",
+        _ptrmgeo(slurm_env, tmp_path, "map", str(KANG), str(tmp_path / f"{where}.zarr"), "--window",
                  "40km", "--step", "10km", *extra)
     a, b = xr.open_zarr(tmp_path / "slurm.zarr"), xr.open_zarr(tmp_path / "local.zarr")
     assert np.isfinite(b["ptrm"].values).sum() > 50

@@ -76,7 +76,7 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int 
     from ptrmgeo.pipeline.grid import target_grid
     from ptrmgeo.pipeline.sea import overview_shape, sea_overview
     from ptrmgeo.pipeline.warp import overview, warp_to_grid
-    from ptrmgeo.ptrm.window import parse_length, ptrm_map
+    from ptrmgeo.ptrm.window import parse_length, ptrm_map, to_cells
 
     mdl = PTRMModel.load(model)
     res = float(target_res if target_res is not None else mdl.resolution)
@@ -93,9 +93,12 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int 
 
         grid = TargetGrid(dem.rio.crs, dem.rio.transform(), dem.shape, 0.0,
                           "the DEM's own grid (not resampled)", False)
-    number, unit = parse_length(step)
-    step_cells = int(round(number / res)) if unit == "m" and resample else int(number)
-    chunk = _block_size(max(1, step_cells))
+    if resample:  # the grid's cells are res metres
+        number, unit = parse_length(step)
+        step_cells = max(1, int(round(number / res))) if unit == "m" else int(number)
+    else:
+        step_cells = to_cells(step, dem, "step")[0]
+    chunk = _block_size(step_cells)
     sea = None
     if not keep_sea:
         if not np.isfinite(float(sea_level)):

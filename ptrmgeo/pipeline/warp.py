@@ -42,7 +42,8 @@ def _file_of(dem: xr.DataArray) -> str | None:
     try:
         path = _gdal_path(source)
         with rasterio.open(path) as src:
-            same = (src.height, src.width) == dem.shape and src.transform == dem.rio.transform()
+            same = ((src.height, src.width) == dem.shape
+                    and src.transform.almost_equals(dem.rio.transform(), precision=1e-9))
     except Exception:  # noqa: BLE001 - not readable as it was: warp the array instead
         return None
     return path if same else None
