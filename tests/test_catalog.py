@@ -230,6 +230,9 @@ def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatc
     a, b = read_results(tmp_path / "a.parquet"), read_results(tmp_path / "b.parquet")
     assert list(b["id"]) == [f"d{i}" for i in range(5)]  # catalog order, not completion
     pd.testing.assert_series_equal(a["ptrm"], b["ptrm"])
+    # each DEM keeps its own scale notes in worker processes (threads lost them)
+    assert a["notes"].str.contains("far from the calibrated").all()
+    pd.testing.assert_series_equal(a["notes"], b["notes"])
     again = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", realism=None)
     assert again.skipped == 5 and again.ok == 0 and "5 already done" in str(again)
 

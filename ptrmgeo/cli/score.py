@@ -91,8 +91,8 @@ def register(subparsers: Any) -> None:
                    help="model of the 'realism' column, at its own calibrated geomorphon "
                         "parameters (default realism-v1; 'none' leaves the column empty)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="DEMs scored at once in this process (default: one per core); "
-                        "the compute options run them on a Dask cluster instead")
+                   help="worker processes scoring DEMs (default: one per core for 50 or "
+                        "more DEMs, else 1); the compute options use a Dask cluster instead")
     p.add_argument("--diagnose", action="store_true",
                    help="add a 'diagnosis' column: which classes fall outside the real "
                         "reference of the realism model, and in which direction")

@@ -8,8 +8,8 @@ is persisted as it arrives (:class:`ptrmgeo.io.catalog.ResultsTable`: CSV append
 Parquet journal merged into the final file at the end; a kill loses nothing and a rerun
 resumes).  Where DEMs run:
 
-* no cluster options: a pool of threads in this process, one DEM per thread
-  (``jobs``; default: one per core; the geomorphon kernels and GDAL release the GIL);
+* no cluster options: worker processes, one DEM each at a time (``jobs``; default: one
+  per core when at least :data:`PARALLEL_FROM` DEMs are pending, else this process);
 * ``cluster=`` (``--cluster``/``--scheduler``/``--workers``): one task per DEM on the Dask
   deployment of :func:`ptrmgeo.parallel.compute_context` (a LocalCluster, a running
   scheduler, SLURM/PBS jobs).
@@ -33,6 +33,8 @@ log = logging.getLogger(__name__)
 
 #: tasks kept in flight per worker thread (enough to hide scheduling latency)
 IN_FLIGHT_PER_WORKER = 2
+#: pending DEMs from which a catalog is scored by one process per core by default
+PARALLEL_FROM = 50
 #: seconds between progress lines
 PROGRESS_EVERY_S = 10.0
 
@@ -151,15 +153,21 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
 
 def _local_rows(items: Iterator[Any], model: Any, options: dict[str, Any],
                 jobs: int) -> Iterator[dict[str, Any]]:
-    """Rows in catalog order from a pool of ``jobs`` threads (in turn for 1)."""
+    """Rows in catalog order from ``jobs`` worker processes (in this process for 1).
+
+    Processes, not threads: :func:`ptrmgeo.ptrm` gathers each DEM's scale notes with
+    ``warnings.catch_warnings``, which is process-global (threads lose each other's notes).
+    """
     if jobs <= 1:
         for item in items:
             yield score_one(item, model, options)
         return
+    import multiprocessing
     from collections import deque
-    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor
 
-    with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="ptrmgeo-score") as pool:
+    context = multiprocessing.get_context("spawn")  # no fork of numba/GDAL/dask threads
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
         running: deque = deque()
         for item in items:
             running.append(pool.submit(score_one, item, model, options))
@@ -232,7 +240,8 @@ def score_catalog(
     realism, diagnose
         Model of the ``realism`` column (None: left empty) and the diagnosis column.
     jobs
-        Threads for DEMs in this process (default: one per core) when ``cluster`` is None.
+        Worker processes when ``cluster`` is None (default: one per core for at least
+        :data:`PARALLEL_FROM` pending DEMs, else 1: scored in this process).
     cluster
         :class:`ptrmgeo.parallel.ClusterOptions` (or CLI namespace / mapping) to run DEMs
         as Dask tasks instead.
@@ -274,7 +283,9 @@ def score_catalog(
         if client is not None:
             rows = _cluster_rows(todo, mdl, options, client)
         else:
-            rows = _local_rows(todo, mdl, options, jobs or _cpu_count())
+            if jobs is None:  # processes pay ~5 s of imports each: only for long catalogs
+                jobs = _cpu_count() if n - skipped >= PARALLEL_FROM else 1
+            rows = _local_rows(todo, mdl, options, jobs)
         for k, row in enumerate(rows, start=skipped + 1):
             table.append(row)
             status = row["status"]
