@@ -373,3 +373,39 @@ def test_region_rows_and_summary_log(tmp_path, caplog):
     back = open_result(tmp_path / "r.zarr")
     assert back.attrs["ptrmgeo:layout"]["region_rows"] == 24
     np.testing.assert_array_equal(back["elevation"].values, dem.values)
+
+
+def test_plain_open_zarr_gives_crs_transform_and_no_warning(tmp_path):
+    import warnings
+
+    dem = dem_from_array(np.arange(40 * 30, dtype=np.float32).reshape(40, 30),
+                         transform=(500000.0, 4000000.0, 30.0), crs="EPSG:32633").chunk(16)
+    write_zarr(_outputs(dem), tmp_path / "p.zarr", params={"inputs": ["tiles/*.hgt"]},
+               progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning (no consolidated metadata, ...) fails
+        ds = xr.open_zarr(tmp_path / "p.zarr")
+    assert "spatial_ref" in ds.coords and "spatial_ref" not in ds.data_vars
+    assert ds["intensity"].rio.crs == dem.rio.crs
+    assert ds["intensity"].rio.transform() == dem.rio.transform()
+    assert ds.attrs["ptrmgeo:params"] == {"inputs": ["tiles/*.hgt"]}
+    assert ds.attrs["ptrmgeo:version"]
+
+
+def test_geomorphons_cli_store_opens_plainly_naming_the_inputs(dems, tmp_path):
+    import warnings
+
+    from ptrmgeo.cli import main
+    from ptrmgeo.io.dem import open_dem
+
+    src = dems / "srtm3_N27E088_kangchenjunga.tif"
+    out = tmp_path / "g.zarr"
+    assert main(["-q", "geomorphons", str(src), str(out), "--chunks", "512,512",
+                 "--cluster", "none", "--no-progress"]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = xr.open_zarr(out)
+    dem = open_dem(str(src))
+    assert ds["forms"].rio.crs == dem.rio.crs
+    assert ds["forms"].rio.transform() == dem.rio.transform()
+    assert ds.attrs["ptrmgeo:params"]["inputs"] == [str(src)]
