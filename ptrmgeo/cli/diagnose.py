@@ -18,11 +18,17 @@ def register(subparsers: Any) -> None:
         ),
     )
     p.add_argument("input", metavar="DEM", help="DEM (any format open_dem reads) or forms .tif")
-    p.add_argument("--model", default="realism-v1",
-                   help="realism model: realism-v1 or a model .json with a real reference")
+    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+
+    p.add_argument("--model", default=DEFAULT_MODEL,
+                   help=f"realism model: {DEFAULT_MODEL} (default), realism-v1 or a model "
+                        ".json with a real reference")
     p.add_argument("--out", default=None, metavar="FIG.png", help="write a figure")
     p.add_argument("--table", default=None, metavar="TABLE.csv", help="write the per-class table")
-    p.add_argument("--sea-level", type=float, default=None, help="cells <= Z are nodata")
+    p.add_argument("--sea-level", type=float, default=None,
+                   help="sea is the large edge region at or below Z (default: a flat region "
+                        "at exactly 0 m touching the edge)")
+    p.add_argument("--keep-sea", action="store_true", help="mask no sea")
     p.add_argument("--no-resample", action="store_true", help="keep the DEM's own resolution")
     p.add_argument("--lo", type=float, default=5.0, help="'too little' below this percentile")
     p.add_argument("--hi", type=float, default=95.0, help="'too much' above this percentile")
@@ -40,7 +46,8 @@ def handler(args: argparse.Namespace) -> int:
     if not 0.0 <= args.lo < args.hi <= 100.0:
         raise ParameterError(f"need 0 <= --lo < --hi <= 100, got {args.lo} and {args.hi}")
     model = PTRMModel.load(args.model)
-    res = ptrm(args.input, model=model, resample=not args.no_resample, sea_level=args.sea_level)
+    res = ptrm(args.input, model=model, resample=not args.no_resample, sea_level=args.sea_level,
+               keep_sea=args.keep_sea)
     df = diagnose(res.all_fractions(), model, lo=args.lo, hi=args.hi)
     print(f"{args.input}: realism {res.score:.3f} ({model.name}, {res.parameters['n_valid']} "
           f"valid cells)")

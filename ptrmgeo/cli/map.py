@@ -27,7 +27,10 @@ def register(subparsers: Any) -> None:
                    help="least valid share of a window's cells, else NaN (default 0.5)")
     p.add_argument("--target-res", type=float, default=None, help="DEM: metres per cell")
     p.add_argument("--no-resample", action="store_true", help="DEM: keep its own resolution")
-    p.add_argument("--sea-level", type=float, default=None, help="DEM: cells <= Z are nodata")
+    p.add_argument("--sea-level", type=float, default=None,
+                   help="DEM: sea is the large edge region at or below Z (default: a flat "
+                        "region at exactly 0 m touching the edge)")
+    p.add_argument("--keep-sea", action="store_true", help="DEM: mask no sea")
     p.add_argument("--chunks", type=int, default=None,
                    help="process lazily in blocks of this many cells per side (dask)")
     add_geomorphon_options(p)
@@ -61,10 +64,13 @@ def handler(args: argparse.Namespace) -> int:
 
         dem = open_dem(args.input)
         if args.no_resample:
-            dem = mask_sea(dem, args.sea_level)
+            dem = dem if args.keep_sea else mask_sea(
+                dem, 0.0 if args.sea_level is None else args.sea_level,
+                auto=args.sea_level is None)
         else:
             res = args.target_res or model.resolution
-            dem = prepare_dem(dem, target_res=res, sea_level=args.sea_level)
+            dem = prepare_dem(dem, target_res=res, sea_level=args.sea_level,
+                              keep_sea=args.keep_sea)
         if chunks and not model.stack:  # stacked models are scored in memory
             dem = dem.chunk(chunks)
         if not model.stack:

@@ -32,9 +32,11 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     from ptrmgeo.ptrm.model import DEFAULT_MODEL
 
     p.add_argument("--model", default=DEFAULT_MODEL,
-                   help="paper-eq1, paper-eq2 (the paper's coefficients, min-max over this "
-                        "package's frozen reference), realism-v1 (the project's real-vs-"
-                        "synthetic model, score in [0, 1]; docs/realism.md) or a model .json")
+                   help=f"default {DEFAULT_MODEL} (the project's validated real-vs-fake "
+                        "model, score in [0, 1]; docs/realism.md); realism-v1 (its "
+                        "predecessor); paper-eq1, paper-eq2 (the paper's coefficients on this "
+                        "package's own min-max reference, not the paper's scale; "
+                        "docs/ptrm.md) or a model .json")
     p.add_argument("--reference", default=None, metavar="REF.json",
                    help="with a paper preset: use this min-max reference instead of the "
                         "packaged one (see 'ptrmgeo reference')")
@@ -86,12 +88,18 @@ def register(subparsers: Any) -> None:
                    help="resample to this many metres per cell (default: the model's, 200)")
     p.add_argument("--no-resample", action="store_true", help="use DEMs at their own resolution")
     p.add_argument("--sea-level", type=float, default=None,
-                   help="treat cells <= this height as nodata (default: no sea masking; a "
-                        "catalog's sea_level column overrides it per DEM)")
+                   help="sea is the large edge region at or below this height (default: "
+                        "a flat region at exactly 0 m touching the edge, as SRTM stores "
+                        "sea; land below sea level stays; a catalog's sea_level column "
+                        "overrides it per DEM)")
+    p.add_argument("--keep-sea", action="store_true",
+                   help="mask no sea: score cells at 0 m as terrain")
     p.add_argument("--rescore", action="store_true", help="score again DEMs already ok in --out")
-    p.add_argument("--realism-model", default="realism-v1", metavar="NAME|FILE.json",
+    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+
+    p.add_argument("--realism-model", default=DEFAULT_MODEL, metavar="NAME|FILE.json",
                    help="model of the 'realism' column, at its own calibrated geomorphon "
-                        "parameters (default realism-v1; 'none' leaves the column empty)")
+                        f"parameters (default {DEFAULT_MODEL}; 'none' leaves the column empty)")
     p.add_argument("--diagnose", action="store_true",
                    help="add a 'diagnosis' column: which classes fall outside the real "
                         "reference of the realism model, and in which direction")
@@ -131,7 +139,8 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
     sea = item.sea_level if math.isfinite(item.sea_level) else options["sea_level"]
     try:
         res = ptrm(item.path, model=model, resample=options["resample"],
-                   target_res=options["target_res"], sea_level=sea, **options["geomorphon"])
+                   target_res=options["target_res"], sea_level=sea,
+                   keep_sea=options.get("keep_sea", False), **options["geomorphon"])
         row = {**base, **res.to_row(), "status": "ok", "error": ""}
         row.pop("source", None)
         row.pop("prepare", None)
@@ -142,7 +151,10 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
             row["notes"] = " | ".join(x for x in (row.get("notes", ""),
                                                   f"realism not computed: {exc}") if x)
     except PtrmgeoError as exc:
-        row = {**base, "model": model.name, "status": "error", "error": str(exc)}
+        from ptrmgeo.errors import OutOfScaleError
+
+        status = "out_of_scale" if isinstance(exc, OutOfScaleError) else "error"
+        row = {**base, "model": model.name, "status": status, "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one bad DEM must not stop the batch
         row = {**base, "model": model.name, "status": "error",
                "error": f"{type(exc).__name__}: {exc}"}
@@ -173,11 +185,14 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
         same = (not rmodel.stack and not options["geomorphon"] and same_res
                 and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
                         for k in GEOMORPHON_KEYS))
-    if same:
+    if rmodel.name == res.model and not options["geomorphon"]:  # the main model itself
+        fractions, realism = res.all_fractions(), res.score
+    elif same:
         fractions = res.fractions
         realism = float(rmodel.score(fractions))
     else:
-        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea)
+        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea,
+                    keep_sea=options.get("keep_sea", False))
         fractions, realism = rres.all_fractions(), rres.score
     out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
     if options.get("diagnose"):
@@ -229,7 +244,8 @@ def handler(args: argparse.Namespace) -> int:
     if n_skip:
         log.info("%d of %d already scored ok in %s: skipped", n_skip, n, args.out)
     options = {"resample": not args.no_resample, "target_res": args.target_res,
-               "sea_level": args.sea_level, "geomorphon": geomorphon_overrides(args),
+               "sea_level": args.sea_level, "keep_sea": bool(args.keep_sea),
+               "geomorphon": geomorphon_overrides(args),
                "realism": load_realism(args.realism_model, args.diagnose),
                "diagnose": bool(args.diagnose)}
     n_ok = n_err = 0

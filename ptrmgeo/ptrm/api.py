@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.histogram import form_histogram
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
@@ -114,6 +114,7 @@ def ptrm(
     resample: bool = True,
     target_res: float | None = None,
     sea_level: float | None = None,
+    keep_sea: bool = False,
     **geomorphon_params_: Any,
 ) -> PTRMResult:
     """PTRM of one DEM or forms raster.
@@ -121,10 +122,24 @@ def ptrm(
     ``dem_or_forms``: a float DEM DataArray (or a DEM path), or an integer forms raster
     (codes 1..10, 0 = NULL; used as is; a path to a uint8 GeoTIFF is read as forms).
     A DEM is resampled to ``target_res`` metres (default: the model's calibrated
-    resolution) with :func:`prepare_dem` unless ``resample=False``; ``sea_level``
-    masks cells <= that height first.  Forms are computed at the model's geomorphon
+    resolution) with :func:`prepare_dem` unless ``resample=False``.  Sea is masked
+    first by default (a large flat region at exactly 0 m touching the edge, see
+    :func:`ptrmgeo.ptrm.sea.sea_mask`; its share is ``parameters["sea_fraction"]`` and
+    a note says so); ``sea_level=z`` masks the large edge regions at or below z instead,
+    ``keep_sea=True`` masks nothing.  Forms are computed at the model's geomorphon
     parameters; keyword arguments (``search``, ``skip``, ``flat``, ``dist``, ...)
     override them (with a logged warning).
+
+    Raises :class:`ptrmgeo.errors.OutOfScaleError` for a DEM whose cells are more than
+    1.5x coarser than the model's resolution, or one (or its valid part) smaller than
+    the model's smallest calibrated window (:attr:`PTRMModel.min_side` cells a side).
+
+    Examples
+    --------
+    >>> from ptrmgeo.synth.api import synth
+    >>> r = ptrm(synth("SP", size=128, cell=200, seed=0))
+    >>> 0.0 <= r.score <= 1.0, r.model
+    (True, 'realism-v2')
     """
     mdl = PTRMModel.load(model)
     arr = _open(dem_or_forms)
@@ -138,8 +153,9 @@ def ptrm(
                 raise ParameterError(
                     f"{source}: model {mdl.name!r} stacks geomorphons at several settings "
                     f"({', '.join(mdl.labels[1:])}); give it the DEM, not a forms raster")
-            if sea_level is not None:
-                raise ParameterError("sea_level applies to DEMs; forms rasters have no heights")
+            if sea_level is not None or keep_sea:
+                raise ParameterError("sea_level/keep_sea apply to DEMs; forms rasters have "
+                                     "no heights")
             forms = arr
             params["input"] = "forms"
             _check_forms_scale(forms, mdl, source)
@@ -147,13 +163,20 @@ def ptrm(
             res = float(target_res if target_res is not None else mdl.resolution)
             dem = arr
             if resample:
-                dem = prepare_dem(arr, target_res=res, sea_level=sea_level)
+                dem = prepare_dem(arr, target_res=res, sea_level=sea_level, keep_sea=keep_sea,
+                                  min_cells=mdl.min_side)
                 params["prepare"] = dem.attrs.get("ptrm_prepare", "")
             else:
                 from ptrmgeo.ptrm.prepare import mask_sea
 
-                dem = mask_sea(arr, sea_level)
+                dem = arr if keep_sea else mask_sea(
+                    arr, 0.0 if sea_level is None else sea_level, auto=sea_level is None)
                 _check_forms_scale(dem, mdl, source)
+            sea_share = float(dem.attrs.get("sea_fraction", 0.0))
+            if sea_share > 0:
+                notes.append(f"sea masked: {sea_share:.1%} of the DEM "
+                             f"({'--keep-sea' if sea_level is None else '--sea-level'} "
+                             "changes this)")
             gparams = geomorphon_params(mdl, geomorphon_params_)
             forms = compute_forms(dem, gparams)
             stacked = {lab: compute_forms(dem, {**gparams, **o})
@@ -161,6 +184,7 @@ def ptrm(
             params.update({"input": "dem", **gparams})
             params["target_res"] = res if resample else np.nan
             params["sea_level"] = np.nan if sea_level is None else float(sea_level)
+            params["sea_fraction"] = sea_share
     for w in caught:
         if issubclass(w.category, ScaleWarning):
             notes.append(str(w.message))
@@ -171,6 +195,12 @@ def ptrm(
     n_valid = int(hist.attrs["n_valid"])
     if n_valid == 0:
         raise InputError(f"{source}: no valid geomorphon cells (all NULL)")
+    need = 0.5 * mdl.min_side**2
+    if n_valid < need:
+        raise OutOfScaleError(
+            f"{source}: only {n_valid} valid cells (model {mdl.name!r} is calibrated on "
+            f"windows of at least {mdl.min_side} x {mdl.min_side} cells, half of them valid: "
+            f"{need:.0f})")
     fractions = hist["fraction"].astype(float)
     stack_fractions: dict[str, pd.Series] = {}
     if mdl.stack:

@@ -46,9 +46,10 @@ FORMAT_VERSION = 1
 KINDS = ("fraction", "identity", "minmax", "logratio")
 LINKS = ("identity", "logistic")
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
-REALISM_PRESETS = ("realism-v1",)
-#: the model `score`, `map` and `ptrm()` use when none is named (one place for it)
-DEFAULT_MODEL = "paper-eq1"
+REALISM_PRESETS = ("realism-v1", "realism-v2")
+#: the model `score`, `map` and `ptrm()` use when none is named (one place for it): the
+#: validated realism model (docs/realism.md); the paper presets are one option away
+DEFAULT_MODEL = "realism-v2"
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 DEFAULT_GEOMORPHON: dict[str, Any] = {
     "search": 3,
@@ -235,6 +236,13 @@ class PTRMModel:
     def settings(self) -> list[dict[str, Any]]:
         """Full geomorphon parameters of every setting (primary first)."""
         return [dict(self.geomorphon), *({**self.geomorphon, **o} for o in self.stack)]
+
+    @property
+    def min_side(self) -> int:
+        """Smallest DEM side (cells) the model means anything on: its training corpus's
+        ``min_side`` (realism models), else 16."""
+        corpus = self.provenance.get("corpus")
+        return int(corpus.get("min_side", 16)) if isinstance(corpus, dict) else 16
 
     @property
     def n_fractions(self) -> int:

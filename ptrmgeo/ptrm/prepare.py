@@ -12,9 +12,15 @@ Policy (documented in docs/ptrm.md):
 * **Resampling.** Average when the target cell is coarser than the source cell
   (downsampling, so every source cell contributes), bilinear when finer (upsampling).
   No resampling when a projected DEM's cells are already within 1 % of the target.
-* **Nodata and sea.** Nodata (NaN) is excluded; averaging ignores it.  With
-  ``sea_level=z`` cells <= z are set to nodata *before* resampling, so sea neither
-  becomes "flat" nor is averaged into the coast.  Default ``None``: no sea masking.
+* **Nodata and sea.** Nodata (NaN) is excluded; averaging ignores it.  Sea is masked
+  by default (:func:`ptrmgeo.ptrm.sea.sea_mask`): a large region at exactly 0 m that
+  touches the DEM's edge becomes nodata *before* resampling, so sea neither becomes
+  "flat" nor is averaged into the coast; land below sea level stays.  ``sea_level=z``
+  masks the large edge regions at or below z instead (any sea floor), and
+  ``keep_sea=True`` masks nothing.
+* **Scale guard.** A DEM whose cells are more than :data:`MAX_UPSAMPLE` (1.5) times
+  coarser than the target is not upsampled (interpolation is not terrain):
+  :class:`ptrmgeo.errors.OutOfScaleError`.  So is a result smaller than ``min_cells``.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ import numpy as np
 import rioxarray  # noqa: F401 - registers the .rio accessor
 import xarray as xr
 
-from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 
 log = logging.getLogger(__name__)
 
@@ -36,6 +42,8 @@ CALIBRATED_CELLS = 512
 CALIBRATED_RES_M = 200.0
 #: warn when a side is more than this factor away from the calibrated 512 cells
 EXTENT_TOLERANCE = 2.0
+#: a DEM whose cells are more than this factor coarser than the target is out of scale
+MAX_UPSAMPLE = 1.5
 
 
 class ScaleWarning(UserWarning):
@@ -98,14 +106,23 @@ def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
     return res_y * factor / sy, res_x * factor / sx
 
 
-def mask_sea(dem: xr.DataArray, sea_level: float | None) -> xr.DataArray:
-    """Set cells <= ``sea_level`` to NaN (nodata); no-op for ``None``."""
+def mask_sea(dem: xr.DataArray, sea_level: float | None, *, auto: bool = False
+             ) -> xr.DataArray:
+    """``dem`` with its sea (:func:`ptrmgeo.ptrm.sea.sea_mask`) set to NaN.
+
+    ``sea_level=None``: no-op.  ``auto=True`` is the default detection (a flat water
+    surface at exactly ``sea_level``); ``auto=False`` masks every large edge region at or
+    below ``sea_level``.  The masked share of cells is in ``attrs["sea_fraction"]``.
+    """
+    from ptrmgeo.ptrm.sea import sea_mask
+
     if sea_level is None:
         return dem
     if not math.isfinite(float(sea_level)):
         raise ParameterError(f"sea_level must be a finite number, got {sea_level!r}")
-    out = dem.where(~(dem <= float(sea_level)))
-    out.attrs = dict(dem.attrs)
+    sea = sea_mask(np.asarray(dem.values), sea_level=float(sea_level), require_flat=auto)
+    out = dem.where(~sea) if sea.any() else dem.copy()
+    out.attrs = {**dem.attrs, "sea_fraction": float(sea.mean())}
     return out
 
 
@@ -114,15 +131,32 @@ def prepare_dem(
     *,
     target_res: float = CALIBRATED_RES_M,
     sea_level: float | None = None,
+    keep_sea: bool = False,
     min_cells: int = 16,
+    max_upsample: float | None = MAX_UPSAMPLE,
 ) -> xr.DataArray:
     """Resample (and if needed reproject) a DEM to ``target_res`` metres per cell.
 
     Returns a numpy-backed float32 "elevation" DataArray (y, x) with the CRS written.
     ``attrs`` record what was done: ``ptrm_prepare`` (one line), ``sea_level``,
-    ``target_res``, ``nodata_fraction``.  Warns (:class:`ScaleWarning`) when a side is
-    more than 2x away from the calibrated 512 cells.  Raises :class:`InputError` when
-    the result is smaller than ``min_cells`` on a side or has no valid cell.
+    ``target_res``, ``nodata_fraction``, ``sea_fraction`` (share of the source cells
+    masked as sea).  Sea: by default a flat water surface at 0 m touching the edge
+    (:func:`ptrmgeo.ptrm.sea.sea_mask`); ``sea_level=z`` masks the large edge regions at
+    or below z; ``keep_sea=True`` masks nothing.  Warns (:class:`ScaleWarning`) when a
+    side is more than 2x away from the calibrated 512 cells.  Raises
+    :class:`ptrmgeo.errors.OutOfScaleError` when the source cells are more than
+    ``max_upsample`` times coarser than ``target_res`` (None: no limit) or the result is
+    smaller than ``min_cells`` on a side, :class:`InputError` when no cell is valid.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr
+    >>> z = np.full((200, 200), 300.0, dtype="float32"); z[:, :50] = 0.0
+    >>> dem = xr.DataArray(z, dims=("y", "x"),
+    ...                    coords={"y": np.arange(200)[::-1] * 200.0, "x": np.arange(200) * 200.0})
+    >>> out = prepare_dem(dem)
+    >>> round(out.attrs["sea_fraction"], 2), int(np.isnan(out.values).sum())
+    (0.25, 10000)
     """
     from rasterio.crs import CRS
     from rasterio.enums import Resampling
@@ -133,13 +167,23 @@ def prepare_dem(
         raise ParameterError(f"target_res must be a positive number of metres, got {target_res!r}")
     if dem.ndim != 2:
         raise InputError(f"{src_name}: DEM must be 2-D (y, x), got dims {dem.dims}")
-    dem = mask_sea(dem, sea_level)
     crs = dem.rio.crs
     dy, dx = cell_size_m(dem)
     src_res_m = max(dy, dx)
+    if max_upsample is not None and src_res_m > float(max_upsample) * target_res:
+        raise OutOfScaleError(
+            f"{src_name}: cells of about {src_res_m:.4g} m are {src_res_m / target_res:.1f}x "
+            f"coarser than the {target_res:g} m the model is calibrated at (limit "
+            f"{float(max_upsample):g}x); upsampling would score interpolation, not terrain")
     steps: list[str] = []
-    if sea_level is not None:
-        steps.append(f"cells <= {sea_level:g} m masked as sea")
+    sea_fraction = 0.0
+    if not keep_sea:
+        level = 0.0 if sea_level is None else float(sea_level)
+        dem = mask_sea(dem, level, auto=sea_level is None)
+        sea_fraction = float(dem.attrs.get("sea_fraction", 0.0))
+        if sea_fraction > 0:
+            steps.append(f"{sea_fraction:.1%} of the cells masked as sea (edge region at "
+                         f"{'exactly ' if sea_level is None else 'or below '}{level:g} m)")
 
     src = np.asarray(dem.values, dtype=np.float32)
     transform = dem.rio.transform()
@@ -207,7 +251,7 @@ def prepare_dem(
         )
     h, w = out.shape
     if h < min_cells or w < min_cells:
-        raise InputError(
+        raise OutOfScaleError(
             f"{src_name}: only {w} x {h} cells at {target_res:g} m (need at least "
             f"{min_cells} per side); PTRM is calibrated on {CALIBRATED_CELLS} x "
             f"{CALIBRATED_CELLS} cells of {CALIBRATED_RES_M:g} m"
@@ -222,7 +266,9 @@ def prepare_dem(
             "source": src_name,
             "ptrm_prepare": note,
             "target_res": float(target_res),
-            "sea_level": "none" if sea_level is None else float(sea_level),
+            "sea_level": "keep" if keep_sea else ("auto" if sea_level is None
+                                                  else float(sea_level)),
+            "sea_fraction": sea_fraction,
             "nodata_fraction": float(1.0 - valid.mean()),
         }
     )
