@@ -113,7 +113,7 @@ def test_score_batch_failure_rows_and_resume(tmp_path, capsys, caplog):
                               "bad,corrupt.tif,synthetic,SR,0.1", "two,f2.tif,synthetic,SP,0.3"])
     out = tmp_path / "scores.csv"
     caplog.set_level("INFO", logger="ptrmgeo")
-    rc = main(["score", str(cat), "--out", str(out)])
+    rc = main(["score", str(cat), "--out", str(out), "--model", "paper-eq1"])
     assert rc == 1  # some rows failed, the batch went on
     df = read_results(out)
     assert list(df["id"]) == ["one", "gone", "bad", "two"]
@@ -130,7 +130,7 @@ def test_score_batch_failure_rows_and_resume(tmp_path, capsys, caplog):
     # rerun: ok rows are skipped, failures retried; fixing a file turns its row ok
     _forms_tif(tmp_path / "missing.tif", 3)
     caplog.clear()
-    rc = main(["score", str(cat), "--out", str(out)])
+    rc = main(["score", str(cat), "--out", str(out), "--model", "paper-eq1"])
     df2 = read_results(out)
     assert list(df2["status"]) == ["ok", "ok", "error", "ok"]
     assert df2.loc[0, "ptrm"] == df.loc[0, "ptrm"]
@@ -144,7 +144,7 @@ def test_score_with_fitted_model_and_parquet(tmp_path):
     rows = [f"d{i},{p.name},real,RF,{rng.random():.3f}" for i, p in enumerate(paths)]
     cat = _catalog(tmp_path, rows)
     scores = tmp_path / "scores.parquet"
-    main(["-q", "score", str(cat), "--out", str(scores)])
+    main(["-q", "score", str(cat), "--out", str(scores), "--model", "paper-eq1"])
     model = tmp_path / "m.json"
     assert main(["fit", str(scores), "--target", "score", "--out", str(model),
                  "--splits", "0"]) == 0
@@ -164,7 +164,7 @@ def test_score_with_swapped_reference(tmp_path):
                                "hi": {n: 1.0 for n in PAPER_ORDER}}))
     out = tmp_path / "s.csv"
     assert main(["-q", "score", str(tmp_path / "f.tif"), "--out", str(out),
-                 "--reference", str(ref)]) == 0
+                 "--reference", str(ref), "--model", "paper-eq1"]) == 0
     row = read_results(out).iloc[0]
     fr = np.array([row[f"frac_{n}"] for n in PAPER_ORDER])
     eq1 = np.array([3.55, 1.75, 25.12, 9.61, 7.59, 6.71, 9.02, 7.31, 28.95, 7.63])
@@ -190,8 +190,9 @@ def test_score_real_dems_from_the_stac_sample(tmp_path):
 def test_score_on_a_local_dask_cluster_matches_in_process(tmp_path):
     paths = [_forms_tif(tmp_path / f"f{i}.tif", 10 + i, size=64) for i in range(4)]
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
-    assert main(["-q", "score", *map(str, paths), "--out", str(a)]) == 0
-    assert main(["-q", "score", *map(str, paths), "--out", str(b), "--cluster", "local",
+    assert main(["-q", "score", *map(str, paths), "--out", str(a), "--model", "paper-eq1"]) == 0
+    assert main(["-q", "score", *map(str, paths), "--out", str(b), "--model", "paper-eq1",
+                 "--cluster", "local",
                  "--workers", "2", "--threads-per-worker", "1"]) == 0
     da, db = read_results(a).set_index("id"), read_results(b).set_index("id")
     assert sorted(db.index) == sorted(da.index)

@@ -102,9 +102,11 @@ def test_diagnose_cli_text_table_and_figure(dems, tmp_path, capsys):
                  "--table", str(table)])
     assert code == 0
     out = capsys.readouterr().out
-    # a plain: far more flat than the (mostly mountainous) real reference, too few valleys
-    assert "realism" in out and "too many" in out and "flats" in out
-    assert "valleys" in out.split("too few", 1)[1]
-    df = pd.read_csv(table, index_col=0)
-    assert df.loc["flat", "verdict"] == "too much"
+    # a prairie: flat is within real terrain (the corpus has plains now), but its
+    # shoulders and footslopes (the breaks between flats and slopes) are not
+    assert "realism-v2" in out and "too many shoulders and footslopes" in out
+    df = pd.read_csv(table)
+    shoulder, flat = df[df["class"] == "shoulder"], df[df["class"] == "flat"]
+    assert len(shoulder) == 2 and (shoulder["verdict"] == "too much").all()
+    assert (flat["verdict"] == "ok").all()
     assert fig.stat().st_size > 5000

@@ -57,7 +57,8 @@ def test_plot_cli(tmp_path, rng, capsys):
     assert main(["plot", "histogram", str(tif), str(tmp_path / "h.png"),
                  "--reference", str(tif)]) == 0
     out = tmp_path / "ptrm.tif"
-    assert main(["map", str(tif), str(out), "--window", "2km", "--step", "1km"]) == 0
+    assert main(["map", str(tif), str(out), "--window", "2km", "--step", "1km",
+                 "--model", "paper-eq1"]) == 0
     assert "PTRM map 16x12" in capsys.readouterr().out
     assert main(["plot", "ptrm-map", str(out), str(tmp_path / "m.png")]) == 0
     assert _png(tmp_path / "m.png").shape[:2] == (600, 700)

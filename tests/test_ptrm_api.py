@@ -44,13 +44,16 @@ def test_ptrm_of_forms_matches_model_on_fractions(rng):
 
 
 def test_ptrm_warns_in_notes_off_scale_and_rejects_bad_input(rng):
-    res = ptrm(_forms(rng.integers(1, 11, size=(50, 50)), res=30.0))
+    res = ptrm(_forms(rng.integers(1, 11, size=(50, 50)), res=30.0), model="paper-eq1")
     assert any("calibrated at 200 m" in n for n in res.notes)
     assert any("far from the calibrated" in n for n in res.notes)
     with pytest.raises(ParameterError, match="sea_level"):
-        ptrm(_forms(np.ones((20, 20))), sea_level=0.0)
+        ptrm(_forms(np.ones((20, 20))), sea_level=0.0, model="paper-eq1")
     with pytest.raises(InputError, match="no valid"):
-        ptrm(_forms(np.zeros((20, 20))))
+        ptrm(_forms(np.zeros((20, 20))), model="paper-eq1")
+    # the default model needs geomorphons at two radii: a forms raster has one
+    with pytest.raises(ParameterError, match="paper-eq1"):
+        ptrm(_forms(np.ones((20, 20))))
     with pytest.raises(InputError):
         ptrm(np.zeros((3, 3)))
 

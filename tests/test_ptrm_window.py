@@ -111,9 +111,9 @@ def test_map_cli_zarr_chunked_equals_tif(tmp_path, rng):
                        crs="EPSG:32633", nodata=0, transform=from_origin(0, 26000, 200, 200)) as d:
         d.write(values, 1)
     assert main(["-q", "map", str(tif), str(tmp_path / "m.tif"), "--window", "5km",
-                 "--step", "2km"]) == 0
+                 "--step", "2km", "--model", "paper-eq1"]) == 0
     assert main(["-q", "map", str(tif), str(tmp_path / "m.zarr"), "--window", "5km",
-                 "--step", "2km", "--chunks", "40"]) == 0
+                 "--step", "2km", "--chunks", "40", "--model", "paper-eq1"]) == 0
     with rasterio.open(tmp_path / "m.tif") as src:
         a = src.read(1)
         assert src.crs.to_epsg() == 32633 and src.res == (2000.0, 2000.0)

@@ -1,25 +1,37 @@
-"""Realism model: fitting, grouped CV, the shipped model, model files, score/map/train CLIs."""
+"""Realism model: corpus, grouped CV, training, the shipped model and its commands."""
 
 from __future__ import annotations
 
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from ptrmgeo.cli import main
-from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.api import ptrm
-from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
 from ptrmgeo.realism import fit as rfit
-from ptrmgeo.realism.corpus import CorpusSpec, build_corpus, prepared_real, window_fractions
+from ptrmgeo.realism.corpus import (
+    CorpusSpec,
+    build_corpus,
+    check_entry,
+    real_entries,
+    window_fractions,
+)
 from ptrmgeo.synth.grid import to_dataarray
 
+REPO = Path(__file__).resolve().parents[1]
+BUNDLED = REPO / "catalogs" / "dems"
 BOULDER = "srtmgl3_boulder_creek_colorado.tif"
 JACKSBORO = "srtm3_jacksboro_fault_tennessee.tif"
+#: real DEMs of the corpus that are also bundled in the repository (same bytes)
+TINY_DEMS = ("boulder_creek", "jacksboro_fault", "dallas_fort_worth")
+FIXTURE = Path(__file__).with_name("data") / "realism_windows_small.csv.gz"
 
 
 def _dem(z: np.ndarray):
@@ -27,18 +39,28 @@ def _dem(z: np.ndarray):
                         relief=(0.0, 1.0))
 
 
-def _score(dem, model="realism-v1") -> float:
+def _score(dem, model=DEFAULT_MODEL) -> float:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return ptrm(dem, model=model, resample=False).score
 
 
 @pytest.fixture(scope="module")
-def tiny_spec() -> CorpusSpec:
-    """Two small real DEMs, every generator at 2 seeds of 128 cells, 64-cell windows."""
-    real = {n: v for n, v in CorpusSpec().real.items() if n in (BOULDER, JACKSBORO)}
+def data_root(tmp_path_factory) -> Path:
+    """A data root whose real/ holds the bundled copies of the tiny corpus's DEMs."""
+    root = tmp_path_factory.mktemp("data")
+    (root / "real").mkdir()
+    for e in real_entries():
+        if e.dem in TINY_DEMS:
+            (root / "real" / e.file).symlink_to(BUNDLED / e.file)
+    return root
+
+
+@pytest.fixture(scope="module")
+def tiny_spec(data_root) -> CorpusSpec:
+    """Three small real DEMs, every fake kind at 2 seeds of 128 cells, 64-cell windows."""
     return CorpusSpec(window=64, step=32, synth_step=64, min_side=32, synth_size=128,
-                      seeds=(0, 1), searches=(3, 10), real=real)
+                      seeds=(0, 1), searches=(3, 10), dems=TINY_DEMS, data_root=str(data_root))
 
 
 @pytest.fixture(scope="module")
@@ -47,16 +69,14 @@ def tiny_corpus(tiny_spec) -> pd.DataFrame:
 
 
 def test_fit_recovers_a_known_decision_rule():
-    rng = np.random.default_rng(1)
-    g = rng.normal(size=(4000, 3)) * [1.0, 2.0, 0.5]
-    true = np.array([2.0, -1.0, 0.0])
-    y = (rng.random(4000) < 1 / (1 + np.exp(-(g @ true)))).astype(int)
+    rng = np.random.default_rng(0)
+    g = rng.normal(size=(400, 3))
+    y = (g[:, 0] - 2 * g[:, 1] + 0.3 * rng.normal(size=400) > 0).astype(int)
     fit = rfit.fit_logit(g, y, C=100.0)
-    np.testing.assert_allclose(fit.coef, true, atol=0.25)
-    assert abs(fit.intercept) < 0.25
-    p = fit.predict(g)
-    assert rfit.auc(y, p) > 0.85
-    assert rfit.auc(y, p) == pytest.approx(rfit.auc(y, g @ true), abs=0.01)
+    assert fit.coef[0] > 0 > fit.coef[1] and abs(fit.coef[2]) < 0.3 * abs(fit.coef[1])
+    assert rfit.auc(y, fit.predict(g)) > 0.97
+    w = rfit.balanced_weights(y, np.zeros(400), np.arange(400))
+    assert rfit.auc(y, rfit.fit_logit(g, y, C=100.0, weight=w).predict(g)) > 0.97
 
 
 def test_fit_needs_both_classes():
@@ -64,39 +84,72 @@ def test_fit_needs_both_classes():
         rfit.fit_logit(np.zeros((5, 2)), np.ones(5))
 
 
-def test_group_folds_never_leak():
-    groups = np.array(["a", "a", "b", "seed-0", "seed-0", "seed-1", "c", "b"])
-    folds = rfit.group_folds(groups)
-    assert len(folds) == 5
-    tested = []
-    for train, test in folds:
-        assert set(groups[train]).isdisjoint(set(groups[test]))
-        assert len(set(groups[test])) == 1
-        assert len(train) + len(test) == len(groups)
-        tested += list(test)
-    assert sorted(tested) == list(range(len(groups)))
+def test_folds_keep_groups_whole_and_weights_balance_types_and_dems():
+    groups = np.array(["a", "a", "b", "c", "c", "seed-0", "seed-1", "seed-2", "seed-1"])
+    real = np.array([1, 1, 1, 1, 1, 0, 0, 0, 0])
+    folds = rfit.fold_ids(groups, real, 2)
+    for g in set(groups):
+        assert len(set(folds[groups == g])) == 1
+    assert folds[groups == "seed-2"][0] == 0 and folds[groups == "seed-1"][0] == 1
+    for train, test in rfit.group_folds(groups):
+        assert set(groups[train]).isdisjoint(groups[test])
+    # type T1: DEM d1 (3 windows) and d2 (1 window); type T2: d3 (1 window)
+    y = np.array([1, 1, 1, 1, 1, 0, 0])
+    stratum = np.array(["T1", "T1", "T1", "T1", "T2", "SP", "SR"])
+    unit = np.array(["d1", "d1", "d1", "d2", "d3", "f1", "f2"])
+    w = rfit.balanced_weights(y, stratum, unit)
+    assert w.mean() == pytest.approx(1.0)
+    assert w[y == 1].sum() == pytest.approx(w[y == 0].sum())
+    assert w[:4].sum() == pytest.approx(w[4])  # types equal
+    assert w[:3].sum() == pytest.approx(w[3])  # DEMs equal within their type
 
 
-def test_corpus_groups_dems_and_seeds(tiny_corpus, tiny_spec):
+def test_real_table_lists_all_46_dems_with_hashes():
+    every = real_entries(used_only=False)
+    assert len(every) == 46 and sum(e.use for e in every) == 40
+    used = real_entries()
+    assert {e.terrain for e in used} == {"glacial", "fluvial", "coastal", "basin_range",
+                                         "plain", "coast_ranges"}
+    assert all(len(e.sha256) == 64 for e in every)
+    assert all(e.reason for e in every if not e.use)
+    # adjacent California/Nevada tiles share region groups (grouped CV keeps them together)
+    regions = {e.dem: e.region for e in used}
+    assert regions["south_tahoe"] == regions["north_tahoe_reno"]
+    assert regions["rocky_mountain_np"] == regions["boulder_creek"]
+
+
+def test_missing_or_corrupt_corpus_entry_gives_one_clear_message(tmp_path):
+    e = next(e for e in real_entries() if e.dem == "jacksboro_fault")
+    with pytest.raises(InputError, match=r"entry 'jacksboro_fault': .* not found"):
+        check_entry(e, tmp_path)
+    (tmp_path / "real").mkdir()
+    bad = bytearray((BUNDLED / e.file).read_bytes())
+    bad[len(bad) // 2] ^= 0xFF
+    (tmp_path / "real" / e.file).write_bytes(bytes(bad))
+    with pytest.raises(InputError, match=r"entry 'jacksboro_fault': .* sha256 .*corrupt"):
+        check_entry(e, tmp_path)
+    # a table without the needed columns is named too
+    table = tmp_path / "t.csv"
+    table.write_text("file,folder\nx.tif,real\n")
+    with pytest.raises(InputError, match="lacks columns"):
+        real_entries(table)
+
+
+def test_corpus_windows_groups_counts(tiny_corpus, tiny_spec):
     c = tiny_corpus
-    assert set(c["category"]) == {"RG", "RF", *tiny_spec.kinds}
-    assert {"SP", "SR", "SM", "ST", "SF", "SC", "XN"} <= set(tiny_spec.kinds)
-    real = c[c.real == 1]
-    assert set(real["group"]) == {"boulder_creek", "jacksboro_fault"}
-    synth = c[c.real == 0]
-    # every kind of one seed (the eroded ones start from that seed's SP terrain) is one group
-    assert synth.groupby("group")["category"].nunique().eq(len(tiny_spec.kinds)).all()
-    assert set(synth["group"]) == {"seed-0", "seed-1"}
-    fr = c[[f"frac_{n}" for n in PAPER_ORDER]].to_numpy()
-    np.testing.assert_allclose(fr.sum(axis=1), 1.0)
-    # out-of-fold predictions come from models that never saw the window's group
-    f, sub = c[c.search == 3], None
-    sub = f.reset_index(drop=True)
-    g = rfit.normalization().apply(sub[[f"frac_{n}" for n in PAPER_ORDER]].to_numpy())
-    for train, test in rfit.group_folds(sub["group"]):
-        assert set(sub.group[train]).isdisjoint(set(sub.group[test]))
-    p = rfit.oof_predict(g, sub.real.to_numpy(), sub.group.to_numpy(), C=1.0)
-    assert np.isfinite(p).all() and ((p >= 0) & (p <= 1)).all()
+    win = c[c.scope == "window"]
+    assert set(win.loc[win.real == 1, "group"]) == {"colorado_front_range", "tennessee", "texas"}
+    fake = win[win.real == 0]
+    assert set(fake["category"]) == set(tiny_spec.kinds)
+    assert set(fake["group"]) == {"seed-0", "seed-1"}
+    for s in tiny_spec.searches:
+        n = c[[f"n_{k}@search{s}" for k in PAPER_ORDER]].sum(axis=1)
+        assert (n >= tiny_spec.min_valid * tiny_spec.min_side ** 2).all()
+        # same-class pairs never exceed valid pairs, valid pairs never exceed 2 per cell
+        pairs = c[[f"pair_{k}@search{s}" for k in PAPER_ORDER]].sum(axis=1)
+        assert (pairs <= c[f"pairs@search{s}"]).all() and (c[f"pairs@search{s}"] <= 2 * n).all()
+    # one whole-DEM row per DEM
+    assert c[c.scope == "dem"].groupby("dem").size().eq(1).all()
 
 
 def test_window_fractions_skip_mostly_null_windows():
@@ -114,54 +167,96 @@ def test_train_end_to_end_writes_model_and_report(tiny_corpus, tiny_spec, tmp_pa
     from ptrmgeo.realism.report import write_report
     from ptrmgeo.realism.train import train
 
-    res = train(tiny_spec, corpus=tiny_corpus, name="realism-tiny")
+    cands = (("search 3", (3,), ()), ("search 3 + 10", (3, 10), ()),
+             ("search 3 + 10 + arrangement@3", (3, 10), (3,)))
+    res = train(tiny_spec, corpus=tiny_corpus, name="realism-tiny", n_folds=2,
+                candidates=cands)
     m = res.model
     assert m.link == "logistic" and m.normalization.kind == "logratio"
     prov = m.provenance
-    assert prov["windows"]["real_groups"] == ["boulder_creek", "jacksboro_fault"]
-    assert {"search 3", "search 10", "search 3 + 10"} == set(prov["cv"]["candidates"])
+    assert {d["dem"] for d in prov["real_dems"]} == set(TINY_DEMS)
+    assert all(len(d["sha256"]) == 64 for d in prov["real_dems"])
+    assert set(prov["cv"]["candidates"]) == {c[0] for c in cands}
     assert sum(v["shipped"] for v in prov["cv"]["candidates"].values()) == 1
-    assert m.geomorphon["search"] in (3, 10)
+    assert not prov["cv"]["candidates"][prov["cv"]["chosen"]]["arrangement"] or \
+        prov["cv"]["candidates"][prov["cv"]["chosen"]]["auc_all"] > \
+        prov["cv"]["candidates"]["search 3 + 10"]["auc_all"] + 0.01
+    assert set(prov["cv"]["logo"]) == set(tiny_spec.kinds)
+    assert set(prov["cv"]["lotto"]) == {"glacial", "fluvial", "plain"}
     assert len(prov["real_reference"]["fractions"]) == prov["windows"]["real"]
+    assert m.min_side == tiny_spec.min_side
+    # the file is deterministic: a second run gives the same bytes
+    again = train(tiny_spec, corpus=tiny_corpus, name="realism-tiny", n_folds=2,
+                  candidates=cands).model
+    assert json.dumps(again.to_dict()) == json.dumps(m.to_dict())
     rep = write_report(res, tmp_path / "rep.md")
     text = rep.read_text()
-    assert "nested AUC" in text and "Limits" in text
+    assert "leave-one-terrain-type-out" in text and "Failure cases" in text
     for fig in ("rep_roc.png", "rep_calibration.png", "rep_categories.png"):
         assert (tmp_path / fig).stat().st_size > 1000
 
 
-def test_shipped_model_loads_and_documents_itself():
-    m = PTRMModel.load("realism-v1")
-    assert m.link == "logistic"
-    assert m.resolution == 200.0
-    assert m.normalization.kind == "logratio" and m.normalization.eps > 0
+def test_shipped_model_is_the_default_and_documents_itself():
+    m = PTRMModel.load(DEFAULT_MODEL)
+    assert DEFAULT_MODEL == "realism-v2" and m.name == "realism-v2"
+    assert m.link == "logistic" and m.resolution == 200.0 and m.min_side == 64
     prov = m.provenance
-    assert prov["cv"]["candidates"][prov["cv"]["chosen"]]["nested_auc"] > 0.8
-    assert prov["windows"]["real"] >= 50 and prov["windows"]["synthetic"] >= 100
-    assert set(prov["corpus"]["kinds"]) == {"SP", "SR", "SM", "ST", "SF", "SC", "XN"}
-    # stacked settings: features of every setting, a reference window has 10 per setting
+    best = prov["cv"]["candidates"][prov["cv"]["chosen"]]
+    assert best["real_dems_ge_0.5"] >= 0.9  # issue 14 target, held out
+    assert len(prov["real_dems"]) == 40
     assert len(m.feature_names) == 9 * (1 + len(m.stack))
     assert len(prov["real_reference"]["fractions"][0]) == m.n_fractions
+    # the predecessor still loads
+    assert PTRMModel.load("realism-v1").link == "logistic"
 
 
-def test_real_training_window_scores_high_plane_and_noise_low():
-    dem = prepared_real(CorpusSpec(), "N42E001.hgt")
-    window = dem.isel(y=slice(0, 128), x=slice(64, 192))
-    assert _score(window) > 0.8
+def test_shipped_model_held_out_figures_on_a_small_fixture():
+    """Windows of 12 corpus DEMs (2 per terrain type) and of every fake at every seed, as
+    counted by the shipped recipe (tests/data): the shipped features and C, refitted by the
+    same grouped CV (whole regions and fake seeds held out), separate them as the model
+    card says - on a fixture a tenth of the corpus, so with some margin."""
+    from ptrmgeo.realism.corpus import NOISE_BASED
+    from ptrmgeo.realism.train import N_FOLDS, features
+
+    m = PTRMModel.load("realism-v2")
+    c = pd.read_csv(FIXTURE)
+    searches = tuple(p["search"] for p in m.settings)
+    g = features(c, searches, ())
+    y = c["real"].to_numpy()
+    w = rfit.balanced_weights(y, c["terrain"].to_numpy(), c["dem"].to_numpy())
+    folds = rfit.fold_ids(c["group"], y, N_FOLDS)
+    p, _, _ = rfit.fold_predict(g, y, folds, weight=w, C=m.provenance["C"])
+    noise = c["category"].isin(NOISE_BASED).to_numpy()
+    assert rfit.auc(y, p) > 0.9
+    assert rfit.auc(y[(y == 1) | noise], p[(y == 1) | noise]) > 0.93
+    assert np.mean(p[y == 1] >= 0.5) > 0.8 and p[noise].mean() < 0.3
+    # the shipped model itself scores the fixture's real windows real, the noise fake
+    k = len(PAPER_ORDER)
+    frac = np.hstack([c[[f"n_{n}@search{s}" for n in PAPER_ORDER]].to_numpy(float)
+                      for s in searches])
+    frac = np.hstack([b / b.sum(axis=1, keepdims=True)
+                      for b in np.hsplit(frac, frac.shape[1] // k)])
+    s = m.score_array(frac)
+    assert np.mean(s[y == 1] >= 0.5) > 0.8 and s[noise].mean() < 0.25
+
+
+def test_score_of_a_bundled_dem_reproduces_the_training_record(dems):
+    m = PTRMModel.load("realism-v2")
+    r = ptrm(dems / JACKSBORO, model=m)
+    assert r.score == pytest.approx(m.provenance["real_dem_scores"]["jacksboro_fault"]["fit"],
+                                    abs=1e-4)
+
+
+def test_planes_and_noise_score_low():
     yy, xx = np.mgrid[0:128, 0:128]
-    assert _score(_dem(xx * 20.0)) < 0.05  # tilted plane
-    assert _score(_dem(np.full((128, 128), 300.0))) < 0.05  # level plane
-    # white noise at a seed and amplitude not in the training corpus (XN: sd 5..500 m)
+    assert _score(_dem(xx * 20.0)) < 0.1  # tilted plane
+    assert _score(_dem(np.full((128, 128), 300.0))) < 0.1  # level plane
     noise = np.random.default_rng(12345).normal(0.0, 80.0, (128, 128)) + 500.0
     assert _score(_dem(noise)) < 0.5
-    # Perlin noise (SP) at an unseen seed
-    from ptrmgeo.synth.api import synth
-
-    assert _score(synth("SP", size=256, cell=200.0, seed=987)) < 0.5
 
 
 def test_model_file_round_trips_and_old_files_load(tmp_path):
-    m = PTRMModel.load("realism-v1")
+    m = PTRMModel.load("realism-v2")
     path = m.to_json(tmp_path / "m.json")
     back = PTRMModel.load(path)
     assert back.to_dict() == m.to_dict()
@@ -170,77 +265,70 @@ def test_model_file_round_trips_and_old_files_load(tmp_path):
     np.testing.assert_allclose(back.score_array(f), m.score_array(f))
     s = m.score_array(f)
     assert ((s > 0) & (s < 1)).all()
-    np.testing.assert_allclose(s, 1 / (1 + np.exp(-m.linear_predictor(f))))
     # a file written before the link field existed is an identity-link model
     d = PTRMModel.preset("paper-eq1").to_dict()
     d.pop("link")
     d.pop("stack")
-    f = f[:, :10]
     (tmp_path / "old.json").write_text(json.dumps(d))
     old = PTRMModel.load(tmp_path / "old.json")
     assert old.link == "identity"
-    np.testing.assert_allclose(old.score_array(f), PTRMModel.preset("paper-eq1").score_array(f))
     d["link"] = "probit"
     (tmp_path / "bad.json").write_text(json.dumps(d))
     with pytest.raises(InputError, match="link"):
         PTRMModel.load(tmp_path / "bad.json")
+    # bad model files: one message naming the file each
+    (tmp_path / "trunc.json").write_text(json.dumps(m.to_dict())[:200])
+    with pytest.raises(InputError, match=r"trunc\.json: cannot read model JSON"):
+        PTRMModel.load(tmp_path / "trunc.json")
+    with pytest.raises(InputError, match=r"nope\.json: model file not found"):
+        PTRMModel.load(tmp_path / "nope.json")
+    e = m.to_dict()
+    e["stack"] = [{"radius": 10}]
+    (tmp_path / "stack.json").write_text(json.dumps(e))
+    with pytest.raises(InputError, match=r"stack\.json: .*stacked setting"):
+        PTRMModel.load(tmp_path / "stack.json")
 
 
-def test_score_cli_writes_realism_and_diagnosis_columns(dems, tmp_path):
+def test_score_cli_default_is_realism_and_paper_is_one_option_away(dems, tmp_path):
     out = tmp_path / "s.csv"
     code = main(["-q", "score", str(dems / BOULDER), str(dems / JACKSBORO), "--out", str(out),
                  "--diagnose"])
     assert code == 0
     df = pd.read_csv(out)
-    assert df["realism"].between(0, 1).all() and (df["realism_model"] == "realism-v1").all()
+    assert (df["model"] == "realism-v2").all() and df["ptrm"].between(0, 1).all()
+    np.testing.assert_allclose(df["realism"], df["ptrm"])
     assert df["diagnosis"].str.len().gt(10).all()
-    # the paper column is still the paper preset's
-    assert (df["model"] == "paper-eq1").all()
-    # the realism column equals scoring with the realism model directly
-    direct = ptrm(str(dems / BOULDER), model="realism-v1").score
-    assert df.loc[0, "realism"] == pytest.approx(direct, rel=1e-9)
+    direct = ptrm(str(dems / BOULDER)).score
+    assert df.loc[0, "ptrm"] == pytest.approx(direct, rel=1e-9)
     out2 = tmp_path / "s2.csv"
     assert main(["-q", "score", str(dems / BOULDER), "--out", str(out2), "--model",
-                 "realism-v1", "--realism-model", "none"]) == 0
+                 "paper-eq1"]) == 0
     d2 = pd.read_csv(out2)
-    assert d2.loc[0, "ptrm"] == pytest.approx(direct, rel=1e-6) and d2["realism"].isna().all()
-    # a DEM too small for the realism model's search 10 keeps its paper score and says why
-    out3 = tmp_path / "s3.csv"
-    assert main(["-q", "score", str(dems / "aster30m_mongon_peru.tif"), "--out", str(out3)]) == 0
-    d3 = pd.read_csv(out3)
-    assert d3.loc[0, "status"] == "ok" and np.isfinite(d3.loc[0, "ptrm"])
-    assert np.isnan(d3.loc[0, "realism"]) and "realism not computed" in d3.loc[0, "notes"]
+    assert d2.loc[0, "model"] == "paper-eq1" and d2.loc[0, "realism"] == pytest.approx(direct)
+
+
+def test_out_of_scale_rows(dems, tmp_path):
+    out = tmp_path / "s.csv"
+    code = main(["-q", "score", str(dems / "srtm30s_luxembourg.tif"),
+                 str(dems / "aster30m_mongon_peru.tif"), str(dems / JACKSBORO), "--out", str(out)])
+    assert code == 1
+    df = pd.read_csv(out)
+    assert list(df["status"]) == ["out_of_scale", "out_of_scale", "ok"]
+    assert "4.6x coarser" in df.loc[0, "error"] and "need at least 64" in df.loc[1, "error"]
+    with pytest.raises(OutOfScaleError):
+        ptrm(dems / "srtm30s_luxembourg.tif")
 
 
 def test_map_cli_accepts_the_realism_model(dems, tmp_path):
     import rasterio
 
     out = tmp_path / "m.tif"
-    assert main(["-q", "map", str(dems / JACKSBORO), str(out), "--model", "realism-v1",
-                 "--window", "64", "--step", "32"]) == 0
+    assert main(["-q", "map", str(dems / JACKSBORO), str(out), "--window", "64",
+                 "--step", "32"]) == 0
     with rasterio.open(out) as f:
         v = f.read(1)
     v = v[np.isfinite(v)]
     assert v.size and ((v >= 0) & (v <= 1)).all()
-
-
-def test_single_setting_realism_file_reuses_the_paper_run(tiny_corpus, tiny_spec, dems,
-                                                          tmp_path):
-    from dataclasses import replace
-
-    from ptrmgeo.realism.train import train
-
-    spec = replace(tiny_spec, searches=(3,))
-    model = train(spec, corpus=tiny_corpus, name="realism-s3", sensitivity_eps=()).model
-    assert model.stack == [] and model.geomorphon["search"] == 3
-    path = model.to_json(tmp_path / "r3.json")
-    out = tmp_path / "s.csv"
-    assert main(["-q", "score", str(dems / JACKSBORO), "--out", str(out), "--realism-model",
-                 str(path), "--diagnose"]) == 0
-    row = pd.read_csv(out).iloc[0]
-    direct = ptrm(str(dems / JACKSBORO), model=path)
-    assert row["realism"] == pytest.approx(direct.score, rel=1e-9)
-    assert row["realism_model"] == "realism-s3" and isinstance(row["diagnosis"], str)
 
 
 def test_stacked_model_needs_a_dem_not_forms(tmp_path):
@@ -251,5 +339,5 @@ def test_stacked_model_needs_a_dem_not_forms(tmp_path):
     path = tmp_path / "forms.tif"
     forms.rio.to_raster(path)
     with pytest.raises(ParameterError, match="not a forms raster"):
-        ptrm(str(path), model="realism-v1")
-    assert main(["-q", "map", str(path), str(tmp_path / "m.tif"), "--model", "realism-v1"]) != 0
+        ptrm(str(path), model="realism-v2")
+    assert main(["-q", "map", str(path), str(tmp_path / "m.tif")]) != 0

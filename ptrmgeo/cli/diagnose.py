@@ -18,7 +18,7 @@ def register(subparsers: Any) -> None:
         ),
     )
     p.add_argument("input", metavar="DEM", help="DEM (any format open_dem reads) or forms .tif")
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+    from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
     p.add_argument("--model", default=DEFAULT_MODEL,
                    help=f"realism model: {DEFAULT_MODEL} (default), realism-v1 or a model "

@@ -29,7 +29,7 @@ def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
     """--model and --reference."""
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+    from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
     p.add_argument("--model", default=DEFAULT_MODEL,
                    help=f"default {DEFAULT_MODEL} (the project's validated real-vs-fake "
@@ -95,7 +95,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--keep-sea", action="store_true",
                    help="mask no sea: score cells at 0 m as terrain")
     p.add_argument("--rescore", action="store_true", help="score again DEMs already ok in --out")
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL
+    from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
     p.add_argument("--realism-model", default=DEFAULT_MODEL, metavar="NAME|FILE.json",
                    help="model of the 'realism' column, at its own calibrated geomorphon "

@@ -152,7 +152,8 @@ def ptrm(
             if mdl.stack:
                 raise ParameterError(
                     f"{source}: model {mdl.name!r} stacks geomorphons at several settings "
-                    f"({', '.join(mdl.labels[1:])}); give it the DEM, not a forms raster")
+                    f"({', '.join(mdl.labels[1:])}); give it the DEM, not a forms raster, or "
+                    "name a single-setting model (e.g. paper-eq1) for forms")
             if sea_level is not None or keep_sea:
                 raise ParameterError("sea_level/keep_sea apply to DEMs; forms rasters have "
                                      "no heights")

@@ -38,6 +38,7 @@ import pandas as pd
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported: one definition)
 
 log = logging.getLogger(__name__)
 
@@ -47,9 +48,6 @@ KINDS = ("fraction", "identity", "minmax", "logratio")
 LINKS = ("identity", "logistic")
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
 REALISM_PRESETS = ("realism-v1", "realism-v2")
-#: the model `score`, `map` and `ptrm()` use when none is named (one place for it): the
-#: validated realism model (docs/realism.md); the paper presets are one option away
-DEFAULT_MODEL = "realism-v2"
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 DEFAULT_GEOMORPHON: dict[str, Any] = {
     "search": 3,

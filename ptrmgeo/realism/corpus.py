@@ -1,24 +1,37 @@
-"""Training windows for the realism model: class fractions of real and synthetic terrain.
+"""Training windows for the realism model: geomorphon class counts of real and fake terrain.
 
-Real: the bundled DEMs whose native cells are <= ~235 m (as for the presets' reference,
-see :mod:`ptrmgeo.ptrm.reference`), prepared to 200 m with
-:func:`ptrmgeo.ptrm.prepare.prepare_dem`, forms computed once on the whole prepared DEM,
-then cut into ``window`` x ``window`` cell windows every ``step`` cells.  A DEM smaller
-than one window but at least ``min_side`` cells on each side gives one window (itself).
-Windows with less than ``min_valid`` valid (non-NULL) cells are dropped, so sea (masked)
-and nodata never count.  Synthetic: every generator of :func:`ptrmgeo.synth.api.synth`
-at several seeds, coastal erosion with its sea masked at the generator's sea level.
+**Real**: every usable DEM of ``../shared/data/real`` and ``real2`` listed in
+``corpus_real.csv`` beside this module (file, folder, region group, terrain type, sha256;
+46 rows, 40 used: the 6 others are out of scale or too small, with the reason).  Files are
+read at training time and checked against their sha256 (a missing or changed file is one
+:class:`ptrmgeo.errors.InputError` naming the entry).  Each DEM is prepared as for scoring
+(:func:`ptrmgeo.ptrm.prepare.prepare_dem`: 200 m, sea masked by default), forms are
+computed once on the whole prepared DEM per search radius, then cut into ``window`` x
+``window`` cell windows every ``step`` cells (a DEM smaller than a window but at least
+``min_side`` cells a side gives one window: itself).  Windows with less than ``min_valid``
+valid cells are dropped, so sea and voids never count.
 
-Every window carries a ``group``: the source DEM for real terrain, ``seed-<s>`` for
-synthetic terrain (the eroded kinds start from the SP terrain of the same seed, so all
-kinds of one seed form one group).
+**Fake**: every generator of :func:`ptrmgeo.synth.api.synth` at ``seeds``, with its
+parameters and relief drawn per seed over their ranges (:func:`synth_recipe`), plus three
+simple fakes that are not terrain generators: i.i.d. Gaussian white noise (``XN``), white
+noise smoothed by a Gaussian kernel (``XB``) and a tilted plane with one broad dome or
+basin on it and faint noise (``XP``; without it a plane of pure slope scored 0.5).
+
+Every window row holds, per search radius ``S``: the count of each class
+(``n_<class>@searchS``), the count of horizontally or vertically adjacent cell pairs
+inside the window whose two cells are of that class (``pair_<class>@searchS``) and the
+number of valid adjacent pairs (``pairs@searchS``) - all additive over cells, so a window
+map can compute them from integral images.  ``scope`` is ``"window"`` or ``"dem"`` (the
+whole DEM, as ``ptrmgeo score`` sees it).  ``group`` is the region group for real DEMs and
+``seed-<s>`` for fakes (the eroded kinds start from the SP terrain of the same seed).
 """
 
 from __future__ import annotations
 
+import csv
 import hashlib
-import json
 import logging
+import os
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -29,91 +42,212 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from ptrmgeo.errors import ParameterError
+from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
-from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON, frac_col
+from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON
 
 log = logging.getLogger(__name__)
 
 REPO = Path(__file__).resolve().parents[2]
-BUNDLED_DEMS = REPO / "catalogs" / "dems"
-
-#: bundled real DEMs used for training: file -> (id, category, sea level or None).
-#: Left out: the ~930 m DEMs (Luxembourg, Rhine) and the 3.7 km Salish Sea grid (they
-#: would be upsampled 4-18x to 200 m: interpolation, not terrain), and the DEMs with
-#: fewer than ``min_side`` cells per side at 200 m (Mongon, West Bijou, Maunga Whau).
-REAL_DEMS: dict[str, tuple[str, str, float | None]] = {
-    "N42E001.hgt": ("pyrenees_andorra", "RG", None),
-    "N49E011.hgt.zip": ("franconia_nuremberg", "RF", None),
-    "srtm3_N27E088_kangchenjunga.tif": ("kangchenjunga", "RG", None),
-    "mapzen_rmnp_colorado.tif": ("rocky_mountain_np", "RG", None),
-    "srtmgl3_boulder_creek_colorado.tif": ("boulder_creek", "RG", None),
-    "srtm30m_bigtujunga_utm11.tif": ("big_tujunga", "RF", None),
-    "srtm3_jacksboro_fault_tennessee.tif": ("jacksboro_fault", "RF", None),
-    "hydrosheds3_dfw_texas.tif": ("dallas_fort_worth", "plain", None),
-}
+#: the real-DEM table: file, folder, dem, region, terrain, use, reason, sha256, ...
+REAL_TABLE = Path(__file__).with_name("corpus_real.csv")
+#: where the real DEMs are read from (``<root>/real``, ``<root>/real2``); override with
+#: the environment variable PTRMGEO_REAL_DATA or ``CorpusSpec.data_root``
+DEFAULT_DATA_ROOT = REPO.parent / "shared" / "data"
+#: terrain generators (ptrmgeo.synth) and simple noises
 SYNTH_KINDS: tuple[str, ...] = ("SP", "SR", "SM", "ST", "SF", "SC")
-#: extra negative: i.i.d. Gaussian white noise (not a terrain generator, the simplest fake).
-#: Without it the linear model extrapolates "more valleys and ridges = more real" and
-#: scores white noise 0.6-1.0 (measured on realism-v1 trained without it).
-WHITE_NOISE = "XN"
-#: white-noise standard deviations (m), by seed (cycled): relief matters through ``flat``
-WHITE_NOISE_SD: tuple[float, ...] = (5.0, 20.0, 50.0, 200.0, 500.0)
+NOISE_KINDS: tuple[str, ...] = ("XN", "XB", "XP")
+#: fakes built from noise alone (no erosion): the targets of issue 14 are set on these
+#: (XP, a plane with a dome, is left out: it is too easy and would flatter the AUC)
+NOISE_BASED: tuple[str, ...] = ("SP", "SR", "SM", "XN", "XB")
+ERODED: tuple[str, ...] = ("ST", "SF", "SC")
+#: relief presets (m, top minus bottom) the fakes cycle through by seed
+RELIEF_PRESETS: tuple[float, ...] = (150.0, 600.0, 1500.0, 3000.0)
+
+
+def data_root(root: str | Path | None = None) -> Path:
+    """The folder holding ``real/`` and ``real2/`` (argument, $PTRMGEO_REAL_DATA, default)."""
+    return Path(root or os.environ.get("PTRMGEO_REAL_DATA") or DEFAULT_DATA_ROOT)
+
+
+@dataclass(frozen=True)
+class RealEntry:
+    """One row of ``corpus_real.csv``."""
+
+    file: str
+    folder: str
+    dem: str
+    region: str
+    terrain: str
+    use: bool
+    reason: str
+    sha256: str
+
+    def path(self, root: str | Path | None = None) -> Path:
+        """Where the file is read from."""
+        return data_root(root) / self.folder / self.file
+
+
+def real_entries(table: str | Path = REAL_TABLE, *, used_only: bool = True) -> list[RealEntry]:
+    """The rows of the real-DEM table (only those used for training by default)."""
+    table = Path(table)
+    try:
+        with table.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as exc:
+        raise InputError(f"{table}: cannot read the real-DEM table ({exc})") from exc
+    need = ("file", "folder", "dem", "region", "terrain", "use", "sha256")
+    out = []
+    for i, r in enumerate(rows, start=2):
+        missing = [k for k in need if k not in r]
+        if missing:
+            raise InputError(f"{table}: line {i} lacks columns {missing}")
+        e = RealEntry(file=r["file"], folder=r["folder"], dem=r["dem"], region=r["region"],
+                      terrain=r["terrain"], use=r["use"].strip().lower() == "yes",
+                      reason=r.get("reason", ""), sha256=r["sha256"].strip().lower())
+        if e.use or not used_only:
+            out.append(e)
+    return out
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_entry(entry: RealEntry, root: str | Path | None = None) -> Path:
+    """The entry's file, after checking that it exists and has the recorded sha256.
+
+    Raises :class:`InputError` naming the entry when the file is missing or its bytes
+    differ (a corrupt or replaced copy).
+    """
+    path = entry.path(root)
+    if not path.is_file():
+        raise InputError(f"realism corpus entry {entry.dem!r}: {path} not found (the real DEMs "
+                         f"are read from {data_root(root)}; set PTRMGEO_REAL_DATA or --data)")
+    got = sha256_file(path)
+    if got != entry.sha256:
+        raise InputError(f"realism corpus entry {entry.dem!r}: {path} has sha256 {got[:16]}..., "
+                         f"expected {entry.sha256[:16]}... (corrupt or a different file)")
+    return path
 
 
 @dataclass
 class CorpusSpec:
-    """How the training windows are made (all of it is recorded in the model file)."""
+    """How the training windows are made (recorded in the model file, except the cache)."""
 
     target_res: float = 200.0  #: metres per cell
-    window: int = 128  #: window side in cells
+    window: int = 128  #: window side in cells (25.6 km)
     step: int = 64  #: window spacing in cells (real DEMs)
     synth_step: int = 128  #: window spacing in cells (synthetic DEMs)
     min_side: int = 64  #: smallest DEM side (cells) that still gives one window
     min_valid: float = 0.5  #: least valid share of a window's cells
     synth_size: int = 512  #: synthetic DEM side in cells
-    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  #: synthetic seeds per kind
-    kinds: tuple[str, ...] = (*SYNTH_KINDS, WHITE_NOISE)
-    searches: tuple[int, ...] = (3, 10)  #: geomorphon search radii (cells) to compute
-    real: dict[str, tuple[str, str, float | None]] = field(default_factory=lambda: dict(REAL_DEMS))
-    dems: str = str(BUNDLED_DEMS)
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4, 5)  #: synthetic seeds per kind
+    kinds: tuple[str, ...] = (*SYNTH_KINDS, *NOISE_KINDS)
+    searches: tuple[int, ...] = (3, 10, 20)  #: geomorphon search radii (cells) computed
+    dems: tuple[str, ...] | None = None  #: real DEM ids to use (None: every used entry)
+    table: str = str(REAL_TABLE)
+    data_root: str | None = None  #: None: $PTRMGEO_REAL_DATA or ../shared/data
+    cache_dir: str | None = field(default=None, compare=False)  #: forms cache (development)
+
+    def entries(self) -> list[RealEntry]:
+        """The real DEMs of this corpus."""
+        entries = real_entries(self.table)
+        if self.dems is not None:
+            known = {e.dem for e in entries}
+            bad = sorted(set(self.dems) - known)
+            if bad:
+                raise ParameterError(f"unknown real DEM ids {bad}; known: {sorted(known)}")
+            entries = [e for e in entries if e.dem in self.dems]
+        return entries
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able record (paths relative to the repository where possible)."""
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        d["seeds"] = list(self.seeds)
-        d["kinds"] = list(self.kinds)
-        d["searches"] = list(self.searches)
-        d["real"] = {k: list(v) for k, v in self.real.items()}
+        """JSON-able record (paths relative to the repository; no machine-specific paths)."""
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__
+             if k not in ("cache_dir", "data_root")}
+        for k in ("seeds", "kinds", "searches"):
+            d[k] = list(d[k])
+        d["dems"] = None if self.dems is None else list(self.dems)
         try:
-            d["dems"] = str(Path(self.dems).resolve().relative_to(REPO))
+            d["table"] = str(Path(self.table).resolve().relative_to(REPO))
         except ValueError:
             pass
         return d
 
 
-def window_fractions(
-    forms: np.ndarray, window: int, step: int, *, min_valid: float, min_side: int
-) -> list[tuple[int, int, int, np.ndarray]]:
-    """(row0, col0, n_valid, fractions in paper order) of every window of a forms array.
+def label(search: int) -> str:
+    """Setting label of a search radius (as in stacked model feature names)."""
+    return f"search{int(search)}"
 
-    A forms array smaller than ``window`` on a side but at least ``min_side`` there is
-    taken whole (one window).  Windows with fewer than ``min_valid`` valid cells are left out.
+
+def count_col(name: str, search: int) -> str:
+    """Column of a class's cell count at one search radius."""
+    return f"n_{name}@{label(search)}"
+
+
+def pair_col(name: str, search: int) -> str:
+    """Column of a class's same-class adjacent pair count at one search radius."""
+    return f"pair_{name}@{label(search)}"
+
+
+def _pair_grids(forms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-cell pair indicators: (class of a same-class pair anchored here, 0 = none;
+    number of valid pairs anchored here) for the pair to the right and below."""
+    f = forms.astype(np.int16)
+    same_r = np.zeros(f.shape, dtype=np.int16)
+    same_d = np.zeros(f.shape, dtype=np.int16)
+    valid_pairs = np.zeros(f.shape, dtype=np.int16)
+    right = (f[:, :-1] > 0) & (f[:, 1:] > 0)
+    down = (f[:-1, :] > 0) & (f[1:, :] > 0)
+    same_r[:, :-1] = np.where(right & (f[:, :-1] == f[:, 1:]), f[:, :-1], 0)
+    same_d[:-1, :] = np.where(down & (f[:-1, :] == f[1:, :]), f[:-1, :], 0)
+    valid_pairs[:, :-1] += right
+    valid_pairs[:-1, :] += down
+    return same_r, same_d, valid_pairs
+
+
+def block_counts(forms: np.ndarray) -> dict[str, Any]:
+    """Class counts, same-class pair counts and valid pairs of one block of forms.
+
+    Pairs are horizontally or vertically adjacent cells both inside the block.
+    Returns ``{"n": (10,), "pair": (10,), "pairs": int}`` in paper order.
     """
-    ny, nx = forms.shape
+    forms = np.asarray(forms)
+    n = np.bincount(forms.ravel().astype(np.int64), minlength=11)[1:11]
+    same_r, same_d, valid = _pair_grids(forms)
+    # pairs anchored on the block's last column/row reach outside: _pair_grids gives 0 there
+    pc = (np.bincount(same_r.ravel(), minlength=11) + np.bincount(same_d.ravel(), minlength=11))
+    order = [c - 1 for c in PAPER_ORDER_CODES]
+    return {"n": n[order], "pair": pc[1:11][order], "pairs": int(valid.sum())}
+
+
+def window_origins(shape: tuple[int, int], window: int, step: int, min_side: int
+                   ) -> list[tuple[int, int, int, int]]:
+    """(row0, col0, rows, cols) of every window; a DEM smaller than ``window`` but at
+    least ``min_side`` on each side gives one window (itself)."""
+    ny, nx = shape
     if ny < min_side or nx < min_side:
         return []
     wy, wx = min(window, ny), min(window, nx)
+    return [(r, c, wy, wx) for r in range(0, ny - wy + 1, step)
+            for c in range(0, nx - wx + 1, step)]
+
+
+def window_fractions(forms: np.ndarray, window: int, step: int, *, min_valid: float,
+                     min_side: int) -> list[tuple[int, int, int, np.ndarray]]:
+    """(row0, col0, n_valid, fractions in paper order) of every window with at least
+    ``min_valid`` valid cells."""
     out = []
-    for r in range(0, ny - wy + 1, step):
-        for c in range(0, nx - wx + 1, step):
-            block = forms[r : r + wy, c : c + wx].ravel()
-            counts = np.bincount(block.astype(np.int64), minlength=11)[1:11]
-            n = int(counts.sum())
-            if n < min_valid * wy * wx or n == 0:
-                continue
-            frac = np.array([counts[code - 1] for code in PAPER_ORDER_CODES], dtype=float) / n
-            out.append((r, c, n, frac))
+    for r, c, wy, wx in window_origins(forms.shape, window, step, min_side):
+        n = block_counts(forms[r:r + wy, c:c + wx])["n"]
+        tot = int(n.sum())
+        if tot and tot >= min_valid * wy * wx:
+            out.append((r, c, tot, n / tot))
     return out
 
 
@@ -121,94 +255,171 @@ def _forms(dem: xr.DataArray, search: int) -> np.ndarray:
     from ptrmgeo.geomorphon.api import geomorphons
 
     params = {**DEFAULT_GEOMORPHON, "search": int(search)}
-    return np.asarray(geomorphons(dem, outputs=("forms",), **params).values)
+    return np.asarray(geomorphons(dem, outputs=("forms",), **params).values, dtype=np.uint8)
 
 
-def _sea_level(dem: xr.DataArray) -> float | None:
-    try:
-        level = json.loads(dem.attrs.get("params", "{}")).get("sea_level_m")
-    except (TypeError, ValueError):
-        return None
-    return None if level is None else float(level)
+def _cached_forms(dem: xr.DataArray, search: int, key: str, cache: str | None) -> np.ndarray:
+    if not cache:
+        return _forms(dem, search)
+    path = Path(cache) / f"{key}-s{int(search)}.npy"
+    if path.exists():
+        return np.load(path)
+    forms = _forms(dem, search)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.save(path, forms)
+    return forms
 
 
-def prepared_real(spec: CorpusSpec, name: str) -> xr.DataArray:
-    """A bundled real DEM at ``spec.target_res`` (sea masked where its entry says)."""
+def prepared_real(spec: CorpusSpec, entry: RealEntry) -> xr.DataArray:
+    """A real DEM of the corpus at ``spec.target_res`` (sea masked as for scoring)."""
     from ptrmgeo.io.dem import open_dem
     from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
 
-    _, _, sea = spec.real[name]
+    path = check_entry(entry, spec.data_root)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScaleWarning)
-        return prepare_dem(open_dem(str(Path(spec.dems) / name)), target_res=spec.target_res,
-                           sea_level=sea, min_cells=spec.min_side)
+        return prepare_dem(open_dem(str(path)), target_res=spec.target_res,
+                           min_cells=spec.min_side)
+
+
+def _relief_presets() -> tuple[Any, ...]:
+    """The generators' named relief presets (newer ``ptrmgeo.synth``), else metres."""
+    try:
+        from ptrmgeo.synth.relief import PRESETS
+    except ImportError:
+        return tuple([0.0, r] for r in RELIEF_PRESETS)
+    return tuple(PRESETS)
+
+
+def _accepted(kind: str) -> set[str] | None:
+    try:
+        from ptrmgeo.synth.api import KINDS
+    except ImportError:  # pragma: no cover - the generators are part of the package
+        return None
+    return {p.name for p in KINDS[kind].params} if kind in KINDS else None
+
+
+def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
+    """Parameters and relief of fake ``kind`` at ``seed``, drawn over their ranges.
+
+    Relief cycles through the generators' relief presets by seed (``hills``,
+    ``mountains``, ``alpine``; metres 150/600/1500/3000 with generators that have no
+    presets); the generator parameters are drawn (seeded) from ranges inside the allowed
+    ones, wide enough to span smooth to rough terrain; parameters a generator does not
+    have are left out (its defaults apply).
+    """
+    rng = np.random.default_rng([int(seed), sum(map(ord, kind))])
+    presets = _relief_presets()
+    relief = presets[int(seed) % len(presets)]
+    top = RELIEF_PRESETS[int(seed) % len(RELIEF_PRESETS)]
+    u = lambda lo, hi: float(round(rng.uniform(lo, hi), 4))  # noqa: E731
+    logu = lambda lo, hi: float(round(np.exp(rng.uniform(np.log(lo), np.log(hi))), 1))  # noqa: E731
+    base = {"wavelength": logu(6400.0, 102400.0), "octaves": int(rng.integers(5, 11)),
+            "persistence": u(0.35, 0.65), "lacunarity": u(1.8, 2.4)}
+    if kind == "SP":
+        p = base
+    elif kind == "SR":
+        p = {**base, "h": u(0.6, 1.4), "offset": u(0.8, 1.2), "gain": u(1.5, 3.0)}
+    elif kind == "SM":
+        p = {**base, "hurst": u(0.3, 0.95), "h": u(0.1, 0.5), "offset": u(0.5, 0.9)}
+    elif kind == "ST":
+        p = {**base, "talus_quantile": u(0.2, 0.8), "iterations": int(rng.integers(100, 600))}
+        talus = u(25.0, 40.0)  # generators with an absolute angle of repose instead
+        if "talus_quantile" not in (_accepted(kind) or {"talus_quantile"}):
+            p["talus"] = talus
+    elif kind == "SF":
+        p = {**base, "rain": u(0.5, 2.5)}
+    elif kind == "SC":
+        p = {**base, "rain": u(0.5, 2.5), "sea_quantile": u(0.2, 0.5), "sea_share": u(0.2, 0.5)}
+    elif kind == "XN":
+        p = {"sd_m": logu(2.0, 500.0)}
+    elif kind == "XB":
+        p = {"sigma_cells": u(1.0, 6.0)}
+    elif kind == "XP":
+        p = {"tilt_deg": u(0.0, 8.0), "azimuth_deg": u(0.0, 360.0),
+             "dome_m": u(-1.0, 1.0) * top, "dome_km": u(15.0, 60.0), "noise_m": u(0.0, 5.0)}
+    else:
+        raise ParameterError(f"unknown fake kind {kind!r}; known: {[*SYNTH_KINDS, *NOISE_KINDS]}")
+    if kind in NOISE_KINDS:
+        relief = [0.0, top]
+    else:
+        ok = _accepted(kind)
+        p = {k: v for k, v in p.items() if ok is None or k in ok}
+    return {"kind": kind, "seed": int(seed), "relief": relief, "params": p}
 
 
 def prepared_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
-    """One synthetic DEM of the corpus (its generator's sea masked, if it has one)."""
-    from ptrmgeo.ptrm.prepare import mask_sea
-    from ptrmgeo.synth.api import synth
-
-    if kind == WHITE_NOISE:
-        return white_noise(spec.synth_size, spec.target_res, seed)
-    dem = synth(kind, size=spec.synth_size, cell=spec.target_res, seed=int(seed))
-    return mask_sea(dem, _sea_level(dem))
-
-
-def white_noise(size: int, cell: float, seed: int) -> xr.DataArray:
-    """i.i.d. Gaussian heights (sd from :data:`WHITE_NOISE_SD` by seed) around 1000 m."""
+    """One fake DEM of the corpus (a generator's sea masked, if it has one)."""
     from ptrmgeo.synth.grid import to_dataarray
 
-    sd = WHITE_NOISE_SD[int(seed) % len(WHITE_NOISE_SD)]
-    rng = np.random.default_rng([int(seed), 7919])
-    z = (1000.0 + sd * rng.standard_normal((size, size))).astype(np.float32)
-    return to_dataarray(z, float(cell), kind=WHITE_NOISE, seed=int(seed),
-                        params={"sd_m": sd}, relief=(float(z.min()), float(z.max())))
+    rec = synth_recipe(kind, seed)
+    n, cell = spec.synth_size, spec.target_res
+    if kind in NOISE_KINDS:
+        from scipy import ndimage
+
+        rng = np.random.default_rng([int(seed), 7919, sum(map(ord, kind))])
+        z = rng.standard_normal((n, n))
+        if kind == "XP":
+            q = rec["params"]
+            yy, xx = (np.mgrid[0:n, 0:n] - (n - 1) / 2.0) * cell
+            a = np.radians(q["azimuth_deg"])
+            z = (np.tan(np.radians(q["tilt_deg"])) * (xx * np.cos(a) + yy * np.sin(a))
+                 + q["dome_m"] * np.exp(-(xx**2 + yy**2) / (2 * (q["dome_km"] * 1000.0) ** 2))
+                 + q["noise_m"] * z + 2000.0)
+        elif kind == "XN":
+            z = 1000.0 + rec["params"]["sd_m"] * z
+        else:
+            z = ndimage.gaussian_filter(z, rec["params"]["sigma_cells"], mode="wrap")
+            z = (z - z.min()) / (z.max() - z.min()) * rec["relief"][1]
+        z = z.astype(np.float32)
+        return to_dataarray(z, float(cell), kind=kind, seed=int(seed), params=rec["params"],
+                            relief=(float(z.min()), float(z.max())))
+    from ptrmgeo.synth.api import synth
+
+    relief = rec["relief"] if isinstance(rec["relief"], str) else tuple(rec["relief"])
+    dem = synth(kind, size=n, cell=cell, seed=int(seed), relief=relief, **rec["params"])
+    return _mask_generator_sea(dem)
 
 
-def _rows(dem: xr.DataArray, spec: CorpusSpec, step: int, meta: dict[str, Any]) -> list[dict]:
-    per_search = {s: window_fractions(_forms(dem, s), spec.window, step,
-                                      min_valid=spec.min_valid, min_side=spec.min_side)
-                  for s in spec.searches}
-    # keep the windows every search radius kept (their NULL borders differ)
-    keys = set.intersection(*({(r, c) for r, c, _, _ in w} for w in per_search.values()))
+def _mask_generator_sea(dem: xr.DataArray) -> xr.DataArray:
+    import json
+
+    try:
+        level = json.loads(dem.attrs.get("params", "{}")).get("sea_level_m")
+    except (TypeError, ValueError):
+        level = None
+    if level is None:
+        return dem
+    out = dem.where(~(dem <= float(level)))  # the generator's own sea, wherever it is
+    out.attrs = dict(dem.attrs)
+    return out
+
+
+def _rows(dem: xr.DataArray, spec: CorpusSpec, step: int, meta: dict[str, Any],
+          key: str) -> list[dict]:
+    forms = {s: _cached_forms(dem, s, key, spec.cache_dir) for s in spec.searches}
+    shape = next(iter(forms.values())).shape
     rows = []
-    for s, wins in per_search.items():
-        for r, c, n, frac in wins:
-            if (r, c) not in keys:
-                continue
-            rows.append({**meta, "search": s, "row0": r, "col0": c, "n_valid": n,
-                         **{frac_col(k): float(v) for k, v in zip(PAPER_ORDER, frac,
-                                                                  strict=True)}})
+    boxes = [("window", *w) for w in window_origins(shape, spec.window, step, spec.min_side)]
+    boxes.append(("dem", 0, 0, shape[0], shape[1]))
+    for scope, r, c, wy, wx in boxes:
+        row: dict[str, Any] = {**meta, "scope": scope, "row0": r, "col0": c,
+                               "rows": wy, "cols": wx}
+        ok = True
+        for s, f in forms.items():
+            b = block_counts(f[r:r + wy, c:c + wx])
+            tot = int(b["n"].sum())
+            need = spec.min_valid * (wy * wx if scope == "window" else spec.min_side ** 2)
+            if tot == 0 or tot < need:
+                ok = False
+                break
+            for name, v, p in zip(PAPER_ORDER, b["n"], b["pair"], strict=True):
+                row[count_col(name, s)] = int(v)
+                row[pair_col(name, s)] = int(p)
+            row[f"pairs@{label(s)}"] = b["pairs"]
+        if ok:
+            rows.append(row)
     return rows
-
-
-def build_corpus(spec: CorpusSpec | None = None) -> pd.DataFrame:
-    """One row per (window, search radius): id, group, category, real (1/0), fractions.
-
-    Columns: ``dem``, ``group``, ``category``, ``real``, ``search``, ``row0``, ``col0``,
-    ``n_valid``, ``frac_<class>`` (paper order), ``sha256`` of the DEM's heights.
-    """
-    spec = spec or CorpusSpec()
-    if not spec.real or not spec.kinds or not spec.seeds:
-        raise ParameterError("realism corpus needs real DEMs, synthetic kinds and seeds")
-    rows: list[dict] = []
-    for name, (dem_id, cat, _) in spec.real.items():
-        dem = prepared_real(spec, name)
-        meta = {"dem": dem_id, "group": dem_id, "category": cat, "real": 1,
-                "sha256": _hash(dem)}
-        got = _rows(dem, spec, spec.step, meta)
-        log.info("real %s: %d x %d cells, %d windows", dem_id, dem.shape[1], dem.shape[0],
-                 len(got) // len(spec.searches))
-        rows += got
-    for kind in spec.kinds:
-        for seed in spec.seeds:
-            dem = prepared_synth(spec, kind, seed)
-            meta = {"dem": f"{kind}-{seed}", "group": f"seed-{seed}", "category": kind,
-                    "real": 0, "sha256": _hash(dem)}
-            rows += _rows(dem, spec, spec.synth_step, meta)
-        log.info("synthetic %s: %d seeds", kind, len(spec.seeds))
-    return pd.DataFrame(rows)
 
 
 def _hash(dem: xr.DataArray) -> str:
@@ -216,13 +427,48 @@ def _hash(dem: xr.DataArray) -> str:
     return hashlib.sha256(values.tobytes()).hexdigest()[:16]
 
 
-def fractions_of(corpus: pd.DataFrame, search: int) -> tuple[np.ndarray, pd.DataFrame]:
-    """(n, 10) fractions (paper order) and the matching rows, for one search radius."""
-    sub = corpus[corpus["search"] == search].reset_index(drop=True)
-    return sub[[frac_col(n) for n in PAPER_ORDER]].to_numpy(dtype=float), sub
+def build_corpus(spec: CorpusSpec | None = None) -> pd.DataFrame:
+    """One row per window (and per whole DEM, ``scope == "dem"``) with class and pair counts.
 
-
-def real_windows(spec: CorpusSpec | None, names: Sequence[str] | None = None) -> dict:
-    """Prepared real DEMs by id (for tests and figures)."""
+    Columns: ``dem``, ``group``, ``terrain`` (real terrain type or fake kind),
+    ``category`` (same), ``real`` (1/0), ``scope``, ``row0``, ``col0``, ``rows``,
+    ``cols``, ``sha256`` (file bytes for real DEMs, float32 heights for fakes), then the
+    counts per search radius (module docstring).
+    """
     spec = spec or CorpusSpec()
-    return {spec.real[n][0]: prepared_real(spec, n) for n in (names or spec.real)}
+    if not spec.kinds or not spec.seeds:
+        raise ParameterError("realism corpus needs fake kinds and seeds")
+    entries = spec.entries()
+    if not entries:
+        raise ParameterError("realism corpus needs real DEMs")
+    rows: list[dict] = []
+    for k, e in enumerate(entries, start=1):
+        dem = prepared_real(spec, e)
+        meta = {"dem": e.dem, "group": e.region, "terrain": e.terrain, "category": e.terrain,
+                "real": 1, "sha256": e.sha256,
+                "sea_fraction": float(dem.attrs.get("sea_fraction", 0.0))}
+        got = _rows(dem, spec, spec.step, meta, f"{e.sha256[:16]}-{spec.target_res:g}")
+        log.info("real %d/%d %s (%s): %d x %d cells, %d windows", k, len(entries), e.dem,
+                 e.terrain, dem.shape[1], dem.shape[0], len(got) - 1)
+        rows += got
+    for kind in spec.kinds:
+        for seed in spec.seeds:
+            dem = prepared_synth(spec, kind, seed)
+            h = _hash(dem)
+            meta = {"dem": f"{kind}-{seed}", "group": f"seed-{seed}", "terrain": kind,
+                    "category": kind, "real": 0, "sha256": h, "sea_fraction": 0.0}
+            rows += _rows(dem, spec, spec.synth_step, meta, f"{kind}-{h}")
+        log.info("fake %s: %d seeds", kind, len(spec.seeds))
+    df = pd.DataFrame(rows)
+    count_cols = [c for c in df.columns if c.startswith(("n_", "pair_", "pairs@"))]
+    df[count_cols] = df[count_cols].astype(np.int64)
+    return df
+
+
+def fractions(corpus: pd.DataFrame, searches: Sequence[int]) -> np.ndarray:
+    """(n, 10 * len(searches)) coverage fractions, paper order, searches in order."""
+    blocks = []
+    for s in searches:
+        n = corpus[[count_col(c, s) for c in PAPER_ORDER]].to_numpy(dtype=float)
+        blocks.append(n / n.sum(axis=1, keepdims=True))
+    return np.hstack(blocks)

@@ -29,7 +29,7 @@ log = logging.getLogger(__name__)
 #: pseudo-count added to every fraction before the log-ratio (0.2 % of the cells)
 DEFAULT_EPS = 2e-3
 DEFAULT_REFERENCE = "slope"
-C_GRID: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
+C_GRID: tuple[float, ...] = (0.1, 1.0, 10.0)
 
 
 def normalization(eps: float = DEFAULT_EPS, reference_class: str = DEFAULT_REFERENCE
@@ -72,8 +72,13 @@ class LogitFit:
         return 1.0 / (1.0 + np.exp(-self.decision(g)))
 
 
-def fit_logit(g: np.ndarray, y: np.ndarray, *, C: float = 1.0) -> LogitFit:
-    """L2 logistic regression of ``y`` (1 real, 0 synthetic) on standardized ``g``."""
+def fit_logit(g: np.ndarray, y: np.ndarray, *, C: float = 1.0,
+              weight: np.ndarray | None = None) -> LogitFit:
+    """L2 logistic regression of ``y`` (1 real, 0 synthetic) on standardized ``g``.
+
+    ``weight``: per-sample weights (e.g. :func:`balanced_weights`); without them the
+    classes are balanced (``class_weight="balanced"``).
+    """
     from sklearn.linear_model import LogisticRegression
 
     g = np.asarray(g, dtype=float)
@@ -83,12 +88,116 @@ def fit_logit(g: np.ndarray, y: np.ndarray, *, C: float = 1.0) -> LogitFit:
     mu = g.mean(axis=0)
     sd = g.std(axis=0)
     sd[sd == 0] = 1.0
-    clf = LogisticRegression(C=C, class_weight="balanced", max_iter=5000)
-    clf.fit((g - mu) / sd, y)
+    clf = LogisticRegression(C=C, class_weight=None if weight is not None else "balanced",
+                             max_iter=5000)
+    clf.fit((g - mu) / sd, y, sample_weight=None if weight is None
+            else np.asarray(weight, dtype=float))
     coef = clf.coef_[0] / sd
     intercept = float(clf.intercept_[0] - np.sum(clf.coef_[0] * mu / sd))
     return LogitFit(intercept=intercept, coef=coef, C=float(C), n=int(len(y)),
                     n_real=int(y.sum()))
+
+
+def balanced_weights(real: np.ndarray, stratum: np.ndarray, unit: np.ndarray) -> np.ndarray:
+    """Sample weights giving real and fake half the total weight each, every stratum
+    (terrain type / fake kind) of a class an equal share of it, and every unit (source
+    DEM) of a stratum an equal share of that; mean weight 1.
+
+    So glacial relief, with many windows from many tiles, does not dominate, and a DEM
+    with 40 windows weighs as much as one with a single window.
+    """
+    real = np.asarray(real).astype(int)
+    stratum = np.asarray(stratum).astype(str)
+    unit = np.asarray(unit).astype(str)
+    w = np.zeros(len(real))
+    for cls in (0, 1):
+        m = real == cls
+        strata = sorted(set(stratum[m].tolist()))
+        for st in strata:
+            ms = m & (stratum == st)
+            units = sorted(set(unit[ms].tolist()))
+            for u in units:
+                mu = ms & (unit == u)
+                w[mu] = 1.0 / (len(strata) * len(units) * mu.sum())
+    return w * len(w) / w.sum() if w.sum() else w
+
+
+def fold_ids(groups: Sequence[Any], real: np.ndarray, k: int, *,
+             order: Sequence[Any] | None = None) -> np.ndarray:
+    """Fold number (0..k-1) per sample: whole groups go to one fold.
+
+    Real groups are dealt round-robin in ``order`` (default sorted); fake groups named
+    ``seed-<s>`` go to fold ``s mod k`` (so each fold holds out one seed of every fake).
+    """
+    groups = np.asarray(groups).astype(str)
+    real = np.asarray(real).astype(int)
+    out = np.full(len(groups), -1, dtype=int)
+    rgroups = list(order) if order is not None else sorted(set(groups[real == 1].tolist()))
+    for i, name in enumerate(rgroups):
+        out[(groups == name) & (real == 1)] = i % k
+    for name in sorted(set(groups[real == 0].tolist())):
+        m = (groups == name) & (real == 0)
+        try:
+            seed = int(str(name).rsplit("-", 1)[1])
+        except (IndexError, ValueError):
+            seed = sorted(set(groups[real == 0].tolist())).index(name)
+        out[m] = seed % k
+    if (out < 0).any():
+        raise ParameterError("fold_ids: every real group must be in 'order'")
+    return out
+
+
+def weighted_log_loss(y: np.ndarray, p: np.ndarray, w: np.ndarray | None = None) -> float:
+    """Weighted mean negative log-likelihood (probabilities clipped to 1e-12)."""
+    p = np.clip(np.asarray(p, dtype=float), 1e-12, 1 - 1e-12)
+    y = np.asarray(y, dtype=float)
+    w = np.ones(len(y)) if w is None else np.asarray(w, dtype=float)
+    return float(-np.sum(w * (y * np.log(p) + (1 - y) * np.log(1 - p))) / np.sum(w))
+
+
+def fold_predict(g: np.ndarray, y: np.ndarray, folds: np.ndarray, *, weight: np.ndarray,
+                 C: float | None = None, grid: Sequence[float] = C_GRID,
+                 extra: np.ndarray | None = None, extra_folds: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray | None, list[float]]:
+    """Out-of-fold P(real) with precomputed folds and sample weights.
+
+    ``C=None`` chooses C inside each training part by the same folds (nested CV, least
+    weighted log loss).  ``extra`` (rows to predict, e.g. whole DEMs) with their
+    ``extra_folds`` are predicted by the model of their fold.  Returns (window
+    predictions, extra predictions, C of each outer fold).
+    """
+    g = np.asarray(g, dtype=float)
+    y = np.asarray(y, dtype=int)
+    folds = np.asarray(folds)
+    out = np.full(len(y), np.nan)
+    ex = None if extra is None else np.full(len(extra), np.nan)
+    chosen = []
+    for f in sorted(set(folds.tolist())):
+        train, test = folds != f, folds == f
+        if len(set(y[train].tolist())) < 2:
+            continue
+        c = C if C is not None else choose_C_folds(g[train], y[train], folds[train],
+                                                   weight[train], grid)[0]
+        chosen.append(float(c))
+        m = fit_logit(g[train], y[train], C=c, weight=weight[train])
+        out[test] = m.predict(g[test])
+        if extra is not None:
+            sel = np.asarray(extra_folds) == f
+            if sel.any():
+                ex[sel] = m.predict(np.asarray(extra)[sel])
+    return out, ex, chosen
+
+
+def choose_C_folds(g: np.ndarray, y: np.ndarray, folds: np.ndarray, weight: np.ndarray,
+                   grid: Sequence[float] = C_GRID) -> tuple[float, dict[float, float]]:
+    """The C of ``grid`` with the least weighted out-of-fold log loss (ties: smallest C)."""
+    losses = {}
+    for C in grid:
+        p, _, _ = fold_predict(g, y, folds, weight=weight, C=C)
+        ok = np.isfinite(p)
+        losses[float(C)] = weighted_log_loss(y[ok], p[ok], weight[ok])
+    best = min(losses, key=lambda c: (round(losses[c], 6), c))
+    return best, losses
 
 
 def auc(y: np.ndarray, p: np.ndarray) -> float:

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from ptrmgeo.realism.train import TrainResult
 
@@ -17,7 +16,7 @@ def _figures(res: TrainResult, outdir: Path, stem: str) -> dict[str, str]:
     import matplotlib.pyplot as plt
     from sklearn.metrics import roc_curve
 
-    sub = res.corpus
+    sub = res.windows
     y, p = sub["real"].to_numpy(), sub["p_oof"].to_numpy()
     ok = np.isfinite(p)
     figs: dict[str, str] = {}
@@ -25,7 +24,7 @@ def _figures(res: TrainResult, outdir: Path, stem: str) -> dict[str, str]:
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     fpr, tpr, _ = roc_curve(y[ok], p[ok])
     chosen = res.model.provenance["cv"]["chosen"]
-    ax.plot(fpr, tpr, label=f"{chosen}, AUC {res.candidates[chosen]['nested_auc']:.3f}")
+    ax.plot(fpr, tpr, label=f"{chosen}, AUC {res.candidates[chosen]['auc_all']:.3f}")
     ax.plot([0, 1], [0, 1], "k:", lw=0.8)
     ax.set_xlabel("false positive rate (synthetic called real)")
     ax.set_ylabel("true positive rate (real called real)")
@@ -70,101 +69,164 @@ def _save(fig, path: Path) -> str:
     return path.name
 
 
-def write_report(res: TrainResult, path: str | Path,
-                 extra: pd.DataFrame | None = None) -> Path:
-    """Write ``path`` (.md) and its figures beside it; ``extra``: scores of held-out DEMs."""
+def _f(v: float, nd: int = 3) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
+
+
+def write_report(res: TrainResult, path: str | Path) -> Path:
+    """Write ``path`` (.md, the model card's validation page) and its figures beside it."""
+    from ptrmgeo.realism.corpus import ERODED, NOISE_BASED, real_entries
+
     path = Path(path)
     figs = _figures(res, path.parent, path.stem)
     m, prov = res.model, res.model.provenance
-    sub = res.corpus
+    cv = prov["cv"]
+    chosen = cv["chosen"]
+    best = res.candidates[chosen]
+    win, dem = res.windows, res.dems
+    spec = res.spec
     lines = [f"# Realism model `{m.name}`: validation", "",
-             f"Created {prov.get('created', '')} by `ptrmgeo realism train`.", "",
+             "Written by `ptrmgeo realism train --out ptrmgeo/data/realism-v2.json --report "
+             "docs/realism/validation.md` (seeded; a rerun gives identical bytes). The machine "
+             "was shared and loaded while it ran; no timing here depends on it.", "",
              "## What it is", "",
              f"- Score: {prov['meaning']}.",
-             f"- Estimator: {prov['estimator']}; C = {prov['C']:g} (grouped CV log loss).",
+             f"- Estimator: {prov['estimator']}; C = {prov['C']:g} (grouped-CV log loss).",
              f"- Features: {m.normalization.reference.get('description', '')} for the nine "
-             f"classes other than {m.normalization.reference_class} (sum-to-one removed).",
+             f"classes other than {m.normalization.reference_class}, per geomorphon setting "
+             "(sum-to-one removed).",
              f"- Geomorphons: skip {m.geomorphon['skip']}, flat {m.geomorphon['flat']}°, "
-             f"at {m.resolution:g} m per cell.",
-             "- Geomorphon settings: " + ", ".join(
-                 f"search {p['search']}" for p in m.settings) + " (features of each).",
+             f"at {m.resolution:g} m per cell; settings: "
+             + ", ".join(f"search {p['search']}" for p in m.settings) + ".",
+             f"- Windows of {spec.window} x {spec.window} cells "
+             f"({spec.window * spec.target_res / 1000:g} km), real step {spec.step}, fake step "
+             f"{spec.synth_step}; at least {spec.min_valid:.0%} valid cells. Whole DEMs are "
+             "scored too (what `ptrmgeo score` reports).",
              f"- Training windows: {prov['windows']['real']} real from "
-             f"{len(prov['windows']['real_groups'])} DEMs, {prov['windows']['synthetic']} "
-             f"synthetic from {len(res.spec.kinds)} generators x {len(res.spec.seeds)} seeds; "
-             f"windows of {res.spec.window} x {res.spec.window} cells "
-             f"({res.spec.window * res.spec.target_res / 1000:g} km), real step "
-             f"{res.spec.step}, synthetic step {res.spec.synth_step}.", "",
-             "## Cross-validation", "", prov["cv"]["scheme"] + ".", "",
-             "| features | nested AUC | log loss | shipped |", "|---|---|---|---|"]
+             f"{len(prov['real_dems'])} DEMs in {len({d['region'] for d in prov['real_dems']})} "
+             "region groups, {prov['windows']['fake']} fake from {len(spec.kinds)} kinds x "
+             f"{len(spec.seeds)} seeds.",
+             "- Weights: real and fake half the total each; every terrain type (and fake "
+             "kind) an equal share of its class; every DEM an equal share of its type. The "
+             "calibration prior is therefore 50/50 real/fake, per terrain type equal.", "",
+             "## Corpus", "",
+             "Real: every usable DEM of `../shared/data/real` and `real2` "
+             "(`ptrmgeo/realism/corpus_real.csv`: file, region group, terrain type, sha256; "
+             "checked when read). Sea masked by default (flat edge region at 0 m).", "",
+             "| DEM | terrain | region group | sea masked | windows | whole DEM, out-of-fold "
+             "| whole DEM, final fit |", "|---|---|---|---|---|---|---|"]
+    nwin = win[win.real == 1].groupby("dem").size()
+    for r in dem[dem.real == 1].sort_values(["terrain", "dem"]).itertuples():
+        lines.append(f"| {r.dem} | {r.terrain} | {r.group} | {r.sea_fraction:.0%} | "
+                     f"{int(nwin.get(r.dem, 0))} | {_f(r.p_oof)} | {_f(r.p_fit)} |")
+    lines += ["", "Not used (6 of the 46):", ""]
+    for e in real_entries(used_only=False):
+        if not e.use:
+            lines.append(f"- `{e.folder}/{e.file}`: {e.reason}")
+    lines += ["", "Fake: " + ", ".join(spec.kinds) + " (XN i.i.d. Gaussian white noise, XB "
+              "Gaussian-smoothed white noise, XP a tilted plane with one broad dome or basin "
+              "and faint noise; the others `ptrmgeo.synth`), "
+              f"{spec.synth_size}² cells, seeds {', '.join(map(str, spec.seeds))}; parameters "
+              "drawn per seed over their ranges and relief cycled through "
+              "150/600/1500/3000 m (`ptrmgeo.realism.corpus.synth_recipe`; every recipe and "
+              "the sha256 of its heights are in the model's provenance).", "",
+              "## Feature selection (nested grouped CV)", "", cv["scheme"] + ".", "",
+              "AUC on windows; *DEMs*: on whole DEMs (40 real, 6 per fake kind).", "",
+              "| features | n | AUC real vs all fakes | vs noise-based | vs eroded | "
+              "vs noise-based, DEMs | vs eroded, DEMs | "
+              "real DEMs >= 0.5 | real windows >= 0.5 | log loss | shipped |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for k, v in res.candidates.items():
-        lines.append(f"| {k} | {v['nested_auc']:.3f} | {v['nested_log_loss']:.3f} | "
-                     f"{'yes' if v['shipped'] else ''} |")
-    chosen = prov["cv"]["chosen"]
-    sens = prov["cv"].get("eps_sensitivity_nested_auc", {})
-    lines += ["", f"Shipped: **{chosen}** (best nested AUC; ties would go to fewer radii). "
-              "The AUCs of the three candidates are themselves a selection on the same CV "
-              "(3 options), so the shipped AUC is slightly optimistic.", ""]
-    if sens:
-        lines += [f"Pseudo-count sensitivity (nested AUC of {chosen}; {m.normalization.eps:g} "
-                  "was fixed beforehand): "
-                  + ", ".join(f"eps {k}: {v:.3f}" for k, v in sens.items()), ""]
-    lines += ["Coefficients (raw log-ratio features, logit scale):", "",
-              "| feature | coefficient |", "|---|---|",
-              f"| intercept | {m.intercept:.3f} |"]
+        lines.append(f"| {k} | {v['n_features']} | {_f(v['auc_all'])} | "
+                     f"{_f(v['auc_noise_based'])} | {_f(v['auc_eroded'])} | "
+                     f"{_f(v['auc_noise_based_dems'])} | {_f(v['auc_eroded_dems'])} | "
+                     f"{v['real_dems_ge_0.5']:.0%} | {v['real_windows_ge_0.5']:.0%} | "
+                     f"{_f(v['log_loss'])} | {'yes' if v['shipped'] else ''} |")
+    lines += ["", f"Shipped: **{chosen}**: the geomorphon-only candidate with the best "
+              "held-out AUC (real vs all fakes; ties to fewer features); arrangement "
+              "candidates (`arrangement@S`: per class ln((share of adjacent same-class pairs "
+              "+ eps) / (share of cells + eps)) at search S) had to beat it by more than "
+              "0.01. The choice among the candidates is itself made on this CV, so the "
+              "shipped figures are slightly optimistic.", ""]
+    noise = [k for k in NOISE_BASED if k in best["mean_by_kind"]]
+    share = best["real_dems_ge_0.5"]
+    worst_noise = max(best["mean_by_kind"][k] for k in noise)
+    lines += ["## Targets (issue 14), held-out", "",
+              "| target | measured | met |", "|---|---|---|",
+              f"| AUC real vs noise-based fakes >= 0.98 (windows) | "
+              f"{_f(best['auc_noise_based'])} | "
+              f"{'yes' if best['auc_noise_based'] >= 0.98 else 'no'} |",
+              f"| the same on whole DEMs | {_f(best['auc_noise_based_dems'])} | "
+              f"{'yes' if best['auc_noise_based_dems'] >= 0.98 else 'no'} |",
+              f"| >= 90 % of real DEMs score >= 0.5 (whole DEMs) | {share:.0%} | "
+              f"{'yes' if share >= 0.9 else 'no'} |",
+              f"| every noise-based generator's mean <= 0.25 (windows) | max {worst_noise:.3f} "
+              f"| {'yes' if worst_noise <= 0.25 else 'no'} |", "",
+              "## Per generator", "",
+              "Region CV: the out-of-fold windows above. Leave-one-generator-out: the kind "
+              "was never seen in training (nor the fold's real windows).", "",
+              "| kind | eroded | region CV mean (windows) | mean (whole DEMs) | AUC real vs kind | "
+              "held-out kind: mean | share >= 0.5 | AUC real vs kind |",
+              "|---|---|---|---|---|---|---|---|"]
+    for k in spec.kinds:
+        lo = cv["logo"].get(k, {})
+        lines.append(f"| {k} | {'yes' if k in ERODED else ''} | "
+                     f"{_f(best['mean_by_kind'].get(k))} | "
+                     f"{_f(best['dem_mean_by_kind'].get(k))} | {_f(best['auc_by_kind'].get(k))} | "
+                     f"{_f(lo.get('mean'))} | {lo.get('share_ge_0.5', float('nan')):.0%} | "
+                     f"{_f(lo.get('auc_real_vs_kind'))} |")
+    lines += ["", "## Per terrain type", "",
+              "Region CV (out-of-fold) and leave-one-terrain-type-out (the whole type unseen "
+              "in training, plus one fake seed, whose windows give the AUC).", "",
+              "| terrain | DEMs | windows | region CV mean (windows) | DEMs >= 0.5 | "
+              "held-out type: mean (windows) | DEMs >= 0.5 | AUC vs held-out fakes |",
+              "|---|---|---|---|---|---|---|---|"]
+    for t, lt in cv["lotto"].items():
+        wt = win[(win.real == 1) & (win.terrain == t)]
+        dt = dem[(dem.real == 1) & (dem.terrain == t)]
+        lines.append(f"| {t} | {len(dt)} | {len(wt)} | {_f(wt.p_oof.mean())} | "
+                     f"{np.mean(dt.p_oof >= 0.5):.0%} | {_f(lt['mean_window'])} | "
+                     f"{lt['dems_ge_0.5']:.0%} | {_f(lt['auc_vs_heldout_fakes'])} |")
+    low = dem[(dem.real == 1)].sort_values("p_oof")
+    fails = low[low.p_oof < 0.5]
+    lines += ["", "## Failure cases", "",
+              f"Real DEMs whose whole-DEM out-of-fold score is below 0.5: {len(fails)} of "
+              f"{len(low)}" + (": " + ", ".join(f"{r.dem} ({r.terrain}, {r.p_oof:.2f})"
+                                                  for r in fails.itertuples()) if len(fails)
+                               else "") + ". The five lowest: "
+              + ", ".join(f"{r.dem} {r.p_oof:.2f}" for r in low.head(5).itertuples()) + ".",
+              "Held out as a whole type, the lowest DEMs: "
+              + "; ".join(f"{t}: " + ", ".join(f"{d} {v:.2f}" for d, v in sorted(
+                  lt["dem_scores"].items(), key=lambda kv: kv[1])[:3])
+                  for t, lt in cv["lotto"].items()) + ".", ""]
+    cal = cv["calibration"]
+    lines += ["## Calibration", "",
+              f"Out-of-fold windows, weighted as in training ({cal['prior']}); weighted "
+              f"Brier score {cal['brier_weighted']:.3f}.", "",
+              "| p bin | windows | mean p | share real (weighted) |", "|---|---|---|---|"]
+    for b in cal["bins"]:
+        lines.append(f"| {b['lo']:.1f}-{b['hi']:.1f} | {b['n']} | {b['mean_p']:.3f} | "
+                     f"{b['real_share']:.3f} |")
+    sens = cv.get("eps_sensitivity", {})
+    lines += ["", f"![ROC]({figs['roc']})", f"![calibration]({figs['calibration']})",
+              f"![categories]({figs['categories']})", "",
+              f"Pseudo-count sensitivity (held-out AUC of {chosen} at C = {prov['C']:g}; "
+              f"{m.normalization.eps:g} was fixed beforehand): "
+              + ", ".join(f"eps {k}: {_f(v)}" for k, v in sens.items()) + ".", "",
+              "## Coefficients (raw log-ratio features, logit scale)", "",
+              "| feature | coefficient |", "|---|---|", f"| intercept | {m.intercept:.3f} |"]
     lines += [f"| {k} | {v:.3f} |" for k, v in m.coefficients.items()]
-    lines += ["",
-              f"AUC of real vs each generator ({chosen}, out-of-fold):", "",
-              "| generator | AUC |", "|---|---|"]
-    for k, v in res.candidates[chosen]["auc_by_kind"].items():
-        lines.append(f"| {k} | {v:.3f} |")
-    lines += ["", f"![ROC]({figs['roc']})", f"![calibration]({figs['calibration']})", "",
-              "## Per category and per source DEM (out-of-fold)", "",
-              "| category | windows | mean | min | max |", "|---|---|---|---|---|"]
-    for c, g in sub.groupby("category", sort=False):
-        lines.append(f"| {c} | {len(g)} | {g.p_oof.mean():.3f} | {g.p_oof.min():.3f} | "
-                     f"{g.p_oof.max():.3f} |")
-    lines += ["", "| real DEM | category | windows | mean out-of-fold realism |",
-              "|---|---|---|---|"]
-    for d, g in sub[sub.real == 1].groupby("dem", sort=False):
-        lines.append(f"| {d} | {g.category.iloc[0]} | {len(g)} | {g.p_oof.mean():.3f} |")
-    syn = sub[sub.real == 0]
-    piv = syn.pivot_table(index="group", columns="category", values="p_oof", aggfunc="mean")
-    piv = piv[[k for k in res.spec.kinds if k in piv.columns]]
-    lines += ["", "Synthetic, mean out-of-fold realism per held-out seed group (XN white-noise "
-              "sd by seed: 5, 20, 50, 200, 500 m):", "",
-              "| group | " + " | ".join(piv.columns) + " |",
-              "|---|" + "---|" * len(piv.columns)]
-    for grp, r in piv.iterrows():
-        lines.append(f"| {grp} | " + " | ".join(f"{v:.3f}" for v in r.to_numpy()) + " |")
-    n_real, n = int(sub.real.sum()), len(sub)
-    lines += ["", f"Calibration: with balanced class weights the probabilities assume a 50/50 "
-              f"prior, while the corpus is {n_real / n:.0%} real ({n_real} of {n} windows); "
-              "a bin's share of real windows is read against that.", "",
-              f"![categories]({figs['categories']})", ""]
-    if extra is not None and len(extra):
-        lines += ["## Bundled DEMs not used for training (whole DEM, final model)", "",
-                  "| DEM | realism | note |", "|---|---|---|"]
-        for _, r in extra.iterrows():
-            lines.append(f"| {r['dem']} | {r['realism']:.3f} | {r['note']} |")
-        lines.append("")
-    lines += ["## Limits", "",
-              "- It has seen only the real terrain of the bundled DEMs: "
-              + ", ".join(prov["windows"]["real_groups"]) + " (glacial, fluvial, one plain; no "
-              "aeolian, coastal, volcanic, karst or desert terrain). Scores on other terrain "
-              "types are extrapolation.",
-              "- The real windows are dominated by three 1° SRTM tiles (Pyrenees, Franconia, "
-              "Kangchenjunga); the small DEMs give one window each. Leave-one-DEM-out is a "
-              "harsh test with so few DEMs (a held-out terrain type may be unseen).",
-              "- Synthetic terrain is only what ptrmgeo.synth generates with default "
-              "parameters (plus i.i.d. white noise, XN, as the simplest fake); other "
-              "generators or tuned parameters may fool it. A linear logit extrapolates: a "
-              "class distribution far outside everything seen can still score high, so "
-              "read the score together with `ptrmgeo diagnose`.",
-              "- Calibrated at 200 m cells and 25.6 km windows; other scales give other "
-              "geomorphon distributions. Geomorphons are local: spatial arrangement "
-              "(drainage networks) is not seen.",
-              "- The score is P(real) with equal priors, not a perceptual score; it is not "
-              "comparable with the paper's PTRM.", ""]
+    lines += ["", "## Limits", "",
+              "- 24 of the 40 real DEMs come from one California/Nevada block; the region "
+              "groups keep adjacent tiles together, but terrain far from every training "
+              "region (sand seas, karst, tundra, Tibet) is extrapolation.",
+              "- The fakes are this package's generators over the sampled ranges plus two "
+              "noises; other generators may fool it. Eroded fakes (ST, SF, SC) are the hard "
+              "case; their separability above is reported as measured, not as a target.",
+              "- Calibrated at 200 m cells and 25.6 km windows (whole DEMs are scored the "
+              "same way); a DEM more than 1.5x coarser is refused (out_of_scale).",
+              "- P(real) with equal priors; not a perceptual score, not comparable with the "
+              "paper's PTRM.", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))
     return path

@@ -1,23 +1,30 @@
 """The reproducible recipe behind the shipped realism model (``ptrmgeo realism train``).
 
-1. :func:`ptrmgeo.realism.corpus.build_corpus`: windows of the bundled real DEMs and of
-   every synthetic generator (seeded), geomorphons at every candidate search radius.
-2. For each candidate feature set (search 3, search 10, both stacked) the nested grouped
-   cross-validation AUC (leave one real DEM / one synthetic seed out; C chosen inside).
-3. The shipped model uses the candidate with the best nested AUC (ties: fewer radii, then
-   the smaller radius); a stacked candidate becomes a model with ``stack`` settings.
-   The pseudo-count is fixed beforehand (:data:`ptrmgeo.realism.fit.DEFAULT_EPS`); the
-   nested AUC of the chosen features at other pseudo-counts is recorded as sensitivity.
-4. The final fit on all windows, with C chosen by grouped CV, saved as a logistic-link
-   :class:`PTRMModel` whose provenance holds the corpus recipe, the CV results and the
-   real windows' fractions (the reference :mod:`ptrmgeo.realism.diagnose` compares with).
+1. :func:`ptrmgeo.realism.corpus.build_corpus`: windows (and whole DEMs) of the 40 real
+   DEMs of ``corpus_real.csv`` and of every fake kind over its parameter ranges, class
+   and same-class pair counts at every search radius.
+2. Sample weights (:func:`ptrmgeo.realism.fit.balanced_weights`): real and fake half the
+   weight each, every terrain type / fake kind equal within its class, every DEM equal
+   within its type.
+3. Every candidate feature set (:data:`CANDIDATES`) is scored by **nested grouped
+   cross-validation**: ``K`` folds, whole region groups of real DEMs (adjacent tiles in
+   one group) and whole fake seeds per fold; C chosen inside each training part by the
+   same folds.  Out-of-fold predictions of windows and of whole DEMs.
+4. The shipped features: the geomorphon-only candidate with the best held-out AUC (real
+   vs every fake); a spatial-arrangement candidate only if it beats that by more than
+   :data:`ARRANGEMENT_MARGIN`.
+5. For the chosen features: leave-one-terrain-type-out and leave-one-generator-out CV,
+   calibration, per type / kind / DEM figures (C fixed at the final model's).
+6. The final fit on all windows, C by the same grouped CV, saved as a logistic-link
+   :class:`PTRMModel` (search radii stacked) whose provenance holds the corpus recipe,
+   the sha256 of every real file, all CV results and the real windows' fractions (the
+   reference :mod:`ptrmgeo.realism.diagnose` compares with).
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
-from datetime import UTC, datetime
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,11 +33,33 @@ import pandas as pd
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON, PTRMModel
 from ptrmgeo.realism import fit as rfit
-from ptrmgeo.realism.corpus import CorpusSpec, build_corpus, fractions_of
+from ptrmgeo.realism.corpus import (
+    ERODED,
+    NOISE_BASED,
+    CorpusSpec,
+    build_corpus,
+    fractions,
+    label,
+    pair_col,
+    synth_recipe,
+)
 
 log = logging.getLogger(__name__)
 
-MODEL_NAME = "realism-v1"
+MODEL_NAME = "realism-v2"
+#: outer folds of the grouped CV
+N_FOLDS = 6
+#: a spatial-arrangement candidate must beat the best geomorphon-only one by this AUC
+ARRANGEMENT_MARGIN = 0.01
+#: (label, search radii of the class fractions, search radii of the arrangement features)
+CANDIDATES: tuple[tuple[str, tuple[int, ...], tuple[int, ...]], ...] = (
+    ("search 3", (3,), ()),
+    ("search 3 + 10", (3, 10), ()),
+    ("search 3 + 20", (3, 20), ()),
+    ("search 3 + 10 + 20", (3, 10, 20), ()),
+    ("search 3 + 10 + 20 + arrangement@3", (3, 10, 20), (3,)),
+    ("search 3 + 10 + 20 + arrangement@all", (3, 10, 20), (3, 10, 20)),
+)
 
 
 @dataclass
@@ -38,96 +67,253 @@ class TrainResult:
     """The model plus everything the report shows."""
 
     model: PTRMModel
-    corpus: pd.DataFrame  #: windows of the chosen search radius, with out-of-fold ``p_oof``
-    candidates: dict[str, dict[str, Any]]  #: per feature set: nested AUC, log loss, ...
+    windows: pd.DataFrame  #: window rows with ``p_oof`` (chosen features) and ``weight``
+    dems: pd.DataFrame  #: whole-DEM rows with ``p_oof`` and ``p_fit``
+    candidates: dict[str, dict[str, Any]]
     spec: CorpusSpec
+    extra: dict[str, Any] = field(default_factory=dict)  #: LOTTO, LOGO, calibration
 
 
-def _features(corpus: pd.DataFrame, searches: tuple[int, ...], norm) -> tuple:
-    blocks, sub = [], None
-    for s in searches:
-        f, rows = fractions_of(corpus, s)
-        blocks.append(norm.apply(f))
-        if sub is None:
-            sub = rows
-        elif not (sub[["dem", "row0", "col0"]].to_numpy() == rows[["dem", "row0", "col0"]]
-                  .to_numpy()).all():
-            raise RuntimeError("windows differ between search radii")
-    return np.hstack(blocks), sub
+def arrangement(corpus: pd.DataFrame, search: int, eps: float) -> np.ndarray:
+    """ln((P(pair of class c) + eps) / (f_c + eps)) per class: how clumped each form is
+    (the share of adjacent pairs that are c-c against the share of c cells)."""
+    s = label(search)
+    pairs = corpus[f"pairs@{s}"].to_numpy(dtype=float)[:, None]
+    pc = corpus[[pair_col(c, search) for c in PAPER_ORDER]].to_numpy(dtype=float) / pairs
+    f = fractions(corpus, (search,))
+    return np.log((pc + eps) / (f + eps))
+
+
+def features(corpus: pd.DataFrame, searches: tuple[int, ...], arr: tuple[int, ...],
+             eps: float = rfit.DEFAULT_EPS) -> np.ndarray:
+    """Model features: log-ratios per search radius, then arrangement features."""
+    norm = rfit.normalization(eps)
+    k = len(PAPER_ORDER)
+    f = fractions(corpus, searches)
+    blocks = [norm.apply(f[:, i * k:(i + 1) * k]) for i in range(len(searches))]
+    blocks += [arrangement(corpus, s, eps) for s in arr]
+    return np.hstack(blocks)
+
+
+def _metrics(win: pd.DataFrame, p: np.ndarray, dem: pd.DataFrame, pd_: np.ndarray
+             ) -> dict[str, Any]:
+    y = win["real"].to_numpy()
+    cat = win["category"].to_numpy()
+
+    def auc_vs(kinds) -> float:
+        m = (y == 1) | np.isin(cat, kinds)
+        return rfit.auc(y[m], p[m])
+
+    real_dem = dem["real"].to_numpy() == 1
+    dcat = dem["category"].to_numpy()
+
+    def auc_dems(kinds) -> float:
+        m = real_dem | np.isin(dcat, kinds)
+        return rfit.auc(real_dem[m].astype(int), pd_[m])
+
+    return {
+        "auc_all": rfit.auc(y, p),
+        "auc_noise_based": auc_vs(NOISE_BASED),
+        "auc_eroded": auc_vs(ERODED),
+        "auc_noise_based_dems": auc_dems(NOISE_BASED),
+        "auc_eroded_dems": auc_dems(ERODED),
+        "log_loss": rfit.weighted_log_loss(y, p, win["weight"].to_numpy()),
+        "real_dems_ge_0.5": float(np.mean(pd_[real_dem] >= 0.5)),
+        "real_windows_ge_0.5": float(np.mean(p[y == 1] >= 0.5)),
+        "mean_by_kind": {k: float(np.mean(p[cat == k])) for k in sorted(set(cat[y == 0]))},
+        "dem_mean_by_kind": {k: float(np.mean(pd_[dem["category"].to_numpy() == k]))
+                             for k in sorted(set(dem["category"][~real_dem]))},
+        "auc_by_kind": {k: auc_vs([k]) for k in sorted(set(cat[y == 0]))},
+    }
+
+
+def _fold_order(win: pd.DataFrame) -> list[str]:
+    """Real region groups sorted by (main terrain type, name): round-robin dealing then
+    spreads every type over the folds."""
+    real = win[win.real == 1]
+    main = real.groupby("group")["terrain"].agg(lambda s: s.value_counts().index[0])
+    return sorted(main.index, key=lambda g: (main[g], g))
 
 
 def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
-          reference_class: str = rfit.DEFAULT_REFERENCE, name: str = MODEL_NAME,
-          corpus: pd.DataFrame | None = None,
-          sensitivity_eps: tuple[float, ...] = (1e-3, 1e-2)) -> TrainResult:
+          name: str = MODEL_NAME, corpus: pd.DataFrame | None = None,
+          n_folds: int = N_FOLDS,
+          candidates: tuple[tuple[str, tuple[int, ...], tuple[int, ...]], ...] = CANDIDATES,
+          ) -> TrainResult:
     """Build the corpus (unless given), validate the candidates, fit and return the model."""
     spec = spec or CorpusSpec()
     corpus = build_corpus(spec) if corpus is None else corpus
-    norm = rfit.normalization(eps, reference_class)
-    candidates: dict[str, dict[str, Any]] = {}
-    oof: dict[str, np.ndarray] = {}
-    sets = [(f"search {s}", (s,)) for s in spec.searches]
-    if len(spec.searches) > 1:
-        sets.append(("search " + " + ".join(map(str, spec.searches)), tuple(spec.searches)))
-    for label, searches in sets:
-        g, sub = _features(corpus, searches, norm)
-        y, groups = sub["real"].to_numpy(), sub["group"].to_numpy()
-        p = rfit.oof_predict(g, y, groups, C=None)
-        oof[label] = p
-        candidates[label] = {
-            "searches": list(searches), "nested_auc": rfit.auc(y, p),
-            "nested_log_loss": rfit.log_loss(y, p), "shipped": False,
-            "auc_by_kind": {k: rfit.auc(np.r_[y[y == 1], y[sub.category == k]],
-                                        np.r_[p[y == 1], p[sub.category == k]])
-                            for k in spec.kinds},
-        }
-        log.info("%s: nested grouped-CV AUC %.3f", label, candidates[label]["nested_auc"])
-    best = max(candidates, key=lambda k: (round(candidates[k]["nested_auc"], 3),
-                                          -len(candidates[k]["searches"]),
-                                          -candidates[k]["searches"][0]))
-    candidates[best]["shipped"] = True
-    searches = tuple(candidates[best]["searches"])
-    g, sub = _features(corpus, searches, norm)
-    y, groups = sub["real"].to_numpy(), sub["group"].to_numpy()
-    sensitivity = {}
-    for e in sensitivity_eps:
-        ge, _ = _features(corpus, searches, rfit.normalization(e, reference_class))
-        sensitivity[f"{e:g}"] = rfit.auc(y, rfit.oof_predict(ge, y, groups, C=None))
-    sensitivity[f"{eps:g}"] = candidates[best]["nested_auc"]
-    C, losses = rfit.choose_C(g, y, groups)
-    final = rfit.fit_logit(g, y, C=C)
-    sub = sub.assign(p_oof=oof[best], p_fit=final.predict(g))
-    frac = np.hstack([fractions_of(corpus, s)[0] for s in searches])
-    real = frac[y == 1]
+    win = corpus[corpus["scope"] == "window"].reset_index(drop=True)
+    dem = corpus[corpus["scope"] == "dem"].reset_index(drop=True)
+    y = win["real"].to_numpy()
+    w = rfit.balanced_weights(y, win["terrain"].to_numpy(), win["dem"].to_numpy())
+    win = win.assign(weight=w)
+    order = _fold_order(win)
+    folds = rfit.fold_ids(win["group"], y, n_folds, order=order)
+    # whole DEMs of real groups without any window still need a fold
+    dem_order = order + sorted(set(dem.loc[dem.real == 1, "group"]) - set(order))
+    dfolds = rfit.fold_ids(dem["group"], dem["real"].to_numpy(), n_folds, order=dem_order)
+    cands = [c for c in candidates if set(c[1]) | set(c[2]) <= set(spec.searches)]
+    results: dict[str, dict[str, Any]] = {}
+    oof: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for lab, searches, arr in cands:
+        g, gd = features(win, searches, arr, eps), features(dem, searches, arr, eps)
+        p, pd_, cs = rfit.fold_predict(g, y, folds, weight=w, C=None, extra=gd,
+                                       extra_folds=dfolds)
+        oof[lab] = (p, pd_)
+        results[lab] = {"searches": list(searches), "arrangement": list(arr),
+                        "n_features": int(g.shape[1]), "fold_C": cs, "shipped": False,
+                        **_metrics(win, p, dem, pd_)}
+        log.info("%s: held-out AUC %.4f (noise-based %.4f), real DEMs >= 0.5: %.0f%%", lab,
+                 results[lab]["auc_all"], results[lab]["auc_noise_based"],
+                 100 * results[lab]["real_dems_ge_0.5"])
+    plain = [k for k in results if not results[k]["arrangement"]]
+    best = max(plain, key=lambda k: (round(results[k]["auc_all"], 3),
+                                     -results[k]["n_features"]))
+    for k in results:
+        if results[k]["arrangement"] and \
+                results[k]["auc_all"] > results[best]["auc_all"] + ARRANGEMENT_MARGIN:
+            best = k
+    results[best]["shipped"] = True
+    searches = tuple(results[best]["searches"])
+    arr = tuple(results[best]["arrangement"])
+    if arr:  # pragma: no cover - a PTRMModel holds class-fraction features only
+        raise NotImplementedError("arrangement features won the CV: the model file format "
+                                  "needs pair-count features first")
+    g, gd = features(win, searches, arr, eps), features(dem, searches, arr, eps)
+    C, losses = rfit.choose_C_folds(g, y, folds, w)
+    final = rfit.fit_logit(g, y, C=C, weight=w)
+    p_oof, pd_oof = oof[best]
+    win = win.assign(p_oof=p_oof, p_fit=final.predict(g), fold=folds)
+    dem = dem.assign(p_oof=pd_oof, p_fit=final.predict(gd), fold=dfolds)
+    extra = {"lotto": _lotto(win, dem, g, gd, C, n_folds),
+             "logo": _logo(win, g, folds, C),
+             "calibration": _calibration(win),
+             "eps_sensitivity": _eps_sensitivity(win, searches, folds, w, C, eps)}
+    model = _model(final, spec, name, searches, results, best, C, losses, win, dem, extra,
+                   n_folds, eps)
+    return TrainResult(model=model, windows=win, dems=dem, candidates=results, spec=spec,
+                       extra=extra)
+
+
+def _lotto(win, dem, g, gd, C, n_folds) -> dict[str, Any]:
+    """Leave one terrain type out: train without every real window of that type (and
+    without one fake seed), predict the held-out type's windows and whole DEMs."""
+    y = win["real"].to_numpy()
+    w = win["weight"].to_numpy()
+    out = {}
+    types = sorted(set(win.loc[win.real == 1, "terrain"]))
+    seed = win["group"].str.extract(r"seed-(\d+)")[0].astype(float).to_numpy()
+    for i, t in enumerate(types):
+        s_out = i % n_folds
+        held_real = (y == 1) & (win["terrain"].to_numpy() == t)
+        held_fake = (y == 0) & (seed % n_folds == s_out)
+        train = ~(held_real | held_fake)
+        m = rfit.fit_logit(g[train], y[train], C=C, weight=w[train])
+        pr, pf = m.predict(g[held_real]), m.predict(g[held_fake])
+        dsel = (dem["real"].to_numpy() == 1) & (dem["terrain"].to_numpy() == t)
+        pdm = m.predict(gd[dsel])
+        out[t] = {"windows": int(held_real.sum()), "dems": int(dsel.sum()),
+                  "mean_window": float(pr.mean()) if pr.size else float("nan"),
+                  "dems_ge_0.5": float(np.mean(pdm >= 0.5)) if pdm.size else float("nan"),
+                  "auc_vs_heldout_fakes": rfit.auc(np.r_[np.ones(len(pr)), np.zeros(len(pf))],
+                                                   np.r_[pr, pf]),
+                  "dem_scores": {d: round(float(v), 4) for d, v in
+                                 zip(dem.loc[dsel, "dem"], pdm, strict=True)}}
+    return out
+
+
+def _logo(win, g, folds, C) -> dict[str, Any]:
+    """Leave one generator out: for every fold, train without that fold and without every
+    window of one fake kind; predict the fold's real windows and the kind's windows of
+    that fold's seed."""
+    y = win["real"].to_numpy()
+    w = win["weight"].to_numpy()
+    cat = win["category"].to_numpy()
+    out = {}
+    for kind in sorted(set(cat[y == 0])):
+        pr, pk = [], []
+        for f in sorted(set(folds.tolist())):
+            train = (folds != f) & (cat != kind)
+            m = rfit.fit_logit(g[train], y[train], C=C, weight=w[train])
+            pr.append(m.predict(g[(folds == f) & (y == 1)]))
+            pk.append(m.predict(g[(folds == f) & (cat == kind)]))
+        pr, pk = np.concatenate(pr), np.concatenate(pk)
+        out[kind] = {"mean": float(pk.mean()), "share_ge_0.5": float(np.mean(pk >= 0.5)),
+                     "auc_real_vs_kind": rfit.auc(np.r_[np.ones(len(pr)), np.zeros(len(pk))],
+                                                  np.r_[pr, pk])}
+    return out
+
+
+def _calibration(win, bins: int = 10) -> dict[str, Any]:
+    """Reliability of the out-of-fold windows: per bin of p the weighted share of real."""
+    p, y, w = win["p_oof"].to_numpy(), win["real"].to_numpy(), win["weight"].to_numpy()
+    edges = np.linspace(0, 1, bins + 1)
+    idx = np.clip(np.digitize(p, edges) - 1, 0, bins - 1)
+    rows = []
+    for k in range(bins):
+        m = idx == k
+        if m.any():
+            rows.append({"lo": float(edges[k]), "hi": float(edges[k + 1]), "n": int(m.sum()),
+                         "mean_p": float(np.average(p[m], weights=w[m])),
+                         "real_share": float(np.average(y[m], weights=w[m]))})
+    brier = float(np.average((p - y) ** 2, weights=w))
+    return {"bins": rows, "brier_weighted": brier,
+            "prior": "equal: real and fake carry half the weight each"}
+
+
+def _eps_sensitivity(win, searches, folds, w, C, eps) -> dict[str, float]:
+    y = win["real"].to_numpy()
+    out = {}
+    for e in sorted({1e-3, eps, 1e-2}):
+        p, _, _ = rfit.fold_predict(features(win, searches, (), e), y, folds, weight=w, C=C)
+        out[f"{e:g}"] = rfit.auc(y, p)
+    return out
+
+
+def _model(final, spec, name, searches, results, best, C, losses, win, dem, extra, n_folds,
+           eps) -> PTRMModel:
+    real = win[win.real == 1]
+    frac = fractions(real, searches)
+    entries = {e.dem: e for e in spec.entries()}
     provenance = {
         "source": "ptrmgeo.realism.train (ptrmgeo realism train)",
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "created": "no timestamp, so that reruns give identical bytes (see the git log)",
         "estimator": ("scikit-learn LogisticRegression, L2 penalty on standardized log-ratio "
-                      "features (folded back into the coefficients), class_weight=balanced"),
-        "meaning": ("P(real | geomorphon class distribution) with equal prior for real and "
-                    "synthetic, learned from the bundled real DEMs vs every ptrmgeo.synth "
-                    "generator; 0 = like synthetic terrain, 1 = like real terrain"),
+                      "features (folded back into the coefficients), sample weights: real and "
+                      "fake half each, terrain types / fake kinds equal, DEMs equal within "
+                      "their type"),
+        "meaning": ("P(real | geomorphon class distributions at several search radii) with "
+                    "equal prior for real and fake terrain; 0 = like fake terrain, 1 = like "
+                    "real terrain; not a perceptual score"),
         "C": C, "C_grid_log_loss": {str(k): v for k, v in losses.items()},
         "corpus": spec.to_dict(),
-        "windows": {"real": int(y.sum()), "synthetic": int((y == 0).sum()),
-                    "real_groups": sorted(set(groups[y == 1].tolist())),
-                    "synthetic_groups": sorted(set(groups[y == 0].tolist()))},
-        "cv": {"scheme": "nested leave-one-group-out (group = real source DEM or synthetic "
-                         "seed); C chosen inside each training fold by the same grouped CV",
-               "candidates": candidates, "chosen": best,
-               "eps_sensitivity_nested_auc": dict(sorted(sensitivity.items(),
-                                                         key=lambda kv: float(kv[0]))),
-               "per_category_oof": sub.groupby("category")["p_oof"].mean().round(4).to_dict()},
+        "real_dems": [{"dem": e.dem, "file": f"{e.folder}/{e.file}", "region": e.region,
+                       "terrain": e.terrain, "sha256": e.sha256} for e in entries.values()],
+        "fakes": [{**synth_recipe(k, s), "sha256_heights": h} for k, s, h in
+                  dem.loc[dem.real == 0, ["category", "dem", "sha256"]].assign(
+                      dem=lambda d: d["dem"].str.rsplit("-", n=1).str[1].astype(int))
+                  .itertuples(index=False)],
+        "windows": {"real": int(len(real)), "fake": int((win.real == 0).sum()),
+                    "real_by_terrain": real.groupby("terrain").size().to_dict(),
+                    "real_groups": sorted(set(real["group"])),
+                    "fake_groups": sorted(set(win.loc[win.real == 0, "group"]))},
+        "cv": {"scheme": (f"nested grouped {n_folds}-fold CV: whole region groups of real DEMs "
+                          "(adjacent tiles together) and whole fake seeds per fold; C chosen "
+                          "inside each training part by the same folds"),
+               "candidates": results, "chosen": best, **extra},
+        "real_dem_scores": {r.dem: {"terrain": r.terrain, "oof": round(float(r.p_oof), 4),
+                                    "fit": round(float(r.p_fit), 4)}
+                            for r in dem[dem.real == 1].itertuples()},
         "real_reference": {
             "note": "coverage fractions of every real training window (paper order, 10 per "
                     "geomorphon setting, primary first), used by ptrmgeo diagnose",
             "classes": list(PAPER_ORDER),
-            "settings": [f"search{s}" for s in searches],
-            "fractions": [[round(float(v), 6) for v in row] for row in real],
+            "settings": [label(s) for s in searches],
+            "fractions": [[round(float(v), 6) for v in row] for row in frac],
         },
     }
-    model = rfit.to_model(final, norm, name=name,
-                          geomorphon={**DEFAULT_GEOMORPHON, "search": int(searches[0])},
-                          resolution=spec.target_res, provenance=provenance,
-                          stack=[{"search": int(s)} for s in searches[1:]])
-    return TrainResult(model=model, corpus=sub, candidates=candidates, spec=spec)
+    return rfit.to_model(final, rfit.normalization(eps), name=name,
+                         geomorphon={**DEFAULT_GEOMORPHON, "search": int(searches[0])},
+                         resolution=spec.target_res, provenance=provenance,
+                         stack=[{"search": int(s)} for s in searches[1:]])
