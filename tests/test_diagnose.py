@@ -107,6 +107,6 @@ def test_diagnose_cli_text_table_and_figure(dems, tmp_path, capsys):
     assert "realism-v2" in out and "too many shoulders and footslopes" in out
     df = pd.read_csv(table)
     shoulder, flat = df[df["class"] == "shoulder"], df[df["class"] == "flat"]
-    assert len(shoulder) == 2 and (shoulder["verdict"] == "too much").all()
+    assert len(shoulder) == 3 and (shoulder["verdict"] == "too much").all()  # every radius
     assert (flat["verdict"] == "ok").all()
     assert fig.stat().st_size > 5000

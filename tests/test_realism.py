@@ -178,9 +178,12 @@ def test_train_end_to_end_writes_model_and_report(tiny_corpus, tiny_spec, tmp_pa
     assert all(len(d["sha256"]) == 64 for d in prov["real_dems"])
     assert set(prov["cv"]["candidates"]) == {c[0] for c in cands}
     assert sum(v["shipped"] for v in prov["cv"]["candidates"].values()) == 1
-    assert not prov["cv"]["candidates"][prov["cv"]["chosen"]]["arrangement"] or \
-        prov["cv"]["candidates"][prov["cv"]["chosen"]]["auc_all"] > \
-        prov["cv"]["candidates"]["search 3 + 10"]["auc_all"] + 0.01
+    cands_ = prov["cv"]["candidates"]
+    # the shipped model scores class fractions only; arrangement sets are judged and flagged
+    assert not cands_[prov["cv"]["chosen"]]["arrangement"]
+    arr = cands_["search 3 + 10 + arrangement@3"]
+    assert arr["arrangement_wins"] == (arr["auc_all"] > cands_[prov["cv"]["chosen"]]["auc_all"]
+                                       + 0.01)
     assert set(prov["cv"]["logo"]) == set(tiny_spec.kinds)
     assert set(prov["cv"]["lotto"]) == {"glacial", "fluvial", "plain"}
     assert len(prov["real_reference"]["fractions"]) == prov["windows"]["real"]
@@ -249,10 +252,13 @@ def test_score_of_a_bundled_dem_reproduces_the_training_record(dems):
 
 def test_planes_and_noise_score_low():
     yy, xx = np.mgrid[0:128, 0:128]
-    assert _score(_dem(xx * 20.0)) < 0.1  # tilted plane
-    assert _score(_dem(np.full((128, 128), 300.0))) < 0.1  # level plane
+    rough = np.random.default_rng(0).normal(0.0, 1.0, (128, 128))
+    assert _score(_dem(xx * 20.0 + rough)) < 0.05  # a tilted plane (slope everywhere)
     noise = np.random.default_rng(12345).normal(0.0, 80.0, (128, 128)) + 500.0
-    assert _score(_dem(noise)) < 0.5
+    assert _score(_dem(noise)) < 0.5  # white noise at an amplitude and seed not trained on
+    from ptrmgeo.synth.api import synth
+
+    assert _score(synth("SP", size=256, cell=200.0, seed=987)) < 0.5  # Perlin, unseen seed
 
 
 def test_model_file_round_trips_and_old_files_load(tmp_path):

@@ -31,6 +31,7 @@ from ptrmgeo.ptrm.model import (
     Normalization,
     PTRMModel,
     feat_col,
+    fitted_model,
     fractions_matrix,
     load_reference,
 )
@@ -311,12 +312,13 @@ def _stats(res, y, fitted, n, p, how, g) -> dict[str, float]:
 
 def _model(name, norm, params, names, stats, target, how, normalization, source, n,
            kind="full") -> PTRMModel:
-    return PTRMModel(
+    return fitted_model(
         name=name,
+        link="identity",
         normalization=norm,
         intercept=float(params[0]),
-        coefficients={nm: float(v) for nm, v in zip(names, params[1:], strict=True)},
-        scale=1.0,
+        coef=[float(v) for v in params[1:]],
+        names=list(names),
         geomorphon=dict(DEFAULT_GEOMORPHON),
         resolution=200.0,
         provenance={

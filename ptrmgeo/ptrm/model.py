@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from importlib import resources
@@ -45,7 +46,40 @@ log = logging.getLogger(__name__)
 FORMAT = "ptrmgeo.PTRMModel"
 FORMAT_VERSION = 1
 KINDS = ("fraction", "identity", "minmax", "logratio")
-LINKS = ("identity", "logistic")
+
+
+def _identity(eta: np.ndarray) -> np.ndarray:
+    return eta
+
+
+def _logistic(eta: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return 1.0 / (1.0 + np.exp(-eta))
+
+
+#: the model registry: a model is features -> linear predictor -> link; every kind of
+#: model differs only by its link. "identity": linear models (the paper's presets, OLS
+#: refits of perception scores, :mod:`ptrmgeo.ptrm.fit`); "logistic": probability models
+#: (the realism models, :mod:`ptrmgeo.realism.fit`). :func:`register_link` adds more;
+#: both fitting paths build their models with :func:`fitted_model`.
+LINK_FUNCTIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "identity": _identity, "logistic": _logistic}
+LINKS = tuple(LINK_FUNCTIONS)
+
+
+def register_link(name: str, function: Callable[[np.ndarray], np.ndarray]) -> None:
+    """Register a link (a vectorized function of the linear predictor) under ``name``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> register_link("probit-demo", lambda eta: 0.5 * (1 + np.tanh(eta)))
+    >>> "probit-demo" in LINK_FUNCTIONS
+    True
+    """
+    if not name or not callable(function):
+        raise ParameterError("register_link needs a name and a callable")
+    LINK_FUNCTIONS[str(name)] = function
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
 REALISM_PRESETS = ("realism-v1", "realism-v2")
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
@@ -201,9 +235,9 @@ class PTRMModel:
     stack: list[dict[str, Any]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        if self.link not in LINKS:
-            raise ParameterError(f"model {self.name!r}: link must be one of {LINKS}, "
-                                 f"got {self.link!r}")
+        if self.link not in LINK_FUNCTIONS:
+            raise ParameterError(f"model {self.name!r}: link must be one of "
+                                 f"{tuple(LINK_FUNCTIONS)}, got {self.link!r}")
         self.stack = [dict(o) for o in self.stack]
         for o in self.stack:
             bad = sorted(set(o) - set(DEFAULT_GEOMORPHON))
@@ -271,11 +305,7 @@ class PTRMModel:
 
     def score_array(self, frac: np.ndarray) -> np.ndarray:
         """PTRM for fractions whose last axis holds the 10 classes in paper order."""
-        eta = self.linear_predictor(frac)
-        if self.link == "logistic":
-            with np.errstate(over="ignore"):
-                return 1.0 / (1.0 + np.exp(-eta))
-        return eta
+        return LINK_FUNCTIONS[self.link](self.linear_predictor(frac))
 
     def linear_predictor(self, frac: np.ndarray) -> np.ndarray:
         """``(intercept + G @ coef) / scale`` (the score before the link)."""
@@ -453,6 +483,34 @@ class PTRMModel:
         except json.JSONDecodeError as exc:
             raise InputError(f"{src}: cannot read model JSON ({exc})") from exc
         return cls.from_dict(d, source=src)
+
+
+def fitted_model(*, name: str, link: str, normalization: Normalization, intercept: float,
+                 coef: Sequence[float], provenance: dict[str, Any],
+                 geomorphon: dict[str, Any] | None = None, resolution: float = 200.0,
+                 stack: Sequence[dict[str, Any]] = (), names: Sequence[str] | None = None
+                 ) -> PTRMModel:
+    """A fitted model of any registered ``link`` (scale 1) from its coefficient vector.
+
+    ``coef`` follows ``names`` (default: the model's :attr:`PTRMModel.feature_names`,
+    i.e. the normalization's features, then those of each ``stack`` setting); a name
+    left out has weight 0.  The one constructor of :mod:`ptrmgeo.ptrm.fit` (OLS, identity
+    link) and :mod:`ptrmgeo.realism.fit` (logistic link).
+    """
+    model = PTRMModel(name=name, normalization=normalization, intercept=float(intercept),
+                      coefficients={}, scale=1.0,
+                      geomorphon=dict(geomorphon or DEFAULT_GEOMORPHON),
+                      resolution=float(resolution), provenance=provenance, link=link,
+                      stack=list(stack))
+    names = list(model.feature_names if names is None else names)
+    if len(names) != len(coef):
+        raise ParameterError(f"model {name!r}: {len(coef)} coefficients for {len(names)} "
+                             "features")
+    unknown = [n for n in names if n not in model.feature_names]
+    if unknown:
+        raise ParameterError(f"model {name!r}: {unknown} are not features of it")
+    model.coefficients = {n: float(c) for n, c in zip(names, coef, strict=True)}
+    return model
 
 
 def load_reference(reference: dict[str, Any] | str | Path | None = None) -> dict[str, Any]:

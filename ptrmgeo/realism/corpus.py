@@ -340,6 +340,12 @@ def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
              "dome_m": u(-1.0, 1.0) * top, "dome_km": u(15.0, 60.0), "noise_m": u(0.0, 5.0)}
     else:
         raise ParameterError(f"unknown fake kind {kind!r}; known: {[*SYNTH_KINDS, *NOISE_KINDS]}")
+    if kind in ("ST", "SF", "SC"):  # landscape-evolution generators (drawn last, so the
+        # draws above are the same with generators that lack these parameters)
+        k = float(f"{np.exp(rng.uniform(np.log(3e-5), np.log(3e-4))):.4g}")
+        p.update({"k": k, "m": u(0.35, 0.6), "diffusivity": u(0.1, 2.0),
+                  "uplift_contrast": u(0.5, 1.0), "uplift_wavelength": logu(25600.0, 102400.0),
+                  "sea_rise": u(0.0, 0.3)})
     if kind in NOISE_KINDS:
         relief = [0.0, top]
     else:
@@ -349,7 +355,28 @@ def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
 
 
 def prepared_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
-    """One fake DEM of the corpus (a generator's sea masked, if it has one)."""
+    """One fake DEM of the corpus (a generator's sea masked, if it has one); with
+    ``spec.cache_dir`` kept there by recipe (development reruns skip the generators)."""
+    if not spec.cache_dir:
+        return _make_synth(spec, kind, seed)
+    import json
+
+    rec = json.dumps([synth_recipe(kind, seed), spec.synth_size, spec.target_res],
+                     sort_keys=True)
+    import pickle
+
+    path = Path(spec.cache_dir) / f"fake-{hashlib.sha256(rec.encode()).hexdigest()[:16]}.pkl"
+    if path.exists():
+        with path.open("rb") as fh:
+            return pickle.load(fh)  # noqa: S301 - the developer's own cache
+    dem = _make_synth(spec, kind, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("wb") as fh:
+        pickle.dump(dem, fh)
+    return dem
+
+
+def _make_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
     from ptrmgeo.synth.grid import to_dataarray
 
     rec = synth_recipe(kind, seed)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ptrmgeo.errors import ParameterError
-from ptrmgeo.ptrm.model import Normalization, PTRMModel
+from ptrmgeo.ptrm.model import Normalization, PTRMModel, fitted_model
 
 log = logging.getLogger(__name__)
 
@@ -255,11 +255,6 @@ def to_model(fit: LogitFit, norm: Normalization, *, name: str, geomorphon: dict[
     With ``stack`` the fit's features are those of the primary setting followed by those
     of each stacked setting (the model's ``feature_names`` order).
     """
-    model = PTRMModel(name=name, normalization=norm, intercept=fit.intercept, coefficients={},
-                      scale=1.0, geomorphon=geomorphon, resolution=resolution,
-                      provenance=provenance, link="logistic", stack=list(stack))
-    names = model.feature_names
-    if len(names) != len(fit.coef):
-        raise ParameterError(f"fit has {len(fit.coef)} coefficients, model needs {len(names)}")
-    model.coefficients = {n: float(c) for n, c in zip(names, fit.coef, strict=True)}
-    return model
+    return fitted_model(name=name, link="logistic", normalization=norm,
+                        intercept=fit.intercept, coef=list(fit.coef), provenance=provenance,
+                        geomorphon=geomorphon, resolution=resolution, stack=stack)

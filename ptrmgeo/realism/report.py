@@ -142,11 +142,20 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
                      f"{_f(v['auc_noise_based_dems'])} | {_f(v['auc_eroded_dems'])} | "
                      f"{v['real_dems_ge_0.5']:.0%} | {v['real_windows_ge_0.5']:.0%} | "
                      f"{_f(v['log_loss'])} | {'yes' if v['shipped'] else ''} |")
+    wins = [k for k, v in res.candidates.items() if v.get("arrangement_wins")]
     lines += ["", f"Shipped: **{chosen}**: the geomorphon-only candidate with the best "
-              "held-out AUC (real vs all fakes; ties to fewer features); arrangement "
+              "held-out AUC (real vs all fakes; ties to fewer features). Arrangement "
               "candidates (`arrangement@S`: per class ln((share of adjacent same-class pairs "
               "+ eps) / (share of cells + eps)) at search S) had to beat it by more than "
-              "0.01. The choice among the candidates is itself made on this CV, so the "
+              "0.01 to count. "
+              + (("**" + ", ".join(wins) + " did** (held-out AUC "
+                  + ", ".join(f"{res.candidates[k]['auc_all']:.3f}" for k in wins)
+                  + f" against {best['auc_all']:.3f}), but is not shipped: model files, "
+                  "`ptrm()` and the window maps score class fractions at several settings "
+                  "only; computing the pair counts there is the follow-up (the counts are "
+                  "additive per window, see docs/realism.md).") if wins else
+                 "None did, so none is shipped.")
+              + " The choice among the candidates is itself made on this CV, so the "
               "shipped figures are slightly optimistic.", ""]
     noise = [k for k in NOISE_BASED if k in best["mean_by_kind"]]
     share = best["real_dems_ge_0.5"]

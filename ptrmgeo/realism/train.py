@@ -11,8 +11,9 @@
    one group) and whole fake seeds per fold; C chosen inside each training part by the
    same folds.  Out-of-fold predictions of windows and of whole DEMs.
 4. The shipped features: the geomorphon-only candidate with the best held-out AUC (real
-   vs every fake); a spatial-arrangement candidate only if it beats that by more than
-   :data:`ARRANGEMENT_MARGIN`.
+   vs every fake).  Spatial-arrangement candidates that beat it by more than
+   :data:`ARRANGEMENT_MARGIN` are flagged ``arrangement_wins`` in the record; they are not
+   shipped, because model files, ``ptrm()`` and the window maps score class fractions only.
 5. For the chosen features: leave-one-terrain-type-out and leave-one-generator-out CV,
    calibration, per type / kind / DEM figures (C fixed at the final model's).
 6. The final fit on all windows, C by the same grouped CV, saved as a logistic-link
@@ -170,16 +171,16 @@ def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
     plain = [k for k in results if not results[k]["arrangement"]]
     best = max(plain, key=lambda k: (round(results[k]["auc_all"], 3),
                                      -results[k]["n_features"]))
+    # arrangement features must beat the best geomorphon-only set by the margin; the model
+    # file, ptrm() and the window maps score class fractions at several settings only, so
+    # a winning arrangement set is recorded (``arrangement_wins``), not shipped
+    wins = [k for k in results if results[k]["arrangement"]
+            and results[k]["auc_all"] > results[best]["auc_all"] + ARRANGEMENT_MARGIN]
     for k in results:
-        if results[k]["arrangement"] and \
-                results[k]["auc_all"] > results[best]["auc_all"] + ARRANGEMENT_MARGIN:
-            best = k
+        results[k]["arrangement_wins"] = k in wins
     results[best]["shipped"] = True
     searches = tuple(results[best]["searches"])
-    arr = tuple(results[best]["arrangement"])
-    if arr:  # pragma: no cover - a PTRMModel holds class-fraction features only
-        raise NotImplementedError("arrangement features won the CV: the model file format "
-                                  "needs pair-count features first")
+    arr: tuple[int, ...] = ()
     g, gd = features(win, searches, arr, eps), features(dem, searches, arr, eps)
     C, losses = rfit.choose_C_folds(g, y, folds, w)
     final = rfit.fit_logit(g, y, C=C, weight=w)
