@@ -11,7 +11,7 @@ import rioxarray  # noqa: F401
 import xarray as xr
 from affine import Affine
 
-from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.histogram import form_counts, form_histogram
 from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
@@ -76,7 +76,7 @@ def test_prepare_downsamples_by_average_and_keeps_crs():
 
 
 def test_prepare_geographic_goes_to_local_aeqd_and_upsamples_bilinear():
-    res = 1 / 120  # 30 arc-seconds, ~0.93 km N-S
+    res = 1 / 450  # 8 arc-seconds, ~247 m N-S: coarser than 200 m, within the 1.5x limit
     dem = _dem(np.random.default_rng(0).random((60, 60)) * 500, res=res, crs="EPSG:4326",
                x0=10.0, y0=46.0)
     with pytest.warns(ScaleWarning, match="far from the calibrated 512 x 512"):
@@ -84,8 +84,12 @@ def test_prepare_geographic_goes_to_local_aeqd_and_upsamples_bilinear():
     crs = out.rio.crs
     assert not crs.is_geographic and "aeqd" in crs.to_proj4()
     assert "bilinear" in out.attrs["ptrm_prepare"]
-    # 0.5 deg N-S ~ 55.6 km -> ~278 cells of 200 m
-    assert abs(out.shape[0] - 278) <= 3
+    # 60/450 deg N-S ~ 14.8 km -> ~74 cells of 200 m
+    assert abs(out.shape[0] - 74) <= 2
+    # 30 arc-seconds (~0.93 km) would be upsampled 4.6x: out of scale, not scored
+    coarse = _dem(np.ones((60, 60)), res=1 / 120, crs="EPSG:4326", x0=10.0, y0=46.0)
+    with pytest.raises(OutOfScaleError, match="4.6x coarser"):
+        prepare_dem(coarse)
 
 
 def test_sea_level_masks_before_resampling_and_is_reported():
@@ -95,8 +99,10 @@ def test_sea_level_masks_before_resampling_and_is_reported():
     assert out.attrs["sea_level"] == 0.0
     assert out.attrs["nodata_fraction"] == pytest.approx(0.5)
     assert np.nanmin(out.values) == 50.0  # no sea averaged into the coast
-    plain = prepare_dem(_dem(values))
-    assert plain.attrs["sea_level"] == "none" and plain.attrs["nodata_fraction"] == 0.0
+    auto = prepare_dem(_dem(values))  # by default: the flat edge region at 0 m is sea
+    assert auto.attrs["sea_level"] == "auto" and auto.attrs["sea_fraction"] == 0.5
+    plain = prepare_dem(_dem(values), keep_sea=True)
+    assert plain.attrs["sea_level"] == "keep" and plain.attrs["nodata_fraction"] == 0.0
 
 
 def test_prepare_errors():
