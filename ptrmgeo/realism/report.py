@@ -52,7 +52,7 @@ def _figures(res: TrainResult, outdir: Path, stem: str) -> dict[str, str]:
     fig, ax = plt.subplots(figsize=(7, 4))
     cats = list(dict.fromkeys(sub.sort_values("real", ascending=False)["category"]))
     ax.boxplot([sub.loc[sub.category == c, "p_oof"].dropna() for c in cats], widths=0.6)
-    ax.set_xticks(np.arange(1, len(cats) + 1), cats)
+    ax.set_xticks(np.arange(1, len(cats) + 1), cats, rotation=40, ha="right", fontsize=8)
     ax.set_ylabel("out-of-fold realism")
     ax.set_title("per category (windows; real left, synthetic right)", fontsize=9)
     fig.tight_layout()
