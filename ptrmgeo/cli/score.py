@@ -30,9 +30,11 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
     p.add_argument("--model", default=DEFAULT_MODEL,
-                   help="paper-eq1, paper-eq2 (the paper's coefficients, min-max over this "
-                        "package's frozen reference), realism-v1 (the project's real-vs-"
-                        "synthetic model, score in [0, 1]; docs/realism.md) or a model .json")
+                   help=f"default {DEFAULT_MODEL} (the project's validated real-vs-fake "
+                        "model, score in [0, 1]; docs/realism.md); realism-v1 (its "
+                        "predecessor); paper-eq1, paper-eq2 (the paper's coefficients on this "
+                        "package's own min-max reference, not the paper's scale; "
+                        "docs/ptrm.md) or a model .json")
     p.add_argument("--reference", default=None, metavar="REF.json",
                    help="with a paper preset: use this min-max reference instead of the "
                         "packaged one (see 'ptrmgeo reference')")
@@ -84,12 +86,18 @@ def register(subparsers: Any) -> None:
                    help="resample to this many metres per cell (default: the model's, 200)")
     p.add_argument("--no-resample", action="store_true", help="use DEMs at their own resolution")
     p.add_argument("--sea-level", type=float, default=None,
-                   help="treat cells <= this height as nodata (default: no sea masking; a "
-                        "catalog's sea_level column overrides it per DEM)")
+                   help="sea is the large edge region at or below this height (default: "
+                        "a flat region at exactly 0 m touching the edge, as SRTM stores "
+                        "sea; land below sea level stays; a catalog's sea_level column "
+                        "overrides it per DEM)")
+    p.add_argument("--keep-sea", action="store_true",
+                   help="mask no sea: score cells at 0 m as terrain")
     p.add_argument("--rescore", action="store_true", help="score again DEMs already ok in --out")
-    p.add_argument("--realism-model", default="realism-v1", metavar="NAME|FILE.json",
+    from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
+
+    p.add_argument("--realism-model", default=DEFAULT_MODEL, metavar="NAME|FILE.json",
                    help="model of the 'realism' column, at its own calibrated geomorphon "
-                        "parameters (default realism-v1; 'none' leaves the column empty)")
+                        f"parameters (default {DEFAULT_MODEL}; 'none' leaves the column empty)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="worker processes scoring DEMs (default: one per core for 50 or "
                         "more DEMs, else 1); the compute options use a Dask cluster instead")
@@ -116,7 +124,7 @@ def handler(args: argparse.Namespace) -> int:
         return code
     summary = score_catalog(
         args.inputs, args.out, model=load_model(args), resample=not args.no_resample,
-        target_res=args.target_res, sea_level=args.sea_level,
+        target_res=args.target_res, sea_level=args.sea_level, keep_sea=args.keep_sea,
         geomorphon=geomorphon_overrides(args),
         realism=load_realism(args.realism_model, args.diagnose), diagnose=args.diagnose,
         rescore=args.rescore, jobs=args.jobs,

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
+
 log = logging.getLogger(__name__)
 
 #: tasks kept in flight per worker thread (enough to hide scheduling latency)
@@ -93,7 +95,8 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
     sea = item.sea_level if math.isfinite(item.sea_level) else options["sea_level"]
     try:
         res = ptrm(item.path, model=model, resample=options["resample"],
-                   target_res=options["target_res"], sea_level=sea, **options["geomorphon"])
+                   target_res=options["target_res"], sea_level=sea,
+                   keep_sea=options.get("keep_sea", False), **options["geomorphon"])
         row = {**base, **res.to_row(), "status": "ok", "error": ""}
         row.pop("source", None)
         row.pop("prepare", None)
@@ -137,11 +140,14 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
         same = (not rmodel.stack and not options["geomorphon"] and same_res
                 and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
                         for k in GEOMORPHON_KEYS))
-    if same:
+    if rmodel.name == res.model and not options["geomorphon"]:  # the main model itself
+        fractions, realism = res.all_fractions(), res.score
+    elif same:
         fractions = res.fractions
         realism = float(rmodel.score(fractions))
     else:
-        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea)
+        rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea,
+                    keep_sea=options.get("keep_sea", False))
         fractions, realism = rres.all_fractions(), rres.score
     out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
     if options.get("diagnose"):
@@ -217,8 +223,9 @@ def score_catalog(
     resample: bool = True,
     target_res: float | None = None,
     sea_level: float | None = None,
+    keep_sea: bool = False,
     geomorphon: dict[str, Any] | None = None,
-    realism: Any = "realism-v1",
+    realism: Any = DEFAULT_MODEL,
     diagnose: bool = False,
     rescore: bool = False,
     jobs: int | None = None,
@@ -235,7 +242,7 @@ def score_catalog(
     model
         :class:`~ptrmgeo.ptrm.model.PTRMModel` or its name (default
         :data:`ptrmgeo.ptrm.model.DEFAULT_MODEL`).
-    resample, target_res, sea_level, geomorphon
+    resample, target_res, sea_level, keep_sea, geomorphon
         As :func:`ptrmgeo.ptrm` (a catalog's ``sea_level`` column overrides ``sea_level``).
     realism, diagnose
         Model of the ``realism`` column (None: left empty) and the diagnosis column.
@@ -260,7 +267,7 @@ def score_catalog(
     """
     from ptrmgeo.io.catalog import ResultsTable
     from ptrmgeo.parallel import _cpu_count, compute_context
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+    from ptrmgeo.ptrm.model import PTRMModel
 
     mdl = PTRMModel.load(model if model is not None else DEFAULT_MODEL)
     rmodel = None if realism is None or str(realism).lower() == "none" \
@@ -274,7 +281,7 @@ def score_catalog(
     if skipped:
         log.info("%d of %d already scored ok in %s: skipped", skipped, n, out)
     options = {"resample": resample, "target_res": target_res, "sea_level": sea_level,
-               "geomorphon": dict(geomorphon or {}), "realism": rmodel,
+               "keep_sea": bool(keep_sea), "geomorphon": dict(geomorphon or {}), "realism": rmodel,
                "diagnose": bool(diagnose)}
     counts = {"ok": 0, "error": 0, "out_of_scale": 0}
     t0 = last = time.perf_counter()
