@@ -225,8 +225,10 @@ def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatc
 
     paths = [_forms_tif(tmp_path / f"f{i}.tif", 30 + i, size=64) for i in range(5)]
     cat = _catalog(tmp_path, [f"d{i},{p.name},real,RF," for i, p in enumerate(paths)])
-    one = ptrmgeo.score_catalog(cat, tmp_path / "a.parquet", realism=None, jobs=1)
-    two = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", realism=None, jobs=2)
+    one = ptrmgeo.score_catalog(cat, tmp_path / "a.parquet", model="paper-eq1", realism=None,
+                                jobs=1)
+    two = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", model="paper-eq1", realism=None,
+                                jobs=2)
     assert (one.ok, two.ok, one.failed, one.skipped) == (5, 5, 0, 0) and two.dems_per_s > 0
     a, b = read_results(tmp_path / "a.parquet"), read_results(tmp_path / "b.parquet")
     assert list(b["id"]) == [f"d{i}" for i in range(5)]  # catalog order, not completion
@@ -234,7 +236,7 @@ def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatc
     # each DEM keeps its own scale notes in worker processes (threads lost them)
     assert a["notes"].str.contains("far from the calibrated").all()
     pd.testing.assert_series_equal(a["notes"], b["notes"])
-    again = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", realism=None)
+    again = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", model="paper-eq1", realism=None)
     assert again.skipped == 5 and again.ok == 0 and "5 already done" in str(again)
 
     real = api.ptrm
@@ -245,7 +247,7 @@ def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatc
         return real(path, **kw)
 
     monkeypatch.setattr(api, "ptrm", too_coarse)
-    s = ptrmgeo.score_catalog(cat, tmp_path / "c.csv", realism=None)
+    s = ptrmgeo.score_catalog(cat, tmp_path / "c.csv", model="paper-eq1", realism=None)
     df = read_results(tmp_path / "c.csv")
     assert s.out_of_scale == 1 and s.failed == 0
     assert df.loc[2, "status"] == "out_of_scale" and "coarser than 200 m" in df.loc[2, "error"]
@@ -263,7 +265,7 @@ def test_score_killed_mid_catalog_resumes_to_the_same_table(tmp_path):
     out = tmp_path / "s.parquet"
     journal = tmp_path / "s.parquet.journal.jsonl"
     cmd = [sys.executable, "-m", "ptrmgeo", "-q", "score", str(cat), "--out", str(out),
-           "--realism-model", "none", "--jobs", "1"]
+           "--model", "paper-eq1", "--realism-model", "none", "--jobs", "1"]
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
@@ -277,7 +279,8 @@ def test_score_killed_mid_catalog_resumes_to_the_same_table(tmp_path):
     assert 3 <= len(partial) < 40  # killed midway, the rows so far readable
     assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
     clean = tmp_path / "clean.parquet"
-    assert main(["-q", "score", str(cat), "--out", str(clean), "--realism-model", "none"]) == 0
+    assert main(["-q", "score", str(cat), "--out", str(clean), "--model", "paper-eq1",
+                 "--realism-model", "none"]) == 0
     a, b = read_results(out), read_results(clean)
     assert list(a["id"]) == list(b["id"]) == [f"d{i}" for i in range(40)]
     pd.testing.assert_series_equal(a["ptrm"], b["ptrm"])

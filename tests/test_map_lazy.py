@@ -43,11 +43,12 @@ def test_lazy_map_equals_the_in_memory_path(dems, model):
 
 def test_mosaic_with_missing_tiles_is_gaps_and_matches_in_memory(dems):
     tiles = [str(dems / "N42E001.hgt"), str(dems / "N49E011.hgt.zip")]  # 7 degrees apart
-    lazy = map_dem(tiles, window="40km", step="20km", keep_sea=True).compute()
+    lazy = map_dem(tiles, window="40km", step="20km", keep_sea=True, model="paper-eq1").compute()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         dem = open_dem(tiles).compute()
-        eager = ptrm_map(prepare_dem(dem), window="40km", step="20km")
+        eager = ptrm_map(prepare_dem(dem, keep_sea=True), window="40km", step="20km",
+                         model="paper-eq1")
     valid = np.isfinite(eager.values)
     assert valid.sum() > 20 and (~valid).sum() > 0.8 * valid.size  # tiles, and a wide gap
     np.testing.assert_array_equal(np.isfinite(lazy.values), valid)
@@ -59,7 +60,7 @@ def test_mosaic_with_missing_tiles_is_gaps_and_matches_in_memory(dems):
 def test_map_cli_zarr_opens_plainly_and_resumes(dems, tmp_path):
     out = tmp_path / "m.zarr"
     args = ["-q", "map", str(dems / KANG), str(out), "--cluster", "none", "--no-progress",
-            "--window", "40km", "--step", "10km"]
+            "--window", "40km", "--step", "10km", "--model", "paper-eq1"]
     assert main(args) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")

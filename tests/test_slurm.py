@@ -28,12 +28,18 @@ SLURM = ["--cluster", "slurm", "--workers", "2", "--threads-per-worker", "1",
 
 
 def _idle(env: dict) -> bool:
+    """A node says idle and really runs a job (a controller left behind by a killed run
+    can report a dead slurmd's node as idle for minutes)."""
     try:
         out = subprocess.run(["sinfo", "-h", "-o", "%T"], env=env, capture_output=True,
                              text=True, timeout=10)
+        if out.returncode != 0 or "idle" not in out.stdout:
+            return False
+        job = subprocess.run(["srun", "--immediate=20", "-N1", "true"], env=env,
+                             capture_output=True, text=True, timeout=40)
     except (OSError, subprocess.TimeoutExpired):
         return False
-    return out.returncode == 0 and "idle" in out.stdout
+    return job.returncode == 0
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +55,7 @@ def slurm_env():
                         "ci/slurm.sh install)")
         if os.geteuid() != 0:
             pytest.skip("starting a one-node Slurm (ci/slurm.sh start) needs root")
+        subprocess.run(["bash", str(SCRIPT), "stop"], env=env, capture_output=True, timeout=60)
         run = subprocess.run(["bash", str(SCRIPT), "start"], env=env, capture_output=True,
                              text=True, timeout=180)
         if run.returncode != 0:

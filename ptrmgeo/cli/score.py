@@ -130,4 +130,4 @@ def handler(args: argparse.Namespace) -> int:
         rescore=args.rescore, jobs=args.jobs,
         cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None)
     print(summary)
-    return 0 if summary.failed == 0 else 1
+    return 0 if summary.failed == 0 and summary.out_of_scale == 0 else 1

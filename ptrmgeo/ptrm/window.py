@@ -304,7 +304,7 @@ def ptrm_map(
     >>> import numpy as np, xarray as xr
     >>> forms = xr.DataArray(np.random.default_rng(0).integers(1, 11, (60, 60)).astype("u1"),
     ...                      dims=("y", "x"))
-    >>> ptrm_map(forms, window=20, step=10).shape
+    >>> ptrm_map(forms, window=20, step=10, model="paper-eq1").shape
     (6, 6)
     """
     if not 0.0 <= float(min_valid) <= 1.0:
