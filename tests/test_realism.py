@@ -317,7 +317,7 @@ def test_out_of_scale_rows(dems, tmp_path):
     out = tmp_path / "s.csv"
     code = main(["-q", "score", str(dems / "srtm30s_luxembourg.tif"),
                  str(dems / "aster30m_mongon_peru.tif"), str(dems / JACKSBORO), "--out", str(out)])
-    assert code == 1
+    assert code == 0  # out of scale is a result with its reason, not a failed run
     df = pd.read_csv(out)
     assert list(df["status"]) == ["out_of_scale", "out_of_scale", "ok"]
     assert "4.6x coarser" in df.loc[0, "error"] and "need at least 64" in df.loc[1, "error"]

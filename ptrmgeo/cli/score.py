@@ -130,4 +130,5 @@ def handler(args: argparse.Namespace) -> int:
         rescore=args.rescore, jobs=args.jobs,
         cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None)
     print(summary)
-    return 0 if summary.failed == 0 and summary.out_of_scale == 0 else 1
+    # out_of_scale is a result (the row says why), not a failure of the run
+    return 0 if summary.failed == 0 else 1
