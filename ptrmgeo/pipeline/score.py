@@ -305,7 +305,7 @@ def score_catalog(
             now = time.perf_counter()
             if now - last >= PROGRESS_EVERY_S:
                 last = now
-                log.warning("%d/%d DEMs (%.2f DEMs/s)", k, n, (k - skipped) / (now - t0))
+                log.info("%d/%d DEMs (%.2f DEMs/s)", k, n, (k - skipped) / (now - t0))
     return CatalogSummary(out=str(out), total=n, skipped=skipped, ok=counts["ok"],
                           failed=counts["error"], out_of_scale=counts["out_of_scale"],
                           seconds=time.perf_counter() - t0)
