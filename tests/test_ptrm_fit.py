@@ -111,7 +111,10 @@ def test_fit_cli_writes_model_and_report(tmp_path, capsys):
     assert model.provenance["collinearity"] == "drop:slope"
     assert json.loads(out.read_text())["format"] == "ptrmgeo.PTRMModel"
     md = report.read_text()
-    assert "Cross-validation" in md and "| vif |" in md and "condition number" in md
+    header = [[c.strip() for c in line.strip("|").split("|")]
+              for line in md.splitlines() if line.startswith("|")]
+    assert "Cross-validation" in md and "condition number" in md
+    assert any("vif" in cells for cells in header)  # the coefficient table's VIF column
     assert (tmp_path / "report_observed_vs_predicted.png").stat().st_size > 1000
     assert (tmp_path / "report_coefficients.png").stat().st_size > 1000
     rc = main(["fit", str(scores), "--target", "missing", "--out", str(out)])

@@ -393,18 +393,19 @@ def write_report(result: FitResult, path: str | Path, *, target: str, title: str
         "",
         "## Coefficients",
         "",
-        _md_table(result.coefficients),
+        result.coefficients.to_markdown(floatfmt=".4g"),
         "",
         "## Pearson correlation of each class's coverage with the target",
         "",
-        _md_table(result.correlations.to_frame().T) if result.correlations is not None else "",
+        (result.correlations.to_frame().T.to_markdown(floatfmt=".4g")
+         if result.correlations is not None else ""),
         "",
         "## Cross-validation (random 80/20 splits)",
         "",
     ]
     if len(result.cv):
         lines += [
-            _md_table(result.cv.set_index("split")),
+            result.cv.set_index("split").to_markdown(floatfmt=".4g"),
             "",
             f"Mean held-out R² {result.cv['r2_test'].mean():.4f}, "
             f"mean held-out RMSE {result.cv['rmse_test'].mean():.4f}.",
@@ -419,20 +420,6 @@ def write_report(result: FitResult, path: str | Path, *, target: str, title: str
     lines += [f"![observed vs predicted]({fig1.name})", "", f"![coefficients]({fig2.name})", ""]
     path.write_text("\n".join(lines))
     return [path, fig1, fig2]
-
-
-def _md_table(df: pd.DataFrame) -> str:
-    cols = [str(c) for c in df.columns]
-    out = ["| | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
-    for idx, row in df.iterrows():
-        cells = []
-        for v in row:
-            if isinstance(v, float | np.floating):
-                cells.append(f"{v:.4g}")
-            else:
-                cells.append(str(v))
-        out.append(f"| {idx} | " + " | ".join(cells) + " |")
-    return "\n".join(out)
 
 
 def model_summary(model: PTRMModel) -> str:
