@@ -21,6 +21,7 @@ _LAZY: dict[str, str] = {
     "ptrm_map": "ptrmgeo.ptrm.window",
     "form_histogram": "ptrmgeo.ptrm.histogram",
     "PTRMModel": "ptrmgeo.ptrm.model",
+    "GeomorphonParams": "ptrmgeo.params",
     "score_catalog": "ptrmgeo.pipeline.score",
     "map_dem": "ptrmgeo.pipeline.maps",
 }

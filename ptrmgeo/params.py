@@ -211,11 +211,19 @@ class GeomorphonParams:
     def from_args(cls, args: argparse.Namespace, *,
                   base: GeomorphonParams | None = None) -> GeomorphonParams:
         """The values parsed by :meth:`add_arguments`; options not given keep ``base``'s."""
-        given = {n: getattr(args, n) for n in ("search", "skip", "flat", "dist", "comparison")
-                 if getattr(args, n, None) is not None}
+        return (base or cls()).replace(**cls.given(args))
+
+    @classmethod
+    def given(cls, args: argparse.Namespace) -> dict[str, Any]:
+        """The values of the options given (``unset=True``), by parameter name, unchecked.
+
+        ``-m/--meters`` gives ``units="meters"``, ``-e/--extended`` ``extended=True``.
+        """
+        given = {n: getattr(args, n) for n in cls.names()
+                 if n not in ("units", "extended") and getattr(args, n, None) is not None}
         if getattr(args, "meters", None):
             given["units"] = "meters"
         if getattr(args, "extended", None):
             given["extended"] = True
-        return (base or cls()).replace(**given)
+        return given
 

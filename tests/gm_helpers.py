@@ -11,6 +11,7 @@ from rasterio.windows import Window
 
 from ptrmgeo.io.dem import open_dem
 from ptrmgeo.outputs import FLOAT_NAMES as FLOAT_OUTPUTS
+from ptrmgeo.params import GeomorphonParams
 
 __all__ = ["FLOAT_OUTPUTS", "crop", "grass_args", "mismatches", "ours", "write_dem"]
 
@@ -62,14 +63,5 @@ def ours(path: Path, outputs: tuple[str, ...], **kw) -> dict[str, np.ndarray]:
 
 
 def grass_args(kw: dict) -> list[str]:
-    args = []
-    for k, v in kw.items():
-        if k == "units":
-            if v != "cells":
-                args.append("-m")
-        elif k == "extended":
-            if v:
-                args.append("-e")
-        else:
-            args.append(f"{k}={v}")
-    return args
+    """r.geomorphon's options for the keyword arguments ``kw`` of geomorphons()."""
+    return GeomorphonParams.from_dict(kw).grass_options()

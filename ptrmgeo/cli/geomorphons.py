@@ -22,30 +22,20 @@ def _outputs_arg(text: str) -> str:
 
 def add_geomorphon_arguments(p: argparse.ArgumentParser) -> None:
     """r.geomorphon's parameters, with GRASS's names and defaults."""
+    from ptrmgeo.params import GeomorphonParams
+
     g = p.add_argument_group("geomorphon parameters (as GRASS r.geomorphon)")
-    g.add_argument("--search", type=int, default=3,
-                   help="outer search radius: cells, or metres with --meters (default 3)")
-    g.add_argument("--skip", type=int, default=0,
-                   help="inner skip radius: cells, or metres with --meters (default 0)")
-    g.add_argument("--flat", type=float, default=1.0,
-                   help="flatness threshold in degrees (default 1)")
-    g.add_argument("--dist", type=float, default=0.0,
-                   help="flatness distance: cells or metres with --meters; 0 = off (default)")
-    g.add_argument("--comparison", default="anglev1",
-                   choices=("anglev1", "anglev2", "anglev2_distance"),
-                   help="zenith/nadir comparison mode (default anglev1)")
-    g.add_argument("-m", "--meters", action="store_true",
-                   help="search, skip and dist are metres (GRASS -m)")
-    g.add_argument("-e", "--extended", action="store_true",
-                   help="extended form correction (GRASS -e)")
+    GeomorphonParams.add_arguments(g)
 
 
 def geomorphon_kwargs(args: argparse.Namespace) -> dict:
-    return {
-        "search": args.search, "skip": args.skip, "flat": args.flat, "dist": args.dist,
-        "comparison": args.comparison, "units": "meters" if args.meters else "cells",
-        "extended": args.extended,
-    }
+    """The keyword arguments of :func:`ptrmgeo.geomorphons` the options give.
+
+    Left unchecked here: geomorphons()/explain() check them, naming the DEM.
+    """
+    from ptrmgeo.params import GeomorphonParams
+
+    return {**GeomorphonParams().to_dict(), **GeomorphonParams.given(args)}
 
 
 #: dask chunks (rows, cols) for mosaics and Zarr output unless --chunks says otherwise:

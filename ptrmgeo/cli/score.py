@@ -10,19 +10,18 @@ log = logging.getLogger("ptrmgeo.score")
 
 
 def add_geomorphon_options(p: argparse.ArgumentParser) -> None:
-    """--search/--skip/--flat/--dist/--comparison (default: the model's own)."""
+    """--search/--skip/--flat/--dist/--comparison/-m/-e (default: the model's own)."""
+    from ptrmgeo.params import GeomorphonParams
+
     g = p.add_argument_group("geomorphon parameters (default: those the model is calibrated at)")
-    g.add_argument("--search", type=int, help="outer search radius in cells")
-    g.add_argument("--skip", type=int, help="inner skip radius in cells")
-    g.add_argument("--flat", type=float, help="flatness threshold in degrees")
-    g.add_argument("--dist", type=float, help="flatness distance in cells")
-    g.add_argument("--comparison", choices=("anglev1", "anglev2", "anglev2_distance"))
+    GeomorphonParams.add_arguments(g, unset=True)
 
 
 def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The geomorphon options the user gave."""
-    keys = ("search", "skip", "flat", "dist", "comparison")
-    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+    from ptrmgeo.params import GeomorphonParams
+
+    return GeomorphonParams.given(args)
 
 
 def add_model_options(p: argparse.ArgumentParser) -> None:

@@ -26,6 +26,7 @@ from ptrmgeo.geomorphon.grid import (
     min_rows,
     region_from_grid,
 )
+from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
 
@@ -266,12 +267,14 @@ def geomorphons(
     outs = registry.normalise(outputs)
     dem = _as_2d(dem)
     src = _source(dem)
-    region = region_of(dem, units=units)
     try:
-        constants = derive_constants(
-            region, search=search, skip=skip, flat=flat, dist=dist, comparison=comparison,
-            units=units, extended=extended,
-        )
+        gp = GeomorphonParams(search=search, skip=skip, flat=flat, dist=dist,
+                              comparison=comparison, units=units, extended=extended)
+    except ParameterError as exc:
+        raise ParameterError(f"{src}: {exc}") from None
+    region = region_of(dem, units=gp.units)
+    try:
+        constants = derive_constants(region, gp)
     except ParameterError as exc:
         raise ParameterError(f"{src}: {exc}") from None
     need = min_rows(constants)
@@ -285,10 +288,7 @@ def geomorphons(
     if extended and not constants.extended:
         log.info("%s: -e correction inactive: search distance %.3f m is not above 10 cells",
                  src, constants.search_distance)
-    params = {
-        "search": search, "skip": skip, "flat": float(flat), "dist": float(dist),
-        "comparison": comparison, "units": units, "extended": bool(extended),
-    }
+    params = gp.to_dict()
     plan = make_plan(region, constants, outs)
     data = dem.data
     is_dask = hasattr(data, "dask")

@@ -20,6 +20,7 @@ from ptrmgeo.geomorphon import kernels
 from ptrmgeo.geomorphon.api import _as_2d, _source, region_of
 from ptrmgeo.geomorphon.blocks import _geometry, make_plan, run_block, run_params
 from ptrmgeo.geomorphon.grid import derive_constants
+from ptrmgeo.params import GeomorphonParams
 
 DIRECTION_NAMES = ("NE", "N", "NW", "W", "SW", "S", "SE", "E")
 
@@ -104,13 +105,14 @@ def explain(
     """Explain the geomorphon of cell (``row``, ``col``) (0-based, from the north-west)."""
     dem = _as_2d(dem)
     src = _source(dem)
-    region = region_of(dem, units=units)
+    params = GeomorphonParams(search=search, skip=skip, flat=flat, dist=dist,
+                              comparison=comparison, units=units, extended=extended)
+    region = region_of(dem, units=params.units)
     if not (0 <= row < region.rows and 0 <= col < region.cols):
         raise ParameterError(
             f"{src}: cell ({row}, {col}) is outside the raster ({region.rows} x {region.cols})"
         )
-    k = derive_constants(region, search=search, skip=skip, flat=flat, dist=dist,
-                         comparison=comparison, units=units, extended=extended)
+    k = derive_constants(region, params)
     plan = make_plan(region, k, ("forms", "ternary"))
     dr_, dc_ = plan.depth
     r0, r1 = max(0, row - dr_), min(region.rows, row + dr_ + 1)

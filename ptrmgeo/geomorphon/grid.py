@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.params import COMPARISONS, GeomorphonParams
 
 #: WGS84, the ellipsoid GRASS uses for an EPSG:4326 location
 WGS84_A = 6378137.0
@@ -22,7 +23,6 @@ _WGS84_RF = 1.0 / 298.257223563
 WGS84_E2 = 2 * _WGS84_RF - _WGS84_RF * _WGS84_RF
 
 PI2 = 2.0 * math.atan(1.0)  # pi/2 as GRASS writes it
-COMPARISONS = ("anglev1", "anglev2", "anglev2_distance")
 
 
 # --- region header as GRASS holds it ------------------------------------------------------
@@ -224,36 +224,23 @@ class Constants:
 
 def derive_constants(
     region: Region,
-    *,
-    search: int = 3,
-    skip: int = 0,
-    flat: float = 1.0,
-    dist: float = 0.0,
-    comparison: str = "anglev1",
-    units: str = "cells",
-    extended: bool = False,
+    params: GeomorphonParams | None = None,
+    **values: object,
 ) -> Constants:
-    """Validate the parameters like r.geomorphon and derive its constants."""
-    if units not in ("cells", "meters", "metres"):
-        raise ParameterError(f"units must be 'cells' or 'meters', not {units!r}")
-    meters = units != "cells"
-    if comparison not in COMPARISONS:
-        raise ParameterError(
-            f"unknown comparison {comparison!r}; use one of {', '.join(COMPARISONS)}"
-        )
-    if isinstance(search, bool) or int(search) != search:
-        raise ParameterError(f"search must be an integer, not {search!r}")
-    if isinstance(skip, bool) or int(skip) != skip:
-        raise ParameterError(f"skip must be an integer, not {skip!r}")
-    search, skip = int(search), int(skip)
-    if search < 1:
-        raise ParameterError(f"search must be >= 1, not {search}")
-    if skip < 0:
-        raise ParameterError(f"skip must be >= 0, not {skip}")
-    if not (flat > 0) or not math.isfinite(flat):
-        raise ParameterError(f"flat must be a positive angle in degrees, not {flat!r}")
-    if not (dist >= 0) or not math.isfinite(dist):
-        raise ParameterError(f"dist must be >= 0, not {dist!r}")
+    """Derive r.geomorphon's constants from its parameters and the region.
+
+    ``params`` is a :class:`~ptrmgeo.params.GeomorphonParams` (which checks what needs no
+    grid); without it the keyword ``values`` (search, skip, flat, dist, comparison, units,
+    extended) build one.  Only the checks that need the grid are made here: a radius in
+    metres shorter than one cell, and skip >= search once both are whole cells.
+    """
+    if params is None:
+        params = GeomorphonParams.from_dict(values)
+    elif values:
+        raise TypeError("derive_constants: give params or keyword values, not both")
+    search, skip, flat, dist = params.search, params.skip, params.flat, params.dist
+    meters = params.units != "cells"
+    comparison, extended = params.comparison, params.extended
 
     if region.latlon:
         ns_resolution = distance(region, 0.0, region.north, 0.0, region.north - region.ns_res)

@@ -68,13 +68,14 @@ class CatalogSummary:
 def columns() -> list[str]:
     """Column order of a results table."""
     from ptrmgeo.forms import PAPER_ORDER
+    from ptrmgeo.params import GeomorphonParams
     from ptrmgeo.ptrm.model import feat_col, frac_col
 
     return [
         "id", "path", "group", "category", "score",
         *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
         "ptrm", "model", "realism", "realism_model", "diagnosis", "input",
-        "search", "skip", "flat", "dist", "comparison", "units", "extended",
+        *GeomorphonParams.names(),
         "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
         "status", "error", "notes", "seconds",
     ]

@@ -14,6 +14,7 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.histogram import form_histogram
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
 from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare_dem
@@ -21,7 +22,7 @@ from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare
 log = logging.getLogger(__name__)
 
 #: geomorphon keyword arguments ptrm() passes on
-GEOMORPHON_KEYS = ("search", "skip", "flat", "dist", "comparison", "units", "extended")
+GEOMORPHON_KEYS = GeomorphonParams.names()
 
 
 @dataclass

@@ -26,6 +26,7 @@ import pandas as pd
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.model import (
     DEFAULT_GEOMORPHON,
     Normalization,
@@ -232,7 +233,7 @@ def fit_ptrm(
 def _calibration(df: pd.DataFrame, notes: list[str]) -> tuple[dict[str, Any], float]:
     """Geomorphon parameters and resolution the rows were scored with (one set, or error)."""
     params: dict[str, Any] = {}
-    for key in ("search", "skip", "flat", "dist", "comparison", "units", "extended"):
+    for key in GeomorphonParams.names():
         if key not in df.columns:
             continue
         values = df[key].dropna().unique()

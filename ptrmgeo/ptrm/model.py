@@ -39,6 +39,7 @@ import pandas as pd
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported: one definition)
 
 log = logging.getLogger(__name__)
@@ -83,15 +84,8 @@ def register_link(name: str, function: Callable[[np.ndarray], np.ndarray]) -> No
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
 REALISM_PRESETS = ("realism-v1", "realism-v2")
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
-DEFAULT_GEOMORPHON: dict[str, Any] = {
-    "search": 3,
-    "skip": 0,
-    "flat": 1.0,
-    "dist": 0.0,
-    "comparison": "anglev1",
-    "units": "cells",
-    "extended": False,
-}
+#: (a plain dict, as model files store it)
+DEFAULT_GEOMORPHON: dict[str, Any] = GeomorphonParams().to_dict()
 from ptrmgeo.ptrm.reference import REFERENCE_FILE  # noqa: E402  (one source of truth)
 
 FRACTION_PREFIX = "frac_"

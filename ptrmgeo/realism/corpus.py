@@ -44,7 +44,7 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
-from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON
+from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
 
@@ -254,7 +254,7 @@ def window_fractions(forms: np.ndarray, window: int, step: int, *, min_valid: fl
 def _forms(dem: xr.DataArray, search: int) -> np.ndarray:
     from ptrmgeo.geomorphon.api import geomorphons
 
-    params = {**DEFAULT_GEOMORPHON, "search": int(search)}
+    params = GeomorphonParams(search=int(search)).to_dict()
     return np.asarray(geomorphons(dem, outputs=("forms",), **params).values, dtype=np.uint8)
 
 
