@@ -112,7 +112,7 @@ def test_command_line_programs_live_in_ptrmgeo_cli():
 #: library modules still finding the repository through their own file (issue 17); the list
 #: may only shrink: package data goes through importlib.resources, repository files are
 #: passed in by the caller (the CLI defaults to repository-relative paths)
-SOURCE_TREE_PATHS = {"ptrmgeo.realism.corpus"}
+SOURCE_TREE_PATHS: set[str] = set()
 
 
 def test_library_code_does_not_locate_the_source_tree():

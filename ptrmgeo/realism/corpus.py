@@ -35,6 +35,7 @@ import os
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -48,12 +49,8 @@ from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
 
-REPO = Path(__file__).resolve().parents[2]
 #: the real-DEM table: file, folder, dem, region, terrain, use, reason, sha256, ...
-REAL_TABLE = Path(__file__).with_name("corpus_real.csv")
-#: where the real DEMs are read from (``<root>/real``, ``<root>/real2``); override with
-#: the environment variable PTRMGEO_REAL_DATA or ``CorpusSpec.data_root``
-DEFAULT_DATA_ROOT = REPO.parent / "shared" / "data"
+REAL_TABLE = Path(str(resources.files("ptrmgeo.realism") / "corpus_real.csv"))
 #: terrain generators (ptrmgeo.synth) and simple noises
 SYNTH_KINDS: tuple[str, ...] = ("SP", "SR", "SM", "ST", "SF", "SC")
 NOISE_KINDS: tuple[str, ...] = ("XN", "XB", "XP")
@@ -66,8 +63,11 @@ RELIEF_PRESETS: tuple[float, ...] = (150.0, 600.0, 1500.0, 3000.0)
 
 
 def data_root(root: str | Path | None = None) -> Path:
-    """The folder holding ``real/`` and ``real2/`` (argument, $PTRMGEO_REAL_DATA, default)."""
-    return Path(root or os.environ.get("PTRMGEO_REAL_DATA") or DEFAULT_DATA_ROOT)
+    """The folder holding ``real/`` and ``real2/``: ``root``, else $PTRMGEO_REAL_DATA, else
+    ``../shared/data`` from the working directory (the shared corpus beside a checkout, when
+    run from the repository root)."""
+    return Path(root or os.environ.get("PTRMGEO_REAL_DATA")
+                or Path.cwd().parent / "shared" / "data")
 
 
 @dataclass(frozen=True)
@@ -173,11 +173,22 @@ class CorpusSpec:
         for k in ("seeds", "kinds", "searches"):
             d[k] = list(d[k])
         d["dems"] = None if self.dems is None else list(self.dems)
-        try:
-            d["table"] = str(Path(self.table).resolve().relative_to(REPO))
-        except ValueError:
-            pass
+        d["table"] = _table_name(self.table)
         return d
+
+
+def _table_name(table: str | Path) -> str:
+    """A table's path as recorded: ``ptrmgeo/...`` for package data, else relative to the
+    working directory where it lies below it, else as given (never this machine's prefix
+    for the packaged table)."""
+    path = Path(table).resolve()
+    package = Path(str(resources.files("ptrmgeo"))).resolve()
+    for base in (package.parent, Path.cwd().resolve()):
+        try:
+            return str(path.relative_to(base))
+        except ValueError:
+            continue
+    return str(table)
 
 
 def label(search: int) -> str:
@@ -409,12 +420,9 @@ def _make_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
 
 
 def _mask_generator_sea(dem: xr.DataArray) -> xr.DataArray:
-    import json
+    from ptrmgeo.ptrm.reference import synth_sea_level
 
-    try:
-        level = json.loads(dem.attrs.get("params", "{}")).get("sea_level_m")
-    except (TypeError, ValueError):
-        level = None
+    level = synth_sea_level(dem)
     if level is None:
         return dem
     out = dem.where(~(dem <= float(level)))  # the generator's own sea, wherever it is
