@@ -1,12 +1,17 @@
 """Sea on a mosaic too large for memory: connected regions found on a coarse overview.
 
-The rule: a cell at or below ``sea_level`` is sea when it lies in a *large* connected
-region of such cells that *touches the extent's edge*; inland depressions (the Dead Sea,
-a polder, a quarry) stay land.  Out of core the connectivity is decided on an overview of
-at most :data:`OVERVIEW_CELLS` cells (every k-th cell, read decimated by GDAL, or strided
-from a dask array): an overview cell is *low* when its sample is at or below the level;
-low regions touching the overview's edge with at least :data:`MIN_REGION_FRACTION` of the
-overview are sea, grown by one overview cell so that the coast is covered.  A full
+The rule is :func:`ptrmgeo.ptrm.sea.sea_mask`'s: a cell at or below ``sea_level`` is sea
+when it lies in a *large* connected region of such cells that *touches the extent's edge*;
+inland depressions (the Dead Sea, a polder, a quarry) stay land.  It is called with
+other settings than ``prepare_dem``'s default, kept as the lazy map has always used them
+so that maps do not change: no flat water surface is required (``require_flat=False``),
+regions are 4-neighbour (``diagonal=False``, not 8) and the least region share is
+:data:`MIN_REGION_FRACTION` (0.1 %, not 0.5 %).  Out of core the connectivity is decided
+on an overview of at most :data:`OVERVIEW_CELLS` cells (every k-th cell, read decimated
+by GDAL, or strided from a dask array): an overview cell is *low* when its sample is at
+or below the level; low regions touching the overview's edge with at least
+:data:`MIN_REGION_FRACTION` of the overview are sea, grown by one overview cell so that
+the coast is covered.  A full
 resolution cell is then sea when it is at or below the level and its overview cell is
 sea.  Here the grid is the map's (200 m) grid, the overview read from it decimated.
 The approximation: connections narrower than the overview's spacing (a lagoon's
@@ -77,17 +82,16 @@ def sea_overview(z: np.ndarray, *, shape: tuple[int, int], sea_level: float = 0.
     """
     from scipy import ndimage
 
+    from ptrmgeo.ptrm.sea import sea_mask
+
     ny, nx = shape
-    low = z <= float(sea_level)
+    # the level as z's own float type compares it (sea_mask compares in float64)
+    level = float(z.dtype.type(sea_level)) if z.dtype.kind == "f" else float(sea_level)
+    low = sea_mask(z, sea_level=level, require_flat=False, min_share=MIN_REGION_FRACTION,
+                   diagonal=False)
     if not low.any():
         return None
-    labels, n = ndimage.label(low)
-    edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
-    keep = [int(i) for i in edge if i and sizes[i] >= MIN_REGION_FRACTION * labels.size]
-    if not keep:
-        return None
-    mask = ndimage.binary_dilation(np.isin(labels, keep), iterations=1)
+    mask = ndimage.binary_dilation(low, iterations=1)
     out = SeaOverview(level=float(sea_level), mask=mask, shape=(ny, nx))
     log.info("%s: sea (<= %g m, connected to the edge) covers %.1f%% of the extent "
              "(decided on a %d x %d overview)", source, sea_level, 100 * out.fraction,

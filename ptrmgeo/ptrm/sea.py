@@ -33,10 +33,12 @@ def sea_mask(
     require_flat: bool = True,
     min_share: float = MIN_SEA_SHARE,
     flat_share: float = FLAT_SHARE,
+    diagonal: bool = True,
 ) -> A:
     """Boolean mask of the sea in a DEM (True = sea).
 
-    Sea is a connected region (8-neighbour) of cells at or below ``sea_level`` that
+    Sea is a connected region (8-neighbour; 4-neighbour with ``diagonal=False``) of cells
+    at or below ``sea_level`` that
 
     * touches the DEM's edge (open water reaches beyond the raster),
     * covers at least ``min_share`` of the DEM's cells, and
@@ -63,6 +65,10 @@ def sea_mask(
         Least share of all cells a sea region must cover, in [0, 1].
     flat_share : float
         Least share of a region's cells exactly at ``sea_level``, in [0, 1].
+    diagonal : bool
+        Cells touching at a corner are connected (8-neighbour regions); False: only cells
+        sharing a side (4-neighbour), the out-of-core overview rule of
+        :mod:`ptrmgeo.pipeline.sea`.
 
     Returns
     -------
@@ -94,7 +100,8 @@ def sea_mask(
         low = z <= level
     mask = np.zeros(z.shape, dtype=bool)
     if low.any() and z.size:
-        labels, n = ndimage.label(low, structure=np.ones((3, 3), dtype=bool))
+        labels, n = ndimage.label(low, structure=np.ones((3, 3), dtype=bool) if diagonal
+                                  else None)
         edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
         edge = edge[edge > 0]
         if edge.size:
