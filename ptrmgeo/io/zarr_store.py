@@ -34,7 +34,6 @@ import logging
 import math
 import os
 import shutil
-import sys
 import time
 import uuid
 import warnings
@@ -249,15 +248,6 @@ def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
     return index
 
 
-def _active_client() -> Any | None:
-    try:
-        from distributed import get_client
-
-        return get_client()
-    except (ImportError, ValueError):
-        return None
-
-
 def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Path, n_regions: int,
                      consolidated: bool) -> None:
     import zarr
@@ -342,8 +332,10 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
 
     names = [str(n) for n in dsx.data_vars]
     tasks = _region_tasks(dsx, names, store, todo, rows, cx)
-    if tasks:
-        _run(tasks, progress)
+    if tasks:  # on the active distributed Client if dask would use one, else locally
+        from ptrmgeo.parallel import run_with_progress
+
+        run_with_progress(tasks, description=f"{store}: {len(tasks)} regions", show=progress)
     if consolidated and len(_done_regions(markers, n_regions)) == n_regions:
         import zarr
 
@@ -440,28 +432,6 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int]
                       [k for ks in keys for r in chunk_rows for k in ks[r]])
         marks.append(key)
     return [Delayed(key, graph) for key in marks]
-
-
-def _run(tasks: list[Any], progress: bool) -> None:
-    """Compute ``tasks`` with a progress display fitting the active scheduler."""
-    import dask
-
-    client = _active_client()
-    if client is not None:
-        futures = client.compute(tasks)
-        if progress:
-            from distributed import progress as dprogress
-
-            dprogress(futures)
-        client.gather(futures)
-        return
-    if progress:
-        from dask.diagnostics import ProgressBar
-
-        with ProgressBar(out=sys.stderr, minimum=1.0):
-            dask.compute(*tasks)
-    else:
-        dask.compute(*tasks)
 
 
 def _is_consolidated(store: Path) -> bool:
