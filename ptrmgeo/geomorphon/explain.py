@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -93,26 +94,26 @@ def explain(
     dem: xr.DataArray,
     row: int,
     col: int,
-    *,
-    search: int = 3,
-    skip: int = 0,
-    flat: float = 1.0,
-    dist: float = 0.0,
-    comparison: str = "anglev1",
-    units: str = "cells",
-    extended: bool = False,
+    **params: Any,
 ) -> Explanation:
-    """Explain the geomorphon of cell (``row``, ``col``) (0-based, from the north-west)."""
+    """Explain the geomorphon of cell (``row``, ``col``) (0-based, from the north-west).
+
+    ``params``: the keyword arguments of :func:`ptrmgeo.geomorphons` (search, skip, flat,
+    dist, comparison, units, extended; :class:`ptrmgeo.params.GeomorphonParams`, whose
+    defaults are GRASS's).
+    """
     dem = _as_2d(dem)
     src = _source(dem)
-    params = GeomorphonParams(search=search, skip=skip, flat=flat, dist=dist,
-                              comparison=comparison, units=units, extended=extended)
-    region = region_of(dem, units=params.units)
+    try:
+        gp = GeomorphonParams.from_dict(params)
+    except ParameterError as exc:
+        raise ParameterError(f"{src}: {exc}") from None
+    region = region_of(dem, units=gp.units)
     if not (0 <= row < region.rows and 0 <= col < region.cols):
         raise ParameterError(
             f"{src}: cell ({row}, {col}) is outside the raster ({region.rows} x {region.cols})"
         )
-    k = derive_constants(region, params)
+    k = derive_constants(region, gp)
     plan = make_plan(region, k, ("forms", "ternary"))
     dr_, dc_ = plan.depth
     r0, r1 = max(0, row - dr_), min(region.rows, row + dr_ + 1)
