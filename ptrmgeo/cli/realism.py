@@ -26,7 +26,7 @@ def register(subparsers: Any) -> None:
     t.add_argument("--report", default=None, help="validation report .md (figures beside it)")
     t.add_argument("--data", default=None, metavar="DIR",
                    help="folder holding real/ and real2/ (default $PTRMGEO_REAL_DATA or "
-                        "../shared/data beside the repository)")
+                        "../shared/data from the working directory: run from the repository root)")
     t.add_argument("--cache", default=None, metavar="DIR",
                    help="cache forms per DEM here (development; never changes the result)")
     t.add_argument("--seeds", type=int, default=6, help="fakes per kind (6)")
