@@ -303,6 +303,17 @@ def row_distances_ll(lr, beta, de_n, usdl, umap, a, f, ff64, jlims, s, out, pair
 
 
 @_jit
+def _ray_end(je, dc, ncols, gc, wz, c):
+    """Last step ``je`` of a ray with column step ``dc`` clipped to the region's columns
+    (``gc``: the block column's global index) and to the block's ``wz`` columns."""
+    if dc > 0:
+        return min(je, ncols - 1 - gc, wz - 1 - c)
+    if dc < 0:
+        return min(je, gc, c)
+    return je
+
+
+@_jit
 def _track(t, j, m1, m2, jz, n1, n2, jn):
     """Fold slope ``t`` of step j (NaN: no sample) into the two largest slopes m1 >= m2
     (jz: the first step holding m1) and the two smallest n1 <= n2 (jn likewise)."""
@@ -601,11 +612,7 @@ def _exact_cells(
                 continue
             n += 1
             sg = (dc + 1) // 2 if dc != 0 else 0
-            jend = jrow[i]
-            if dc > 0:
-                jend = min(jend, ncols - 1 - gc, wz - 1 - c)
-            elif dc < 0:
-                jend = min(jend, gc, c)
+            jend = _ray_end(jrow[i], dc, ncols, gc, wz, c)
             for ps in range(npass):
                 je = min(jend, jany[ps, i])
                 # --- walk by slopes, tracking the two largest / smallest (inline: hot)
@@ -886,11 +893,7 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
     dr = DR[i]
     dc = DC[i]
     sg = (dc + 1) // 2 if dc != 0 else 0
-    je = jlast[ps, i]
-    if dc > 0:
-        je = min(je, ncols - 1 - gc, wz - 1 - c)
-    elif dc < 0:
-        je = min(je, gc, c)
+    je = _ray_end(jlast[ps, i], dc, ncols, gc, wz, c)
     m1 = -np.inf
     m2 = -np.inf
     n1 = np.inf
