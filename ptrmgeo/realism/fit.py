@@ -210,20 +210,13 @@ def auc(y: np.ndarray, p: np.ndarray) -> float:
     return float(roc_auc_score(y, p))
 
 
-def log_loss(y: np.ndarray, p: np.ndarray) -> float:
-    """Mean negative log-likelihood, probabilities clipped to [1e-12, 1 - 1e-12]."""
-    p = np.clip(np.asarray(p, dtype=float), 1e-12, 1 - 1e-12)
-    y = np.asarray(y, dtype=float)
-    return float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
-
-
 def choose_C(g: np.ndarray, y: np.ndarray, groups: Sequence[Any],
              grid: Sequence[float] = C_GRID) -> tuple[float, dict[float, float]]:
     """The C of ``grid`` with the least grouped-CV log loss (ties: the smallest C)."""
     losses = {}
     for C in grid:
         p = oof_predict(g, y, groups, C=C)
-        losses[float(C)] = log_loss(y, p)
+        losses[float(C)] = weighted_log_loss(y, p)
     best = min(losses, key=lambda c: (round(losses[c], 6), c))
     return best, losses
 
