@@ -106,7 +106,12 @@ def test_diagnose_cli_text_table_and_figure(dems, tmp_path, capsys):
     # shoulders and footslopes (the breaks between flats and slopes) are not
     assert "realism-v2" in out and "too many shoulders and footslopes" in out
     df = pd.read_csv(table)
-    shoulder, flat = df[df["class"] == "shoulder"], df[df["class"] == "flat"]
+    cover = df[df["measure"] == "coverage"]
+    shoulder, flat = cover[cover["class"] == "shoulder"], cover[cover["class"] == "flat"]
     assert len(shoulder) == 3 and (shoulder["verdict"] == "too much").all()  # every radius
     assert (flat["verdict"] == "ok").all()
+    # and its valleys are scattered specks, not the connected lines of real valleys
+    clump = df[df["measure"] == "clumping"].set_index("class")
+    assert clump.loc["valley", "verdict"] == "too scattered"
+    assert "valleys and ridges more scattered" in out
     assert fig.stat().st_size > 5000

@@ -149,3 +149,104 @@ def test_counts_property_any_shape_window_step():
         np.testing.assert_array_equal(lazy.values, eager)
 
     check()
+
+
+def _window_slices(shape, w: int, s: int):
+    """(i, j, rows, cols) of every window, clipped to the raster (as _brute places them)."""
+    ny, nx = shape
+    for i in range(-(-ny // s)):
+        for j in range(-(-nx // s)):
+            r0 = int(np.floor(i * s + s / 2 - w / 2))
+            c0 = int(np.floor(j * s + s / 2 - w / 2))
+            yield i, j, slice(max(r0, 0), max(min(r0 + w, ny), 0)), \
+                slice(max(c0, 0), max(min(c0 + w, nx), 0))
+
+
+def _brute_pairs(values: np.ndarray, w: int, s: int) -> np.ndarray:
+    from ptrmgeo.ptrm.adjacency import pair_counts
+
+    ny, nx = values.shape
+    out = np.zeros((11, -(-ny // s), -(-nx // s)), dtype=np.int64)
+    for i, j, rows, cols in _window_slices(values.shape, w, s):
+        block = values[rows, cols].astype(np.uint8)
+        if block.size:
+            out[:, i, j] = pair_counts(block)
+    return out
+
+
+def test_pair_counts_property_any_shape_window_step_and_chunking():
+    """Per-window same-class pair counts (integral images on the lattice, three sums) equal
+    counting the pairs of every window's cells, eager and for any dask chunking."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from ptrmgeo.ptrm.window import window_pair_counts
+
+    @settings(max_examples=40, deadline=None)
+    @given(ny=st.integers(1, 23), nx=st.integers(1, 23), w=st.integers(1, 30),
+           s=st.integers(1, 9), seed=st.integers(0, 2**16), chunk=st.integers(1, 12),
+           k=st.integers(1, 10))
+    def check(ny, nx, w, s, seed, chunk, k):
+        values = np.random.default_rng(seed).integers(0, k + 1, size=(ny, nx))  # k classes
+        forms = _forms(values)
+        eager = window_pair_counts(forms, window=w, step=s)
+        assert list(eager["pair"].values) == [*range(1, 11), 0]
+        np.testing.assert_array_equal(eager.values, _brute_pairs(values, w, s))
+        lazy = window_pair_counts(forms.chunk({"y": chunk, "x": chunk}), window=w, step=s)
+        np.testing.assert_array_equal(lazy.values, eager.values)
+
+    check()
+
+
+def _arrangement_model() -> PTRMModel:
+    from ptrmgeo.realism.fit import normalization
+
+    norm = normalization()
+    names = [*norm.feature_names, *(f"clump_{n}" for n in PAPER_ORDER)]
+    coef = {n: 0.1 * ((i % 5) - 2) for i, n in enumerate(names)}
+    return PTRMModel("arr-test", norm, 0.3, coef, link="logistic", arrangement=[0])
+
+
+def test_arrangement_model_map_equals_ptrm_of_each_window(rng):
+    """A model scoring how clumped the forms are: each map value is ptrm() of the window's
+    cells (the same fractions and pair counts), and dask chunkings give the same bits."""
+    from ptrmgeo.ptrm.api import ptrm
+
+    m = _arrangement_model()
+    assert m.n_inputs == 20 and m.feature_names[-1] == "clump_footslope"
+    values = rng.integers(1, 5, size=(72, 64))
+    values[30:45, 5:40] = 9  # one compact valley patch (GRASS code 9)
+    values[:10, :] = 0
+    forms = _forms(values)
+    result = ptrm_map(forms, window=24, step=8, model=m, min_valid=0.5)
+    n_checked = 0
+    for i, j, rows, cols in _window_slices(values.shape, 24, 8):
+        block = values[rows, cols]
+        if (block > 0).sum() < 0.5 * 576:
+            assert np.isnan(result.values[i, j])
+            continue
+        want = ptrm(forms.isel(y=rows, x=cols), model=m).score
+        assert result.values[i, j] == pytest.approx(want, rel=1e-6)
+        n_checked += 1
+    assert n_checked > 30
+    lazy = ptrm_map(forms.chunk({"y": 13, "x": 17}), window=24, step=8, model=m)
+    np.testing.assert_array_equal(lazy.values, result.values)
+
+
+def test_clumping_separates_compact_patches_from_speckle():
+    """The same class shares, once in compact patches and once scattered cell by cell:
+    the clumping feature tells them apart, the fractions cannot."""
+    from ptrmgeo.ptrm.adjacency import adjacency_shares, clumping, pair_counts
+
+    patches = np.ones((64, 64), dtype=np.uint8)
+    patches[:32, :32] = 6
+    speckle = np.ones((64, 64), dtype=np.uint8)
+    idx = np.random.default_rng(3).permutation(64 * 64)[:32 * 32]
+    speckle.flat[idx] = 6
+    shares = []
+    for f in (patches, speckle):
+        frac = np.bincount(f.ravel(), minlength=11)[[c for c in PAPER_ORDER_CODES]] / f.size
+        shares.append(clumping(adjacency_shares(pair_counts(f)), frac, 0.002))
+    slope = PAPER_ORDER.index("slope")  # GRASS code 6
+    assert shares[0][slope] > -0.05  # compact: a pair is slope-slope about as often as a cell
+    assert shares[1][slope] == pytest.approx(np.log(0.25), abs=0.1)  # random: f**2 / f

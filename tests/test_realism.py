@@ -179,11 +179,15 @@ def test_train_end_to_end_writes_model_and_report(tiny_corpus, tiny_spec, tmp_pa
     assert set(prov["cv"]["candidates"]) == {c[0] for c in cands}
     assert sum(v["shipped"] for v in prov["cv"]["candidates"].values()) == 1
     cands_ = prov["cv"]["candidates"]
-    # the shipped model scores class fractions only; arrangement sets are judged and flagged
-    assert not cands_[prov["cv"]["chosen"]]["arrangement"]
+    # arrangement sets must beat the best geomorphon-only set by 0.01 held-out AUC to be
+    # chosen; the chosen set is what the model scores
     arr = cands_["search 3 + 10 + arrangement@3"]
-    assert arr["arrangement_wins"] == (arr["auc_all"] > cands_[prov["cv"]["chosen"]]["auc_all"]
-                                       + 0.01)
+    plain = max(cands_["search 3"]["auc_all"], cands_["search 3 + 10"]["auc_all"])
+    assert arr["arrangement_wins"] == (arr["auc_all"] > plain + 0.01)
+    chosen = cands_[prov["cv"]["chosen"]]
+    assert bool(chosen["arrangement"]) == arr["arrangement_wins"]
+    assert m.arrangement == [chosen["searches"].index(s) for s in chosen["arrangement"]]
+    assert len(prov["real_reference"]["fractions"][0]) == m.n_inputs
     assert set(prov["cv"]["logo"]) == set(tiny_spec.kinds)
     assert set(prov["cv"]["lotto"]) == {"glacial", "fluvial", "plain"}
     assert len(prov["real_reference"]["fractions"]) == prov["windows"]["real"]
@@ -207,8 +211,8 @@ def test_shipped_model_is_the_default_and_documents_itself():
     best = prov["cv"]["candidates"][prov["cv"]["chosen"]]
     assert best["real_dems_ge_0.5"] >= 0.9  # issue 14 target, held out
     assert len(prov["real_dems"]) == 40
-    assert len(m.feature_names) == 9 * (1 + len(m.stack))
-    assert len(prov["real_reference"]["fractions"][0]) == m.n_fractions
+    assert len(m.feature_names) == 9 * (1 + len(m.stack)) + 10 * len(m.arrangement)
+    assert len(prov["real_reference"]["fractions"][0]) == m.n_inputs
     # the predecessor still loads
     assert PTRMModel.load("realism-v1").link == "logistic"
 
@@ -218,13 +222,14 @@ def test_shipped_model_held_out_figures_on_a_small_fixture():
     counted by the shipped recipe (tests/data): the shipped features and C, refitted by the
     same grouped CV (whole regions and fake seeds held out), separate them as the model
     card says - on a fixture a tenth of the corpus, so with some margin."""
-    from ptrmgeo.realism.corpus import NOISE_BASED
+    from ptrmgeo.realism.corpus import NOISE_BASED, adjacency, fractions
     from ptrmgeo.realism.train import N_FOLDS, features
 
     m = PTRMModel.load("realism-v2")
     c = pd.read_csv(FIXTURE)
     searches = tuple(p["search"] for p in m.settings)
-    g = features(c, searches, ())
+    arr = tuple(searches[i] for i in m.arrangement)
+    g = features(c, searches, arr)
     y = c["real"].to_numpy()
     w = rfit.balanced_weights(y, c["terrain"].to_numpy(), c["dem"].to_numpy())
     folds = rfit.fold_ids(c["group"], y, N_FOLDS)
@@ -234,12 +239,7 @@ def test_shipped_model_held_out_figures_on_a_small_fixture():
     assert rfit.auc(y[(y == 1) | noise], p[(y == 1) | noise]) > 0.93
     assert np.mean(p[y == 1] >= 0.5) > 0.8 and p[noise].mean() < 0.3
     # the shipped model itself scores the fixture's real windows real, the noise fake
-    k = len(PAPER_ORDER)
-    frac = np.hstack([c[[f"n_{n}@search{s}" for n in PAPER_ORDER]].to_numpy(float)
-                      for s in searches])
-    frac = np.hstack([b / b.sum(axis=1, keepdims=True)
-                      for b in np.hsplit(frac, frac.shape[1] // k)])
-    s = m.score_array(frac)
+    s = m.score_array(np.hstack([fractions(c, searches), adjacency(c, arr)]))
     assert np.mean(s[y == 1] >= 0.5) > 0.8 and s[noise].mean() < 0.25
 
 
@@ -268,6 +268,10 @@ def test_model_file_round_trips_and_old_files_load(tmp_path):
     assert back.to_dict() == m.to_dict()
     f = np.hstack([np.random.default_rng(k).dirichlet(np.ones(10), size=20)
                    for k in range(1 + len(m.stack))])
+    # adjacency shares of the arrangement settings: at most each class's coverage
+    f = np.hstack([f] + [f[:, 10 * i:10 * (i + 1)] * np.random.default_rng(9).uniform(
+        0.2, 1.0, (20, 10)) for i in m.arrangement])
+    assert f.shape[1] == m.n_inputs
     np.testing.assert_allclose(back.score_array(f), m.score_array(f))
     s = m.score_array(f)
     assert ((s > 0) & (s < 1)).all()

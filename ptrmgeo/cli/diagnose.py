@@ -48,13 +48,16 @@ def handler(args: argparse.Namespace) -> int:
     model = PTRMModel.load(args.model)
     res = ptrm(args.input, model=model, resample=not args.no_resample, sea_level=args.sea_level,
                keep_sea=args.keep_sea)
-    df = diagnose(res.all_fractions(), model, lo=args.lo, hi=args.hi)
+    df = diagnose(res.model_inputs(), model, lo=args.lo, hi=args.hi)
     print(f"{args.input}: realism {res.score:.3f} ({model.name}, {res.parameters['n_valid']} "
           f"valid cells)")
-    print(f"{'class':<11} {'setting':<9} {'fraction':>8} {'real p05':>8} {'median':>8} "
+    width = max(9, *(len(s) for s in df["setting"]))
+    print(f"{'class':<11} {'setting':<{width}} {'value':>8} {'real p05':>8} {'median':>8} "
           f"{'real p95':>8} {'pctile':>6} {'z':>6} {'push':>6}  verdict")
+    print(f"(value: the share of the cells; on clumping rows ln((share of same-class pairs + "
+          f"eps) / (share of cells + eps)), eps {model.normalization.eps:g})")
     for _, r in df.iterrows():
-        print(f"{r['class']:<11} {r.setting:<9} {r.fraction:8.4f} {r.real_p05:8.4f} "
+        print(f"{r['class']:<11} {r.setting:<{width}} {r.value:8.4f} {r.real_p05:8.4f} "
               f"{r.real_median:8.4f} {r.real_p95:8.4f} {r.percentile:6.1f} {r.z:6.2f} "
               f"{r.logit_push:6.2f}  {r.verdict}")
     print(df.attrs["text"])

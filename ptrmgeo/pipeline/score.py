@@ -142,14 +142,14 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
                 and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
                         for k in GEOMORPHON_KEYS))
     if rmodel.name == res.model and not options["geomorphon"]:  # the main model itself
-        fractions, realism = res.all_fractions(), res.score
+        fractions, realism = res.model_inputs(), res.score
     elif same:
-        fractions = res.fractions
+        fractions = res.model_inputs()
         realism = float(rmodel.score(fractions))
     else:
         rres = ptrm(path, model=rmodel, resample=options["resample"], sea_level=sea,
                     keep_sea=options.get("keep_sea", False))
-        fractions, realism = rres.all_fractions(), rres.score
+        fractions, realism = rres.model_inputs(), rres.score
     out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
     if options.get("diagnose"):
         from ptrmgeo.realism.diagnose import diagnose

@@ -15,6 +15,7 @@ import xarray as xr
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.ptrm.adjacency import adj_col, adjacency_shares, pair_counts
 from ptrmgeo.ptrm.histogram import form_histogram
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
 from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare_dem
@@ -38,12 +39,23 @@ class PTRMResult:
     notes: list[str] = field(default_factory=list)  #: scale warnings and the like
     #: models with stacked geomorphon settings: fractions per setting label (e.g. "search10")
     stack_fractions: dict[str, pd.Series] = field(default_factory=dict)
+    #: adjacency share per class (paper order) at every setting computed, by setting label
+    #: ("" = primary): the share of adjacent valid cell pairs whose two cells are that class
+    adjacency: dict[str, pd.Series] = field(default_factory=dict)
 
     def all_fractions(self) -> pd.Series:
         """Fractions of every setting: ``<class>`` then ``<class>@<label>`` (stacked models)."""
         parts = [self.fractions] + [f.rename(lambda n, lab=lab: f"{n}@{lab}")
                                     for lab, f in self.stack_fractions.items()]
         return pd.concat(parts).rename("fraction")
+
+    def model_inputs(self) -> pd.Series:
+        """Everything a model scores: :meth:`all_fractions`, then the adjacency shares
+        ``adj_<class>[@<label>]`` of every setting computed (what
+        :meth:`PTRMModel.score` and :func:`ptrmgeo.realism.diagnose.diagnose` take)."""
+        adj = [a.rename(lambda n, lab=lab: adj_col(n) + (f"@{lab}" if lab else ""))
+               for lab, a in self.adjacency.items()]
+        return pd.concat([self.all_fractions(), *adj]).rename("input")
 
     def to_row(self) -> dict[str, Any]:
         """Flat dict for a results table (``frac_<class>``, ``G_<class>``, ``ptrm``, ...)."""
@@ -220,18 +232,24 @@ def ptrm(
             f"{need:.0f})")
     fractions = hist["fraction"].astype(float)
     stack_fractions: dict[str, pd.Series] = {}
+    adjacency = {"": _adjacency(forms)}
     if mdl.stack:
         for lab, sforms in stacked.items():
             shist = form_histogram(sforms)
             if int(shist.attrs["n_valid"]) == 0:
                 raise InputError(f"{source}: no valid geomorphon cells at setting {lab}")
             stack_fractions[lab] = shist["fraction"].astype(float).rename("fraction")
-        frac_all = pd.concat([fractions] + [f.rename(lambda n, lab=lab: f"{n}@{lab}")
-                                            for lab, f in stack_fractions.items()])
-    else:
-        frac_all = fractions
-    features = mdl.features(frac_all)
-    score = float(mdl.score(frac_all))
+            adjacency[lab] = _adjacency(sforms)
+    result = PTRMResult(score=np.nan, fractions=fractions.rename("fraction"),
+                        counts=hist["count"].rename("count"), features=pd.Series(dtype=float),
+                        model=mdl.name, parameters=params, notes=notes,
+                        stack_fractions=stack_fractions, adjacency=adjacency)
+    inputs = result.model_inputs()
+    if mdl.arrangement and not np.isfinite(mdl.fractions_matrix(inputs)[0]).all():
+        raise OutOfScaleError(f"{source}: no two adjacent valid cells; model {mdl.name!r} "
+                              "scores the arrangement of the forms")
+    result.features = mdl.features(inputs)
+    result.score = float(mdl.score(inputs))
     params.update(
         {
             "rows": int(forms.shape[0]),
@@ -240,16 +258,14 @@ def ptrm(
             "valid_fraction": n_valid / float(forms.size),
         }
     )
-    return PTRMResult(
-        score=score,
-        fractions=fractions.rename("fraction"),
-        counts=hist["count"].rename("count"),
-        features=features,
-        model=mdl.name,
-        parameters=params,
-        notes=notes,
-        stack_fractions=stack_fractions,
-    )
+    return result
+
+
+def _adjacency(forms: Any) -> pd.Series:
+    counts = pair_counts(forms)
+    if hasattr(counts, "dask"):
+        counts = counts.compute()
+    return pd.Series(adjacency_shares(counts), index=list(PAPER_ORDER), name="adjacency")
 
 
 def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None:

@@ -9,6 +9,12 @@ A model may also ``stack`` further geomorphon settings (e.g. ``[{"search": 10}]`
 adds the 10 fractions of forms computed at that setting, with features named
 ``<class>@<label>`` (label e.g. ``search10``, see :func:`setting_label`); fraction
 inputs then have ``10 * (1 + len(stack))`` values (primary setting first).
+A model may also use the spatial *arrangement* of the forms at some of its settings
+(``arrangement``: indices into the settings, 0 = primary): per class the clumping feature
+``clump_<class>[@<label>]`` = ``ln((adjacency share + eps) / (fraction + eps))``
+(:func:`ptrmgeo.ptrm.adjacency.clumping`, ``eps`` the normalization's).  Its inputs are
+then the fractions of every setting followed by the 10 adjacency shares
+(``adj_<class>[@<label>]``, :mod:`ptrmgeo.ptrm.adjacency`) of each arrangement setting.
 
 The coefficients mean nothing without the normalization they were fitted with, so a model stores all
 four together and round-trips through JSON.
@@ -40,6 +46,7 @@ import pandas as pd
 from ptrmgeo.errors import InputError, ParameterError, in_file
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.ptrm.adjacency import ADJACENCY_PREFIX, CLUMP_PREFIX, clumping
 from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported: one definition)
 
 log = logging.getLogger(__name__)
@@ -227,6 +234,8 @@ class PTRMModel:
     link: str = "identity"  #: "identity" (linear score) or "logistic" (sigmoid, in [0, 1])
     #: further geomorphon settings (overrides of ``geomorphon``) whose fractions are stacked
     stack: list[dict[str, Any]] = field(default_factory=list)
+    #: settings (0 = primary, i = ``stack[i - 1]``) whose forms' arrangement is a feature
+    arrangement: list[int] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.link not in LINK_FUNCTIONS:
@@ -238,6 +247,16 @@ class PTRMModel:
             if bad or not o:
                 raise ParameterError(f"model {self.name!r}: stacked setting {o!r} must override "
                                      f"some of {sorted(DEFAULT_GEOMORPHON)}")
+        try:
+            self.arrangement = [int(i) for i in self.arrangement]
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"model {self.name!r}: arrangement must list setting "
+                                 f"indices, got {self.arrangement!r}") from exc
+        n_set = 1 + len(self.stack)
+        if (len(set(self.arrangement)) != len(self.arrangement)
+                or any(not 0 <= i < n_set for i in self.arrangement)):
+            raise ParameterError(f"model {self.name!r}: arrangement {self.arrangement} must "
+                                 f"name distinct settings among 0..{n_set - 1}")
         names = self.feature_names
         unknown = [k for k in self.coefficients if k not in names]
         if unknown:
@@ -276,29 +295,60 @@ class PTRMModel:
         return len(PAPER_ORDER) * (1 + len(self.stack))
 
     @property
+    def n_inputs(self) -> int:
+        """Length of an input vector: the fractions, then 10 adjacency shares per
+        arrangement setting."""
+        return self.n_fractions + len(PAPER_ORDER) * len(self.arrangement)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Keys of the input vector: ``<class>[@<label>]``, then ``adj_<class>[@<label>]``."""
+        labels = self.labels
+        frac = [n + ("@" + lab if lab else "") for lab in labels for n in PAPER_ORDER]
+        adj = [ADJACENCY_PREFIX + n + ("@" + labels[i] if labels[i] else "")
+               for i in self.arrangement for n in PAPER_ORDER]
+        return tuple(frac + adj)
+
+    @property
     def feature_names(self) -> tuple[str, ...]:
-        """Feature names: the normalization's, then ``<name>@<label>`` per stacked setting."""
+        """Feature names: the normalization's, then ``<name>@<label>`` per stacked setting,
+        then ``clump_<class>[@<label>]`` per arrangement setting."""
         base = self.normalization.feature_names
-        return tuple(n + ("@" + lab if lab else "") for lab in self.labels for n in base)
+        labels = self.labels
+        return (tuple(n + ("@" + lab if lab else "") for lab in labels for n in base)
+                + tuple(CLUMP_PREFIX + n + ("@" + labels[i] if labels[i] else "")
+                        for i in self.arrangement for n in PAPER_ORDER))
 
     # -- evaluation -------------------------------------------------------------------
     def _coef_vector(self) -> np.ndarray:
         return np.array([self.coefficients.get(n, 0.0) for n in self.feature_names])
 
+    def _wrong_inputs(self, got: Any) -> InputError:
+        adj = (f" and 10 adjacency shares per arrangement setting ({len(self.arrangement)})"
+               if self.arrangement else "")
+        return InputError(f"model {self.name!r} needs {self.n_inputs} values: 10 fractions "
+                          f"per geomorphon setting ({1 + len(self.stack)}){adj}, got {got}")
+
     def features_array(self, frac: np.ndarray) -> np.ndarray:
-        """Normalized features; last axis: 10 fractions (paper order) per setting."""
+        """Normalized features; last axis: 10 fractions (paper order) per setting, then
+        10 adjacency shares per arrangement setting (:attr:`input_names`)."""
         frac = np.asarray(frac, dtype=np.float64)
         k = len(PAPER_ORDER)
-        if frac.shape[-1] != self.n_fractions:
-            raise InputError(f"model {self.name!r} needs {self.n_fractions} fractions (10 per "
-                             f"geomorphon setting), got {frac.shape[-1]}")
-        if not self.stack:
+        if frac.shape[-1] != self.n_inputs:
+            raise self._wrong_inputs(frac.shape[-1])
+        if not self.stack and not self.arrangement:
             return self.normalization.apply(frac)
-        return np.concatenate([self.normalization.apply(frac[..., i * k:(i + 1) * k])
-                               for i in range(1 + len(self.stack))], axis=-1)
+        blocks = [self.normalization.apply(frac[..., i * k:(i + 1) * k])
+                  for i in range(1 + len(self.stack))]
+        eps = float(self.normalization.eps)
+        for j, i in enumerate(self.arrangement):
+            adj = frac[..., self.n_fractions + j * k:self.n_fractions + (j + 1) * k]
+            blocks.append(clumping(adj, frac[..., i * k:(i + 1) * k], eps))
+        return np.concatenate(blocks, axis=-1)
 
     def score_array(self, frac: np.ndarray) -> np.ndarray:
-        """PTRM for fractions whose last axis holds the 10 classes in paper order."""
+        """PTRM for inputs whose last axis holds the 10 classes in paper order per setting
+        (then the adjacency shares of a model with ``arrangement``)."""
         return LINK_FUNCTIONS[self.link](self.linear_predictor(frac))
 
     def linear_predictor(self, frac: np.ndarray) -> np.ndarray:
@@ -307,35 +357,38 @@ class PTRMModel:
         return (self.intercept + g @ self._coef_vector()) / self.scale
 
     def fractions_matrix(self, fractions: Any) -> tuple[np.ndarray, pd.Index | None, bool]:
-        """:func:`fractions_matrix` for every setting (keys ``<class>@<label>`` when stacked)."""
-        if not self.stack:
+        """:func:`fractions_matrix` for every input of the model (:attr:`input_names`:
+        keys ``<class>@<label>`` when stacked, ``adj_<class>[@<label>]`` for arrangement)."""
+        if not self.stack and not self.arrangement:
             return fractions_matrix(fractions)
         if isinstance(fractions, dict):
             fractions = pd.Series(fractions, dtype=float)
         if isinstance(fractions, pd.Series | pd.DataFrame):
-            keys = fractions.index if isinstance(fractions, pd.Series) else fractions.columns
+            series = isinstance(fractions, pd.Series)
+            keys = fractions.index if series else fractions.columns
+            labels = self.labels
+            wanted = [(lab, False) for lab in labels] + [(labels[i], True)
+                                                          for i in self.arrangement]
             parts, index, single = [], None, True
-            for lab in self.labels:
-                if lab:
-                    sel = [k for k in keys if str(k).endswith("@" + lab)]
-                    part = (fractions[sel] if sel else fractions.iloc[:0])
-                    ren = {k: str(k)[: -len(lab) - 1] for k in sel}
-                    part = part.rename(ren) if isinstance(fractions, pd.Series) \
-                        else part.rename(columns=ren)
-                else:
-                    sel = [k for k in keys if "@" not in str(k)]
-                    part = fractions[sel]
+            for lab, adj in wanted:
+                sel = [k for k in keys if str(k).startswith(ADJACENCY_PREFIX) == adj
+                       and (str(k).endswith("@" + lab) if lab else "@" not in str(k))]
+                part = fractions[sel] if sel else fractions.iloc[:0]
+                cut = len(ADJACENCY_PREFIX) if adj else 0
+                ren = {k: str(k)[cut:len(str(k)) - (len(lab) + 1 if lab else 0)] for k in sel}
+                part = part.rename(ren) if series else part.rename(columns=ren)
+                what = ("adjacency shares" if adj else "fractions") + \
+                    f" at setting {lab or 'primary'}"
                 try:
                     mat, index, single = fractions_matrix(part)
                 except InputError as exc:
-                    raise InputError(f"setting {lab or 'primary'}: {exc}") from exc
+                    raise InputError(f"model {self.name!r}, {what}: {exc}") from exc
                 parts.append(mat)
             return np.concatenate(parts, axis=-1), index, single
         arr = np.asarray(fractions, dtype=np.float64)
-        if arr.shape[-1] != self.n_fractions:
-            raise InputError(f"model {self.name!r} needs {self.n_fractions} fractions (10 per "
-                             f"geomorphon setting), got shape {arr.shape}")
-        return arr.reshape(-1, self.n_fractions), None, arr.ndim == 1
+        if arr.shape[-1] != self.n_inputs:
+            raise self._wrong_inputs(f"shape {arr.shape}")
+        return arr.reshape(-1, self.n_inputs), None, arr.ndim == 1
 
     def features(self, fractions: Any) -> pd.Series | pd.DataFrame:
         """Normalized G: a Series (``G_<class>``) for one DEM, a DataFrame for a table."""
@@ -378,6 +431,7 @@ class PTRMModel:
                 provenance=d.get("provenance", {}),
                 link=d.get("link", "identity"),
                 stack=d.get("stack", []),
+                arrangement=d.get("arrangement", []),
             )
         except (KeyError, TypeError) as exc:
             raise InputError(f"{source}: incomplete PTRM model ({exc})") from exc
@@ -482,12 +536,13 @@ class PTRMModel:
 def fitted_model(*, name: str, link: str, normalization: Normalization, intercept: float,
                  coef: Sequence[float], provenance: dict[str, Any],
                  geomorphon: dict[str, Any] | None = None, resolution: float = 200.0,
-                 stack: Sequence[dict[str, Any]] = (), names: Sequence[str] | None = None
-                 ) -> PTRMModel:
+                 stack: Sequence[dict[str, Any]] = (), arrangement: Sequence[int] = (),
+                 names: Sequence[str] | None = None) -> PTRMModel:
     """A fitted model of any registered ``link`` (scale 1) from its coefficient vector.
 
     ``coef`` follows ``names`` (default: the model's :attr:`PTRMModel.feature_names`,
-    i.e. the normalization's features, then those of each ``stack`` setting); a name
+    i.e. the normalization's features, then those of each ``stack`` setting, then the
+    clumping features of each ``arrangement`` setting); a name
     left out has weight 0.  The one constructor of :mod:`ptrmgeo.ptrm.fit` (OLS, identity
     link) and :mod:`ptrmgeo.realism.fit` (logistic link).
     """
@@ -495,7 +550,7 @@ def fitted_model(*, name: str, link: str, normalization: Normalization, intercep
                       coefficients={}, scale=1.0,
                       geomorphon=dict(geomorphon or DEFAULT_GEOMORPHON),
                       resolution=float(resolution), provenance=provenance, link=link,
-                      stack=list(stack))
+                      stack=list(stack), arrangement=list(arrangement))
     names = list(model.feature_names if names is None else names)
     if len(names) != len(coef):
         raise ParameterError(f"model {name!r}: {len(coef)} coefficients for {len(names)} "

@@ -11,6 +11,10 @@ block (to half a cell when ``window - step`` is odd); cells outside the raster
 count as NULL.  Windows whose valid (non-NULL) share of the window area is below
 ``min_valid`` are NaN.
 
+Models with ``arrangement`` features also get each window's adjacent same-class pair
+counts (:func:`window_pair_counts`, the pairs inside the window as
+:func:`ptrmgeo.ptrm.adjacency.pair_counts` counts them).
+
 Cost does not depend on the window size (integral images, see
 :mod:`ptrmgeo.ptrm.integral`).  Dask input stays lazy: the forms are rechunked to
 multiples of the step, given a halo of ``ceil((window - step) / 2)`` cells and
@@ -30,7 +34,9 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
+from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS, adjacency_shares
 from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
+from ptrmgeo.ptrm.integral import window_pair_counts as _pair_kernel
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
 
 log = logging.getLogger(__name__)
@@ -87,6 +93,7 @@ def _block_counts(
     depth: tuple[int, int],
     starts: tuple[np.ndarray, np.ndarray],
     n_out: tuple[int, int],
+    kernel: Any,
     block_info: dict | None = None,
 ) -> np.ndarray:
     out_chunks = block_info[None]["chunk-shape"]
@@ -96,9 +103,41 @@ def _block_counts(
     ky0 = int(starts[0][loc[1]]) // step[0]
     kx0 = int(starts[1][loc[2]]) // step[1]
     origin = (int(starts[0][loc[1]]) - depth[0], int(starts[1][loc[2]]) - depth[1])
-    return window_counts(
+    return kernel(
         block, window=window, step=step, k0=(ky0, kx0), n_out=out_chunks[1:], origin=origin
     )
+
+
+def _window_layers(forms: xr.DataArray, window: int | str, step: int | str, *, kernel: Any,
+                   layers: int, dim: str, labels: np.ndarray, name: str) -> xr.DataArray:
+    """Per-window sums of ``kernel``'s layers on the step grid (lazy for dask forms)."""
+    if forms.ndim != 2 or tuple(forms.dims) != ("y", "x"):
+        raise InputError(f"forms must be a 2-D (y, x) DataArray, got dims {forms.dims}")
+    if not np.issubdtype(forms.dtype, np.integer):
+        raise InputError(f"forms must be an integer raster (0 = NULL), got dtype {forms.dtype}")
+    win = to_cells(window, forms, "window")
+    stp = to_cells(step, forms, "step")
+    ny, nx = forms.shape
+    n_out = (-(-ny // stp[0]), -(-nx // stp[1]))
+    data = forms.data
+    if hasattr(data, "dask"):
+        counts = _dask_counts(data, win, stp, n_out, kernel, layers)
+    else:
+        counts = kernel(np.asarray(data), window=win, step=stp)
+    coords = _step_coords(forms, stp, n_out)
+    out = xr.DataArray(
+        counts,
+        dims=(dim, "y", "x"),
+        coords={dim: labels, **coords},
+        name=name,
+        attrs={
+            "window_cells": f"{win[0]} x {win[1]}",
+            "step_cells": f"{stp[0]} x {stp[1]}",
+            "window": str(window),
+            "step": str(step),
+        },
+    )
+    return _georef(out, forms, stp)
 
 
 def window_class_counts(
@@ -111,36 +150,38 @@ def window_class_counts(
 
     ``form`` holds GRASS codes 1..10.  Lazy when ``forms`` is dask-backed.
     """
-    if forms.ndim != 2 or tuple(forms.dims) != ("y", "x"):
-        raise InputError(f"forms must be a 2-D (y, x) DataArray, got dims {forms.dims}")
-    if not np.issubdtype(forms.dtype, np.integer):
-        raise InputError(f"forms must be an integer raster (0 = NULL), got dtype {forms.dtype}")
-    win = to_cells(window, forms, "window")
-    stp = to_cells(step, forms, "step")
-    ny, nx = forms.shape
-    n_out = (-(-ny // stp[0]), -(-nx // stp[1]))
-    data = forms.data
-    if hasattr(data, "dask"):
-        counts = _dask_counts(data, win, stp, n_out)
-    else:
-        counts = window_counts(np.asarray(data), window=win, step=stp)
-    coords = _step_coords(forms, stp, n_out)
-    out = xr.DataArray(
-        counts,
-        dims=("form", "y", "x"),
-        coords={"form": np.arange(1, N_FORMS + 1), **coords},
-        name="counts",
-        attrs={
-            "window_cells": f"{win[0]} x {win[1]}",
-            "step_cells": f"{stp[0]} x {stp[1]}",
-            "window": str(window),
-            "step": str(step),
-        },
-    )
-    return _georef(out, forms, stp)
+    return _window_layers(forms, window, step, kernel=window_counts, layers=N_FORMS,
+                          dim="form", labels=np.arange(1, N_FORMS + 1), name="counts")
 
 
-def _dask_counts(data: Any, win: tuple[int, int], stp: tuple[int, int], n_out: tuple[int, int]):
+def window_pair_counts(
+    forms: xr.DataArray,
+    *,
+    window: int | str,
+    step: int | str,
+) -> xr.DataArray:
+    """Adjacent-pair counts per window: int32 DataArray (pair, y, x) on the step grid.
+
+    ``pair`` 1..10: pairs (a cell and its right or lower neighbour, both in the window and
+    valid) whose two cells are that GRASS code; ``pair`` 0 (last): every valid pair.
+    Lazy when ``forms`` is dask-backed; equal to
+    :func:`ptrmgeo.ptrm.adjacency.pair_counts` of each window's cells.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr
+    >>> forms = xr.DataArray(np.full((8, 8), 6, dtype="u1"), dims=("y", "x"))
+    >>> p = window_pair_counts(forms, window=4, step=4)
+    >>> int(p.sel(pair=6)[0, 0]), int(p.sel(pair=0)[0, 0])  # 2 * 4 * 3 pairs, all slope
+    (24, 24)
+    """
+    return _window_layers(forms, window, step, kernel=_pair_kernel, layers=N_PAIR_LAYERS,
+                          dim="pair", labels=np.r_[np.arange(1, N_FORMS + 1), 0],
+                          name="pair_counts")
+
+
+def _dask_counts(data: Any, win: tuple[int, int], stp: tuple[int, int], n_out: tuple[int, int],
+                 kernel: Any = window_counts, layers: int = N_FORMS):
     import dask.array as da
 
     # halo: the windows' reach beyond a chunk, rounded up to the lattice of window edges
@@ -180,8 +221,9 @@ def _dask_counts(data: Any, win: tuple[int, int], stp: tuple[int, int], n_out: t
         depth=depth,
         starts=starts,
         n_out=n_out,
+        kernel=kernel,
         dtype=np.int32,
-        chunks=((N_FORMS,), *out_chunks),
+        chunks=((layers,), *out_chunks),
         new_axis=0,
         meta=np.empty((0, 0, 0), dtype=np.int32),
     )
@@ -214,33 +256,43 @@ def _georef(out: xr.DataArray, forms: xr.DataArray, stp: tuple[int, int]) -> xr.
 
 def _score_block(*counts: np.ndarray, model: PTRMModel, min_valid: float, area: int
                  ) -> np.ndarray:
-    """PTRM of each window from the class counts of every setting (primary first)."""
+    """PTRM of each window from the class counts of every setting (primary first), then
+    the pair counts of every arrangement setting."""
+    n_set = 1 + len(model.stack)
     ok = None
-    fracs = []
-    for c in counts:
+    inputs = []
+    for c in counts[:n_set]:
         c = np.asarray(c, dtype=np.float64)
         n = c.sum(axis=0)
         good = (n >= min_valid * area) & (n > 0)
         ok = good if ok is None else ok & good
         with np.errstate(invalid="ignore", divide="ignore"):
-            fracs.append(np.moveaxis((c / n)[[k - 1 for k in PAPER_ORDER_CODES]], 0, -1))
+            inputs.append(np.moveaxis((c / n)[[k - 1 for k in PAPER_ORDER_CODES]], 0, -1))
+    for p in counts[n_set:]:
+        p = np.moveaxis(np.asarray(p, dtype=np.float64), 0, -1)
+        ok = ok & (p[..., -1] > 0)
+        inputs.append(adjacency_shares(p))
     score = np.full(ok.shape, np.nan, dtype=np.float32)
     if ok.any():  # windows of sea or void only are skipped
-        score[ok] = model.score_array(np.concatenate(fracs, axis=-1)[ok])
+        score[ok] = model.score_array(np.concatenate(inputs, axis=-1)[ok])
     return score
 
 
 def window_scores(counts: list[xr.DataArray], model: PTRMModel, *,
-                  min_valid: float = 0.5) -> xr.DataArray:
+                  min_valid: float = 0.5, pairs: list[xr.DataArray] = ()) -> xr.DataArray:
     """PTRM per window from :func:`window_class_counts` of each of ``model``'s settings
-    (primary first; one array for a single-setting model): float32 on the step grid,
-    NaN where a setting has less than ``min_valid`` of the window valid."""
+    (primary first; one array for a single-setting model) and, for a model with
+    ``arrangement``, :func:`window_pair_counts` of each arrangement setting: float32 on
+    the step grid, NaN where a setting has less than ``min_valid`` of the window valid."""
     if len(counts) != 1 + len(model.stack):
         raise ParameterError(f"model {model.name!r} needs the window counts of "
                              f"{1 + len(model.stack)} geomorphon setting(s), got {len(counts)}")
+    if len(pairs) != len(model.arrangement):
+        raise ParameterError(f"model {model.name!r} needs the window pair counts of "
+                             f"{len(model.arrangement)} setting(s), got {len(pairs)}")
     wy, wx = (int(v) for v in counts[0].attrs["window_cells"].split(" x "))
     kwargs = {"model": model, "min_valid": float(min_valid), "area": wy * wx}
-    datas = [c.data for c in counts]
+    datas = [c.data for c in [*counts, *pairs]]
     if any(hasattr(d, "dask") for d in datas):
         import dask.array as da
 
@@ -332,7 +384,8 @@ def ptrm_map(
             f"extent ({nx} x {ny} cells); every window would be the whole raster: use a "
             "smaller --window, or 'ptrmgeo score' for one value")
     counts = [window_class_counts(f, window=window, step=step) for f in rasters]
-    out = window_scores(counts, mdl, min_valid=min_valid)
+    pairs = [window_pair_counts(rasters[i], window=window, step=step) for i in mdl.arrangement]
+    out = window_scores(counts, mdl, min_valid=min_valid, pairs=pairs)
     out.attrs.update({
         "long_name": "Perceived Terrain Realism Metric (sliding window)",
         "model": mdl.name,

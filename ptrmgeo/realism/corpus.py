@@ -206,35 +206,20 @@ def pair_col(name: str, search: int) -> str:
     return f"pair_{name}@{label(search)}"
 
 
-def _pair_grids(forms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-cell pair indicators: (class of a same-class pair anchored here, 0 = none;
-    number of valid pairs anchored here) for the pair to the right and below."""
-    f = forms.astype(np.int16)
-    same_r = np.zeros(f.shape, dtype=np.int16)
-    same_d = np.zeros(f.shape, dtype=np.int16)
-    valid_pairs = np.zeros(f.shape, dtype=np.int16)
-    right = (f[:, :-1] > 0) & (f[:, 1:] > 0)
-    down = (f[:-1, :] > 0) & (f[1:, :] > 0)
-    same_r[:, :-1] = np.where(right & (f[:, :-1] == f[:, 1:]), f[:, :-1], 0)
-    same_d[:-1, :] = np.where(down & (f[:-1, :] == f[1:, :]), f[:-1, :], 0)
-    valid_pairs[:, :-1] += right
-    valid_pairs[:-1, :] += down
-    return same_r, same_d, valid_pairs
-
-
 def block_counts(forms: np.ndarray) -> dict[str, Any]:
     """Class counts, same-class pair counts and valid pairs of one block of forms.
 
-    Pairs are horizontally or vertically adjacent cells both inside the block.
-    Returns ``{"n": (10,), "pair": (10,), "pairs": int}`` in paper order.
+    Pairs are horizontally or vertically adjacent cells both inside the block
+    (:func:`ptrmgeo.ptrm.adjacency.pair_counts`, as ``ptrm()`` and the window maps count
+    them).  Returns ``{"n": (10,), "pair": (10,), "pairs": int}`` in paper order.
     """
+    from ptrmgeo.ptrm.adjacency import pair_counts
+
     forms = np.asarray(forms)
     n = np.bincount(forms.ravel().astype(np.int64), minlength=11)[1:11]
-    same_r, same_d, valid = _pair_grids(forms)
-    # pairs anchored on the block's last column/row reach outside: _pair_grids gives 0 there
-    pc = (np.bincount(same_r.ravel(), minlength=11) + np.bincount(same_d.ravel(), minlength=11))
+    pc = pair_counts(forms)
     order = [c - 1 for c in PAPER_ORDER_CODES]
-    return {"n": n[order], "pair": pc[1:11][order], "pairs": int(valid.sum())}
+    return {"n": n[order], "pair": pc[:10][order], "pairs": int(pc[10])}
 
 
 def window_origins(shape: tuple[int, int], window: int, step: int, min_side: int
@@ -498,6 +483,17 @@ def build_corpus(spec: CorpusSpec | None = None) -> pd.DataFrame:
     count_cols = [c for c in df.columns if c.startswith(("n_", "pair_", "pairs@"))]
     df[count_cols] = df[count_cols].astype(np.int64)
     return df
+
+
+def adjacency(corpus: pd.DataFrame, searches: Sequence[int]) -> np.ndarray:
+    """(n, 10 * len(searches)) adjacency shares (same-class pairs of each class over the
+    valid pairs), paper order, searches in order."""
+    blocks = []
+    for s in searches:
+        pairs = corpus[f"pairs@{label(s)}"].to_numpy(dtype=float)[:, None]
+        pc = corpus[[pair_col(c, s) for c in PAPER_ORDER]].to_numpy(dtype=float)
+        blocks.append(pc / pairs)
+    return np.hstack(blocks) if blocks else np.zeros((len(corpus), 0))
 
 
 def fractions(corpus: pd.DataFrame, searches: Sequence[int]) -> np.ndarray:

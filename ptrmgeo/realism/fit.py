@@ -8,8 +8,12 @@ with balanced class weights (equal prior for real and synthetic); the standardiz
 folded back into the coefficients so the result is a plain :class:`PTRMModel` with
 ``link="logistic"``.  The penalty ``C`` is chosen by an inner grouped cross-validation.
 
-Grouped cross-validation never puts windows of one group (a real source DEM, or one
-synthetic seed) in both train and test: :func:`group_folds` holds out one group per fold.
+Grouped cross-validation never puts windows of one group (a real region group, or one
+synthetic seed) in both train and test: :func:`fold_ids` deals whole groups to folds and
+scikit-learn's ``PredefinedSplit`` splits by them (:func:`group_folds`:
+``LeaveOneGroupOut``).  The penalty is chosen by the weighted log loss
+(``sklearn.metrics.log_loss``) of the pooled out-of-fold predictions, not by
+``GridSearchCV``'s mean of per-fold scores: folds hold very different numbers of windows.
 """
 
 from __future__ import annotations
@@ -42,14 +46,12 @@ def normalization(eps: float = DEFAULT_EPS, reference_class: str = DEFAULT_REFER
 
 
 def group_folds(groups: Sequence[Any]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Leave-one-group-out (train index, test index) pairs, one per distinct group."""
+    """Leave-one-group-out (train index, test index) pairs, one per distinct group
+    (sorted), by scikit-learn's ``LeaveOneGroupOut``."""
+    from sklearn.model_selection import LeaveOneGroupOut
+
     g = np.asarray(groups)
-    folds = []
-    for name in sorted(set(g.tolist()), key=str):
-        test = np.flatnonzero(g == name)
-        train = np.flatnonzero(g != name)
-        folds.append((train, test))
-    return folds
+    return list(LeaveOneGroupOut().split(np.zeros((len(g), 1)), groups=g))
 
 
 @dataclass
@@ -148,11 +150,15 @@ def fold_ids(groups: Sequence[Any], real: np.ndarray, k: int, *,
 
 
 def weighted_log_loss(y: np.ndarray, p: np.ndarray, w: np.ndarray | None = None) -> float:
-    """Weighted mean negative log-likelihood (probabilities clipped to 1e-12)."""
+    """Weighted mean negative log-likelihood of P(real) ``p`` (``sklearn.metrics.log_loss``;
+    probabilities clipped to 1e-12 first, so that a window scored 1e-30 costs as much as
+    one scored 1e-12 whatever the float type)."""
+    from sklearn.metrics import log_loss
+
     p = np.clip(np.asarray(p, dtype=float), 1e-12, 1 - 1e-12)
-    y = np.asarray(y, dtype=float)
-    w = np.ones(len(y)) if w is None else np.asarray(w, dtype=float)
-    return float(-np.sum(w * (y * np.log(p) + (1 - y) * np.log(1 - p))) / np.sum(w))
+    if p.size == 0:  # e.g. no fold could be fitted: nothing predicted
+        return float("nan")
+    return float(log_loss(np.asarray(y, dtype=int), p, sample_weight=w, labels=[0, 1]))
 
 
 def fold_predict(g: np.ndarray, y: np.ndarray, folds: np.ndarray, *, weight: np.ndarray,
@@ -166,14 +172,16 @@ def fold_predict(g: np.ndarray, y: np.ndarray, folds: np.ndarray, *, weight: np.
     ``extra_folds`` are predicted by the model of their fold.  Returns (window
     predictions, extra predictions, C of each outer fold).
     """
+    from sklearn.model_selection import PredefinedSplit
+
     g = np.asarray(g, dtype=float)
     y = np.asarray(y, dtype=int)
     folds = np.asarray(folds)
     out = np.full(len(y), np.nan)
     ex = None if extra is None else np.full(len(extra), np.nan)
     chosen = []
-    for f in sorted(set(folds.tolist())):
-        train, test = folds != f, folds == f
+    split = PredefinedSplit(folds)
+    for f, (train, test) in zip(split.unique_folds, split.split(), strict=True):
         if len(set(y[train].tolist())) < 2:
             continue
         c = C if C is not None else choose_C_folds(g[train], y[train], folds[train],
@@ -210,44 +218,17 @@ def auc(y: np.ndarray, p: np.ndarray) -> float:
     return float(roc_auc_score(y, p))
 
 
-def choose_C(g: np.ndarray, y: np.ndarray, groups: Sequence[Any],
-             grid: Sequence[float] = C_GRID) -> tuple[float, dict[float, float]]:
-    """The C of ``grid`` with the least grouped-CV log loss (ties: the smallest C)."""
-    losses = {}
-    for C in grid:
-        p = oof_predict(g, y, groups, C=C)
-        losses[float(C)] = weighted_log_loss(y, p)
-    best = min(losses, key=lambda c: (round(losses[c], 6), c))
-    return best, losses
-
-
-def oof_predict(g: np.ndarray, y: np.ndarray, groups: Sequence[Any], *, C: float | None = 1.0,
-                grid: Sequence[float] = C_GRID) -> np.ndarray:
-    """Out-of-fold P(real): each sample predicted by a model fitted without its group.
-
-    ``C=None`` chooses C inside every training fold by an inner grouped CV (nested CV).
-    Folds whose training part lacks one of the two classes are skipped (NaN).
-    """
-    g = np.asarray(g, dtype=float)
-    y = np.asarray(y, dtype=int)
-    groups = np.asarray(groups)
-    out = np.full(len(y), np.nan)
-    for train, test in group_folds(groups):
-        if len(set(y[train].tolist())) < 2:
-            continue
-        c = C if C is not None else choose_C(g[train], y[train], groups[train], grid)[0]
-        out[test] = fit_logit(g[train], y[train], C=c).predict(g[test])
-    return out
-
-
 def to_model(fit: LogitFit, norm: Normalization, *, name: str, geomorphon: dict[str, Any],
              resolution: float, provenance: dict[str, Any],
-             stack: Sequence[dict[str, Any]] = ()) -> PTRMModel:
+             stack: Sequence[dict[str, Any]] = (), arrangement: Sequence[int] = ()
+             ) -> PTRMModel:
     """A logistic-link :class:`PTRMModel` from a fit on ``norm``'s features.
 
     With ``stack`` the fit's features are those of the primary setting followed by those
-    of each stacked setting (the model's ``feature_names`` order).
+    of each stacked setting, then the clumping features of each ``arrangement`` setting
+    (the model's ``feature_names`` order).
     """
     return fitted_model(name=name, link="logistic", normalization=norm,
                         intercept=fit.intercept, coef=list(fit.coef), provenance=provenance,
-                        geomorphon=geomorphon, resolution=resolution, stack=stack)
+                        geomorphon=geomorphon, resolution=resolution, stack=stack,
+                        arrangement=arrangement)

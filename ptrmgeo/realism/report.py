@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from ptrmgeo.realism.train import TrainResult
 
@@ -73,6 +74,13 @@ def _f(v: float, nd: int = 3) -> str:
     return "-" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
 
 
+def _md(rows: list[list[str]], columns: list[str]) -> list[str]:
+    """Lines of a Markdown table (``DataFrame.to_markdown``) of pre-formatted cells."""
+    table = pd.DataFrame(rows, columns=columns).to_markdown(index=False,
+                                                             disable_numparse=True)
+    return table.splitlines()
+
+
 def write_report(res: TrainResult, path: str | Path) -> Path:
     """Write ``path`` (.md, the model card's validation page) and its figures beside it."""
     from ptrmgeo.realism.corpus import ERODED, NOISE_BASED, real_entries
@@ -94,7 +102,11 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
              f"- Estimator: {prov['estimator']}; C = {prov['C']:g} (grouped-CV log loss).",
              f"- Features: {m.normalization.reference.get('description', '')} for the nine "
              f"classes other than {m.normalization.reference_class}, per geomorphon setting "
-             "(sum-to-one removed).",
+             "(sum-to-one removed)"
+             + ("; and per class how clumped it is, ln((share of adjacent same-class pairs "
+                f"+ {m.normalization.eps:g}) / (share of cells + {m.normalization.eps:g})), at "
+                + ", ".join(f"search {m.settings[i]['search']}" for i in m.arrangement)
+                if m.arrangement else "") + ".",
              f"- Geomorphons: skip {m.geomorphon['skip']}, flat {m.geomorphon['flat']}°, "
              f"at {m.resolution:g} m per cell; settings: "
              + ", ".join(f"search {p['search']}" for p in m.settings) + ".",
@@ -113,12 +125,13 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
              "Real: every usable DEM of `../shared/data/real` and `real2` "
              "(`ptrmgeo/realism/corpus_real.csv`: file, region group, terrain type, sha256; "
              "checked when read). Sea masked by default (flat edge region at 0 m).", "",
-             "| DEM | terrain | region group | sea masked | windows | whole DEM, out-of-fold "
-             "| whole DEM, final fit |", "|---|---|---|---|---|---|---|"]
+             ]
     nwin = win[win.real == 1].groupby("dem").size()
-    for r in dem[dem.real == 1].sort_values(["terrain", "dem"]).itertuples():
-        lines.append(f"| {r.dem} | {r.terrain} | {r.group} | {r.sea_fraction:.0%} | "
-                     f"{int(nwin.get(r.dem, 0))} | {_f(r.p_oof)} | {_f(r.p_fit)} |")
+    lines += _md([[r.dem, r.terrain, r.group, f"{r.sea_fraction:.0%}",
+                   str(int(nwin.get(r.dem, 0))), _f(r.p_oof), _f(r.p_fit)]
+                  for r in dem[dem.real == 1].sort_values(["terrain", "dem"]).itertuples()],
+                 ["DEM", "terrain", "region group", "sea masked", "windows",
+                  "whole DEM, out-of-fold", "whole DEM, final fit"])
     lines += ["", "Not used (6 of the 46):", ""]
     for e in real_entries(used_only=False):
         if not e.use:
@@ -131,71 +144,70 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
               "150/600/1500/3000 m (`ptrmgeo.realism.corpus.synth_recipe`; every recipe and "
               "the sha256 of its heights are in the model's provenance).", "",
               "## Feature selection (nested grouped CV)", "", cv["scheme"] + ".", "",
-              "AUC on windows; *DEMs*: on whole DEMs (40 real, 6 per fake kind).", "",
-              "| features | n | AUC real vs all fakes | vs noise-based | vs eroded | "
-              "vs noise-based, DEMs | vs eroded, DEMs | "
-              "real DEMs >= 0.5 | real windows >= 0.5 | log loss | shipped |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for k, v in res.candidates.items():
-        lines.append(f"| {k} | {v['n_features']} | {_f(v['auc_all'])} | "
-                     f"{_f(v['auc_noise_based'])} | {_f(v['auc_eroded'])} | "
-                     f"{_f(v['auc_noise_based_dems'])} | {_f(v['auc_eroded_dems'])} | "
-                     f"{v['real_dems_ge_0.5']:.0%} | {v['real_windows_ge_0.5']:.0%} | "
-                     f"{_f(v['log_loss'])} | {'yes' if v['shipped'] else ''} |")
+              "AUC on windows; *DEMs*: on whole DEMs (40 real, 6 per fake kind).", ""]
+    lines += _md([[k, str(v["n_features"]), _f(v["auc_all"]), _f(v["auc_noise_based"]),
+                   _f(v["auc_eroded"]), _f(v["auc_noise_based_dems"]),
+                   _f(v["auc_eroded_dems"]), f"{v['real_dems_ge_0.5']:.0%}",
+                   f"{v['real_windows_ge_0.5']:.0%}", _f(v["log_loss"]),
+                   "yes" if v["shipped"] else ""] for k, v in res.candidates.items()],
+                 ["features", "n", "AUC real vs all fakes", "vs noise-based", "vs eroded",
+                  "vs noise-based, DEMs", "vs eroded, DEMs", "real DEMs >= 0.5",
+                  "real windows >= 0.5", "log loss", "shipped"])
     wins = [k for k, v in res.candidates.items() if v.get("arrangement_wins")]
-    lines += ["", f"Shipped: **{chosen}**: the geomorphon-only candidate with the best "
-              "held-out AUC (real vs all fakes; ties to fewer features). Arrangement "
-              "candidates (`arrangement@S`: per class ln((share of adjacent same-class pairs "
-              "+ eps) / (share of cells + eps)) at search S) had to beat it by more than "
-              "0.01 to count. "
+    plain = [k for k, v in res.candidates.items() if not v["arrangement"]]
+    best_plain = max(plain, key=lambda k: (round(res.candidates[k]["auc_all"], 3),
+                                           -res.candidates[k]["n_features"]))
+    lines += ["", f"Shipped: **{chosen}**. Rule: the geomorphon-only candidate with the best "
+              "held-out AUC (real vs all fakes, to 3 decimals; ties to fewer features), "
+              f"here {best_plain} ({res.candidates[best_plain]['auc_all']:.3f}), unless "
+              "arrangement candidates (`arrangement@S`: per class ln((share of adjacent "
+              "same-class pairs + eps) / (share of cells + eps)) at search S) beat it by more "
+              "than 0.01; then the best of those. "
               + (("**" + ", ".join(wins) + " did** (held-out AUC "
                   + ", ".join(f"{res.candidates[k]['auc_all']:.3f}" for k in wins)
-                  + f" against {best['auc_all']:.3f}), but is not shipped: model files, "
-                  "`ptrm()` and the window maps score class fractions at several settings "
-                  "only; computing the pair counts there is the follow-up (the counts are "
-                  "additive per window, see docs/realism.md).") if wins else
-                 "None did, so none is shipped.")
+                  + ").") if wins else "None did.")
               + " The choice among the candidates is itself made on this CV, so the "
               "shipped figures are slightly optimistic.", ""]
     noise = [k for k in NOISE_BASED if k in best["mean_by_kind"]]
     share = best["real_dems_ge_0.5"]
     worst_noise = max(best["mean_by_kind"][k] for k in noise)
-    lines += ["## Targets (issue 14), held-out", "",
-              "| target | measured | met |", "|---|---|---|",
-              f"| AUC real vs noise-based fakes >= 0.98 (windows) | "
-              f"{_f(best['auc_noise_based'])} | "
-              f"{'yes' if best['auc_noise_based'] >= 0.98 else 'no'} |",
-              f"| the same on whole DEMs | {_f(best['auc_noise_based_dems'])} | "
-              f"{'yes' if best['auc_noise_based_dems'] >= 0.98 else 'no'} |",
-              f"| >= 90 % of real DEMs score >= 0.5 (whole DEMs) | {share:.0%} | "
-              f"{'yes' if share >= 0.9 else 'no'} |",
-              f"| every noise-based generator's mean <= 0.25 (windows) | max {worst_noise:.3f} "
-              f"| {'yes' if worst_noise <= 0.25 else 'no'} |", "",
-              "## Per generator", "",
+    def met(ok: bool) -> str:
+        return "yes" if ok else "no"
+
+    lines += ["## Targets (issue 14), held-out", ""]
+    lines += _md([["AUC real vs noise-based fakes >= 0.98 (windows)",
+                   _f(best["auc_noise_based"]), met(best["auc_noise_based"] >= 0.98)],
+                  ["the same on whole DEMs", _f(best["auc_noise_based_dems"]),
+                   met(best["auc_noise_based_dems"] >= 0.98)],
+                  [">= 90 % of real DEMs score >= 0.5 (whole DEMs)", f"{share:.0%}",
+                   met(share >= 0.9)],
+                  ["every noise-based generator's mean <= 0.25 (windows)",
+                   f"max {worst_noise:.3f}", met(worst_noise <= 0.25)]],
+                 ["target", "measured", "met"])
+    lines += ["", "## Per generator", "",
               "Region CV: the out-of-fold windows above. Leave-one-generator-out: the kind "
-              "was never seen in training (nor the fold's real windows).", "",
-              "| kind | eroded | region CV mean (windows) | mean (whole DEMs) | AUC real vs kind | "
-              "held-out kind: mean | share >= 0.5 | AUC real vs kind |",
-              "|---|---|---|---|---|---|---|---|"]
-    for k in spec.kinds:
-        lo = cv["logo"].get(k, {})
-        lines.append(f"| {k} | {'yes' if k in ERODED else ''} | "
-                     f"{_f(best['mean_by_kind'].get(k))} | "
-                     f"{_f(best['dem_mean_by_kind'].get(k))} | {_f(best['auc_by_kind'].get(k))} | "
-                     f"{_f(lo.get('mean'))} | {lo.get('share_ge_0.5', float('nan')):.0%} | "
-                     f"{_f(lo.get('auc_real_vs_kind'))} |")
+              "was never seen in training (nor the fold's real windows).", ""]
+    lines += _md([[k, "yes" if k in ERODED else "", _f(best["mean_by_kind"].get(k)),
+                   _f(best["dem_mean_by_kind"].get(k)), _f(best["auc_by_kind"].get(k)),
+                   _f(cv["logo"].get(k, {}).get("mean")),
+                   f"{cv['logo'].get(k, {}).get('share_ge_0.5', float('nan')):.0%}",
+                   _f(cv["logo"].get(k, {}).get("auc_real_vs_kind"))] for k in spec.kinds],
+                 ["kind", "eroded", "region CV mean (windows)", "mean (whole DEMs)",
+                  "AUC real vs kind", "held-out kind: mean", "share >= 0.5",
+                  "held-out kind: AUC real vs kind"])
     lines += ["", "## Per terrain type", "",
               "Region CV (out-of-fold) and leave-one-terrain-type-out (the whole type unseen "
-              "in training, plus one fake seed, whose windows give the AUC).", "",
-              "| terrain | DEMs | windows | region CV mean (windows) | DEMs >= 0.5 | "
-              "held-out type: mean (windows) | DEMs >= 0.5 | AUC vs held-out fakes |",
-              "|---|---|---|---|---|---|---|---|"]
+              "in training, plus one fake seed, whose windows give the AUC).", ""]
+    rows = []
     for t, lt in cv["lotto"].items():
         wt = win[(win.real == 1) & (win.terrain == t)]
         dt = dem[(dem.real == 1) & (dem.terrain == t)]
-        lines.append(f"| {t} | {len(dt)} | {len(wt)} | {_f(wt.p_oof.mean())} | "
-                     f"{np.mean(dt.p_oof >= 0.5):.0%} | {_f(lt['mean_window'])} | "
-                     f"{lt['dems_ge_0.5']:.0%} | {_f(lt['auc_vs_heldout_fakes'])} |")
+        rows.append([t, str(len(dt)), str(len(wt)), _f(wt.p_oof.mean()),
+                     f"{np.mean(dt.p_oof >= 0.5):.0%}", _f(lt["mean_window"]),
+                     f"{lt['dems_ge_0.5']:.0%}", _f(lt["auc_vs_heldout_fakes"])])
+    lines += _md(rows, ["terrain", "DEMs", "windows", "region CV mean (windows)",
+                        "DEMs >= 0.5", "held-out type: mean (windows)",
+                        "held-out type: DEMs >= 0.5", "AUC vs held-out fakes"])
     low = dem[(dem.real == 1)].sort_values("p_oof")
     fails = low[low.p_oof < 0.5]
     lines += ["", "## Failure cases", "",
@@ -211,20 +223,22 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
     cal = cv["calibration"]
     lines += ["## Calibration", "",
               f"Out-of-fold windows, weighted as in training ({cal['prior']}); weighted "
-              f"Brier score {cal['brier_weighted']:.3f}.", "",
-              "| p bin | windows | mean p | share real (weighted) |", "|---|---|---|---|"]
-    for b in cal["bins"]:
-        lines.append(f"| {b['lo']:.1f}-{b['hi']:.1f} | {b['n']} | {b['mean_p']:.3f} | "
-                     f"{b['real_share']:.3f} |")
+              f"Brier score {cal['brier_weighted']:.3f}.", ""]
+    lines += _md([[f"{b['lo']:.1f}-{b['hi']:.1f}", str(b["n"]), f"{b['mean_p']:.3f}",
+                   f"{b['real_share']:.3f}"] for b in cal["bins"]],
+                 ["p bin", "windows", "mean p", "share real (weighted)"])
     sens = cv.get("eps_sensitivity", {})
     lines += ["", f"![ROC]({figs['roc']})", f"![calibration]({figs['calibration']})",
               f"![categories]({figs['categories']})", "",
               f"Pseudo-count sensitivity (held-out AUC of {chosen} at C = {prov['C']:g}; "
               f"{m.normalization.eps:g} was fixed beforehand): "
               + ", ".join(f"eps {k}: {_f(v)}" for k, v in sens.items()) + ".", "",
-              "## Coefficients (raw log-ratio features, logit scale)", "",
-              "| feature | coefficient |", "|---|---|", f"| intercept | {m.intercept:.3f} |"]
-    lines += [f"| {k} | {v:.3f} |" for k, v in m.coefficients.items()]
+              "## Coefficients (raw features, logit scale)", "",
+              "`<class>[@searchS]`: log-ratio of the class's coverage against slope; "
+              "`clump_<class>`: how clumped the class is at the primary setting.", ""]
+    lines += _md([["intercept", f"{m.intercept:.3f}"]]
+                 + [[k, f"{v:.3f}"] for k, v in m.coefficients.items()],
+                 ["feature", "coefficient"])
     lines += ["", "## Limits", "",
               "- 24 of the 40 real DEMs come from one California/Nevada block; the region "
               "groups keep adjacent tiles together, but terrain far from every training "

@@ -11,9 +11,10 @@
    one group) and whole fake seeds per fold; C chosen inside each training part by the
    same folds.  Out-of-fold predictions of windows and of whole DEMs.
 4. The shipped features: the geomorphon-only candidate with the best held-out AUC (real
-   vs every fake).  Spatial-arrangement candidates that beat it by more than
-   :data:`ARRANGEMENT_MARGIN` are flagged ``arrangement_wins`` in the record; they are not
-   shipped, because model files, ``ptrm()`` and the window maps score class fractions only.
+   vs every fake), unless spatial-arrangement candidates beat it by more than
+   :data:`ARRANGEMENT_MARGIN` (flagged ``arrangement_wins``): then the best of those
+   (``arrangement`` settings of the model, clumping features
+   :func:`ptrmgeo.ptrm.adjacency.clumping`).
 5. For the chosen features: leave-one-terrain-type-out and leave-one-generator-out CV,
    calibration, per type / kind / DEM figures (C fixed at the final model's).
 6. The final fit on all windows, C by the same grouped CV, saved as a logistic-link
@@ -32,16 +33,17 @@ import numpy as np
 import pandas as pd
 
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.ptrm.adjacency import clumping
 from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON, PTRMModel
 from ptrmgeo.realism import fit as rfit
 from ptrmgeo.realism.corpus import (
     ERODED,
     NOISE_BASED,
     CorpusSpec,
+    adjacency,
     build_corpus,
     fractions,
     label,
-    pair_col,
     synth_recipe,
 )
 
@@ -78,11 +80,7 @@ class TrainResult:
 def arrangement(corpus: pd.DataFrame, search: int, eps: float) -> np.ndarray:
     """ln((P(pair of class c) + eps) / (f_c + eps)) per class: how clumped each form is
     (the share of adjacent pairs that are c-c against the share of c cells)."""
-    s = label(search)
-    pairs = corpus[f"pairs@{s}"].to_numpy(dtype=float)[:, None]
-    pc = corpus[[pair_col(c, search) for c in PAPER_ORDER]].to_numpy(dtype=float) / pairs
-    f = fractions(corpus, (search,))
-    return np.log((pc + eps) / (f + eps))
+    return clumping(adjacency(corpus, (search,)), fractions(corpus, (search,)), eps)
 
 
 def features(corpus: pd.DataFrame, searches: tuple[int, ...], arr: tuple[int, ...],
@@ -168,19 +166,10 @@ def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
         log.info("%s: held-out AUC %.4f (noise-based %.4f), real DEMs >= 0.5: %.0f%%", lab,
                  results[lab]["auc_all"], results[lab]["auc_noise_based"],
                  100 * results[lab]["real_dems_ge_0.5"])
-    plain = [k for k in results if not results[k]["arrangement"]]
-    best = max(plain, key=lambda k: (round(results[k]["auc_all"], 3),
-                                     -results[k]["n_features"]))
-    # arrangement features must beat the best geomorphon-only set by the margin; the model
-    # file, ptrm() and the window maps score class fractions at several settings only, so
-    # a winning arrangement set is recorded (``arrangement_wins``), not shipped
-    wins = [k for k in results if results[k]["arrangement"]
-            and results[k]["auc_all"] > results[best]["auc_all"] + ARRANGEMENT_MARGIN]
-    for k in results:
-        results[k]["arrangement_wins"] = k in wins
+    best = choose_candidate(results)
     results[best]["shipped"] = True
     searches = tuple(results[best]["searches"])
-    arr: tuple[int, ...] = ()
+    arr = tuple(results[best]["arrangement"])
     g, gd = features(win, searches, arr, eps), features(dem, searches, arr, eps)
     C, losses = rfit.choose_C_folds(g, y, folds, w)
     final = rfit.fit_logit(g, y, C=C, weight=w)
@@ -190,11 +179,28 @@ def train(spec: CorpusSpec | None = None, *, eps: float = rfit.DEFAULT_EPS,
     extra = {"lotto": _lotto(win, dem, g, gd, C, n_folds),
              "logo": _logo(win, g, folds, C),
              "calibration": _calibration(win),
-             "eps_sensitivity": _eps_sensitivity(win, searches, folds, w, C, eps)}
-    model = _model(final, spec, name, searches, results, best, C, losses, win, dem, extra,
-                   n_folds, eps)
+             "eps_sensitivity": _eps_sensitivity(win, searches, arr, folds, w, C, eps)}
+    model = _model(final, spec, name, searches, arr, results, best, C, losses, win, dem,
+                   extra, n_folds, eps)
     return TrainResult(model=model, windows=win, dems=dem, candidates=results, spec=spec,
                        extra=extra)
+
+
+def choose_candidate(results: dict[str, dict[str, Any]]) -> str:
+    """The shipped candidate: the geomorphon-only feature set with the best held-out AUC
+    (real vs all fakes, to 3 decimals; ties to fewer features), replaced by the best
+    spatial-arrangement set where any beats it by more than :data:`ARRANGEMENT_MARGIN`
+    (those are flagged ``arrangement_wins``)."""
+    def key(k: str) -> tuple[float, int]:
+        return round(results[k]["auc_all"], 3), -results[k]["n_features"]
+
+    plain = [k for k in results if not results[k]["arrangement"]]
+    best = max(plain, key=key)
+    wins = [k for k in results if results[k]["arrangement"]
+            and results[k]["auc_all"] > results[best]["auc_all"] + ARRANGEMENT_MARGIN]
+    for k in results:
+        results[k]["arrangement_wins"] = k in wins
+    return max(wins, key=key) if wins else best
 
 
 def _lotto(win, dem, g, gd, C, n_folds) -> dict[str, Any]:
@@ -263,19 +269,20 @@ def _calibration(win, bins: int = 10) -> dict[str, Any]:
             "prior": "equal: real and fake carry half the weight each"}
 
 
-def _eps_sensitivity(win, searches, folds, w, C, eps) -> dict[str, float]:
+def _eps_sensitivity(win, searches, arr, folds, w, C, eps) -> dict[str, float]:
     y = win["real"].to_numpy()
     out = {}
     for e in sorted({1e-3, eps, 1e-2}):
-        p, _, _ = rfit.fold_predict(features(win, searches, (), e), y, folds, weight=w, C=C)
+        p, _, _ = rfit.fold_predict(features(win, searches, arr, e), y, folds, weight=w, C=C)
         out[f"{e:g}"] = rfit.auc(y, p)
     return out
 
 
-def _model(final, spec, name, searches, results, best, C, losses, win, dem, extra, n_folds,
-           eps) -> PTRMModel:
+def _model(final, spec, name, searches, arr, results, best, C, losses, win, dem, extra,
+           n_folds, eps) -> PTRMModel:
     real = win[win.real == 1]
-    frac = fractions(real, searches)
+    frac = np.hstack([fractions(real, searches), adjacency(real, arr)]) if arr \
+        else fractions(real, searches)
     entries = {e.dem: e for e in spec.entries()}
     provenance = {
         "source": "ptrmgeo.realism.train (ptrmgeo realism train)",
@@ -284,9 +291,10 @@ def _model(final, spec, name, searches, results, best, C, losses, win, dem, extr
                       "features (folded back into the coefficients), sample weights: real and "
                       "fake half each, terrain types / fake kinds equal, DEMs equal within "
                       "their type"),
-        "meaning": ("P(real | geomorphon class distributions at several search radii) with "
-                    "equal prior for real and fake terrain; 0 = like fake terrain, 1 = like "
-                    "real terrain; not a perceptual score"),
+        "meaning": ("P(real | geomorphon class distributions at several search radii"
+                    + (" and how clumped each class is" if arr else "")
+                    + ") with equal prior for real and fake terrain; 0 = like fake terrain, "
+                    "1 = like real terrain; not a perceptual score"),
         "C": C, "C_grid_log_loss": {str(k): v for k, v in losses.items()},
         "corpus": spec.to_dict(),
         "real_dems": [{"dem": e.dem, "file": f"{e.folder}/{e.file}", "region": e.region,
@@ -308,13 +316,16 @@ def _model(final, spec, name, searches, results, best, C, losses, win, dem, extr
                             for r in dem[dem.real == 1].itertuples()},
         "real_reference": {
             "note": "coverage fractions of every real training window (paper order, 10 per "
-                    "geomorphon setting, primary first), used by ptrmgeo diagnose",
+                    "geomorphon setting, primary first), then its adjacency shares (10 per "
+                    "arrangement setting), used by ptrmgeo diagnose",
             "classes": list(PAPER_ORDER),
             "settings": [label(s) for s in searches],
+            "arrangement": [label(s) for s in arr],
             "fractions": [[round(float(v), 6) for v in row] for row in frac],
         },
     }
     return rfit.to_model(final, rfit.normalization(eps), name=name,
                          geomorphon={**DEFAULT_GEOMORPHON, "search": int(searches[0])},
                          resolution=spec.target_res, provenance=provenance,
-                         stack=[{"search": int(s)} for s in searches[1:]])
+                         stack=[{"search": int(s)} for s in searches[1:]],
+                         arrangement=[searches.index(s) for s in arr])
