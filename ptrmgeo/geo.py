@@ -37,12 +37,35 @@ class CellSize(NamedTuple):
 def _pyproj_crs(crs: Any):
     from pyproj import CRS
 
-    return crs if isinstance(crs, CRS) else CRS.from_user_input(crs.to_wkt())
+    if isinstance(crs, CRS):
+        return crs
+    return CRS.from_user_input(crs.to_wkt() if hasattr(crs, "to_wkt") else crs)
 
 
 def _centre(dem: xr.DataArray) -> tuple[float, float]:
     x, y = dem["x"].values, dem["y"].values
     return float(x[len(x) // 2]), float(y[len(y) // 2])
+
+
+def centre_lonlat(dem: xr.DataArray, crs: Any = None) -> tuple[float, float]:
+    """(lon, lat) in degrees of ``dem``'s centre cell (``crs``: default the DEM's own).
+
+    Examples
+    --------
+    >>> import ptrmgeo
+    >>> dem = ptrmgeo.open_dem("catalogs/dems/srtm30m_bigtujunga_utm11.tif")
+    >>> [round(v, 3) for v in centre_lonlat(dem)]
+    [-118.149, 34.32]
+    """
+    crs = dem.rio.crs if crs is None else crs
+    x, y = _centre(dem)
+    pcrs = _pyproj_crs(crs)
+    if pcrs.is_geographic:
+        return x, y
+    from pyproj import Transformer
+
+    lon, lat = Transformer.from_crs(pcrs, "EPSG:4326", always_xy=True).transform(x, y)
+    return float(lon), float(lat)
 
 
 def metres_per_degree(lat: float, *, a: float = 6_378_137.0,
@@ -78,6 +101,22 @@ def scale_factors(crs: Any, lon: float, lat: float) -> tuple[float, float] | Non
     if not (math.isfinite(f.parallel_scale) and math.isfinite(f.meridional_scale)):
         return None
     return float(f.parallel_scale), float(f.meridional_scale)
+
+
+def scale_error(crs: Any, lon: float, lat: float) -> float:
+    """Largest relative departure from true scale of projected ``crs`` at (lon, lat).
+
+    ``inf`` where pyproj cannot evaluate the projection there (taken as distorted).
+
+    Examples
+    --------
+    >>> round(scale_error("EPSG:3857", 0.0, 60.0), 3)
+    1.0
+    >>> scale_error("EPSG:32611", -117.0, 34.0) < 0.001
+    True
+    """
+    scale = scale_factors(crs, lon, lat)
+    return math.inf if scale is None else max(abs(scale[0] - 1.0), abs(scale[1] - 1.0))
 
 
 def cell_size_m(dem: xr.DataArray) -> CellSize:
@@ -119,10 +158,7 @@ def cell_size_m(dem: xr.DataArray) -> CellSize:
         return CellSize(res_x * m.x, res_y * m.y)
     unit = pcrs.axis_info[0].unit_conversion_factor if pcrs.axis_info else 1.0
     dx, dy = res_x * unit, res_y * unit
-    from pyproj import Transformer
-
-    x, y = _centre(dem)
-    lon, lat = Transformer.from_crs(pcrs, "EPSG:4326", always_xy=True).transform(x, y)
+    lon, lat = centre_lonlat(dem, pcrs)
     scale = scale_factors(pcrs, lon, lat)
     if scale is None or max(abs(scale[0] - 1.0), abs(scale[1] - 1.0)) <= SCALE_TOLERANCE:
         return CellSize(dx, dy)

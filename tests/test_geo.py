@@ -62,3 +62,25 @@ def test_metres_per_degree_sphere_and_ellipsoid():
     assert sphere.x == pytest.approx(sphere.y / 2)
     wgs = metres_per_degree(0.0)
     assert wgs.x == pytest.approx(111_319.49, abs=0.01)  # equatorial radius * pi / 180
+
+
+def test_prepare_and_erosion_read_their_cell_sizes_from_geo():
+    """One definition: prepare_dem's guard/note and the erosion check use geo.cell_size_m."""
+    from pathlib import Path
+
+    import ptrmgeo
+    from ptrmgeo.ptrm import prepare
+    from ptrmgeo.synth._dem import cell_size
+
+    path = Path(__file__).parents[1] / "catalogs/dems/srtm3_N27E088_kangchenjunga.tif"
+    dem = ptrmgeo.open_dem(str(path))
+    size = cell_size_m(dem)
+    assert prepare.cell_size_m(dem) == (size.y, size.x)  # the (dy, dx) pipeline reads
+    note = prepare.prepare_dem(dem).attrs["ptrm_prepare"]
+    assert f"resampled {size.x:.4g} x {size.y:.4g} m -> 200 m" in note
+    # erosion: UTM metres as they are, a feet CRS in metres, lat-lon refused
+    assert cell_size(grid("EPSG:32611", 4e5, 3.8e6, 30.0, 30.0)) == 30.0
+    assert cell_size(grid("EPSG:2227", 6e6, 2e6, 100.0, 100.0)) == pytest.approx(
+        100 * 1200 / 3937)
+    with pytest.raises(ptrmgeo.errors.InputError, match="projected"):
+        cell_size(dem)

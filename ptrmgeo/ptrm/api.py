@@ -14,10 +14,11 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.geo import cell_size_m
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.histogram import form_histogram
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
-from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare_dem
+from ptrmgeo.ptrm.prepare import ScaleWarning, extent_note, prepare_dem
 
 log = logging.getLogger(__name__)
 
@@ -254,7 +255,7 @@ def ptrm(
 
 def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None:
     try:
-        dy, dx = cell_size_m(arr)
+        dx, dy = cell_size_m(arr)
     except Exception:  # noqa: BLE001 - arrays without georeference: cannot judge the scale
         return
     res = max(dy, dx)

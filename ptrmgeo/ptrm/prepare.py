@@ -33,6 +33,7 @@ import numpy as np
 import rioxarray  # noqa: F401 - registers the .rio accessor
 import xarray as xr
 
+from ptrmgeo import geo
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 
 log = logging.getLogger(__name__)
@@ -54,56 +55,19 @@ def _source(dem: xr.DataArray) -> str:
     return str(dem.attrs.get("source", dem.name or "DEM"))
 
 
-def _centre_lonlat(dem: xr.DataArray, crs) -> tuple[float, float]:
-    from pyproj import Transformer
-
-    x = float(dem.x.values[len(dem.x) // 2])
-    y = float(dem.y.values[len(dem.y) // 2])
-    if crs.is_geographic:
-        return x, y
-    t = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
-    lon, lat = t.transform(x, y)
-    return float(lon), float(lat)
-
-
-def _scale_error(crs, lon: float, lat: float) -> float:
-    """Largest relative departure from true scale of ``crs`` at (lon, lat)."""
-    from pyproj import Proj
-
-    try:
-        f = Proj(crs).get_factors(lon, lat)
-        return max(abs(f.meridional_scale - 1.0), abs(f.parallel_scale - 1.0))
-    except Exception:  # noqa: BLE001 - projections pyproj cannot evaluate: assume distorted
-        return math.inf
+# The names ``ptrmgeo.pipeline`` imports from here; the definitions are in ptrmgeo.geo.
+_centre_lonlat = geo.centre_lonlat
+_scale_error = geo.scale_error
 
 
 def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
-    """Cell size (dy, dx) in metres at the DEM's centre.
+    """(dy, dx): :func:`ptrmgeo.geo.cell_size_m` in the (y, x) order ``ptrmgeo.pipeline`` reads.
 
-    Lat-lon: ground size (spherical, 111.32 km per degree).  Projected: map units times
-    the metres-per-unit factor; when the projection's scale there is off by more than
-    1 % (e.g. Web Mercator), the true ground size instead.  No CRS: map units.
+    Kept only for ``pipeline.grid`` and ``pipeline.warp``; new code calls
+    :func:`ptrmgeo.geo.cell_size_m` (``CellSize(x, y)``).
     """
-    res_x, res_y = (abs(float(r)) for r in dem.rio.resolution())
-    crs = dem.rio.crs
-    if crs is None:
-        return res_y, res_x
-    if crs.is_geographic:
-        _, lat = _centre_lonlat(dem, crs)
-        m_per_deg = 111_320.0
-        return res_y * m_per_deg, res_x * m_per_deg * math.cos(math.radians(lat))
-    factor = crs.linear_units_factor[1] if crs.linear_units_factor else 1.0
-    lon, lat = _centre_lonlat(dem, crs)
-    if _scale_error(crs, lon, lat) <= 0.01:
-        return res_y * factor, res_x * factor
-    try:
-        from pyproj import Proj
-
-        f = Proj(crs).get_factors(lon, lat)
-        sy, sx = f.meridional_scale, f.parallel_scale
-    except Exception:  # noqa: BLE001 - projections pyproj cannot evaluate: map units
-        sy = sx = 1.0
-    return res_y * factor / sy, res_x * factor / sx
+    size = geo.cell_size_m(dem)
+    return size.y, size.x
 
 
 def mask_sea(dem: xr.DataArray, sea_level: float | None, *, auto: bool = False
@@ -168,7 +132,7 @@ def prepare_dem(
     if dem.ndim != 2:
         raise InputError(f"{src_name}: DEM must be 2-D (y, x), got dims {dem.dims}")
     crs = dem.rio.crs
-    dy, dx = cell_size_m(dem)
+    dx, dy = geo.cell_size_m(dem)
     src_res_m = max(dy, dx)
     if max_upsample is not None and src_res_m > float(max_upsample) * target_res:
         raise OutOfScaleError(
@@ -195,8 +159,8 @@ def prepare_dem(
         steps.append("no CRS: map units taken as metres")
         reproject_needed = False
     else:
-        lon, lat = _centre_lonlat(dem, crs)
-        err = 0.0 if crs.is_geographic else _scale_error(crs, lon, lat)
+        lon, lat = geo.centre_lonlat(dem, crs)
+        err = 0.0 if crs.is_geographic else geo.scale_error(crs, lon, lat)
         reproject_needed = crs.is_geographic or err > 0.01
         src_crs = crs
         if reproject_needed:

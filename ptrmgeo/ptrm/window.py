@@ -73,10 +73,10 @@ def to_cells(value: int | float | str, forms: xr.DataArray, what: str) -> tuple[
         raise ParameterError(f"{what} must be positive, got {value!r}")
     if unit == "cells":
         return int(number), int(number)
-    from ptrmgeo.ptrm.prepare import cell_size_m
+    from ptrmgeo.geo import cell_size_m
 
-    cell_m = cell_size_m(forms)
-    return tuple(max(1, int(round(number / c))) for c in cell_m)  # type: ignore[return-value]
+    size = cell_size_m(forms)
+    return tuple(max(1, int(round(number / c))) for c in (size.y, size.x))  # type: ignore[return-value]
 
 
 def _block_counts(
@@ -258,7 +258,8 @@ def window_scores(counts: list[xr.DataArray], model: PTRMModel, *,
 def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
     import warnings
 
-    from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m
+    from ptrmgeo.geo import cell_size_m
+    from ptrmgeo.ptrm.prepare import ScaleWarning
 
     try:
         res = max(cell_size_m(forms))

@@ -9,8 +9,13 @@ from ptrmgeo.errors import InputError
 
 
 def cell_size(dem: xr.DataArray) -> float:
-    """Square cell size in metres of a projected DEM; InputError otherwise."""
+    """Square cell size in metres (:func:`ptrmgeo.geo.cell_size_m`) of a projected DEM.
+
+    InputError for a lat-lon DEM or cells that are not square on the ground.
+    """
     import rioxarray  # noqa: F401
+
+    from ptrmgeo.geo import cell_size_m
 
     name = dem.attrs.get("source", dem.name or "DEM")
     if dem.ndim != 2:
@@ -18,10 +23,9 @@ def cell_size(dem: xr.DataArray) -> float:
     crs = dem.rio.crs
     if crs is not None and not crs.is_projected:
         raise InputError(f"{name}: erosion needs a projected CRS in metres, got {crs}")
-    t = dem.rio.transform()
-    dx, dy = abs(t.a), abs(t.e)
+    dx, dy = cell_size_m(dem)
     if dx <= 0 or not np.isclose(dx, dy, rtol=1e-6):
-        raise InputError(f"{name}: erosion needs square cells, got {dx:g} x {dy:g}")
+        raise InputError(f"{name}: erosion needs square cells, got {dx:g} x {dy:g} m")
     return float(dx)
 
 
