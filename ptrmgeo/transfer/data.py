@@ -24,7 +24,6 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
-from ptrmgeo.geo import cell_size_m
 
 log = logging.getLogger(__name__)
 
@@ -86,80 +85,34 @@ def read_catalog(path: str | Path) -> list[CatalogItem]:
 
 
 def load_dem(path: str | Path) -> xr.DataArray:
-    """Read a DEM as float32 ("y", "x") with NaN nodata, via ``ptrmgeo.open_dem`` if present."""
-    path = Path(path)
-    try:
-        from ptrmgeo.io.dem import open_dem
-    except ImportError:
-        open_dem = None
-    if open_dem is not None:
-        return open_dem(path)
-    import rioxarray  # noqa: F401  (registers .rio)
+    """Read a DEM as float32 ("y", "x") with NaN nodata (:func:`ptrmgeo.open_dem`)."""
+    from ptrmgeo.io.dem import open_dem
 
-    src = str(path)
-    if path.suffix.lower() == ".zip":
-        src = f"/vsizip/{path}/{path.stem}"  # SRTM N00E000.hgt.zip holds N00E000.hgt
-    try:
-        da = rioxarray.open_rasterio(src, masked=True)
-    except Exception as exc:  # rasterio raises several types for unreadable files
-        raise in_file(path, f"cannot read DEM ({exc})") from None
-    if "band" in da.dims:
-        if da.sizes["band"] != 1:
-            raise in_file(path, f"DEM has {da.sizes['band']} bands, expected 1")
-        da = da.squeeze("band", drop=True)
-    da = da.astype("float32")
-    da.name = "elevation"
-    da.attrs["source"] = str(path)
-    return da
-
-
-def resample_dem(dem: xr.DataArray, cell_m: float = PTRM_CELL_M) -> xr.DataArray:
-    """Resample a DEM to about ``cell_m`` metres per cell, keeping its CRS.
-
-    Lat-lon grids get square-in-metres cells at the centre latitude.  Coarsening uses the
-    average of valid cells, refining uses bilinear interpolation.  A DEM without CRS is
-    treated as a local metric grid.
-    """
-    from rasterio.enums import Resampling
-
-    if cell_m <= 0:
-        raise ParameterError(f"cell size must be > 0 m, got {cell_m}")
-    cx, cy = cell_size_m(dem)
-    fx, fy = cell_m / cx, cell_m / cy
-    res_x, res_y = (abs(float(r)) for r in dem.rio.resolution())
-    new_res = (res_x * fx, res_y * fy)
-    method = Resampling.average if min(fx, fy) >= 1 else Resampling.bilinear
-    src = dem.rio.write_nodata(np.nan, encoded=False)
-    local = dem.rio.crs is None
-    if local:  # any projected CRS works as a stand-in for a local metric grid
-        src = src.rio.write_crs("EPSG:3857")
-    out = src.rio.reproject(src.rio.crs, resolution=new_res, resampling=method, nodata=np.nan)
-    out = out.astype("float32")
-    if local:
-        out = out.drop_vars("spatial_ref", errors="ignore")
-    out.name = "elevation"
-    out.attrs = {**dem.attrs, "resampled_cell_m": float(cell_m)}
-    return out
+    return open_dem(path)
 
 
 def prepare_dem(dem: xr.DataArray, cell_m: float | None = PTRM_CELL_M,
                 sea_level: float | None = None) -> xr.DataArray:
-    """Mask sea (cells <= ``sea_level`` m, if given), resample to ``cell_m`` (None: native).
+    """Mask cells at or below ``sea_level`` m (if given), resample to ``cell_m`` (None: native).
 
-    Uses the PTRM scoring's own preparation (``ptrmgeo.ptrm.prepare.prepare_dem``: lat-lon
-    grids reprojected to a local azimuthal equidistant projection) where it is installed,
-    so training tiles match what ``ptrmgeo score`` sees; else :func:`resample_dem`.
+    The resampling is the PTRM scoring's own (:func:`ptrmgeo.ptrm.prepare.prepare_dem`:
+    lat-lon grids reprojected to a local azimuthal equidistant projection, its default
+    sea detection - a flat water surface at exactly 0 m touching the edge - and its scale
+    guard), so training tiles match what ``ptrmgeo score`` sees.  A catalog's
+    ``sea_level`` is a plain height cut-off on top of that: *every* cell at or below it
+    becomes nodata, enclosed basins included, so that no training tile holds a cell below
+    it (scoring's ``--sea-level`` masks only the large regions touching the edge,
+    :func:`ptrmgeo.ptrm.sea.sea_mask`).  It is applied before resampling, so sea is not
+    averaged into the coast.
     """
-    if sea_level is not None:  # before resampling, so sea is not averaged into the coast
+    from ptrmgeo.ptrm.prepare import prepare_dem as ptrm_prepare
+
+    if sea_level is not None:
         attrs = dict(dem.attrs)
         dem = dem.where(~(dem <= float(sea_level)))
         dem.attrs = attrs
     if cell_m is None:
         return dem
-    try:
-        from ptrmgeo.ptrm.prepare import prepare_dem as ptrm_prepare
-    except ImportError:
-        return resample_dem(dem, cell_m)
     with warnings.catch_warnings():  # extent warnings concern scoring, not training tiles
         warnings.simplefilter("ignore", UserWarning)
         return ptrm_prepare(dem, target_res=float(cell_m), min_cells=1)
