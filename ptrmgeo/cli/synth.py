@@ -61,7 +61,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="default 1 2 3")
     g.add_argument("--size", type=int, default=512, help="cells per side (default 512)")
     g.add_argument("--real", type=Path, default=None, metavar="DIR",
-                   help="real-data root with real/ and real2/ (default ../shared/data)")
+                   help="real-data root with real/ and real2/ (default $PTRMGEO_REAL_DATA or "
+                        "../shared/data from the working directory)")
     g.add_argument("--table", type=Path, default=None, metavar="MD",
                    help="also write the statistics table (Markdown) here")
     g.set_defaults(func=_gallery)

@@ -31,7 +31,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import logging
-import os
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ import xarray as xr
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.realdata import data_root
 
 log = logging.getLogger(__name__)
 
@@ -60,14 +60,6 @@ NOISE_BASED: tuple[str, ...] = ("SP", "SR", "SM", "XN", "XB")
 ERODED: tuple[str, ...] = ("ST", "SF", "SC")
 #: relief presets (m, top minus bottom) the fakes cycle through by seed
 RELIEF_PRESETS: tuple[float, ...] = (150.0, 600.0, 1500.0, 3000.0)
-
-
-def data_root(root: str | Path | None = None) -> Path:
-    """The folder holding ``real/`` and ``real2/``: ``root``, else $PTRMGEO_REAL_DATA, else
-    ``../shared/data`` from the working directory (the shared corpus beside a checkout, when
-    run from the repository root)."""
-    return Path(root or os.environ.get("PTRMGEO_REAL_DATA")
-                or Path.cwd().parent / "shared" / "data")
 
 
 @dataclass(frozen=True)

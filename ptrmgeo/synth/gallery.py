@@ -26,6 +26,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError
+from ptrmgeo.realdata import data_root
 
 log = logging.getLogger(__name__)
 
@@ -44,12 +45,6 @@ REAL_GROUPS = (
     ("basin and range", ("basin-and-range", "basin and range")),
 )
 _SEARCH, _FLAT = 3, 1.0
-
-
-def default_real_root() -> Path:
-    """``../shared/data`` from the working directory (the shared real corpus beside a
-    checkout, when run from the repository root); ``--real`` names another folder."""
-    return Path.cwd().parent / "shared" / "data"
 
 
 def _prepared(path: Path, sea: float | None) -> xr.DataArray:
@@ -99,7 +94,7 @@ def gallery(
             row.append(_label(render(dem, settings), f"{kind} seed {seed} ({dem.attrs['relief']})"))
             log.info("gallery: %s seed %d", kind, seed)
         rows.append(np.concatenate(row, axis=1))
-    root = Path(real_root) if real_root is not None else default_real_root()
+    root = data_root(real_root)
     real = []
     for folder, name, label, sea in GALLERY_REAL:
         path = root / folder / name
@@ -138,7 +133,7 @@ def dem_row(dem: xr.DataArray) -> dict[str, float]:
 
 def real_rows(real_root: str | Path | None = None) -> list[dict]:
     """dem_row of every real tile (both MANIFEST.csv folders), with file and group."""
-    root = Path(real_root) if real_root is not None else default_real_root()
+    root = data_root(real_root)
     out = []
     for folder in ("real", "real2"):
         manifest = root / folder / "MANIFEST.csv"
