@@ -1,4 +1,4 @@
-"""One rule for where the shared real corpus is read: argument, $PTRMGEO_REAL_DATA, ../shared/data."""
+"""Where the shared real corpus is read: argument, $PTRMGEO_REAL_DATA, ../shared/data."""
 
 from __future__ import annotations
 

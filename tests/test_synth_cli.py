@@ -150,3 +150,18 @@ def test_synth_gallery_renders_every_kind(tmp_path, capsys):
     f = geomorphon_fractions(synth("SF", size=64, seed=1))
     assert len(f) == 10 and abs(sum(f.values()) - 1.0) < 1e-9
     assert f["valley"] > 0.1 and f["ridge"] > 0.1  # a valley network between ridges
+
+
+def test_synth_gallery_table_has_a_row_per_kind_and_preset(tmp_path):
+    from ptrmgeo.forms import PAPER_ORDER
+    from ptrmgeo.synth.gallery import KIND_ORDER, table
+
+    md = table(seeds=(1,), size=32, presets=("hills",), real_root=tmp_path / "none")
+    lines = md.splitlines()
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")] for line in lines]
+    assert cells[0][:3] == ["kind / real group", "relief", "slope mean °"]
+    assert cells[0][-10:] == [f"{n} %" for n in PAPER_ORDER]
+    assert set(lines[1]) <= set("|:-")  # the Markdown separator row
+    assert [r[:2] for r in cells[2:]] == [[k, "hills"] for k in KIND_ORDER]
+    for row in cells[2:]:  # geomorphon percentages of one DEM add up to 100
+        assert len(row) == len(cells[0]) and abs(sum(map(float, row[-10:])) - 100) < 0.6

@@ -173,19 +173,21 @@ def table(
     real_root: str | Path | None = None,
 ) -> str:
     """Markdown: per kind and preset the means over ``seeds``; per real group min–max."""
+    import pandas as pd
+
     from ptrmgeo.forms import PAPER_ORDER
     from ptrmgeo.synth.api import synth
 
     head = (["kind / real group", "relief"] + [c[1] for c in _STAT_COLS]
             + [f"{n} %" for n in PAPER_ORDER])
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    body: list[list[str]] = []
     for kind in KIND_ORDER:
         for preset in presets:
             rows = [dem_row(synth(kind, size=size, seed=s, relief=preset)) for s in seeds]
             mean = {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]}
             cells = [_fmt(mean[k], nd) for k, _, nd in _STAT_COLS]
             cells += [f"{100 * mean[n]:.1f}" for n in PAPER_ORDER]
-            lines.append(f"| {kind} | {preset} | " + " | ".join(cells) + " |")
+            body.append([kind, preset, *cells])
             log.info("table: %s %s", kind, preset)
     real = real_rows(real_root)
     for group, _ in (*REAL_GROUPS, ("other", ())):
@@ -200,5 +202,5 @@ def table(
 
         cells = [band(k, nd) for k, _, nd in _STAT_COLS]
         cells += [band(n, 1, 100.0) for n in PAPER_ORDER]
-        lines.append(f"| real: {group} ({len(rows)} tiles) | – | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        body.append([f"real: {group} ({len(rows)} tiles)", "–", *cells])
+    return pd.DataFrame(body, columns=head).to_markdown(index=False, disable_numparse=True) + "\n"
