@@ -19,6 +19,21 @@ class InputError(PtrmgeoError):
     """A file or raster cannot be used: unreadable, corrupt, empty, wrong CRS, too small."""
 
 
+def source_name(raster: object, default: str = "DEM") -> str:
+    """What messages call a raster: its ``source`` attribute, else its name, else ``default``.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr
+    >>> source_name(xr.DataArray(np.zeros((2, 2)), attrs={"source": "a.tif"}))
+    'a.tif'
+    >>> source_name(xr.DataArray(np.zeros((2, 2)), name="elevation")), source_name(None)
+    ('elevation', 'DEM')
+    """
+    attrs = getattr(raster, "attrs", None) or {}
+    return str(attrs.get("source") or getattr(raster, "name", None) or default)
+
+
 def in_file(path: object, problem: str) -> InputError:
     """Build an InputError whose message starts with the file's name."""
     return InputError(f"{path}: {problem}")

@@ -16,7 +16,7 @@ import xarray as xr
 
 from ptrmgeo import forms as forms_table
 from ptrmgeo import outputs as registry
-from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.errors import InputError, ParameterError, source_name
 from ptrmgeo.geomorphon.blocks import Plan, has_data, make_plan, pick, run_block, run_whole
 from ptrmgeo.geomorphon.grid import (
     WGS84_A,
@@ -30,19 +30,15 @@ from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
 
-def _source(dem: xr.DataArray) -> str:
-    return str(dem.attrs.get("source") or dem.name or "DEM")
-
-
 def _as_2d(dem: xr.DataArray) -> xr.DataArray:
     if not isinstance(dem, xr.DataArray):
         raise ParameterError("dem must be an xarray.DataArray (see ptrmgeo.open_dem)")
     if "band" in dem.dims:
         if dem.sizes["band"] != 1:
-            raise InputError(f"{_source(dem)}: has {dem.sizes['band']} bands; pick one")
+            raise InputError(f"{source_name(dem)}: has {dem.sizes['band']} bands; pick one")
         dem = dem.squeeze("band", drop=True)
     if dem.ndim != 2:
-        raise InputError(f"{_source(dem)}: a DEM must be 2-D, got dims {dem.dims}")
+        raise InputError(f"{source_name(dem)}: a DEM must be 2-D, got dims {dem.dims}")
     return dem
 
 
@@ -69,7 +65,7 @@ def _grid_transform(dem: xr.DataArray):
 
 def region_of(dem: xr.DataArray, *, units: str = "cells") -> Region:
     """The GRASS region of a DEM DataArray (from its transform and CRS)."""
-    src = _source(dem)
+    src = source_name(dem)
     crs = None
     try:
         crs = dem.rio.crs
@@ -266,7 +262,7 @@ def geomorphons(
     """
     outs = registry.normalise(outputs)
     dem = _as_2d(dem)
-    src = _source(dem)
+    src = source_name(dem)
     try:
         gp = GeomorphonParams(search=search, skip=skip, flat=flat, dist=dist,
                               comparison=comparison, units=units, extended=extended)

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ptrmgeo.errors import ParameterError
+from ptrmgeo.errors import ParameterError, source_name
 from ptrmgeo.forms import BY_CODE
 from ptrmgeo.geomorphon import kernels
-from ptrmgeo.geomorphon.api import _as_2d, _source, region_of
+from ptrmgeo.geomorphon.api import _as_2d, region_of
 from ptrmgeo.geomorphon.blocks import _geometry, make_plan, run_block, run_params
 from ptrmgeo.geomorphon.grid import derive_constants
 from ptrmgeo.params import GeomorphonParams
@@ -103,7 +103,7 @@ def explain(
     defaults are GRASS's).
     """
     dem = _as_2d(dem)
-    src = _source(dem)
+    src = source_name(dem)
     try:
         gp = GeomorphonParams.from_dict(params)
     except ParameterError as exc:

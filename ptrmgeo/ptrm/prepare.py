@@ -34,7 +34,7 @@ import rioxarray  # noqa: F401 - registers the .rio accessor
 import xarray as xr
 
 from ptrmgeo import geo
-from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
+from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError, source_name
 
 log = logging.getLogger(__name__)
 
@@ -49,10 +49,6 @@ MAX_UPSAMPLE = 1.5
 
 class ScaleWarning(UserWarning):
     """The DEM is far from the scale or extent PTRM was calibrated at."""
-
-
-def _source(dem: xr.DataArray) -> str:
-    return str(dem.attrs.get("source", dem.name or "DEM"))
 
 
 # The names ``ptrmgeo.pipeline`` imports from here; the definitions are in ptrmgeo.geo.
@@ -126,7 +122,7 @@ def prepare_dem(
     from rasterio.enums import Resampling
     from rasterio.warp import calculate_default_transform, reproject
 
-    src_name = _source(dem)
+    src_name = source_name(dem)
     if not (isinstance(target_res, int | float) and target_res > 0):
         raise ParameterError(f"target_res must be a positive number of metres, got {target_res!r}")
     if dem.ndim != 2:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ptrmgeo.errors import InputError
+from ptrmgeo.errors import InputError, source_name
 
 
 def cell_size(dem: xr.DataArray) -> float:
@@ -17,7 +17,7 @@ def cell_size(dem: xr.DataArray) -> float:
 
     from ptrmgeo.geo import cell_size_m
 
-    name = dem.attrs.get("source", dem.name or "DEM")
+    name = source_name(dem)
     if dem.ndim != 2:
         raise InputError(f"{name}: expected a 2-D (y, x) DEM, got dims {dem.dims}")
     crs = dem.rio.crs
@@ -33,7 +33,7 @@ def heights(dem: xr.DataArray) -> np.ndarray:
     """The DEM's values as a float64 numpy array; InputError if any is NaN/inf."""
     z = np.asarray(dem.values, dtype=np.float64)
     if not np.isfinite(z).all():
-        name = dem.attrs.get("source", dem.name or "DEM")
+        name = source_name(dem)
         raise InputError(f"{name}: erosion needs a DEM without NaN/nodata cells")
     return z
 

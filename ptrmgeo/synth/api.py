@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ptrmgeo.errors import ParameterError
+from ptrmgeo.errors import ParameterError, source_name
 from ptrmgeo.synth import erosion_kernels, lem, noise
 from ptrmgeo.synth.grid import to_dataarray
 from ptrmgeo.synth.hydraulic import HYDRAULIC_PARAMS, hydraulic_erode
@@ -385,7 +385,7 @@ def erode(
                      "band": p["band"] * float(z.max() - z.min())}
             p["sea_level_m"] = round(coast["sea_level"], 3)
         out = hydraulic_erode(dem, seed=seed, **hyd, **coast)
-    source = str(dem.attrs.get("source", dem.name or "DEM"))
+    source = source_name(dem)
     out.attrs.update({"kind": code, "category": code, "seed": seed,
                       "params": json.dumps(p, sort_keys=True),
                       "source": f"erode:{code}:seed={seed}:{source}"})
