@@ -14,11 +14,12 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.geo import cell_size_m
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import adj_col, adjacency_shares, pair_counts
 from ptrmgeo.ptrm.histogram import form_histogram
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
-from ptrmgeo.ptrm.prepare import ScaleWarning, cell_size_m, extent_note, prepare_dem
+from ptrmgeo.ptrm.prepare import ScaleWarning, extent_note, prepare_dem
 
 log = logging.getLogger(__name__)
 
@@ -270,7 +271,7 @@ def _adjacency(forms: Any) -> pd.Series:
 
 def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None:
     try:
-        dy, dx = cell_size_m(arr)
+        dx, dy = cell_size_m(arr)
     except Exception:  # noqa: BLE001 - arrays without georeference: cannot judge the scale
         return
     res = max(dy, dx)

@@ -26,6 +26,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError
+from ptrmgeo.realdata import data_root
 
 log = logging.getLogger(__name__)
 
@@ -44,12 +45,6 @@ REAL_GROUPS = (
     ("basin and range", ("basin-and-range", "basin and range")),
 )
 _SEARCH, _FLAT = 3, 1.0
-
-
-def default_real_root() -> Path:
-    """``../shared/data`` from the working directory (the shared real corpus beside a
-    checkout, when run from the repository root); ``--real`` names another folder."""
-    return Path.cwd().parent / "shared" / "data"
 
 
 def _prepared(path: Path, sea: float | None) -> xr.DataArray:
@@ -99,7 +94,7 @@ def gallery(
             row.append(_label(render(dem, settings), f"{kind} seed {seed} ({dem.attrs['relief']})"))
             log.info("gallery: %s seed %d", kind, seed)
         rows.append(np.concatenate(row, axis=1))
-    root = Path(real_root) if real_root is not None else default_real_root()
+    root = data_root(real_root)
     real = []
     for folder, name, label, sea in GALLERY_REAL:
         path = root / folder / name
@@ -138,7 +133,7 @@ def dem_row(dem: xr.DataArray) -> dict[str, float]:
 
 def real_rows(real_root: str | Path | None = None) -> list[dict]:
     """dem_row of every real tile (both MANIFEST.csv folders), with file and group."""
-    root = Path(real_root) if real_root is not None else default_real_root()
+    root = data_root(real_root)
     out = []
     for folder in ("real", "real2"):
         manifest = root / folder / "MANIFEST.csv"
@@ -178,19 +173,21 @@ def table(
     real_root: str | Path | None = None,
 ) -> str:
     """Markdown: per kind and preset the means over ``seeds``; per real group min–max."""
+    import pandas as pd
+
     from ptrmgeo.forms import PAPER_ORDER
     from ptrmgeo.synth.api import synth
 
     head = (["kind / real group", "relief"] + [c[1] for c in _STAT_COLS]
             + [f"{n} %" for n in PAPER_ORDER])
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    body: list[list[str]] = []
     for kind in KIND_ORDER:
         for preset in presets:
             rows = [dem_row(synth(kind, size=size, seed=s, relief=preset)) for s in seeds]
             mean = {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]}
             cells = [_fmt(mean[k], nd) for k, _, nd in _STAT_COLS]
             cells += [f"{100 * mean[n]:.1f}" for n in PAPER_ORDER]
-            lines.append(f"| {kind} | {preset} | " + " | ".join(cells) + " |")
+            body.append([kind, preset, *cells])
             log.info("table: %s %s", kind, preset)
     real = real_rows(real_root)
     for group, _ in (*REAL_GROUPS, ("other", ())):
@@ -205,5 +202,5 @@ def table(
 
         cells = [band(k, nd) for k, _, nd in _STAT_COLS]
         cells += [band(n, 1, 100.0) for n in PAPER_ORDER]
-        lines.append(f"| real: {group} ({len(rows)} tiles) | – | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        body.append([f"real: {group} ({len(rows)} tiles)", "–", *cells])
+    return pd.DataFrame(body, columns=head).to_markdown(index=False, disable_numparse=True) + "\n"
