@@ -7,6 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth.api import KINDS, synth
 from ptrmgeo.synth.relief import median_local_relief
 
@@ -31,7 +32,15 @@ def test_any_valid_parameters_give_finite_dem(kind, data, seed):
     params["wavelength"] = data.draw(st.floats(400.0, 1e6))
     if KINDS[kind].lem:
         params.setdefault("steps", 8)
-    dem = synth(kind, size=32, seed=seed, **params)
+    try:
+        dem = synth(kind, size=32, seed=seed, **params)
+    except ParameterError as exc:
+        # parameters that erode everything away (e.g. SF with k = 1, 1 m of initial relief
+        # and 1000 years) cannot reach a relief preset: one clear message saying so and how
+        # to get relief back, never a NaN or flat DEM scaled by 1e10
+        assert KINDS[kind].lem and "generated terrain is flat" in str(exc)
+        assert "raise the uplift, run time or initial relief" in str(exc)
+        return
     z = dem.values
     land = np.isfinite(z)
     assert land.all() if kind != "SC" else not np.isinf(z).any()
