@@ -1323,14 +1323,16 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 
 @_jit
 def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
-                    pw, use_fd, fh, wf, jflo, jfhi, want_ints):
+                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
     """:func:`_classify` (and :func:`_classify_ints`) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
-    also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  A ray is left
-    undecided also when the step its values come from is not certain: its extreme within
-    ``rt`` (relative) of the runner-up, unless both are exactly 0 (equal atan2: the first
-    step wins either way)."""
+    also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  The step its
+    values come from is not certain where its extreme is within ``rt`` (relative) of the
+    runner-up, unless both are exactly 0 (equal atan2: the first step wins either way);
+    the digit is then still certain but for the flat distance's threshold of a slope
+    between ``fh / s`` and tan(threshold) (search distance ``s``), and the step is left to
+    :func:`_resolve_steps` (J_STEP_Z / J_STEP_N)."""
     tt = np.float32(tt)
     w = np.float32(w)
     q = np.float32(q)
@@ -1339,6 +1341,9 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
     wf = np.float32(wf)
     jflo = np.float32(jflo)
     jfhi = np.float32(jfhi)
+    # a slope below this is below both thresholds wherever its step lies (fh / s with a
+    # relative margin of 1e-3, far above the slopes' rounding error)
+    tlo = np.float32(0.999 * fh / s)
     one = np.float32(1.0)
     sixteen = np.float32(16.0)
     zero = np.float32(0.0)
@@ -1362,6 +1367,9 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
         no = an > tt
         uz = abs(az - tt) <= w
         un = abs(an - tt) <= w
+        # the extreme's step is certain
+        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
+        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
         if use_fd:
             bz = jz > jfhi
             bn = jn > jfhi
@@ -1369,14 +1377,18 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
             no = (abs(hn) > fh) if bn else no
             uz = (abs(abs(hz) - fh) <= wf) if bz else uz
             un = (abs(abs(hn) - fh) <= wf) if bn else un
-            uz = uz | ((jz > jflo) & (bz ^ True))
-            un = un | ((jn > jflo) & (bn ^ True))
+            uz = uz | ((jz > jflo) & (bz ^ True)) | (sz ^ True)
+            un = un | ((jn > jflo) & (bn ^ True)) | (sn ^ True)
+            # whatever step holds the extreme: above tan(thr) + w it is above both
+            # thresholds (beyond fd the threshold atan2(fh, d) < thr), below ``tlo`` below
+            # both (|h| = slope * d < slope * s < fh)
+            kz = (az > tt + w) | (az < tlo)
+            kn = (an > tt + w) | (an < tlo)
+            zo = (az > tt) if kz else zo
+            no = (an > tt) if kn else no
+            uz = uz & (kz ^ True)
+            un = un & (kn ^ True)
         pp, pm, unc = _digit_of(az, an, zo, no, uz, un, q, comparison)
-        # the extreme's step is certain
-        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
-        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
-        if use_fd:
-            unc = unc | (sz ^ True) | (sn ^ True)  # the digit itself needs the step
         sure = okv & (unc ^ True)
         accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
                     + (fw if unc & okv else zero))
@@ -1526,12 +1538,13 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
 @_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
               npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
-              step, use_fd, fh, jflat, st, esel, jsel):
+              step, use_fd, fh, s, jflat, st, esel, jsel):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
     with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
     pass is the step walk (:func:`_walk_steps`, state ``st``), which also fills each ray's
-    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``)."""
+    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``,
+    search distance ``s``)."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
@@ -1575,7 +1588,7 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                                     kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
                         _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i], oa, ob,
                                         dc, tt, w, q, rt, comparison, i, pw, use_fd, fh, wf,
-                                        jflat[i, 0], jflat[i, 1], want_ints)
+                                        jflat[i, 0], jflat[i, 1], s, want_ints)
                         continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
@@ -1827,7 +1840,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _flat_steps(dist, de_n, fd, j0, jlast, jflat)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      tile, step, use_fd, fh, jflat, st, esel, jsel)
+                      tile, step, use_fd, fh, s, jflat, st, esel, jsel)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
