@@ -70,6 +70,8 @@ FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
 F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = (
     _outputs.by_name(n).slot for n in ("intensity", "exposition", "range", "variance",
                                       "elongation", "azimuth", "extend", "width"))
+#: the octagon trigonometry a run needs (RunParams.trig)
+TRIG_NONE, TRIG_ATAN, TRIG_ROTATE = 0, 1, 2
 #: output slots of the integer stack
 I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
                                      for n in ("ternary", "positive", "negative"))
@@ -1440,11 +1442,14 @@ def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
 
 
 @_jit
-def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, csb, fout, orow):
+def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, snb, csb, fout,
+                 orow):
     """azimuth, elongation, width and extend of one row (spec 9.2; the operations of
     :func:`_octagon_outputs` in the same order), branch-free over the columns but for the
-    libm atan / sin / cos of each cell.  ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``,
-    ``snb``, ``csb``: scratch (8, w) and (w,)."""
+    libm atan / sin / cos of each cell, evaluated only where ``trig`` asks for them (extend
+    needs none, azimuth atan; the others of the four are then not written).
+    ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``snb``, ``csb``: scratch (8, w) and
+    (w,)."""
     for i in range(8):
         dc = DC[i]
         sg = (dc + 1) // 2 if dc != 0 else 0
@@ -1454,6 +1459,9 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
             k = 0 if dc == 0 else codes[sg, j, c]
             dd = dist[i, j, k]
             dbuf[i, c] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+    if trig == TRIG_NONE:
+        _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
+        return
     for c in range(lc_lo, lc_hi):
         u = _U(c)
         n = 0.0
@@ -1474,12 +1482,24 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
         axy /= n
         axx /= n
         bbuf[u] = (axy - ax * ay) / (axx - ax * ax)
+    f32 = np.float32
     for c in range(lc_lo, lc_hi):
-        b = math.atan(bbuf[c])
-        bbuf[c] = b
+        bbuf[c] = math.atan(bbuf[c])
+        fout[F_AZIMUTH, orow, _U(c - lc_lo)] = f32((PI2 - bbuf[_U(c)]) * DEG_PER_RAD)
+    if trig == TRIG_ROTATE:
+        _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow)
+    _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
+
+
+@_jit
+def _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow):
+    """elongation and width of one row: the octagon's extents rotated by the angle ``bbuf``
+    (the libm sin and cos of each cell; scratch ``snb``, ``csb``)."""
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        b = bbuf[c]
         snb[c] = math.sin(b)
         csb[c] = math.cos(b)
-    f32 = np.float32
     for c in range(lc_lo, lc_hi):
         u = _U(c)
         oc = _U(c - lc_lo)
@@ -1489,15 +1509,9 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
         y0 = dbuf[0, u] * COSS[0]
         rxmin = rxmax = x0 * cs - y0 * sn
         rymin = rymax = x0 * sn + y0 * cs
-        area = f32(0.0)
-        xp = x0
-        yp = y0
-        for i in range(1, 9):
-            x = dbuf[i % 8, u] * SINS[i % 8]
-            y = dbuf[i % 8, u] * COSS[i % 8]
-            area = f32(np.float64(area) + (xp * y - x * yp))
-            xp = x
-            yp = y
+        for i in range(1, 8):
+            x = dbuf[i, u] * SINS[i]
+            y = dbuf[i, u] * COSS[i]
             rx = x * cs - y * sn
             ry = x * sn + y * cs
             rxmin = rx if rx < rxmin else rxmin
@@ -1509,23 +1523,41 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
         wide = w1 > w2
         num = w1 if wide else w2
         den = w2 if wide else w1
-        fout[F_AZIMUTH, orow, oc] = f32((PI2 - bbuf[u]) * DEG_PER_RAD)
         fout[F_ELONGATION, orow, oc] = f32(np.float64(f32(num)) / den)
         fout[F_WIDTH, orow, oc] = f32(w1 if w1 < w2 else w2)
+
+
+@_jit
+def _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow):
+    """extend of one row from the rays' distances ``dbuf`` (the area sum of
+    :func:`_octagon_outputs`, in the same order)."""
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        xp = dbuf[0, u] * SINS[0]
+        yp = dbuf[0, u] * COSS[0]
+        area = f32(0.0)
+        for i in range(1, 9):
+            x = dbuf[i % 8, u] * SINS[i % 8]
+            y = dbuf[i % 8, u] * COSS[i % 8]
+            area = f32(np.float64(area) + (xp * y - x * yp))
+            xp = x
+            yp = y
         half = f32(abs(np.float64(area)) / 2.0)
-        fout[F_EXTEND, orow, oc] = f32(np.float64(half) / ext_den)
+        fout[F_EXTEND, orow, _U(c - lc_lo)] = f32(np.float64(half) / ext_den)
 
 
 @_jit
 def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
-                 dbuf, bbuf, snb, csb, fout, orow):
+                 trig, dbuf, bbuf, snb, csb, fout, orow):
     """The float outputs of one row from the fast path's rays: the height outputs where
-    ``want_e``, the octagon outputs where ``want_d``; NULL cells get NaN (cells of the
+    ``want_e``, the octagon outputs where ``want_d`` (with the trigonometry ``trig``); NULL
+    cells get NaN (cells of the
     exact path are overwritten by :func:`_exact_cells` afterwards)."""
     if want_e:
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
     if want_d:
-        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s,
+        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig,
                      4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, snb, csb, fout,
                      orow)
     for c in range(lc_lo, lc_hi):
@@ -1712,6 +1744,9 @@ class RunParams(NamedTuple):
     want_ints: bool  #: ternary / positive / negative
     want_e: bool  #: intensity, exposition, range, variance
     want_d: bool  #: elongation, azimuth, extend, width
+    #: the octagon's trigonometry the wanted outputs need: TRIG_NONE (extend), TRIG_ATAN
+    #: (azimuth), TRIG_ROTATE (elongation, width: also sin and cos)
+    trig: int
     exact: bool  #: every cell by the exact per-cell walk (tests of the fast path)
 
 
@@ -1729,7 +1764,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     cr0, cr1, cc0, cc1 = core
     gr0, gc0, north, beta, codes, de_vals, de_n = geo
     (nrows, ncols, latlon, mpu, a, f, ff64, jlims, skip_cells, row_radius, s, thr, tan_thr, fd,
-     fh, comparison, extended, s2, want_ints, want_e, want_d, exact) = prm
+     fh, comparison, extended, s2, want_ints, want_e, want_d, trig, exact) = prm
     want_floats = want_e or want_d
     ternary_table = TERNARY_TABLE
     rotate_table = ROTATE8_TABLE
@@ -1852,7 +1887,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
                                dist, codes, memo_h, memo_d, memo_v, hb, tb, db)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
-                             want_e, want_d, dbuf, bbuf, snb, csb, fout, orow)
+                             want_e, want_d, trig, dbuf, bbuf, snb, csb, fout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
