@@ -303,7 +303,7 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
         f"{threads} threads "
         f"(and 1), best of {run.get('repeats', 2)} runs; GRASS 8.2.1 r.geomorphon is "
         "single-threaded. Forms identical to GRASS where GRASS ran. Written by "
-        "`benchmarks/bench_geomorphons.py`.",
+        f"`benchmarks/bench_geomorphons.py`. {run.get('load_note') or ''}".rstrip(),
         "",
         f"| DEM | CRS | search | ray steps per cell | ptrmgeo 1 thread Mcells/s | ptrmgeo "
         f"{threads} threads Mcells/s | GRASS Mcells/s | speed-up vs GRASS | identical | "
