@@ -116,6 +116,9 @@ FORM_LUT = np.zeros((16, 16), dtype=np.uint8)
 FORM_LUT[: FORM_TABLE.shape[0], : FORM_TABLE.shape[1]] = FORM_TABLE
 
 _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
+#: for small helpers called per ray from scalar loops: numba passes each array as several
+#: scalars, so a call with many arrays costs more than the work
+_jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
 _U = np.uint64
 
 
@@ -881,7 +884,7 @@ def _memo_index(h, d, mask):
     return -1
 
 
-@_jit
+@_jit_inline
 def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
                   memo_v, hb, tb, db, want_z, want_n):
     """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
@@ -902,13 +905,15 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
     n2 = np.inf
     jz = -1
     jn = -1
+    # unsigned indices (all are >= 0): no negative-index wraparound per step
     for j in range(j0, je + 1):
-        k = 0 if dc == 0 else codes[sg, j, c]
-        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-        t = h * invs[ps, i, j, k]
-        hb[j] = h
-        tb[j] = t
-        db[j] = dist[i, j, k]
+        u = _U(j)
+        k = _U(0 if dc == 0 else codes[_U(sg), u, _U(c)])
+        h = np.float64(z[_U(lr + j * dr), _U(c + j * dc)]) - zc
+        t = h * invs[_U(ps), _U(i), u, k]
+        hb[u] = h
+        tb[u] = t
+        db[u] = dist[_U(i), u, k]
         m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
     if not (math.isfinite(m1) and math.isfinite(n1)):
         return False, jz, jn
@@ -920,11 +925,11 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
         za = -np.inf
         na = np.inf
         for j in range(j0, je + 1):
-            t = tb[j]
+            t = tb[_U(j)]
             cz = near_z and t >= m1 - tolz
             cn = near_n and t <= n1 + toln
             if cz or cn:
-                aa = _memo_atan2(hb[j], db[j], memo_h, memo_d, memo_v, mask)
+                aa = _memo_atan2(hb[_U(j)], db[_U(j)], memo_h, memo_d, memo_v, mask)
                 if cz and aa > za:
                     za = aa
                     jz = j
@@ -1049,17 +1054,18 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
             jsel[i, c] = np.float32(js)
 
 
-@_jit
+@_jit_inline
 def _memo_atan2(h, d, memo_h, memo_d, memo_v, mask):
     """libm atan2(h, d), memoised (see :func:`_memo_index`)."""
     slot = _memo_index(h, d, mask)
-    if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
-        return memo_v[slot]
+    u = _U(slot)
+    if slot >= 0 and memo_h[u] == h and memo_d[u] == d:
+        return memo_v[u]
     aa = math.atan2(h, d)
     if slot >= 0:
-        memo_h[slot] = h
-        memo_d[slot] = d
-        memo_v[slot] = aa
+        memo_h[u] = h
+        memo_d[u] = d
+        memo_v[u] = aa
     return aa
 
 
