@@ -1218,7 +1218,8 @@ def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
 @_jit
 def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st):
     """:func:`_walk` keeping the step walk's state ``st`` (rows S_*), steps in increasing
-    order for every column (the first of equal slopes holds the extreme)."""
+    order for every column (the first of equal slopes holds the extreme); runs of four
+    (else two) uniform steps share one pass over the columns (:func:`_walk_run_steps`)."""
     wz = z.shape[1]
     j = j0
     while j <= jl:
@@ -1226,54 +1227,11 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
         if kd == K_NONE:
             j += 1
             continue
-        if (kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM):
-            o0 = j * dc
-            o1 = o0 + dc
-            ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
-            ca1, cb1 = _cols(oa, ob, wz, ncols, gc0, o1)
-            ia = max(ca0, ca1)  # the ranges shift monotonically with the step
-            ib = min(cb0, cb1)
-            z0 = z[lr + j * dr]
-            z1 = z[lr + (j + 1) * dr]
-            v0 = invu[j]
-            v1 = invu[j + 1]
-            f0 = np.float32(j)
-            f1 = np.float32(j + 1)
-            if ia < ib:
-                for c in range(ia, ib):
-                    u = _U(c)
-                    zz = zc[u]
-                    a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
-                                                    st[S_HZ, u], st[S_N1, u], st[S_N2, u],
-                                                    st[S_JN, u], st[S_HN, u])
-                    h = z0[_U(c + o0)] - zz
-                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b,
-                                                             b2, jb, hb)
-                    h = z1[_U(c + o1)] - zz
-                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v1, h, f1, a, a2, ja, ha, b,
-                                                             b2, jb, hb)
-                    st[S_M1, u] = a
-                    st[S_M2, u] = a2
-                    st[S_JZ, u] = ja
-                    st[S_HZ, u] = ha
-                    st[S_N1, u] = b
-                    st[S_N2, u] = b2
-                    st[S_JN, u] = jb
-                    st[S_HN, u] = hb
-            else:
-                ib = ia
-            # the columns of each step outside the shared range, in step order per column
-            for part in range(2):
-                for q in range(2):
-                    oq = o0 + q * dc
-                    caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
-                    if part == 0:
-                        cbq = min(cbq, ia)
-                    else:
-                        caq = max(caq, ib)
-                    _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq,
-                                 cbq, zc, st)
-            j += 2
+        if kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM:
+            nq = 4 if (j + 3 <= jl and kinds[j + 2] == K_UNIFORM
+                       and kinds[j + 3] == K_UNIFORM) else 2
+            _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st)
+            j += nq
             continue
         off = j * dc
         ca, cb = _cols(oa, ob, wz, ncols, gc0, off)
@@ -1291,6 +1249,74 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
                     h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u],
                     st[S_N1, u], st[S_N2, u], st[S_JN, u], st[S_HN, u])
         j += 1
+
+
+@_jit
+def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st):
+    """Uniform steps j .. j + nq - 1 (``nq`` 2 or 4) of the step walk in one pass over the
+    columns they share (the state stays in registers), then each step's other columns, in
+    step order per column."""
+    wz = z.shape[1]
+    four = nq == 4
+    o0 = j * dc
+    ol = o0 + (nq - 1) * dc
+    ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
+    cal, cbl = _cols(oa, ob, wz, ncols, gc0, ol)
+    ia = max(ca0, cal)  # the ranges shift monotonically with the step
+    ib = min(cb0, cbl)
+    j2 = j + 2 if four else j  # (steps 2, 3 are not read with nq = 2)
+    z0 = z[lr + j * dr]
+    z1 = z[lr + (j + 1) * dr]
+    z2 = z[lr + j2 * dr]
+    z3 = z[lr + (j2 + 1) * dr]
+    v0 = invu[j]
+    v1 = invu[j + 1]
+    v2 = invu[j2]
+    v3 = invu[j2 + 1]
+    f0 = np.float32(j)
+    f1 = np.float32(j + 1)
+    f2 = np.float32(j + 2)
+    f3 = np.float32(j + 3)
+    if ia < ib:
+        for c in range(ia, ib):
+            u = _U(c)
+            zz = zc[u]
+            a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
+                                            st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+                                            st[S_JN, u], st[S_HN, u])
+            h = z0[_U(c + o0)] - zz
+            a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b, b2, jb,
+                                                     hb)
+            h = z1[_U(c + o0 + dc)] - zz
+            a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v1, h, f1, a, a2, ja, ha, b, b2, jb,
+                                                     hb)
+            if four:
+                h = z2[_U(c + o0 + 2 * dc)] - zz
+                a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v2, h, f2, a, a2, ja, ha, b, b2,
+                                                         jb, hb)
+                h = z3[_U(c + o0 + 3 * dc)] - zz
+                a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v3, h, f3, a, a2, ja, ha, b, b2,
+                                                         jb, hb)
+            st[S_M1, u] = a
+            st[S_M2, u] = a2
+            st[S_JZ, u] = ja
+            st[S_HZ, u] = ha
+            st[S_N1, u] = b
+            st[S_N2, u] = b2
+            st[S_JN, u] = jb
+            st[S_HN, u] = hb
+    else:
+        ib = ia
+    for part in range(2):
+        for q in range(nq):
+            oq = o0 + q * dc
+            caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
+            if part == 0:
+                cbq = min(cbq, ia)
+            else:
+                caq = max(caq, ib)
+            _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq, cbq,
+                         zc, st)
 
 
 @_jit
