@@ -13,7 +13,10 @@ is not.  Three paths, all exact:
   the flat distance the *step walk* also keeps the runner-up slope, the step holding the
   extreme and its float32 height, so that the zenith / nadir sample is known where it is
   certain; the height outputs are then computed per row branch-free, the octagon outputs
-  per row with libm ``atan``/``sin``/``cos`` per cell;
+  per row with libm ``atan``/``sin``/``cos`` per cell (only those the wanted outputs
+  need).  With a flat distance the threshold depends on the zenith's (nadir's) step, but
+  a slope above tan(threshold) + margin is above both thresholds and one below
+  0.999 fh / S below both, so the digit stays certain where the step is not;
 * **ray resolution**: a ray whose digit (or zenith / nadir step) is not certain is walked
   again in float64 and decided from libm ``atan2`` of the samples whose slopes are within
   1e-12 of the extreme ones (``atan2`` results memoised per block);
