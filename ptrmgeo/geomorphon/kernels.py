@@ -13,7 +13,10 @@ is not.  Three paths, all exact:
   the flat distance the *step walk* also keeps the runner-up slope, the step holding the
   extreme and its float32 height, so that the zenith / nadir sample is known where it is
   certain; the height outputs are then computed per row branch-free, the octagon outputs
-  per row with libm ``atan``/``sin``/``cos`` per cell;
+  per row with libm ``atan``/``sin``/``cos`` per cell (only those the wanted outputs
+  need).  With a flat distance the threshold depends on the zenith's (nadir's) step, but
+  a slope above tan(threshold) + margin is above both thresholds and one below
+  0.999 fh / S below both, so the digit stays certain where the step is not;
 * **ray resolution**: a ray whose digit (or zenith / nadir step) is not certain is walked
   again in float64 and decided from libm ``atan2`` of the samples whose slopes are within
   1e-12 of the extreme ones (``atan2`` results memoised per block);
@@ -70,6 +73,8 @@ FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
 F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = (
     _outputs.by_name(n).slot for n in ("intensity", "exposition", "range", "variance",
                                       "elongation", "azimuth", "extend", "width"))
+#: the octagon trigonometry a run needs (RunParams.trig)
+TRIG_NONE, TRIG_ATAN, TRIG_ROTATE = 0, 1, 2
 #: output slots of the integer stack
 I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
                                      for n in ("ternary", "positive", "negative"))
@@ -114,6 +119,9 @@ FORM_LUT = np.zeros((16, 16), dtype=np.uint8)
 FORM_LUT[: FORM_TABLE.shape[0], : FORM_TABLE.shape[1]] = FORM_TABLE
 
 _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
+#: for small helpers called per ray from scalar loops: numba passes each array as several
+#: scalars, so a call with many arrays costs more than the work
+_jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
 _U = np.uint64
 
 
@@ -879,7 +887,7 @@ def _memo_index(h, d, mask):
     return -1
 
 
-@_jit
+@_jit_inline
 def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
                   memo_v, hb, tb, db, want_z, want_n):
     """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
@@ -900,13 +908,15 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
     n2 = np.inf
     jz = -1
     jn = -1
+    # unsigned indices (all are >= 0): no negative-index wraparound per step
     for j in range(j0, je + 1):
-        k = 0 if dc == 0 else codes[sg, j, c]
-        h = np.float64(z[lr + j * dr, c + j * dc]) - zc
-        t = h * invs[ps, i, j, k]
-        hb[j] = h
-        tb[j] = t
-        db[j] = dist[i, j, k]
+        u = _U(j)
+        k = _U(0 if dc == 0 else codes[_U(sg), u, _U(c)])
+        h = np.float64(z[_U(lr + j * dr), _U(c + j * dc)]) - zc
+        t = h * invs[_U(ps), _U(i), u, k]
+        hb[u] = h
+        tb[u] = t
+        db[u] = dist[_U(i), u, k]
         m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
     if not (math.isfinite(m1) and math.isfinite(n1)):
         return False, jz, jn
@@ -918,11 +928,11 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
         za = -np.inf
         na = np.inf
         for j in range(j0, je + 1):
-            t = tb[j]
+            t = tb[_U(j)]
             cz = near_z and t >= m1 - tolz
             cn = near_n and t <= n1 + toln
             if cz or cn:
-                aa = _memo_atan2(hb[j], db[j], memo_h, memo_d, memo_v, mask)
+                aa = _memo_atan2(hb[_U(j)], db[_U(j)], memo_h, memo_d, memo_v, mask)
                 if cz and aa > za:
                     za = aa
                     jz = j
@@ -1047,17 +1057,18 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
             jsel[i, c] = np.float32(js)
 
 
-@_jit
+@_jit_inline
 def _memo_atan2(h, d, memo_h, memo_d, memo_v, mask):
     """libm atan2(h, d), memoised (see :func:`_memo_index`)."""
     slot = _memo_index(h, d, mask)
-    if slot >= 0 and memo_h[slot] == h and memo_d[slot] == d:
-        return memo_v[slot]
+    u = _U(slot)
+    if slot >= 0 and memo_h[u] == h and memo_d[u] == d:
+        return memo_v[u]
     aa = math.atan2(h, d)
     if slot >= 0:
-        memo_h[slot] = h
-        memo_d[slot] = d
-        memo_v[slot] = aa
+        memo_h[u] = h
+        memo_d[u] = d
+        memo_v[u] = aa
     return aa
 
 
@@ -1210,7 +1221,8 @@ def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
 @_jit
 def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st):
     """:func:`_walk` keeping the step walk's state ``st`` (rows S_*), steps in increasing
-    order for every column (the first of equal slopes holds the extreme)."""
+    order for every column (the first of equal slopes holds the extreme); runs of four
+    (else two) uniform steps share one pass over the columns (:func:`_walk_run_steps`)."""
     wz = z.shape[1]
     j = j0
     while j <= jl:
@@ -1218,54 +1230,11 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
         if kd == K_NONE:
             j += 1
             continue
-        if (kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM):
-            o0 = j * dc
-            o1 = o0 + dc
-            ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
-            ca1, cb1 = _cols(oa, ob, wz, ncols, gc0, o1)
-            ia = max(ca0, ca1)  # the ranges shift monotonically with the step
-            ib = min(cb0, cb1)
-            z0 = z[lr + j * dr]
-            z1 = z[lr + (j + 1) * dr]
-            v0 = invu[j]
-            v1 = invu[j + 1]
-            f0 = np.float32(j)
-            f1 = np.float32(j + 1)
-            if ia < ib:
-                for c in range(ia, ib):
-                    u = _U(c)
-                    zz = zc[u]
-                    a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
-                                                    st[S_HZ, u], st[S_N1, u], st[S_N2, u],
-                                                    st[S_JN, u], st[S_HN, u])
-                    h = z0[_U(c + o0)] - zz
-                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b,
-                                                             b2, jb, hb)
-                    h = z1[_U(c + o1)] - zz
-                    a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v1, h, f1, a, a2, ja, ha, b,
-                                                             b2, jb, hb)
-                    st[S_M1, u] = a
-                    st[S_M2, u] = a2
-                    st[S_JZ, u] = ja
-                    st[S_HZ, u] = ha
-                    st[S_N1, u] = b
-                    st[S_N2, u] = b2
-                    st[S_JN, u] = jb
-                    st[S_HN, u] = hb
-            else:
-                ib = ia
-            # the columns of each step outside the shared range, in step order per column
-            for part in range(2):
-                for q in range(2):
-                    oq = o0 + q * dc
-                    caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
-                    if part == 0:
-                        cbq = min(cbq, ia)
-                    else:
-                        caq = max(caq, ib)
-                    _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq,
-                                 cbq, zc, st)
-            j += 2
+        if kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM:
+            nq = 4 if (j + 3 <= jl and kinds[j + 2] == K_UNIFORM
+                       and kinds[j + 3] == K_UNIFORM) else 2
+            _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st)
+            j += nq
             continue
         off = j * dc
         ca, cb = _cols(oa, ob, wz, ncols, gc0, off)
@@ -1283,6 +1252,74 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
                     h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u],
                     st[S_N1, u], st[S_N2, u], st[S_JN, u], st[S_HN, u])
         j += 1
+
+
+@_jit
+def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st):
+    """Uniform steps j .. j + nq - 1 (``nq`` 2 or 4) of the step walk in one pass over the
+    columns they share (the state stays in registers), then each step's other columns, in
+    step order per column."""
+    wz = z.shape[1]
+    four = nq == 4
+    o0 = j * dc
+    ol = o0 + (nq - 1) * dc
+    ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
+    cal, cbl = _cols(oa, ob, wz, ncols, gc0, ol)
+    ia = max(ca0, cal)  # the ranges shift monotonically with the step
+    ib = min(cb0, cbl)
+    j2 = j + 2 if four else j  # (steps 2, 3 are not read with nq = 2)
+    z0 = z[lr + j * dr]
+    z1 = z[lr + (j + 1) * dr]
+    z2 = z[lr + j2 * dr]
+    z3 = z[lr + (j2 + 1) * dr]
+    v0 = invu[j]
+    v1 = invu[j + 1]
+    v2 = invu[j2]
+    v3 = invu[j2 + 1]
+    f0 = np.float32(j)
+    f1 = np.float32(j + 1)
+    f2 = np.float32(j + 2)
+    f3 = np.float32(j + 3)
+    if ia < ib:
+        for c in range(ia, ib):
+            u = _U(c)
+            zz = zc[u]
+            a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
+                                            st[S_HZ, u], st[S_N1, u], st[S_N2, u],
+                                            st[S_JN, u], st[S_HN, u])
+            h = z0[_U(c + o0)] - zz
+            a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b, b2, jb,
+                                                     hb)
+            h = z1[_U(c + o0 + dc)] - zz
+            a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v1, h, f1, a, a2, ja, ha, b, b2, jb,
+                                                     hb)
+            if four:
+                h = z2[_U(c + o0 + 2 * dc)] - zz
+                a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v2, h, f2, a, a2, ja, ha, b, b2,
+                                                         jb, hb)
+                h = z3[_U(c + o0 + 3 * dc)] - zz
+                a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v3, h, f3, a, a2, ja, ha, b, b2,
+                                                         jb, hb)
+            st[S_M1, u] = a
+            st[S_M2, u] = a2
+            st[S_JZ, u] = ja
+            st[S_HZ, u] = ha
+            st[S_N1, u] = b
+            st[S_N2, u] = b2
+            st[S_JN, u] = jb
+            st[S_HN, u] = hb
+    else:
+        ib = ia
+    for part in range(2):
+        for q in range(nq):
+            oq = o0 + q * dc
+            caq, cbq = _cols(oa, ob, wz, ncols, gc0, oq)
+            if part == 0:
+                cbq = min(cbq, ia)
+            else:
+                caq = max(caq, ib)
+            _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq, cbq,
+                         zc, st)
 
 
 @_jit
@@ -1323,14 +1360,16 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 
 @_jit
 def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
-                    pw, use_fd, fh, wf, jflo, jfhi, want_ints):
+                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
     """:func:`_classify` (and :func:`_classify_ints`) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
-    also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  A ray is left
-    undecided also when the step its values come from is not certain: its extreme within
-    ``rt`` (relative) of the runner-up, unless both are exactly 0 (equal atan2: the first
-    step wins either way)."""
+    also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  The step its
+    values come from is not certain where its extreme is within ``rt`` (relative) of the
+    runner-up, unless both are exactly 0 (equal atan2: the first step wins either way);
+    the digit is then still certain but for the flat distance's threshold of a slope
+    between ``fh / s`` and tan(threshold) (search distance ``s``), and the step is left to
+    :func:`_resolve_steps` (J_STEP_Z / J_STEP_N)."""
     tt = np.float32(tt)
     w = np.float32(w)
     q = np.float32(q)
@@ -1339,6 +1378,9 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
     wf = np.float32(wf)
     jflo = np.float32(jflo)
     jfhi = np.float32(jfhi)
+    # a slope below this is below both thresholds wherever its step lies (fh / s with a
+    # relative margin of 1e-3, far above the slopes' rounding error)
+    tlo = np.float32(0.999 * fh / s)
     one = np.float32(1.0)
     sixteen = np.float32(16.0)
     zero = np.float32(0.0)
@@ -1362,6 +1404,9 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
         no = an > tt
         uz = abs(az - tt) <= w
         un = abs(an - tt) <= w
+        # the extreme's step is certain
+        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
+        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
         if use_fd:
             bz = jz > jfhi
             bn = jn > jfhi
@@ -1369,14 +1414,18 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
             no = (abs(hn) > fh) if bn else no
             uz = (abs(abs(hz) - fh) <= wf) if bz else uz
             un = (abs(abs(hn) - fh) <= wf) if bn else un
-            uz = uz | ((jz > jflo) & (bz ^ True))
-            un = un | ((jn > jflo) & (bn ^ True))
+            uz = uz | ((jz > jflo) & (bz ^ True)) | (sz ^ True)
+            un = un | ((jn > jflo) & (bn ^ True)) | (sn ^ True)
+            # whatever step holds the extreme: above tan(thr) + w it is above both
+            # thresholds (beyond fd the threshold atan2(fh, d) < thr), below ``tlo`` below
+            # both (|h| = slope * d < slope * s < fh)
+            kz = (az > tt + w) | (az < tlo)
+            kn = (an > tt + w) | (an < tlo)
+            zo = (az > tt) if kz else zo
+            no = (an > tt) if kn else no
+            uz = uz & (kz ^ True)
+            un = un & (kn ^ True)
         pp, pm, unc = _digit_of(az, an, zo, no, uz, un, q, comparison)
-        # the extreme's step is certain
-        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
-        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
-        if use_fd:
-            unc = unc | (sz ^ True) | (sn ^ True)  # the digit itself needs the step
         sure = okv & (unc ^ True)
         accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
                     + (fw if unc & okv else zero))
@@ -1428,11 +1477,14 @@ def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
 
 
 @_jit
-def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, csb, fout, orow):
+def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, snb, csb, fout,
+                 orow):
     """azimuth, elongation, width and extend of one row (spec 9.2; the operations of
     :func:`_octagon_outputs` in the same order), branch-free over the columns but for the
-    libm atan / sin / cos of each cell.  ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``,
-    ``snb``, ``csb``: scratch (8, w) and (w,)."""
+    libm atan / sin / cos of each cell, evaluated only where ``trig`` asks for them (extend
+    needs none, azimuth atan; the others of the four are then not written).
+    ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``snb``, ``csb``: scratch (8, w) and
+    (w,)."""
     for i in range(8):
         dc = DC[i]
         sg = (dc + 1) // 2 if dc != 0 else 0
@@ -1442,6 +1494,9 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
             k = 0 if dc == 0 else codes[sg, j, c]
             dd = dist[i, j, k]
             dbuf[i, c] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+    if trig == TRIG_NONE:
+        _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
+        return
     for c in range(lc_lo, lc_hi):
         u = _U(c)
         n = 0.0
@@ -1462,12 +1517,24 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
         axy /= n
         axx /= n
         bbuf[u] = (axy - ax * ay) / (axx - ax * ax)
+    f32 = np.float32
     for c in range(lc_lo, lc_hi):
-        b = math.atan(bbuf[c])
-        bbuf[c] = b
+        bbuf[c] = math.atan(bbuf[c])
+        fout[F_AZIMUTH, orow, _U(c - lc_lo)] = f32((PI2 - bbuf[_U(c)]) * DEG_PER_RAD)
+    if trig == TRIG_ROTATE:
+        _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow)
+    _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
+
+
+@_jit
+def _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow):
+    """elongation and width of one row: the octagon's extents rotated by the angle ``bbuf``
+    (the libm sin and cos of each cell; scratch ``snb``, ``csb``)."""
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        b = bbuf[c]
         snb[c] = math.sin(b)
         csb[c] = math.cos(b)
-    f32 = np.float32
     for c in range(lc_lo, lc_hi):
         u = _U(c)
         oc = _U(c - lc_lo)
@@ -1477,15 +1544,9 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
         y0 = dbuf[0, u] * COSS[0]
         rxmin = rxmax = x0 * cs - y0 * sn
         rymin = rymax = x0 * sn + y0 * cs
-        area = f32(0.0)
-        xp = x0
-        yp = y0
-        for i in range(1, 9):
-            x = dbuf[i % 8, u] * SINS[i % 8]
-            y = dbuf[i % 8, u] * COSS[i % 8]
-            area = f32(np.float64(area) + (xp * y - x * yp))
-            xp = x
-            yp = y
+        for i in range(1, 8):
+            x = dbuf[i, u] * SINS[i]
+            y = dbuf[i, u] * COSS[i]
             rx = x * cs - y * sn
             ry = x * sn + y * cs
             rxmin = rx if rx < rxmin else rxmin
@@ -1497,23 +1558,41 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, ext_den, dbuf, bbuf, snb, c
         wide = w1 > w2
         num = w1 if wide else w2
         den = w2 if wide else w1
-        fout[F_AZIMUTH, orow, oc] = f32((PI2 - bbuf[u]) * DEG_PER_RAD)
         fout[F_ELONGATION, orow, oc] = f32(np.float64(f32(num)) / den)
         fout[F_WIDTH, orow, oc] = f32(w1 if w1 < w2 else w2)
+
+
+@_jit
+def _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow):
+    """extend of one row from the rays' distances ``dbuf`` (the area sum of
+    :func:`_octagon_outputs`, in the same order)."""
+    f32 = np.float32
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        xp = dbuf[0, u] * SINS[0]
+        yp = dbuf[0, u] * COSS[0]
+        area = f32(0.0)
+        for i in range(1, 9):
+            x = dbuf[i % 8, u] * SINS[i % 8]
+            y = dbuf[i % 8, u] * COSS[i % 8]
+            area = f32(np.float64(area) + (xp * y - x * yp))
+            xp = x
+            yp = y
         half = f32(abs(np.float64(area)) / 2.0)
-        fout[F_EXTEND, orow, oc] = f32(np.float64(half) / ext_den)
+        fout[F_EXTEND, orow, _U(c - lc_lo)] = f32(np.float64(half) / ext_den)
 
 
 @_jit
 def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
-                 dbuf, bbuf, snb, csb, fout, orow):
+                 trig, dbuf, bbuf, snb, csb, fout, orow):
     """The float outputs of one row from the fast path's rays: the height outputs where
-    ``want_e``, the octagon outputs where ``want_d``; NULL cells get NaN (cells of the
+    ``want_e``, the octagon outputs where ``want_d`` (with the trigonometry ``trig``); NULL
+    cells get NaN (cells of the
     exact path are overwritten by :func:`_exact_cells` afterwards)."""
     if want_e:
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
     if want_d:
-        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s,
+        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig,
                      4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, snb, csb, fout,
                      orow)
     for c in range(lc_lo, lc_hi):
@@ -1526,12 +1605,13 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
 @_jit
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
               npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
-              step, use_fd, fh, jflat, st, esel, jsel):
+              step, use_fd, fh, s, jflat, st, esel, jsel):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
     with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
     pass is the step walk (:func:`_walk_steps`, state ``st``), which also fills each ray's
-    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``)."""
+    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``,
+    search distance ``s``)."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
@@ -1575,7 +1655,7 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                                     kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
                         _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i], oa, ob,
                                         dc, tt, w, q, rt, comparison, i, pw, use_fd, fh, wf,
-                                        jflat[i, 0], jflat[i, 1], want_ints)
+                                        jflat[i, 0], jflat[i, 1], s, want_ints)
                         continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
@@ -1699,6 +1779,9 @@ class RunParams(NamedTuple):
     want_ints: bool  #: ternary / positive / negative
     want_e: bool  #: intensity, exposition, range, variance
     want_d: bool  #: elongation, azimuth, extend, width
+    #: the octagon's trigonometry the wanted outputs need: TRIG_NONE (extend), TRIG_ATAN
+    #: (azimuth), TRIG_ROTATE (elongation, width: also sin and cos)
+    trig: int
     exact: bool  #: every cell by the exact per-cell walk (tests of the fast path)
 
 
@@ -1716,7 +1799,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     cr0, cr1, cc0, cc1 = core
     gr0, gc0, north, beta, codes, de_vals, de_n = geo
     (nrows, ncols, latlon, mpu, a, f, ff64, jlims, skip_cells, row_radius, s, thr, tan_thr, fd,
-     fh, comparison, extended, s2, want_ints, want_e, want_d, exact) = prm
+     fh, comparison, extended, s2, want_ints, want_e, want_d, trig, exact) = prm
     want_floats = want_e or want_d
     ternary_table = TERNARY_TABLE
     rotate_table = ROTATE8_TABLE
@@ -1827,7 +1910,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _flat_steps(dist, de_n, fd, j0, jlast, jflat)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      tile, step, use_fd, fh, jflat, st, esel, jsel)
+                      tile, step, use_fd, fh, s, jflat, st, esel, jsel)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
@@ -1839,7 +1922,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
                                dist, codes, memo_h, memo_d, memo_v, hb, tb, db)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
-                             want_e, want_d, dbuf, bbuf, snb, csb, fout, orow)
+                             want_e, want_d, trig, dbuf, bbuf, snb, csb, fout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
