@@ -112,11 +112,17 @@ def catalog_csv(n: int, folder: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[8, 16, 27],
+    ap.add_argument("--sizes", type=int, nargs="*", default=[8, 16, 27],
                     help="mosaics of n x n tiles (8: 0.09 G, 16: 0.37 G, 27: 1.05 G cells)")
     ap.add_argument("--eager-max", type=int, default=16, help="largest n run eagerly too")
     ap.add_argument("--geomorphons", action="store_true", help="also time geomorphons")
+    ap.add_argument("--warps", nargs="+", default=["box"], choices=["box", "gdal"],
+                    help="map --warp resamplers to time, side by side (default: box)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each map this many times, alternating the warps; best kept")
     ap.add_argument("--catalog", type=int, default=0, help="rows of the score benchmark")
+    ap.add_argument("--jobs", type=int, nargs="+", default=[0],
+                    help="score --jobs values to time side by side (0: the default)")
     ap.add_argument("--out", default=None, help="append a Markdown table here")
     args = ap.parse_args(argv)
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -126,11 +132,17 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tmp)
         for n in args.sizes:
             vrt, cells = mosaic_vrt(n, folder)
-            load = os.getloadavg()[0]
-            s, gb, line = run_measured([*py, "map", str(vrt), str(folder / f"m{n}.zarr"),
-                                        "--no-progress"], env)
-            rows.append(("map (lazy)", n, cells, s, gb, load, line))
-            print(rows[-1], flush=True)
+            best: dict[str, tuple] = {}
+            for _ in range(args.repeat):
+                for warp in args.warps:
+                    load = os.getloadavg()[0]
+                    out = folder / f"m{n}-{warp}.zarr"
+                    s, gb, line = run_measured([*py, "map", str(vrt), str(out), "--no-progress",
+                                                "--overwrite", "--warp", warp], env)
+                    print((warp, n, s, gb, load), flush=True)
+                    if warp not in best or s < best[warp][3]:
+                        best[warp] = (f"map (lazy, --warp {warp})", n, cells, s, gb, load, line)
+            rows.extend(best.values())
             if args.geomorphons:
                 s, gb, line = run_measured([*py, "geomorphons", str(vrt),
                                             str(folder / f"g{n}.zarr"), "--no-progress"], env)
@@ -147,11 +159,15 @@ def main(argv: list[str] | None = None) -> int:
                 shutil.rmtree(p)
         if args.catalog:
             cat = catalog_csv(args.catalog, folder)
-            s, gb, line = run_measured([*py, "score", str(cat), "--out",
-                                        str(folder / "scores.parquet"), "--realism-model",
-                                        "none"], env)
-            rows.append((f"score {args.catalog} DEMs", 0, 0, s, gb, os.getloadavg()[0], line))
-            print(rows[-1], flush=True)
+            for jobs in args.jobs:
+                out = folder / f"scores-{jobs}.parquet"
+                load = os.getloadavg()[0]
+                s, gb, line = run_measured([*py, "score", str(cat), "--out", str(out),
+                                            "--realism-model", "none",
+                                            *(["--jobs", str(jobs)] if jobs else [])], env)
+                label = f"--jobs {jobs}" if jobs else "default jobs"
+                rows.append((f"score {args.catalog} DEMs, {label}", 0, 0, s, gb, load, line))
+                print(rows[-1], flush=True)
     table = ["| command | tiles | input cells | seconds | Mcells/s | peak RSS (GB) | "
              "load (1 min) | output |", "|---|---|---|---|---|---|---|---|"]
     for what, n, cells, s, gb, load, line in rows:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import dask.array as dsa
 import numpy as np
+import pyproj
 import pytest
 import xarray as xr
 from hypothesis import HealthCheck, given, settings
@@ -390,6 +391,18 @@ def test_plain_open_zarr_gives_crs_transform_and_no_warning(tmp_path):
     assert ds["intensity"].rio.transform() == dem.rio.transform()
     assert ds.attrs["ptrmgeo:params"] == {"inputs": ["tiles/*.hgt"]}
     assert ds.attrs["ptrmgeo:version"]
+    # GeoZarr (proj: / spatial: conventions) on the group and on each array, as stored
+    root = json.loads((tmp_path / "p.zarr" / "zarr.json").read_text())["attributes"]
+    arr = json.loads((tmp_path / "p.zarr" / "intensity" / "zarr.json").read_text())
+    for attrs in (root, arr["attributes"]):
+        assert {c["name"] for c in attrs["zarr_conventions"]} == {"proj", "spatial"}
+        assert attrs["proj:code"] == "EPSG:32633"
+        assert pyproj.CRS(attrs["proj:wkt2"]) == pyproj.CRS(attrs["proj:projjson"]) \
+            == pyproj.CRS("EPSG:32633")
+        assert attrs["spatial:transform"] == list(dem.rio.transform())[:6]
+        assert attrs["spatial:shape"] == [40, 30] and attrs["spatial:dimensions"] == ["y", "x"]
+        assert attrs["spatial:bbox"] == list(dem.rio.bounds())
+    assert arr["dimension_names"] == attrs["spatial:dimensions"]
 
 
 def test_geomorphons_cli_store_opens_plainly_naming_the_inputs(dems, tmp_path):
@@ -409,3 +422,5 @@ def test_geomorphons_cli_store_opens_plainly_naming_the_inputs(dems, tmp_path):
     assert ds["forms"].rio.crs == dem.rio.crs
     assert ds["forms"].rio.transform() == dem.rio.transform()
     assert ds.attrs["ptrmgeo:params"]["inputs"] == [str(src)]
+    assert ds["forms"].attrs["proj:code"] == "EPSG:4326"
+    assert ds["forms"].attrs["spatial:transform"] == list(dem.rio.transform())[:6]

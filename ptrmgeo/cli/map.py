@@ -42,6 +42,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--crs", default=None,
                    help="DEM: projection of the map (e.g. EPSG:3035); default: the DEM's if "
                         "projected and true to 1%%, else azimuthal equidistant on the extent")
+    p.add_argument("--warp", choices=("box", "gdal"), default="box",
+                   help="DEM: resampler to the map's grid when cells are averaged: 'box' "
+                        "(default, GDAL's average kernel with exact corners, fast) or 'gdal' "
+                        "(GDAL's warper, cell for cell as the in-memory path)")
     p.add_argument("--chunks", type=int, default=None,
                    help="forms input: dask blocks of this many cells per side (default 1024)")
     p.add_argument("--cog", action="store_true", help="write a Cloud-Optimized GeoTIFF")
@@ -79,7 +83,8 @@ def handler(args: argparse.Namespace) -> int:
               "step": str(args.step), "min_valid": float(args.min_valid),
               "target_res": args.target_res, "resample": not args.no_resample,
               "sea_level": None if args.keep_sea else float(args.sea_level),
-              "crs": args.crs, "geomorphon": geomorphon_overrides(args), "version": __version__}
+              "crs": args.crs, "warp": args.warp, "geomorphon": geomorphon_overrides(args),
+              "version": __version__}
     # no compute options: dask's threaded scheduler (measured 2x faster than a LocalCluster
     # of threads on a 23 M-cell mosaic, 2 cores); any option: that Dask deployment
     context = (parallel.compute_context(args) if _cluster_requested(args)
@@ -89,7 +94,7 @@ def handler(args: argparse.Namespace) -> int:
         result = map_dem(source, model=model, window=args.window, step=args.step,
                          min_valid=args.min_valid, target_res=args.target_res,
                          resample=not args.no_resample, sea_level=args.sea_level,
-                         keep_sea=args.keep_sea, crs=args.crs,
+                         keep_sea=args.keep_sea, crs=args.crs, warp=args.warp,
                          geomorphon=geomorphon_overrides(args) or None)
         result.attrs["source"] = " ".join(args.inputs)
         info = write_map(result, out, params=params, overwrite=args.overwrite,

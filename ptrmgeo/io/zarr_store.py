@@ -6,8 +6,8 @@ Layout of a store written by :func:`write_zarr` (a local folder):
   uint16 fill 65535, others float32 fill NaN: the GeoTIFF encodings of
   :mod:`ptrmgeo.io.write`), dims ``(y, x)``, plus the ``y``/``x`` coordinates and the CF
   grid-mapping variable ``spatial_ref`` (``crs_wkt``, ``GeoTransform``) that rioxarray
-  reads back. rioxarray (0.19 here) does not write the GeoZarr ``proj:``/``spatial:``
-  attributes; only CF is written.
+  reads back, and the GeoZarr ``proj:`` / ``spatial:`` convention attributes on the group
+  and on each output (:mod:`ptrmgeo.io.geozarr`; rioxarray 0.19 writes only CF).
 - Zarr chunks equal the (regular) dask chunks; irregular dask chunks are rechunked to
   the largest chunk size first, so dask chunks are always whole Zarr chunks.
 - chunks holding only the fill value are not written (checked per chunk by ptrmgeo;
@@ -153,6 +153,13 @@ def _prepare(ds: xr.Dataset, store_chunks: tuple[int, int] | None = None
         for v in new.data_vars.values():  # spatial_ref reads back as a coordinate
             v.attrs["grid_mapping"] = "spatial_ref"
             v.encoding = {"coordinates": "spatial_ref"}
+    if "spatial_ref" in new.coords or crs is not None:  # GeoZarr: group and each array
+        from ptrmgeo.io.geozarr import geozarr_attrs
+
+        geo = geozarr_attrs(crs, new.rio.transform(), (new.sizes["y"], new.sizes["x"]))
+        new.attrs.update(geo)
+        for v in new.data_vars.values():
+            v.attrs.update(geo)
     enc = {}
     for name, v in new.data_vars.items():
         _, nodata = output_encoding(str(name), v.dtype)

@@ -117,7 +117,9 @@ def _check_crs(dst: Any, lon: np.ndarray, lat: np.ndarray, label: str) -> None:
     if not bad.any():
         back_lon, back_lat = fwd.transform(x, y, direction="INVERSE", errcheck=False)
         dlon = np.abs((np.asarray(back_lon) - lon + 180.0) % 360.0 - 180.0)
-        bad = ~(np.abs(np.asarray(back_lat) - lat) < 1e-6) | ~(dlon < 1e-6)
+        # a longitude error is a distance only off the poles (at 90 degrees all are one)
+        ground = dlon * np.cos(np.radians(np.clip(lat, -90.0, 90.0)))
+        bad = ~(np.abs(np.asarray(back_lat) - lat) < 1e-6) | ~(ground < 1e-6)
     if bad.any():
         raise ParameterError(
             f"--crs {label} cannot represent the extent (lon {lon.min():.3f}..{lon.max():.3f}, "

@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.pipeline.warp import Warp
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
 
 log = logging.getLogger(__name__)
@@ -37,7 +38,8 @@ def _block_size(step_cells: int) -> int:
 def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int | str = "100km",
             step: int | str = "10km", min_valid: float = 0.5, target_res: float | None = None,
             resample: bool = True, sea_level: float = 0.0, keep_sea: bool = False,
-            crs: Any = None, geomorphon: dict[str, Any] | None = None) -> xr.DataArray:
+            crs: Any = None, geomorphon: dict[str, Any] | None = None,
+            warp: Warp = "box") -> xr.DataArray:
     """Lazy sliding-window PTRM map of a DEM or mosaic (paths, glob, VRT, or a DataArray).
 
     Parameters
@@ -58,6 +60,10 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int 
     crs
         Projection of the map (default: chosen for the extent, see
         :mod:`ptrmgeo.pipeline.grid`).
+    warp
+        Resampler where cells are averaged (:mod:`ptrmgeo.pipeline.warp`): ``"box"``
+        (GDAL's average kernel with exactly projected corners, fast) or ``"gdal"`` (GDAL's
+        warper: the same cells as :func:`ptrmgeo.ptrm.prepare.prepare_dem`).
 
     Returns
     -------
@@ -107,7 +113,7 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int 
         z = overview(dem, grid, shape, target_res=res)
         sea = sea_overview(z, shape=grid.shape, sea_level=float(sea_level),
                            source=str(dem.attrs.get("source", "DEM")))
-    dem200 = warp_to_grid(dem, grid, target_res=res, chunk=chunk, sea=sea)
+    dem200 = warp_to_grid(dem, grid, target_res=res, chunk=chunk, sea=sea, warp=warp)
     result = ptrm_map(dem200, window=window, step=step, model=mdl, min_valid=min_valid,
                       geomorphon=geomorphon)
     result.attrs.update(grid.attrs())
@@ -115,6 +121,7 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int 
                            f"<= {float(sea_level):g} m connected to the edge: "
                            f"{0.0 if sea is None else sea.fraction:.2%} of the extent")
     result.attrs["input_cells"] = int(dem.shape[0] * dem.shape[1])
+    result.attrs["warp"] = warp if grid.resample else "none"
     return result
 
 

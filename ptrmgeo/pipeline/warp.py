@@ -1,15 +1,24 @@
 """Lazy reprojection / resampling to a :class:`~ptrmgeo.pipeline.grid.TargetGrid`.
 
 One task per block of the target grid, *average* when the target cells are coarser than
-the source's, *bilinear* when finer, as :func:`ptrmgeo.ptrm.prepare.prepare_dem`:
+the source's, *bilinear* when finer, as :func:`ptrmgeo.ptrm.prepare.prepare_dem`.
+Two resamplers (``warp=``, ``ptrmgeo map --warp``):
 
-* a DEM read from a file (a GeoTIFF, ``.hgt``, or the VRT of a mosaic): the block is
-  read from a GDAL ``WarpedVRT`` of the file on the whole target grid, so GDAL warps
-  in its own chunks exactly as ``prepare_dem``'s whole-array warp does: the blocks are
-  bit-identical to it (tested), and a task holds one block and its source window;
-* any other (dask or numpy) DEM: the window of the source under the block's footprint
-  (plus a margin) is warped with :func:`rasterio.warp.reproject`; equal to a whole-array
-  warp up to GDAL's approximate transformer (0.125 px): a few metres on steep terrain.
+* ``"box"`` (default; average only, bilinear goes to ``"gdal"``): the window of the
+  source under the block's footprint (plus a margin) is read as it is and averaged by
+  :func:`ptrmgeo.pipeline.boxavg.box_average`, GDAL's average kernel with corners
+  projected exactly (to 1e-4 px); about 4x faster than GDAL's warper on SRTM mosaics.
+  It equals GDAL's average with an exact transformer to 0.07 m rms on Himalayan relief;
+  ``prepare_dem``'s warp uses GDAL's *approximate* transformer (0.125 px), which moves
+  cells by 4 m rms there, so the map differs from the in-memory one by that much
+  (bounds in ``tests/test_map_lazy.py``, numbers in ``docs/cluster.md``);
+* ``"gdal"``: a DEM read from a file (a GeoTIFF, ``.hgt``, or the VRT of a mosaic): the
+  block is read from a GDAL ``WarpedVRT`` of the file on the whole target grid, so GDAL
+  warps in its own chunks exactly as ``prepare_dem``'s whole-array warp does: the blocks
+  are bit-identical to it (tested), and a task holds one block and its source window;
+  any other (dask or numpy) DEM: the source window is warped with
+  :func:`rasterio.warp.reproject`; equal to a whole-array warp up to GDAL's approximate
+  transformer (0.125 px): a few metres on steep terrain.
 
 Sea (:mod:`ptrmgeo.pipeline.sea`) is masked on the target grid after the warp.
 """
@@ -18,7 +27,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -28,6 +37,9 @@ from ptrmgeo.pipeline.sea import SeaOverview
 
 #: source cells added around a block's footprint (covers bilinear's neighbours)
 MARGIN = 3
+#: the resamplers of :func:`warp_to_grid`
+Warp = Literal["box", "gdal"]
+WARPS: tuple[str, ...] = ("box", "gdal")
 
 
 def _file_of(dem: xr.DataArray) -> str | None:
@@ -72,6 +84,29 @@ def _read_warped(path: str, *, grid: TargetGrid, method: Any, window: tuple[int,
         return vrt.read(1, window=Window(c0, r0, c1 - c0, r1 - r0))
 
 
+def _read_box(path: str, *, window: tuple[int, int, int, int], src_transform: Any,
+              src_crs: Any, dst_transform: Any, dst_crs: Any, shape: tuple[int, int]
+              ) -> np.ndarray:
+    """Source rows r0:r1, columns c0:c1 of ``path`` (nodata as NaN) box-averaged onto
+    the block at ``dst_transform``."""
+    import rasterio
+    from rasterio.enums import MaskFlags
+    from rasterio.windows import Window
+
+    r0, r1, c0, c1 = window
+    win = Window(c0, r0, c1 - c0, r1 - r0)
+    with rasterio.open(path) as src:
+        flags = src.mask_flag_enums[0]
+        if all(f in (MaskFlags.all_valid, MaskFlags.nodata) for f in flags):
+            z = src.read(1, window=win, out_dtype="float32")
+            if src.nodata is not None and not math.isnan(src.nodata):
+                z[z == np.float32(src.nodata)] = np.nan
+        else:  # an explicit mask band or alpha: let GDAL apply it
+            z = np.ma.filled(src.read(1, window=win, masked=True).astype(np.float32), np.nan)
+    return _warp_block(z, src_transform=src_transform, src_crs=src_crs,
+                       dst_transform=dst_transform, dst_crs=dst_crs, shape=shape, method="box")
+
+
 def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transform: Any,
                 dst_crs: Any, shape: tuple[int, int], method: Any) -> np.ndarray:
     from rasterio.warp import reproject
@@ -80,6 +115,11 @@ def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transf
     z = np.asarray(src, dtype=np.float32)
     if not np.isfinite(z).any():  # all void: nothing to warp
         return out
+    if method == "box":
+        from ptrmgeo.pipeline.boxavg import box_average
+
+        return box_average(z, src_transform=src_transform, src_crs=src_crs,
+                           dst_transform=dst_transform, dst_crs=dst_crs, shape=shape)
     reproject(z, out, src_transform=src_transform, src_crs=src_crs, src_nodata=np.nan,
               dst_transform=dst_transform, dst_crs=dst_crs, dst_nodata=np.nan,
               resampling=method)
@@ -162,9 +202,9 @@ def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
 
 
 def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chunk: int,
-                 sea: SeaOverview | None = None) -> xr.DataArray:
+                 sea: SeaOverview | None = None, warp: Warp = "box") -> xr.DataArray:
     """``dem`` on ``grid``: a lazy float32 "elevation" DataArray in ``chunk``-cell blocks,
-    sea cells (``sea``) set to NaN."""
+    sea cells (``sea``) set to NaN; ``warp`` the resampler (see the module's doc)."""
     import dask
     import dask.array as da
     from affine import Affine
@@ -177,7 +217,12 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
         placeholder = CRS.from_epsg(3857)
         src_crs, dst_crs = dem.rio.crs or placeholder, grid.crs or placeholder
         src_transform = dem.rio.transform()
+        if warp not in WARPS:
+            from ptrmgeo.errors import ParameterError
+
+            raise ParameterError(f"warp must be one of {', '.join(WARPS)}, got {warp!r}")
         method = resampling_method(dem, target_res)
+        box = warp == "box" and method.name == "average"
         path = _file_of(dem)
         data = None if path is not None else da.asarray(dem.data)
         h, w = grid.shape
@@ -191,16 +236,18 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
                 if win is None:  # nothing of the source under this block
                     line.append(da.full(shape, np.nan, dtype=np.float32))
                     continue
-                if path is not None:
+                r0, r1, c0, c1 = win
+                where = {"src_transform": src_transform @ Affine.translation(c0, r0),
+                         "src_crs": src_crs, "dst_crs": dst_crs, "shape": shape,
+                         "dst_transform": grid.transform @ Affine.translation(c[0], r[0])}
+                if path is not None and box:
+                    block = dask.delayed(_read_box, pure=True)(path, window=win, **where)
+                elif path is not None:
                     block = dask.delayed(_read_warped, pure=True)(
                         path, grid=grid, method=method, window=(*r, *c))
                 else:
-                    r0, r1, c0, c1 = win
                     block = dask.delayed(_warp_block, pure=True)(
-                        data[r0:r1, c0:c1], src_transform=src_transform @
-                        Affine.translation(c0, r0), src_crs=src_crs,
-                        dst_transform=grid.transform @ Affine.translation(c[0], r[0]),
-                        dst_crs=dst_crs, shape=shape, method=method)
+                        data[r0:r1, c0:c1], method="box" if box else method, **where)
                 line.append(da.from_delayed(block, shape, dtype=np.float32,
                                             meta=np.empty((0, 0), np.float32)))
             blocks.append(line)
