@@ -42,6 +42,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--crs", default=None,
                    help="DEM: projection of the map (e.g. EPSG:3035); default: the DEM's if "
                         "projected and true to 1%%, else azimuthal equidistant on the extent")
+    p.add_argument("--zones", default=None, metavar="N|auto",
+                   help="DEM: map N bands of longitude, each in its own centred projection, "
+                        "merged on a lat-lon grid ('auto': the fewest keeping each within a "
+                        "2%% scale error); zone maps are kept in OUT.zones/ (default: one "
+                        "projection for the whole extent)")
     p.add_argument("--warp", choices=("box", "gdal"), default="box",
                    help="DEM: resampler to the map's grid when cells are averaged: 'box' "
                         "(default, GDAL's average kernel with exact corners, fast) or 'gdal' "
@@ -59,8 +64,6 @@ def register(subparsers: Any) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     from pathlib import Path
-
-    import numpy as np
 
     from ptrmgeo import __version__, parallel
     from ptrmgeo.cli.score import _cluster_requested, geomorphon_overrides, load_model
@@ -90,6 +93,11 @@ def handler(args: argparse.Namespace) -> int:
     context = (parallel.compute_context(args) if _cluster_requested(args)
                else contextlib.nullcontext())
     with context as client:
+        if args.zones is not None:
+            if forms_in:
+                raise ParameterError("--zones reprojects the DEM; give it the DEM, not a "
+                                     "forms raster")
+            return _zoned(args, one, model, params, out, client)
         source = open_forms(args.inputs[0], chunks=args.chunks or 1024) if forms_in else one
         result = map_dem(source, model=model, window=args.window, step=args.step,
                          min_valid=args.min_valid, target_res=args.target_res,
@@ -100,6 +108,52 @@ def handler(args: argparse.Namespace) -> int:
         info = write_map(result, out, params=params, overwrite=args.overwrite,
                          progress=parallel.ClusterOptions.from_any(args).progress,
                          client=client, cog=args.cog)
+    _summary(out, result.attrs, info)
+    return 0
+
+
+def _zoned(args: argparse.Namespace, source: Any, model: Any, params: dict[str, Any],
+           out: Any, client: Any) -> int:
+    """``--zones``: each zone's map to OUT.zones/zoneK.zarr (resumable), merged to OUT."""
+    from pathlib import Path
+
+    from ptrmgeo import parallel
+    from ptrmgeo.cli.score import geomorphon_overrides
+    from ptrmgeo.io.zarr_store import open_result
+    from ptrmgeo.pipeline.maps import write_map
+    from ptrmgeo.pipeline.zones import map_zones, merge_zones
+    from ptrmgeo.ptrm.window import parse_length
+
+    zones = args.zones if args.zones == "auto" else int(args.zones)
+    progress = parallel.ClusterOptions.from_any(args).progress
+    maps, cores = map_zones(source, zones=zones, model=model, window=args.window,
+                            step=args.step, min_valid=args.min_valid,
+                            target_res=args.target_res, sea_level=args.sea_level,
+                            keep_sea=args.keep_sea, warp=args.warp,
+                            geomorphon=geomorphon_overrides(args) or None)
+    folder = Path(f"{out}.zones")
+    done, seconds = [], 0.0
+    for k, m in enumerate(maps):
+        store = folder / f"zone{k}.zarr"
+        seconds += write_map(m, store, params={**params, "zones": str(args.zones), "zone": k},
+                             overwrite=args.overwrite, progress=progress,
+                             client=client)["seconds"]
+        done.append(open_result(store)["ptrm"].load())
+    merged = merge_zones(done, cores, step_m=parse_length(args.step)[0])
+    merged.attrs["source"] = " ".join(args.inputs)
+    info = write_map(merged, out, params={**params, "zones": str(args.zones)},
+                     overwrite=args.overwrite, progress=False, client=client, cog=args.cog)
+    info["input_cells"] = merged.attrs["input_cells"]
+    info["seconds"] += seconds
+    _summary(out, merged.attrs, info)
+    return 0
+
+
+def _summary(out: Any, attrs: dict[str, Any], info: dict[str, Any]) -> None:
+    import numpy as np
+
+    from ptrmgeo import parallel
+
     if out.suffix.lower() == ".zarr":
         from ptrmgeo.io.zarr_store import open_result
 
@@ -112,6 +166,5 @@ def handler(args: argparse.Namespace) -> int:
     vals = values[np.isfinite(values)]
     summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"
     rate = parallel.throughput_summary(info["input_cells"], info["seconds"])
-    print(f"PTRM map {values.shape[1]}x{values.shape[0]} ({result.attrs['window_cells']} cell "
-          f"windows, step {result.attrs['step_cells']}): {summary}; {rate} of input -> {out}")
-    return 0
+    print(f"PTRM map {values.shape[1]}x{values.shape[0]} ({attrs['window_cells']} cell "
+          f"windows, step {attrs['step_cells']}): {summary}; {rate} of input -> {out}")

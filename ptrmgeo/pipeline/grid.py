@@ -15,8 +15,9 @@ the lazy map and the in-memory path share their grid cell for cell:
 The worst scale error over the extent (largest ``|Tissot axis - 1|`` on a 21 x 21 grid of
 points) is logged and stored: windows in metres are measured at the centre, so a window
 at the edge covers ``(1 + e)`` times its nominal side there.  Above
-:data:`SCALE_ERROR_BOUND` the log says so and suggests splitting the mosaic into zones,
-each mapped in its own centred projection (or a ``--crs`` chosen for the region).
+:data:`SCALE_ERROR_BOUND` the log says so and points to ``--zones auto``
+(:mod:`ptrmgeo.pipeline.zones`: bands of longitude, each in its own centred projection,
+merged on a lat-lon grid) or a ``--crs`` chosen for the region.
 """
 
 from __future__ import annotations
@@ -199,8 +200,9 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
     log.info("%s: %s", src, note)
     if err > SCALE_ERROR_BOUND:
         log.warning("%s: one projection distorts this extent by up to %.1f%% (bound %.0f%%): "
-                    "windows at its edge are that much longer or shorter on the ground; map "
-                    "it in zones, each with its own centred projection (or a --crs made for "
-                    "the region)", src, 100 * err, 100 * SCALE_ERROR_BOUND)
+                    "windows at its edge are that much longer or shorter on the ground; "
+                    "--zones auto maps it in bands of longitude, each in its own centred "
+                    "projection, merged on a lat-lon grid (or give a --crs made for the "
+                    "region)", src, 100 * err, 100 * SCALE_ERROR_BOUND)
     return TargetGrid(crs=dst, transform=transform, shape=shape, scale_error=err, note=note,
                       resample=resample)

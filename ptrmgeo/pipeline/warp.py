@@ -42,8 +42,10 @@ Warp = Literal["box", "gdal"]
 WARPS: tuple[str, ...] = ("box", "gdal")
 
 
-def _file_of(dem: xr.DataArray) -> str | None:
-    """What GDAL opens to read ``dem`` as it is, or None (an array, or a modified DEM)."""
+def _file_window(dem: xr.DataArray) -> tuple[str, int, int] | None:
+    """(what GDAL opens, row offset, column offset) when ``dem`` is the file it was read
+    from or a window of it as read (a zone of a mosaic), else None (an array, a modified
+    DEM)."""
     source = str(dem.attrs.get("source", ""))
     if not source or not os.path.isfile(source) or not hasattr(dem.data, "dask"):
         return None
@@ -54,11 +56,27 @@ def _file_of(dem: xr.DataArray) -> str | None:
     try:
         path = _gdal_path(source)
         with rasterio.open(path) as src:
-            same = ((src.height, src.width) == dem.shape
-                    and src.transform.almost_equals(dem.rio.transform(), precision=1e-9))
+            t, ft = dem.rio.transform(), src.transform
+            col, row = ~ft * (t.c, t.f)
+            r0, c0 = int(round(row)), int(round(col))
+            same = (abs(row - r0) < 1e-6 and abs(col - c0) < 1e-6 and r0 >= 0 and c0 >= 0
+                    and r0 + dem.shape[0] <= src.height and c0 + dem.shape[1] <= src.width
+                    and all(abs(a - b) <= 1e-9 * max(1.0, abs(b))
+                            for a, b in zip(t[:2] + t[3:5], ft[:2] + ft[3:5], strict=True)))
     except Exception:  # noqa: BLE001 - not readable as it was: warp the array instead
         return None
-    return path if same else None
+    return (path, r0, c0) if same else None
+
+
+def _file_of(dem: xr.DataArray) -> str | None:
+    """What GDAL opens to read ``dem`` as it is (the whole file), or None."""
+    where = _file_window(dem)
+    if where is None or where[1:] != (0, 0):
+        return None
+    import rasterio
+
+    with rasterio.open(where[0]) as src:
+        return where[0] if (src.height, src.width) == dem.shape else None
 
 
 def _warped_vrt(src: Any, grid: TargetGrid, shape: tuple[int, int], transform: Any,
@@ -173,22 +191,26 @@ def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
     From a file: GDAL reads the source decimated (every k-th cell, so about ``shape``
     cells are read), then that small array is warped (nearest) onto the coarse grid.
     """
-    path = _file_of(dem) if grid.resample else None
+    where = _file_window(dem) if grid.resample else None
     from affine import Affine
 
     coarse = grid.transform @ Affine.scale(grid.shape[1] / shape[1], grid.shape[0] / shape[0])
-    if path is not None:
+    if where is not None:
         import rasterio
         from rasterio.crs import CRS
         from rasterio.enums import Resampling
         from rasterio.warp import reproject
+        from rasterio.windows import Window
 
+        path, r_off, c_off = where
+        height, width = dem.shape
         with rasterio.open(path) as src:
-            k = max(1, int(math.sqrt(src.height * src.width / (shape[0] * shape[1]))))
-            small = (max(1, src.height // k), max(1, src.width // k))
-            z = src.read(1, out_shape=small, resampling=Resampling.nearest, masked=True)
+            k = max(1, int(math.sqrt(height * width / (shape[0] * shape[1]))))
+            small = (max(1, height // k), max(1, width // k))
+            z = src.read(1, window=Window(c_off, r_off, width, height), out_shape=small,
+                         resampling=Resampling.nearest, masked=True)
             z = np.ma.filled(z.astype(np.float32), np.nan)
-            src_t = src.transform @ Affine.scale(src.width / small[1], src.height / small[0])
+            src_t = dem.rio.transform() @ Affine.scale(width / small[1], height / small[0])
             placeholder = CRS.from_epsg(3857)
             out = np.full(shape, np.nan, dtype=np.float32)
             reproject(z, out, src_transform=src_t, src_crs=src.crs or placeholder,
@@ -224,7 +246,8 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
         method = resampling_method(dem, target_res)
         box = warp == "box" and method.name == "average"
         path = _file_of(dem)
-        data = None if path is not None else da.asarray(dem.data)
+        where = _file_window(dem) if box else None
+        data = None if path is not None or where is not None else da.asarray(dem.data)
         h, w = grid.shape
         blocks = []
         for r in [(r, min(h, r + chunk)) for r in range(0, h, chunk)]:
@@ -237,17 +260,19 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
                     line.append(da.full(shape, np.nan, dtype=np.float32))
                     continue
                 r0, r1, c0, c1 = win
-                where = {"src_transform": src_transform @ Affine.translation(c0, r0),
+                at = {"src_transform": src_transform @ Affine.translation(c0, r0),
                          "src_crs": src_crs, "dst_crs": dst_crs, "shape": shape,
                          "dst_transform": grid.transform @ Affine.translation(c[0], r[0])}
-                if path is not None and box:
-                    block = dask.delayed(_read_box, pure=True)(path, window=win, **where)
+                if where is not None:  # the file, or the window of it that dem is
+                    file, r_off, c_off = where
+                    block = dask.delayed(_read_box, pure=True)(
+                        file, window=(r0 + r_off, r1 + r_off, c0 + c_off, c1 + c_off), **at)
                 elif path is not None:
                     block = dask.delayed(_read_warped, pure=True)(
                         path, grid=grid, method=method, window=(*r, *c))
                 else:
                     block = dask.delayed(_warp_block, pure=True)(
-                        data[r0:r1, c0:c1], method="box" if box else method, **where)
+                        data[r0:r1, c0:c1], method="box" if box else method, **at)
                 line.append(da.from_delayed(block, shape, dtype=np.float32,
                                             meta=np.empty((0, 0), np.float32)))
             blocks.append(line)
