@@ -26,30 +26,32 @@ REPO = Path(__file__).resolve().parents[1]
 TILE = REPO / "catalogs" / "dems" / "srtm3_N27E088_kangchenjunga.tif"
 
 
-def mosaic_vrt(n: int, folder: Path) -> tuple[Path, int]:
-    """A VRT of ``TILE`` repeated n x n (1-degree steps); returns (path, cells)."""
+def mosaic_vrt(n: int, folder: Path, cols: int | None = None) -> tuple[Path, int]:
+    """A VRT of ``TILE`` repeated n x n (1-degree steps; n x ``cols`` when given);
+    returns (path, cells)."""
     import rasterio
 
     with rasterio.open(TILE) as src:
         crs, nodata = src.crs.to_wkt(), src.nodata
         t = src.transform
-    size = 1200 * n + 1
-    parts = [f'<VRTDataset rasterXSize="{size}" rasterYSize="{size}">',
+    cols = n if cols is None else cols
+    height, width = 1200 * n + 1, 1200 * cols + 1
+    parts = [f'<VRTDataset rasterXSize="{width}" rasterYSize="{height}">',
              f"<SRS>{crs.replace('&', '&amp;').replace('<', '&lt;')}</SRS>",
              f"<GeoTransform>{t.c!r}, {t.a!r}, 0.0, {t.f + (n - 1)!r}, 0.0, {t.e!r}"
              "</GeoTransform>",
              '<VRTRasterBand dataType="Float32" band="1"><NoDataValue>nan</NoDataValue>']
     for i in range(n):
-        for j in range(n):
+        for j in range(cols):
             parts.append(
                 f'<ComplexSource><SourceFilename relativeToVRT="0">{TILE}</SourceFilename>'
                 '<SourceBand>1</SourceBand><SrcRect xOff="0" yOff="0" xSize="1201" '
                 f'ySize="1201"/><DstRect xOff="{1200 * j}" yOff="{1200 * i}" xSize="1201" '
                 f'ySize="1201"/><NODATA>{nodata!r}</NODATA></ComplexSource>')
     parts.append("</VRTRasterBand></VRTDataset>")
-    path = folder / f"mosaic{n}x{n}.vrt"
+    path = folder / f"mosaic{n}x{cols}.vrt"
     path.write_text("\n".join(parts))
-    return path, size * size
+    return path, height * width
 
 
 def run_measured(cmd: list[str], env: dict | None = None) -> tuple[float, float, str]:
@@ -123,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--catalog", type=int, default=0, help="rows of the score benchmark")
     ap.add_argument("--jobs", type=int, nargs="+", default=[0],
                     help="score --jobs values to time side by side (0: the default)")
+    ap.add_argument("--strip", type=int, default=0, metavar="TILES",
+                    help="also time geomorphons on a strip of 1 x TILES tiles (400: the "
+                         "480001-column strip)")
     ap.add_argument("--out", default=None, help="append a Markdown table here")
     args = ap.parse_args(argv)
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -157,6 +162,13 @@ def main(argv: list[str] | None = None) -> int:
                 import shutil
 
                 shutil.rmtree(p)
+        if args.strip:
+            vrt, cells = mosaic_vrt(1, folder, cols=args.strip)
+            load = os.getloadavg()[0]
+            s, gb, line = run_measured([*py, "geomorphons", str(vrt),
+                                        str(folder / "strip.zarr"), "--no-progress"], env)
+            rows.append(("geomorphons (strip)", f"1 x {args.strip}", cells, s, gb, load, line))
+            print(rows[-1], flush=True)
         if args.catalog:
             cat = catalog_csv(args.catalog, folder)
             for jobs in args.jobs:
@@ -172,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
              "load (1 min) | output |", "|---|---|---|---|---|---|---|---|"]
     for what, n, cells, s, gb, load, line in rows:
         rate = f"{cells / s / 1e6:.1f}" if cells else "-"
-        table.append(f"| {what} | {n} x {n} | {cells / 1e9:.3f} G | {s:.1f} | {rate} | "
+        tiles = n if isinstance(n, str) else (f"{n} x {n}" if n else "-")
+        table.append(f"| {what} | {tiles} | {cells / 1e9:.3f} G | {s:.1f} | {rate} | "
                      f"{gb:.2f} | {load:.1f} | {line[:90]} |")
     text = "\n".join(table) + "\n"
     print(text)
