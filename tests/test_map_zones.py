@@ -58,3 +58,10 @@ def test_wide_mosaic_is_mapped_in_zones_within_the_scale_bound(tmp_path, caplog)
     # a rerun resumes every zone store and gives the same map
     assert main(["-q", "map", str(path), str(out), *ARGS, "--zones", "auto"]) == 0
     np.testing.assert_array_equal(xr.open_zarr(out)["ptrm"].values, merged.values)
+
+
+def test_zones_refuse_a_crs(tmp_path):
+    _, path = _wide_dem(tmp_path)
+    assert main(["-q", "map", str(path), str(tmp_path / "z.zarr"), *ARGS, "--zones", "2",
+                 "--crs", "EPSG:3035"]) != 0
+    assert not (tmp_path / "z.zarr.zones").exists()

@@ -129,7 +129,7 @@ def _zoned(args: argparse.Namespace, source: Any, model: Any, params: dict[str, 
     maps, cores = map_zones(source, zones=zones, model=model, window=args.window,
                             step=args.step, min_valid=args.min_valid,
                             target_res=args.target_res, sea_level=args.sea_level,
-                            keep_sea=args.keep_sea, warp=args.warp,
+                            keep_sea=args.keep_sea, warp=args.warp, crs=args.crs,
                             geomorphon=geomorphon_overrides(args) or None)
     folder = Path(f"{out}.zones")
     done, seconds = [], 0.0
