@@ -171,8 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             print(rows[-1], flush=True)
         if args.catalog:
             cat = catalog_csv(args.catalog, folder)
-            for jobs in args.jobs:
-                out = folder / f"scores-{jobs}.parquet"
+            for k, jobs in enumerate(args.jobs):
+                out = folder / f"scores-{k}-{jobs}.parquet"  # a new table each run
                 load = os.getloadavg()[0]
                 s, gb, line = run_measured([*py, "score", str(cat), "--out", str(out),
                                             "--realism-model", "none",

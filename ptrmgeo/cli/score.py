@@ -98,7 +98,7 @@ def register(subparsers: Any) -> None:
                    help="model of the 'realism' column, at its own calibrated geomorphon "
                         f"parameters (default {DEFAULT_MODEL}; 'none' leaves the column empty)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="worker processes scoring DEMs (default: one per core for 50 or "
+                   help="worker processes scoring DEMs (default: one per core for 200 or "
                         "more DEMs, else 1); the compute options use a Dask cluster instead")
     p.add_argument("--diagnose", action="store_true",
                    help="add a 'diagnosis' column: which classes fall outside the real "

@@ -35,8 +35,11 @@ log = logging.getLogger(__name__)
 
 #: tasks kept in flight per worker thread (enough to hide scheduling latency)
 IN_FLIGHT_PER_WORKER = 2
-#: pending DEMs from which a catalog is scored by one process per core by default
-PARALLEL_FROM = 50
+#: pending DEMs from which a catalog is scored by one process per core by default: side
+#: by side on 2 cores (small SRTM tiles, loaded machine) two processes were slower for 100
+#: DEMs (8.9 / 7.5 against 9.9 / 11.0 DEMs/s: each worker's start-up costs ~4 s) and 1.43x
+#: faster for 2000 (10.5 against 7.3 DEMs/s); break-even near 100-150
+PARALLEL_FROM = 200
 #: seconds between progress lines
 PROGRESS_EVERY_S = 10.0
 
