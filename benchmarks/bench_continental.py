@@ -122,12 +122,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="map --warp resamplers to time, side by side (default: box)")
     ap.add_argument("--repeat", type=int, default=1,
                     help="run each map this many times, alternating the warps; best kept")
+    ap.add_argument("--real", default=None, metavar="GLOB",
+                    help="also time map --warp (each of --warps, --repeat times) on this "
+                         "mosaic of real tiles, e.g. '../shared/data/real2/vfp3_*.tif'")
     ap.add_argument("--catalog", type=int, default=0, help="rows of the score benchmark")
     ap.add_argument("--jobs", type=int, nargs="+", default=[0],
                     help="score --jobs values to time side by side (0: the default)")
     ap.add_argument("--strip", type=int, default=0, metavar="TILES",
                     help="also time geomorphons on a strip of 1 x TILES tiles (400: the "
                          "480001-column strip)")
+    ap.add_argument("--strip-rows", type=int, default=1, metavar="TILES",
+                    help="tiles of the strip north-south (default 1)")
     ap.add_argument("--out", default=None, help="append a Markdown table here")
     args = ap.parse_args(argv)
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -162,12 +167,34 @@ def main(argv: list[str] | None = None) -> int:
                 import shutil
 
                 shutil.rmtree(p)
+        if args.real:
+            import glob
+
+            import rasterio
+
+            tiles = sorted(glob.glob(args.real))
+            with rasterio.open(tiles[0]) as src:
+                tile_cells = src.width * src.height
+            best = {}
+            for _ in range(args.repeat):
+                for warp in args.warps:
+                    load = os.getloadavg()[0]
+                    out = folder / f"real-{warp}.zarr"
+                    s, gb, line = run_measured([*py, "map", args.real, str(out), "--overwrite",
+                                                "--no-progress", "--warp", warp], env)
+                    print((warp, "real", s, gb, load), flush=True)
+                    if warp not in best or s < best[warp][3]:
+                        best[warp] = (f"map (lazy, --warp {warp}), real tiles",
+                                      f"{len(tiles)} tiles", len(tiles) * tile_cells, s, gb,
+                                      load, line)
+            rows.extend(best.values())
         if args.strip:
-            vrt, cells = mosaic_vrt(1, folder, cols=args.strip)
+            vrt, cells = mosaic_vrt(args.strip_rows, folder, cols=args.strip)
             load = os.getloadavg()[0]
             s, gb, line = run_measured([*py, "geomorphons", str(vrt),
                                         str(folder / "strip.zarr"), "--no-progress"], env)
-            rows.append(("geomorphons (strip)", f"1 x {args.strip}", cells, s, gb, load, line))
+            rows.append(("geomorphons (strip)", f"{args.strip_rows} x {args.strip}", cells, s,
+                         gb, load, line))
             print(rows[-1], flush=True)
         if args.catalog:
             cat = catalog_csv(args.catalog, folder)
