@@ -32,24 +32,33 @@ LATTICE = 16
 
 
 @numba.njit(nogil=True, cache=True)
+def _lattice_weights(n: int, step: int, nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """For corners 0..n: the lattice interval each lies in and its fraction along it."""
+    g = np.empty(n + 1, np.int64)
+    f = np.empty(n + 1, np.float64)
+    for i in range(n + 1):
+        gi = min(i // step, nodes - 2)
+        i0 = gi * step
+        i1 = min(i0 + step, n)
+        g[i] = gi
+        f[i] = (i - i0) / (i1 - i0)
+    return g, f
+
+
+@numba.njit(nogil=True, cache=True)
 def _interp_corners(coarse: np.ndarray, rows: int, cols: int, step: int) -> np.ndarray:
     """(rows + 1, cols + 1) values bilinearly interpolated from ``coarse``, which holds
     them at every ``step``-th corner (and at the last one)."""
     out = np.empty((rows + 1, cols + 1), np.float64)
-    ny, nx = coarse.shape
+    gy, fy = _lattice_weights(rows, step, coarse.shape[0])
+    gx, fx = _lattice_weights(cols, step, coarse.shape[1])
     for i in range(rows + 1):
-        gi = min(i // step, ny - 2)
-        i0 = gi * step
-        i1 = min(i0 + step, rows)
-        fy = (i - i0) / (i1 - i0)
+        a, b = gy[i], fy[i]
         for j in range(cols + 1):
-            gj = min(j // step, nx - 2)
-            j0 = gj * step
-            j1 = min(j0 + step, cols)
-            fx = (j - j0) / (j1 - j0)
-            a = coarse[gi, gj] * (1 - fx) + coarse[gi, gj + 1] * fx
-            b = coarse[gi + 1, gj] * (1 - fx) + coarse[gi + 1, gj + 1] * fx
-            out[i, j] = a * (1 - fy) + b * fy
+            g, f = gx[j], fx[j]
+            top = coarse[a, g] + (coarse[a, g + 1] - coarse[a, g]) * f
+            bottom = coarse[a + 1, g] + (coarse[a + 1, g + 1] - coarse[a + 1, g]) * f
+            out[i, j] = top + (bottom - top) * b
     return out
 
 
