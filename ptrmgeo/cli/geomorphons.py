@@ -46,6 +46,25 @@ def geomorphon_kwargs(args: argparse.Namespace) -> dict:
 DEFAULT_CHUNKS = (1024, 8192)
 #: Zarr chunks written with the default dask chunks: square, for windowed reads
 DEFAULT_STORE_CHUNKS = (1024, 1024)
+#: float32 input cells per band of one chunk row above which the default chunk rows
+#: shrink (in steps of MIN_CHUNK_ROWS): dask holds the next band's input while a band is
+#: computed (its halo), so peak memory follows the band's size. Measured on strips three
+#: SRTM 3" tiles high: 3601 x 120001 cells peaked at 1.76 GB with 1024 rows, 1.06 GB with
+#: 256 (same speed); 3601 x 480001 at 4.69 GB with 1024 rows
+BAND_CELLS = 64_000_000
+MIN_CHUNK_ROWS = 256
+
+
+def default_chunks(width: int) -> tuple[int, int]:
+    """Dask chunks for a mosaic ``width`` columns wide: DEFAULT_CHUNKS, with fewer rows
+    (a multiple of MIN_CHUNK_ROWS, at least that) where one band would exceed BAND_CELLS.
+
+    >>> default_chunks(43201), default_chunks(120001), default_chunks(480001)
+    ((1024, 8192), (512, 8192), (256, 8192))
+    """
+    rows = min(DEFAULT_CHUNKS[0], BAND_CELLS // max(1, width))
+    rows = max(MIN_CHUNK_ROWS, rows // MIN_CHUNK_ROWS * MIN_CHUNK_ROWS)
+    return rows, DEFAULT_CHUNKS[1]
 
 
 def _parse_chunks(text: str | None):
@@ -86,6 +105,11 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
         store_chunks = DEFAULT_STORE_CHUNKS
     t0 = time.perf_counter()
     dem = open_dem(sources, chunks=chunks)
+    if store_chunks is not None and default_chunks(dem.sizes["x"]) != chunks:
+        chunks = default_chunks(dem.sizes["x"])  # a very wide mosaic: shorter bands
+        store_chunks = (chunks[0], DEFAULT_STORE_CHUNKS[1])
+        log.info("%d columns: chunks of %d x %d cells", dem.sizes["x"], *chunks)
+        dem = open_dem(sources, chunks=chunks)
     for skipped in dem.attrs.get("skipped_tiles", []) or []:
         log.warning("skipped unreadable tile: %s", skipped)
     lazy = hasattr(dem.data, "dask")
