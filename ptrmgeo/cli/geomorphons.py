@@ -50,20 +50,26 @@ DEFAULT_STORE_CHUNKS = (1024, 1024)
 #: shrink (in steps of MIN_CHUNK_ROWS): dask holds the next band's input while a band is
 #: computed (its halo), so peak memory follows the band's size. Measured on strips three
 #: SRTM 3" tiles high: 3601 x 120001 cells peaked at 1.76 GB with 1024 rows, 1.06 GB with
-#: 256 (same speed); 3601 x 480001 at 4.69 GB with 1024 rows
+#: 256 (same speed); 3601 x 480001 at 4.69 GB with 1024 rows, 2.62 GB with 256 (138 s
+#: instead of 212 s), 1.73 GB with 128 (126 s)
 BAND_CELLS = 64_000_000
-MIN_CHUNK_ROWS = 256
+#: least default chunk rows: 128 where the halo (the search radius) is at most
+#: SMALL_HALO cells, else 256 (the halo's share of each chunk stays small)
+MIN_CHUNK_ROWS = 128
+SMALL_HALO = 16
 
 
-def default_chunks(width: int) -> tuple[int, int]:
+def default_chunks(width: int, *, halo: int | None = None) -> tuple[int, int]:
     """Dask chunks for a mosaic ``width`` columns wide: DEFAULT_CHUNKS, with fewer rows
-    (a multiple of MIN_CHUNK_ROWS, at least that) where one band would exceed BAND_CELLS.
+    (a multiple of the least rows, at least that) where one band would exceed BAND_CELLS;
+    ``halo``: the search radius in cells (None: unknown, taken as large).
 
-    >>> default_chunks(43201), default_chunks(120001), default_chunks(480001)
-    ((1024, 8192), (512, 8192), (256, 8192))
+    >>> default_chunks(43201), default_chunks(120001), default_chunks(480001, halo=3)
+    ((1024, 8192), (512, 8192), (128, 8192))
     """
+    least = MIN_CHUNK_ROWS if halo is not None and halo <= SMALL_HALO else 2 * MIN_CHUNK_ROWS
     rows = min(DEFAULT_CHUNKS[0], BAND_CELLS // max(1, width))
-    rows = max(MIN_CHUNK_ROWS, rows // MIN_CHUNK_ROWS * MIN_CHUNK_ROWS)
+    rows = max(least, rows // least * least)
     return rows, DEFAULT_CHUNKS[1]
 
 
@@ -105,8 +111,9 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
         store_chunks = DEFAULT_STORE_CHUNKS
     t0 = time.perf_counter()
     dem = open_dem(sources, chunks=chunks)
-    if store_chunks is not None and default_chunks(dem.sizes["x"]) != chunks:
-        chunks = default_chunks(dem.sizes["x"])  # a very wide mosaic: shorter bands
+    halo = kwargs.get("search") if str(kwargs.get("units", "cells")) == "cells" else None
+    if store_chunks is not None and default_chunks(dem.sizes["x"], halo=halo) != chunks:
+        chunks = default_chunks(dem.sizes["x"], halo=halo)  # very wide: shorter bands
         store_chunks = (chunks[0], DEFAULT_STORE_CHUNKS[1])
         log.info("%d columns: chunks of %d x %d cells", dem.sizes["x"], *chunks)
         dem = open_dem(sources, chunks=chunks)
