@@ -26,30 +26,32 @@ REPO = Path(__file__).resolve().parents[1]
 TILE = REPO / "catalogs" / "dems" / "srtm3_N27E088_kangchenjunga.tif"
 
 
-def mosaic_vrt(n: int, folder: Path) -> tuple[Path, int]:
-    """A VRT of ``TILE`` repeated n x n (1-degree steps); returns (path, cells)."""
+def mosaic_vrt(n: int, folder: Path, cols: int | None = None) -> tuple[Path, int]:
+    """A VRT of ``TILE`` repeated n x n (1-degree steps; n x ``cols`` when given);
+    returns (path, cells)."""
     import rasterio
 
     with rasterio.open(TILE) as src:
         crs, nodata = src.crs.to_wkt(), src.nodata
         t = src.transform
-    size = 1200 * n + 1
-    parts = [f'<VRTDataset rasterXSize="{size}" rasterYSize="{size}">',
+    cols = n if cols is None else cols
+    height, width = 1200 * n + 1, 1200 * cols + 1
+    parts = [f'<VRTDataset rasterXSize="{width}" rasterYSize="{height}">',
              f"<SRS>{crs.replace('&', '&amp;').replace('<', '&lt;')}</SRS>",
              f"<GeoTransform>{t.c!r}, {t.a!r}, 0.0, {t.f + (n - 1)!r}, 0.0, {t.e!r}"
              "</GeoTransform>",
              '<VRTRasterBand dataType="Float32" band="1"><NoDataValue>nan</NoDataValue>']
     for i in range(n):
-        for j in range(n):
+        for j in range(cols):
             parts.append(
                 f'<ComplexSource><SourceFilename relativeToVRT="0">{TILE}</SourceFilename>'
                 '<SourceBand>1</SourceBand><SrcRect xOff="0" yOff="0" xSize="1201" '
                 f'ySize="1201"/><DstRect xOff="{1200 * j}" yOff="{1200 * i}" xSize="1201" '
                 f'ySize="1201"/><NODATA>{nodata!r}</NODATA></ComplexSource>')
     parts.append("</VRTRasterBand></VRTDataset>")
-    path = folder / f"mosaic{n}x{n}.vrt"
+    path = folder / f"mosaic{n}x{cols}.vrt"
     path.write_text("\n".join(parts))
-    return path, size * size
+    return path, height * width
 
 
 def run_measured(cmd: list[str], env: dict | None = None) -> tuple[float, float, str]:
@@ -112,11 +114,25 @@ def catalog_csv(n: int, folder: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[8, 16, 27],
+    ap.add_argument("--sizes", type=int, nargs="*", default=[8, 16, 27],
                     help="mosaics of n x n tiles (8: 0.09 G, 16: 0.37 G, 27: 1.05 G cells)")
     ap.add_argument("--eager-max", type=int, default=16, help="largest n run eagerly too")
     ap.add_argument("--geomorphons", action="store_true", help="also time geomorphons")
+    ap.add_argument("--warps", nargs="+", default=["box"], choices=["box", "gdal"],
+                    help="map --warp resamplers to time, side by side (default: box)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each map this many times, alternating the warps; best kept")
+    ap.add_argument("--real", default=None, metavar="GLOB",
+                    help="also time map --warp (each of --warps, --repeat times) on this "
+                         "mosaic of real tiles, e.g. '../shared/data/real2/vfp3_*.tif'")
     ap.add_argument("--catalog", type=int, default=0, help="rows of the score benchmark")
+    ap.add_argument("--jobs", type=int, nargs="+", default=[0],
+                    help="score --jobs values to time side by side (0: the default)")
+    ap.add_argument("--strip", type=int, default=0, metavar="TILES",
+                    help="also time geomorphons on a strip of 1 x TILES tiles (400: the "
+                         "480001-column strip)")
+    ap.add_argument("--strip-rows", type=int, default=1, metavar="TILES",
+                    help="tiles of the strip north-south (default 1)")
     ap.add_argument("--out", default=None, help="append a Markdown table here")
     args = ap.parse_args(argv)
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -126,11 +142,17 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tmp)
         for n in args.sizes:
             vrt, cells = mosaic_vrt(n, folder)
-            load = os.getloadavg()[0]
-            s, gb, line = run_measured([*py, "map", str(vrt), str(folder / f"m{n}.zarr"),
-                                        "--no-progress"], env)
-            rows.append(("map (lazy)", n, cells, s, gb, load, line))
-            print(rows[-1], flush=True)
+            best: dict[str, tuple] = {}
+            for _ in range(args.repeat):
+                for warp in args.warps:
+                    load = os.getloadavg()[0]
+                    out = folder / f"m{n}-{warp}.zarr"
+                    s, gb, line = run_measured([*py, "map", str(vrt), str(out), "--no-progress",
+                                                "--overwrite", "--warp", warp], env)
+                    print((warp, n, s, gb, load), flush=True)
+                    if warp not in best or s < best[warp][3]:
+                        best[warp] = (f"map (lazy, --warp {warp})", n, cells, s, gb, load, line)
+            rows.extend(best.values())
             if args.geomorphons:
                 s, gb, line = run_measured([*py, "geomorphons", str(vrt),
                                             str(folder / f"g{n}.zarr"), "--no-progress"], env)
@@ -145,18 +167,52 @@ def main(argv: list[str] | None = None) -> int:
                 import shutil
 
                 shutil.rmtree(p)
+        if args.real:
+            import glob
+
+            import rasterio
+
+            tiles = sorted(glob.glob(args.real))
+            with rasterio.open(tiles[0]) as src:
+                tile_cells = src.width * src.height
+            best = {}
+            for _ in range(args.repeat):
+                for warp in args.warps:
+                    load = os.getloadavg()[0]
+                    out = folder / f"real-{warp}.zarr"
+                    s, gb, line = run_measured([*py, "map", args.real, str(out), "--overwrite",
+                                                "--no-progress", "--warp", warp], env)
+                    print((warp, "real", s, gb, load), flush=True)
+                    if warp not in best or s < best[warp][3]:
+                        best[warp] = (f"map (lazy, --warp {warp}), real tiles",
+                                      f"{len(tiles)} tiles", len(tiles) * tile_cells, s, gb,
+                                      load, line)
+            rows.extend(best.values())
+        if args.strip:
+            vrt, cells = mosaic_vrt(args.strip_rows, folder, cols=args.strip)
+            load = os.getloadavg()[0]
+            s, gb, line = run_measured([*py, "geomorphons", str(vrt),
+                                        str(folder / "strip.zarr"), "--no-progress"], env)
+            rows.append(("geomorphons (strip)", f"{args.strip_rows} x {args.strip}", cells, s,
+                         gb, load, line))
+            print(rows[-1], flush=True)
         if args.catalog:
             cat = catalog_csv(args.catalog, folder)
-            s, gb, line = run_measured([*py, "score", str(cat), "--out",
-                                        str(folder / "scores.parquet"), "--realism-model",
-                                        "none"], env)
-            rows.append((f"score {args.catalog} DEMs", 0, 0, s, gb, os.getloadavg()[0], line))
-            print(rows[-1], flush=True)
+            for k, jobs in enumerate(args.jobs):
+                out = folder / f"scores-{k}-{jobs}.parquet"  # a new table each run
+                load = os.getloadavg()[0]
+                s, gb, line = run_measured([*py, "score", str(cat), "--out", str(out),
+                                            "--realism-model", "none",
+                                            *(["--jobs", str(jobs)] if jobs else [])], env)
+                label = f"--jobs {jobs}" if jobs else "default jobs"
+                rows.append((f"score {args.catalog} DEMs, {label}", 0, 0, s, gb, load, line))
+                print(rows[-1], flush=True)
     table = ["| command | tiles | input cells | seconds | Mcells/s | peak RSS (GB) | "
              "load (1 min) | output |", "|---|---|---|---|---|---|---|---|"]
     for what, n, cells, s, gb, load, line in rows:
         rate = f"{cells / s / 1e6:.1f}" if cells else "-"
-        table.append(f"| {what} | {n} x {n} | {cells / 1e9:.3f} G | {s:.1f} | {rate} | "
+        tiles = n if isinstance(n, str) else (f"{n} x {n}" if n else "-")
+        table.append(f"| {what} | {tiles} | {cells / 1e9:.3f} G | {s:.1f} | {rate} | "
                      f"{gb:.2f} | {load:.1f} | {line[:90]} |")
     text = "\n".join(table) + "\n"
     print(text)

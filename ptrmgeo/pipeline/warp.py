@@ -1,15 +1,24 @@
 """Lazy reprojection / resampling to a :class:`~ptrmgeo.pipeline.grid.TargetGrid`.
 
 One task per block of the target grid, *average* when the target cells are coarser than
-the source's, *bilinear* when finer, as :func:`ptrmgeo.ptrm.prepare.prepare_dem`:
+the source's, *bilinear* when finer, as :func:`ptrmgeo.ptrm.prepare.prepare_dem`.
+Two resamplers (``warp=``, ``ptrmgeo map --warp``):
 
-* a DEM read from a file (a GeoTIFF, ``.hgt``, or the VRT of a mosaic): the block is
-  read from a GDAL ``WarpedVRT`` of the file on the whole target grid, so GDAL warps
-  in its own chunks exactly as ``prepare_dem``'s whole-array warp does: the blocks are
-  bit-identical to it (tested), and a task holds one block and its source window;
-* any other (dask or numpy) DEM: the window of the source under the block's footprint
-  (plus a margin) is warped with :func:`rasterio.warp.reproject`; equal to a whole-array
-  warp up to GDAL's approximate transformer (0.125 px): a few metres on steep terrain.
+* ``"box"`` (default; average only, bilinear goes to ``"gdal"``): the window of the
+  source under the block's footprint (plus a margin) is read as it is and averaged by
+  :func:`ptrmgeo.pipeline.boxavg.box_average`, GDAL's average kernel with corners
+  projected exactly (to 1e-4 px); about 4x faster than GDAL's warper on SRTM mosaics.
+  It equals GDAL's average with an exact transformer to 0.07 m rms on Himalayan relief;
+  ``prepare_dem``'s warp uses GDAL's *approximate* transformer (0.125 px), which moves
+  cells by 4 m rms there, so the map differs from the in-memory one by that much
+  (bounds in ``tests/test_map_lazy.py``, numbers in ``docs/cluster.md``);
+* ``"gdal"``: a DEM read from a file (a GeoTIFF, ``.hgt``, or the VRT of a mosaic): the
+  block is read from a GDAL ``WarpedVRT`` of the file on the whole target grid, so GDAL
+  warps in its own chunks exactly as ``prepare_dem``'s whole-array warp does: the blocks
+  are bit-identical to it (tested), and a task holds one block and its source window;
+  any other (dask or numpy) DEM: the source window is warped with
+  :func:`rasterio.warp.reproject`; equal to a whole-array warp up to GDAL's approximate
+  transformer (0.125 px): a few metres on steep terrain.
 
 Sea (:mod:`ptrmgeo.pipeline.sea`) is masked on the target grid after the warp.
 """
@@ -18,7 +27,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -28,10 +37,15 @@ from ptrmgeo.pipeline.sea import SeaOverview
 
 #: source cells added around a block's footprint (covers bilinear's neighbours)
 MARGIN = 3
+#: the resamplers of :func:`warp_to_grid`
+Warp = Literal["box", "gdal"]
+WARPS: tuple[str, ...] = ("box", "gdal")
 
 
-def _file_of(dem: xr.DataArray) -> str | None:
-    """What GDAL opens to read ``dem`` as it is, or None (an array, or a modified DEM)."""
+def _file_window(dem: xr.DataArray) -> tuple[str, int, int] | None:
+    """(what GDAL opens, row offset, column offset) when ``dem`` is the file it was read
+    from or a window of it as read (a zone of a mosaic), else None (an array, a modified
+    DEM)."""
     source = str(dem.attrs.get("source", ""))
     if not source or not os.path.isfile(source) or not hasattr(dem.data, "dask"):
         return None
@@ -42,11 +56,27 @@ def _file_of(dem: xr.DataArray) -> str | None:
     try:
         path = _gdal_path(source)
         with rasterio.open(path) as src:
-            same = ((src.height, src.width) == dem.shape
-                    and src.transform.almost_equals(dem.rio.transform(), precision=1e-9))
+            t, ft = dem.rio.transform(), src.transform
+            col, row = ~ft * (t.c, t.f)
+            r0, c0 = int(round(row)), int(round(col))
+            same = (abs(row - r0) < 1e-6 and abs(col - c0) < 1e-6 and r0 >= 0 and c0 >= 0
+                    and r0 + dem.shape[0] <= src.height and c0 + dem.shape[1] <= src.width
+                    and all(abs(a - b) <= 1e-9 * max(1.0, abs(b))
+                            for a, b in zip(t[:2] + t[3:5], ft[:2] + ft[3:5], strict=True)))
     except Exception:  # noqa: BLE001 - not readable as it was: warp the array instead
         return None
-    return path if same else None
+    return (path, r0, c0) if same else None
+
+
+def _file_of(dem: xr.DataArray) -> str | None:
+    """What GDAL opens to read ``dem`` as it is (the whole file), or None."""
+    where = _file_window(dem)
+    if where is None or where[1:] != (0, 0):
+        return None
+    import rasterio
+
+    with rasterio.open(where[0]) as src:
+        return where[0] if (src.height, src.width) == dem.shape else None
 
 
 def _warped_vrt(src: Any, grid: TargetGrid, shape: tuple[int, int], transform: Any,
@@ -72,6 +102,29 @@ def _read_warped(path: str, *, grid: TargetGrid, method: Any, window: tuple[int,
         return vrt.read(1, window=Window(c0, r0, c1 - c0, r1 - r0))
 
 
+def _read_box(path: str, *, window: tuple[int, int, int, int], src_transform: Any,
+              src_crs: Any, dst_transform: Any, dst_crs: Any, shape: tuple[int, int]
+              ) -> np.ndarray:
+    """Source rows r0:r1, columns c0:c1 of ``path`` (nodata as NaN) box-averaged onto
+    the block at ``dst_transform``."""
+    import rasterio
+    from rasterio.enums import MaskFlags
+    from rasterio.windows import Window
+
+    r0, r1, c0, c1 = window
+    win = Window(c0, r0, c1 - c0, r1 - r0)
+    with rasterio.open(path) as src:
+        flags = src.mask_flag_enums[0]
+        if all(f in (MaskFlags.all_valid, MaskFlags.nodata) for f in flags):
+            z = src.read(1, window=win, out_dtype="float32")
+            if src.nodata is not None and not math.isnan(src.nodata):
+                z[z == np.float32(src.nodata)] = np.nan
+        else:  # an explicit mask band or alpha: let GDAL apply it
+            z = np.ma.filled(src.read(1, window=win, masked=True).astype(np.float32), np.nan)
+    return _warp_block(z, src_transform=src_transform, src_crs=src_crs,
+                       dst_transform=dst_transform, dst_crs=dst_crs, shape=shape, method="box")
+
+
 def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transform: Any,
                 dst_crs: Any, shape: tuple[int, int], method: Any) -> np.ndarray:
     from rasterio.warp import reproject
@@ -80,6 +133,11 @@ def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transf
     z = np.asarray(src, dtype=np.float32)
     if not np.isfinite(z).any():  # all void: nothing to warp
         return out
+    if method == "box":
+        from ptrmgeo.pipeline.boxavg import box_average
+
+        return box_average(z, src_transform=src_transform, src_crs=src_crs,
+                           dst_transform=dst_transform, dst_crs=dst_crs, shape=shape)
     reproject(z, out, src_transform=src_transform, src_crs=src_crs, src_nodata=np.nan,
               dst_transform=dst_transform, dst_crs=dst_crs, dst_nodata=np.nan,
               resampling=method)
@@ -133,22 +191,26 @@ def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
     From a file: GDAL reads the source decimated (every k-th cell, so about ``shape``
     cells are read), then that small array is warped (nearest) onto the coarse grid.
     """
-    path = _file_of(dem) if grid.resample else None
+    where = _file_window(dem) if grid.resample else None
     from affine import Affine
 
     coarse = grid.transform @ Affine.scale(grid.shape[1] / shape[1], grid.shape[0] / shape[0])
-    if path is not None:
+    if where is not None:
         import rasterio
         from rasterio.crs import CRS
         from rasterio.enums import Resampling
         from rasterio.warp import reproject
+        from rasterio.windows import Window
 
+        path, r_off, c_off = where
+        height, width = dem.shape
         with rasterio.open(path) as src:
-            k = max(1, int(math.sqrt(src.height * src.width / (shape[0] * shape[1]))))
-            small = (max(1, src.height // k), max(1, src.width // k))
-            z = src.read(1, out_shape=small, resampling=Resampling.nearest, masked=True)
+            k = max(1, int(math.sqrt(height * width / (shape[0] * shape[1]))))
+            small = (max(1, height // k), max(1, width // k))
+            z = src.read(1, window=Window(c_off, r_off, width, height), out_shape=small,
+                         resampling=Resampling.nearest, masked=True)
             z = np.ma.filled(z.astype(np.float32), np.nan)
-            src_t = src.transform @ Affine.scale(src.width / small[1], src.height / small[0])
+            src_t = dem.rio.transform() @ Affine.scale(width / small[1], height / small[0])
             placeholder = CRS.from_epsg(3857)
             out = np.full(shape, np.nan, dtype=np.float32)
             reproject(z, out, src_transform=src_t, src_crs=src.crs or placeholder,
@@ -162,9 +224,9 @@ def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
 
 
 def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chunk: int,
-                 sea: SeaOverview | None = None) -> xr.DataArray:
+                 sea: SeaOverview | None = None, warp: Warp = "box") -> xr.DataArray:
     """``dem`` on ``grid``: a lazy float32 "elevation" DataArray in ``chunk``-cell blocks,
-    sea cells (``sea``) set to NaN."""
+    sea cells (``sea``) set to NaN; ``warp`` the resampler (see the module's doc)."""
     import dask
     import dask.array as da
     from affine import Affine
@@ -177,9 +239,15 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
         placeholder = CRS.from_epsg(3857)
         src_crs, dst_crs = dem.rio.crs or placeholder, grid.crs or placeholder
         src_transform = dem.rio.transform()
+        if warp not in WARPS:
+            from ptrmgeo.errors import ParameterError
+
+            raise ParameterError(f"warp must be one of {', '.join(WARPS)}, got {warp!r}")
         method = resampling_method(dem, target_res)
+        box = warp == "box" and method.name == "average"
         path = _file_of(dem)
-        data = None if path is not None else da.asarray(dem.data)
+        where = _file_window(dem) if box else None
+        data = None if path is not None or where is not None else da.asarray(dem.data)
         h, w = grid.shape
         blocks = []
         for r in [(r, min(h, r + chunk)) for r in range(0, h, chunk)]:
@@ -191,16 +259,20 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
                 if win is None:  # nothing of the source under this block
                     line.append(da.full(shape, np.nan, dtype=np.float32))
                     continue
-                if path is not None:
+                r0, r1, c0, c1 = win
+                at = {"src_transform": src_transform @ Affine.translation(c0, r0),
+                         "src_crs": src_crs, "dst_crs": dst_crs, "shape": shape,
+                         "dst_transform": grid.transform @ Affine.translation(c[0], r[0])}
+                if where is not None:  # the file, or the window of it that dem is
+                    file, r_off, c_off = where
+                    block = dask.delayed(_read_box, pure=True)(
+                        file, window=(r0 + r_off, r1 + r_off, c0 + c_off, c1 + c_off), **at)
+                elif path is not None:
                     block = dask.delayed(_read_warped, pure=True)(
                         path, grid=grid, method=method, window=(*r, *c))
                 else:
-                    r0, r1, c0, c1 = win
                     block = dask.delayed(_warp_block, pure=True)(
-                        data[r0:r1, c0:c1], src_transform=src_transform @
-                        Affine.translation(c0, r0), src_crs=src_crs,
-                        dst_transform=grid.transform @ Affine.translation(c[0], r[0]),
-                        dst_crs=dst_crs, shape=shape, method=method)
+                        data[r0:r1, c0:c1], method="box" if box else method, **at)
                 line.append(da.from_delayed(block, shape, dtype=np.float32,
                                             meta=np.empty((0, 0), np.float32)))
             blocks.append(line)
