@@ -75,7 +75,6 @@ def test_prepare_and_erosion_read_their_cell_sizes_from_geo():
     path = Path(__file__).parents[1] / "catalogs/dems/srtm3_N27E088_kangchenjunga.tif"
     dem = ptrmgeo.open_dem(str(path))
     size = cell_size_m(dem)
-    assert prepare.cell_size_m(dem) == (size.y, size.x)  # the (dy, dx) pipeline reads
     note = prepare.prepare_dem(dem).attrs["ptrm_prepare"]
     assert f"resampled {size.x:.4g} x {size.y:.4g} m -> 200 m" in note
     # erosion: UTM metres as they are, a feet CRS in metres, lat-lon refused

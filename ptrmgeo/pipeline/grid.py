@@ -138,7 +138,7 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
     from rasterio.transform import from_origin
     from rasterio.warp import calculate_default_transform
 
-    from ptrmgeo.ptrm.prepare import _centre_lonlat, _scale_error, cell_size_m
+    from ptrmgeo import geo
 
     if not (isinstance(target_res, int | float) and target_res > 0):
         raise ParameterError(f"target_res must be a positive number of metres, got {target_res!r}")
@@ -146,7 +146,7 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
     src_crs = dem.rio.crs
     ny, nx = dem.shape
     left, bottom, right, top = dem.rio.bounds()
-    dy, dx = cell_size_m(dem)
+    dx, dy = geo.cell_size_m(dem)
     if src_crs is None:
         if crs is not None:
             raise ParameterError(f"{dem.attrs.get('source', 'DEM')}: has no CRS, so --crs "
@@ -165,8 +165,8 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
             _check_crs(dst, lon, lat, str(crs))
             why = f"--crs {crs}"
         else:
-            clon, clat = _centre_lonlat(dem, src_crs)
-            centre_err = 0.0 if src_crs.is_geographic else _scale_error(src_crs, clon, clat)
+            clon, clat = geo.centre_lonlat(dem, src_crs)
+            centre_err = 0.0 if src_crs.is_geographic else geo.scale_error(src_crs, clon, clat)
             if src_crs.is_geographic or centre_err > KEEP_CRS_TOLERANCE:
                 dst = CRS.from_proj4(f"+proj=aeqd +lat_0={clat:.6f} +lon_0={clon:.6f} "
                                      "+datum=WGS84 +units=m +no_defs")

@@ -179,7 +179,7 @@ def resampling_method(dem: xr.DataArray, target_res: float) -> Any:
     """GDAL resampling for ``dem`` -> ``target_res`` m: average down, bilinear up."""
     from rasterio.enums import Resampling
 
-    from ptrmgeo.ptrm.prepare import cell_size_m
+    from ptrmgeo.geo import cell_size_m
 
     return Resampling.average if target_res >= max(cell_size_m(dem)) else Resampling.bilinear
 

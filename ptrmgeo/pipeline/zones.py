@@ -67,12 +67,12 @@ def zone_bounds(dem: xr.DataArray, n: int) -> list[tuple[int, int]]:
 
 
 def _zone_error(dem: xr.DataArray, c0: int, c1: int) -> float:
+    from ptrmgeo.geo import centre_lonlat
     from ptrmgeo.pipeline.grid import _lonlat_samples, worst_scale_error
-    from ptrmgeo.ptrm.prepare import _centre_lonlat
 
     part = dem.isel(x=slice(c0, c1))
     lon, lat = _lonlat_samples(part)
-    clon, clat = _centre_lonlat(part, part.rio.crs)
+    clon, clat = centre_lonlat(part, part.rio.crs)
     aeqd = f"+proj=aeqd +lat_0={clat:.6f} +lon_0={clon:.6f} +datum=WGS84 +units=m +no_defs"
     return worst_scale_error(aeqd, lon, lat)
 
@@ -101,10 +101,10 @@ def map_zones(source: Any, *, zones: int | str = "auto", window: int | str = "10
     ``kw`` are :func:`~ptrmgeo.pipeline.maps.map_dem`'s options (``crs`` excluded: each
     zone has its own projection).  Lengths must be in metres here (``"100km"``).
     """
+    from ptrmgeo.geo import cell_size_m
     from ptrmgeo.io.dem import open_dem
     from ptrmgeo.pipeline.grid import check_extent
     from ptrmgeo.pipeline.maps import SOURCE_CHUNKS, map_dem
-    from ptrmgeo.ptrm.prepare import cell_size_m
     from ptrmgeo.ptrm.window import parse_length
 
     if kw.get("crs") is not None:

@@ -51,19 +51,6 @@ class ScaleWarning(UserWarning):
     """The DEM is far from the scale or extent PTRM was calibrated at."""
 
 
-# The names ``ptrmgeo.pipeline`` imports from here; the definitions are in ptrmgeo.geo.
-_centre_lonlat = geo.centre_lonlat
-_scale_error = geo.scale_error
-
-
-def cell_size_m(dem: xr.DataArray) -> tuple[float, float]:
-    """(dy, dx): :func:`ptrmgeo.geo.cell_size_m` in the (y, x) order ``ptrmgeo.pipeline`` reads.
-
-    Kept only for ``pipeline.grid`` and ``pipeline.warp``; new code calls
-    :func:`ptrmgeo.geo.cell_size_m` (``CellSize(x, y)``).
-    """
-    size = geo.cell_size_m(dem)
-    return size.y, size.x
 
 
 def mask_sea(dem: xr.DataArray, sea_level: float | None, *, auto: bool = False
