@@ -70,7 +70,10 @@ start() {
     ln -sfn "$DIR/munge/munge.socket" "$DIR/munge.socket"
     mkdir -p /run/munge
     ln -sfn "$DIR/munge/munge.socket" /run/munge/munge.socket.2
-    slurmctld -f "$CONF"
+    # -c: start from a clean state; a controller killed mid-test leaves recovered jobs
+    # behind that kept the next start from answering (seen here), and this one-node
+    # cluster's queue is disposable
+    slurmctld -c -f "$CONF"
     slurmd -f "$CONF"
     for _ in $(seq 1 60); do
         state="$(sinfo -h -o %T 2>/dev/null | head -n1 || true)"
