@@ -6,7 +6,7 @@ valid pairs gives the class's *adjacency share*; set against the class's coverag
 how clumped the class is (its patches' compactness): see :func:`clumping`.  Counts are
 integers and additive over cells (each pair is counted at its left / upper cell), so lazy
 (dask) results equal eager ones for any chunking and window maps take them from integral
-images (:func:`ptrmgeo.ptrm.integral.window_pair_counts`).
+images (:func:`ptrmgeo.ptrm.window.window_pair_counts`).
 """
 
 from __future__ import annotations

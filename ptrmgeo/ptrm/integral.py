@@ -17,6 +17,7 @@ window's first block column (row), so the window's pairs are three integral-imag
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numba
 import numpy as np
@@ -145,36 +146,24 @@ def window_counts(
     k0: tuple[int, int] = (0, 0),
     n_out: tuple[int, int] | None = None,
     origin: tuple[int, int] = (0, 0),
+    what: Literal["classes", "pairs"] = "classes",
 ) -> np.ndarray:
-    """Per-window counts of forms 1..10 -> int32 array (10, n_out_y, n_out_x).
+    """Per-window counts -> int32 array (layers, n_out_y, n_out_x).
 
     ``forms`` is a 2-D integer array (0 = NULL) whose element [0, 0] is global cell
     ``origin``; outputs ``k0 ..`` along each axis are computed.  Defaults: the whole
     array, ``ceil(size / step)`` outputs per axis.
+
+    ``what="classes"``: counts of forms 1..10 (10 layers).  ``what="pairs"``: adjacent-pair
+    counts (11 layers): pairs (a cell and its right or lower neighbour, both inside the
+    window, both valid) whose two cells are code ``k`` at ``k - 1`` for codes 1..10, all
+    valid pairs at 10 (as :func:`ptrmgeo.ptrm.adjacency.pair_counts` of the window's cells).
     """
     g, n_out, bounds = _lattice_bounds(forms.shape, window, step, k0, n_out, origin)
-    return _window_sums(class_histogram(forms, g), bounds, n_out, forms.size)
-
-
-def window_pair_counts(
-    forms: np.ndarray,
-    *,
-    window: tuple[int, int],
-    step: tuple[int, int],
-    k0: tuple[int, int] = (0, 0),
-    n_out: tuple[int, int] | None = None,
-    origin: tuple[int, int] = (0, 0),
-) -> np.ndarray:
-    """Per-window adjacent-pair counts -> int32 array (11, n_out_y, n_out_x).
-
-    Layers: pairs (a cell and its right or lower neighbour, both inside the window, both
-    valid) whose two cells are code ``k`` at ``k - 1`` for codes 1..10, all valid pairs
-    at 10 (as :func:`ptrmgeo.ptrm.adjacency.pair_counts` of the window's cells).
-    Arguments as :func:`window_counts`.
-    """
+    if what == "classes":
+        return _window_sums(class_histogram(forms, g), bounds, n_out, forms.size)
     from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS
 
-    g, n_out, bounds = _lattice_bounds(forms.shape, window, step, k0, n_out, origin)
     ny, nx = forms.shape
     hshape = (N_PAIR_LAYERS, -(-ny // g[0]), -(-nx // g[1]))
     inner, across_x, across_y = (np.zeros(hshape, dtype=np.int32) for _ in range(3))

@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,6 @@ from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
 from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS, adjacency_shares
 from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
-from ptrmgeo.ptrm.integral import window_pair_counts as _pair_kernel
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
 
 log = logging.getLogger(__name__)
@@ -175,7 +175,8 @@ def window_pair_counts(
     >>> int(p.sel(pair=6)[0, 0]), int(p.sel(pair=0)[0, 0])  # 2 * 4 * 3 pairs, all slope
     (24, 24)
     """
-    return _window_layers(forms, window, step, kernel=_pair_kernel, layers=N_PAIR_LAYERS,
+    return _window_layers(forms, window, step, kernel=partial(window_counts, what="pairs"),
+                          layers=N_PAIR_LAYERS,
                           dim="pair", labels=np.r_[np.arange(1, N_FORMS + 1), 0],
                           name="pair_counts")
 
