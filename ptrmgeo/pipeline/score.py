@@ -144,6 +144,8 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
         same = (not rmodel.stack and not options["geomorphon"] and same_res
                 and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
                         for k in GEOMORPHON_KEYS))
+    # the main run counted adjacent pairs only at its own model's arrangement settings
+    same = same and all(rmodel.labels[i] in res.adjacency for i in rmodel.arrangement)
     if rmodel.name == res.model and not options["geomorphon"]:  # the main model itself
         fractions, realism = res.model_inputs(), res.score
     elif same:

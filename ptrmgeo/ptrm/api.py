@@ -17,7 +17,7 @@ from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.geo import cell_size_m
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import adj_col, adjacency_shares, pair_counts
-from ptrmgeo.ptrm.histogram import form_histogram
+from ptrmgeo.ptrm.histogram import form_counts, histogram_from_counts
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
 from ptrmgeo.ptrm.prepare import ScaleWarning, extent_note, prepare_dem
 
@@ -40,8 +40,9 @@ class PTRMResult:
     notes: list[str] = field(default_factory=list)  #: scale warnings and the like
     #: models with stacked geomorphon settings: fractions per setting label (e.g. "search10")
     stack_fractions: dict[str, pd.Series] = field(default_factory=dict)
-    #: adjacency share per class (paper order) at every setting computed, by setting label
-    #: ("" = primary): the share of adjacent valid cell pairs whose two cells are that class
+    #: adjacency share per class (paper order) at the model's arrangement settings, by
+    #: setting label ("" = primary): the share of adjacent valid cell pairs whose two cells
+    #: are that class
     adjacency: dict[str, pd.Series] = field(default_factory=dict)
 
     def all_fractions(self) -> pd.Series:
@@ -52,7 +53,7 @@ class PTRMResult:
 
     def model_inputs(self) -> pd.Series:
         """Everything a model scores: :meth:`all_fractions`, then the adjacency shares
-        ``adj_<class>[@<label>]`` of every setting computed (what
+        ``adj_<class>[@<label>]`` of the model's arrangement settings (what
         :meth:`PTRMModel.score` and :func:`ptrmgeo.realism.diagnose.diagnose` take)."""
         adj = [a.rename(lambda n, lab=lab: adj_col(n) + (f"@{lab}" if lab else ""))
                for lab, a in self.adjacency.items()]
@@ -221,7 +222,9 @@ def ptrm(
             log.warning("%s", w.message)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    hist = form_histogram(forms)
+    rasters = {"": forms, **(stacked if mdl.stack else {})}
+    counts, pairs = _measure(rasters, {mdl.labels[i] for i in mdl.arrangement})
+    hist = histogram_from_counts(counts[""])
     n_valid = int(hist.attrs["n_valid"])
     if n_valid == 0:
         raise InputError(f"{source}: no valid geomorphon cells (all NULL)")
@@ -233,14 +236,13 @@ def ptrm(
             f"{need:.0f})")
     fractions = hist["fraction"].astype(float)
     stack_fractions: dict[str, pd.Series] = {}
-    adjacency = {"": _adjacency(forms)}
-    if mdl.stack:
-        for lab, sforms in stacked.items():
-            shist = form_histogram(sforms)
-            if int(shist.attrs["n_valid"]) == 0:
-                raise InputError(f"{source}: no valid geomorphon cells at setting {lab}")
-            stack_fractions[lab] = shist["fraction"].astype(float).rename("fraction")
-            adjacency[lab] = _adjacency(sforms)
+    for lab in mdl.labels[1:]:
+        shist = histogram_from_counts(counts[lab])
+        if int(shist.attrs["n_valid"]) == 0:
+            raise InputError(f"{source}: no valid geomorphon cells at setting {lab}")
+        stack_fractions[lab] = shist["fraction"].astype(float).rename("fraction")
+    adjacency = {lab: pd.Series(adjacency_shares(p), index=list(PAPER_ORDER), name="adjacency")
+                 for lab, p in pairs.items()}
     result = PTRMResult(score=np.nan, fractions=fractions.rename("fraction"),
                         counts=hist["count"].rename("count"), features=pd.Series(dtype=float),
                         model=mdl.name, parameters=params, notes=notes,
@@ -262,11 +264,17 @@ def ptrm(
     return result
 
 
-def _adjacency(forms: Any) -> pd.Series:
-    counts = pair_counts(forms)
-    if hasattr(counts, "dask"):
-        counts = counts.compute()
-    return pd.Series(adjacency_shares(counts), index=list(PAPER_ORDER), name="adjacency")
+def _measure(rasters: dict[str, Any], pairs_of: set[str]
+             ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Class counts of every setting's forms and pair counts of the settings in
+    ``pairs_of``, by setting label; lazy (dask) forms are computed once for both."""
+    counts = {lab: form_counts(f) for lab, f in rasters.items()}
+    pairs = {lab: pair_counts(f) for lab, f in rasters.items() if lab in pairs_of}
+    if any(hasattr(v, "dask") for v in (*counts.values(), *pairs.values())):
+        import dask
+
+        counts, pairs = dask.compute(counts, pairs)
+    return counts, pairs
 
 
 def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None:

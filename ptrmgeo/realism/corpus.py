@@ -206,9 +206,10 @@ def block_counts(forms: np.ndarray) -> dict[str, Any]:
     them).  Returns ``{"n": (10,), "pair": (10,), "pairs": int}`` in paper order.
     """
     from ptrmgeo.ptrm.adjacency import pair_counts
+    from ptrmgeo.ptrm.histogram import form_counts
 
     forms = np.asarray(forms)
-    n = np.bincount(forms.ravel().astype(np.int64), minlength=11)[1:11]
+    n = form_counts(forms)
     pc = pair_counts(forms)
     order = [c - 1 for c in PAPER_ORDER_CODES]
     return {"n": n[order], "pair": pc[:10][order], "pairs": int(pc[10])}
