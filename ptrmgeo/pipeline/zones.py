@@ -13,10 +13,10 @@ SCALE_ERROR_BOUND` (2 %) :func:`map_zones` splits the extent:
 2. each band is mapped by :func:`~ptrmgeo.pipeline.maps.map_dem` on its own grid (its
    own centred azimuthal equidistant projection, its scale error logged and stored);
 3. the merged map is a lat-lon (EPSG:4326) grid at the step spacing (in degrees at the
-   extent's central latitude): each cell takes the value of the zone whose core band
-   holds its longitude, at the zone map's window whose centre is nearest to the cell's
-   centre (nearest neighbour on the step grid, so values are the zones' own, not
-   interpolated).
+   extent's central latitude, :func:`ptrmgeo.geo.metres_per_degree`): each cell takes
+   the value of the zone whose core band holds its longitude, at the zone map's window
+   whose centre is nearest to the cell's centre (nearest neighbour on the step grid, so
+   values are the zones' own, not interpolated).
 
 ``ptrmgeo map --zones N|auto`` writes each zone's map as its own store beside the output
 (``OUT.zones/zoneK.zarr``, resumable like any map; the projections differ, so they are
@@ -144,6 +144,8 @@ def merge_zones(maps: list[xr.DataArray], cores: list[tuple[float, float]], *,
     cell the value of its zone's nearest window (see the module's doc)."""
     from pyproj import Transformer
 
+    from ptrmgeo.geo import metres_per_degree
+
     lats = []
     for m in maps:
         t = Transformer.from_crs(m.rio.crs, "EPSG:4326", always_xy=True)
@@ -152,8 +154,9 @@ def merge_zones(maps: list[xr.DataArray], cores: list[tuple[float, float]], *,
         lats.append(np.asarray(t.transform(xs, ys)[1]))
     lat0, lat1 = float(min(a.min() for a in lats)), float(max(a.max() for a in lats))
     lon0, lon1 = cores[0][0], cores[-1][1]
-    dlat = step_m / 111_320.0
-    dlon = dlat / max(0.05, math.cos(math.radians((lat0 + lat1) / 2)))
+    per_degree = metres_per_degree((lat0 + lat1) / 2)
+    dlat = step_m / per_degree.y
+    dlon = step_m / max(per_degree.x, 0.05 * metres_per_degree(0.0).x)
     ny = max(1, int(math.ceil((lat1 - lat0) / dlat)))
     nx = max(1, int(math.ceil((lon1 - lon0) / dlon)))
     lon = lon0 + (np.arange(nx) + 0.5) * dlon
