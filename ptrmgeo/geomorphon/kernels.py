@@ -1081,12 +1081,19 @@ def _cols(oa, ob, wz, ncols, gc0, off):
 
 @_jit
 def _walk1(zr, off, inv, ca, cb, zc, m1, n1):
-    """One uniform step over columns [ca, cb): running max / min of (zr[c + off] - zc) * inv."""
+    """One uniform step over columns [ca, cb): running max / min of (zr[c + off] - zc) * inv.
+
+    The ``+ 0`` (it only turns -0 into +0, which no comparison tells apart) keeps LLVM from
+    making the stores conditional: masked vector stores are several times slower than a
+    max and a plain store."""
+    z0 = np.float32(0.0)
     for c in range(ca, cb):
         u = _U(c)
         t = (zr[_U(c + off)] - zc[u]) * inv
-        m1[u] = t if t > m1[u] else m1[u]
-        n1[u] = t if t < n1[u] else n1[u]
+        a = m1[u]
+        b = n1[u]
+        m1[u] = (t if t > a else a) + z0
+        n1[u] = (t if t < b else b) + z0
 
 
 @_jit
@@ -1159,12 +1166,15 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
         if kd == K_UNIFORM:
             _walk1(zr, off, invu[j], ca, cb, zc, m1, n1)
         else:
+            z0 = np.float32(0.0)
             for c in range(ca, cb):
                 u = _U(c)
                 inv = invs32[j, _U(codes[j, u])]
                 t = (zr[_U(c + off)] - zc[u]) * inv
-                m1[u] = t if t > m1[u] else m1[u]
-                n1[u] = t if t < n1[u] else n1[u]
+                a = m1[u]
+                b = n1[u]
+                m1[u] = (t if t > a else a) + z0  # (+ 0: see _walk1)
+                n1[u] = (t if t < b else b) + z0
         j += 1
 
 
@@ -1208,14 +1218,22 @@ def _step_upd(t, h, jf, a, a2, ja, ha, b, b2, jb, hb):
 
 @_jit
 def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
-    """One uniform step of the step walk over columns [ca, cb)."""
+    """One uniform step of the step walk over columns [ca, cb) (``+ 0``: see :func:`_walk1`)."""
+    z0 = np.float32(0.0)
     for c in range(ca, cb):
         u = _U(c)
         h = zr[_U(c + off)] - zc[u]
-        (st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u], st[S_N2, u],
-         st[S_JN, u], st[S_HN, u]) = _step_upd(
+        a, a2, ja, ha, b, b2, jb, hb = _step_upd(
             h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u],
             st[S_N2, u], st[S_JN, u], st[S_HN, u])
+        st[S_M1, u] = a + z0
+        st[S_M2, u] = a2
+        st[S_JZ, u] = ja
+        st[S_HZ, u] = ha
+        st[S_N1, u] = b + z0
+        st[S_N2, u] = b2
+        st[S_JN, u] = jb
+        st[S_HN, u] = hb
 
 
 @_jit
