@@ -122,6 +122,11 @@ _jit = numba.njit(nogil=True, cache=True, error_model="numpy")
 #: for small helpers called per ray from scalar loops: numba passes each array as several
 #: scalars, so a call with many arrays costs more than the work
 _jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
+#: for loops over rows and rays that take views (``z[r]``) or inline helpers with arrays:
+#: without the runtime's reference counts (numba's ``_nrt`` flag) a view or an inlined call
+#: costs no atomic increment and decrement.  Only for functions that allocate nothing and
+#: whose arrays their caller owns.
+_jit_noref = numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)
 _U = np.uint64
 
 
@@ -942,7 +947,7 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
     return True, jz, jn
 
 
-@_jit
+@_jit_noref
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
                  thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, step,
                  esel, jsel):
@@ -1030,7 +1035,7 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
     return nflag
 
 
-@_jit
+@_jit_noref
 def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs, dist,
                    codes, memo_h, memo_d, memo_v, hb, tb, db):
     """The zenith (J_STEP_Z) or nadir (J_STEP_N) step of rays whose digit the fast path
@@ -1079,7 +1084,7 @@ def _cols(oa, ob, wz, ncols, gc0, off):
     return max(oa, -off, -gc0 - off), min(ob, wz - off, ncols - gc0 - off)
 
 
-@_jit
+@_jit_noref
 def _walk1(zr, off, inv, ca, cb, zc, m1, n1):
     """One uniform step over columns [ca, cb): running max / min of (zr[c + off] - zc) * inv.
 
@@ -1096,7 +1101,7 @@ def _walk1(zr, off, inv, ca, cb, zc, m1, n1):
         n1[u] = (t if t < b else b) + z0
 
 
-@_jit
+@_jit_noref
 def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, m1, n1):
     """Running largest / smallest float32 slope over the steps j0..jl of direction (dr, dc)
     for the counted columns [oa, ob): ``m1``/``n1`` start at -inf / +inf.
@@ -1216,7 +1221,7 @@ def _step_upd(t, h, jf, a, a2, ja, ha, b, b2, jb, hb):
     return a, a2, ja, ha, b, b2, jb, hb
 
 
-@_jit
+@_jit_noref
 def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
     """One uniform step of the step walk over columns [ca, cb) (``+ 0``: see :func:`_walk1`)."""
     z0 = np.float32(0.0)
@@ -1236,7 +1241,7 @@ def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
         st[S_HN, u] = hb
 
 
-@_jit
+@_jit_noref
 def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st):
     """:func:`_walk` keeping the step walk's state ``st`` (rows S_*), steps in increasing
     order for every column (the first of equal slopes holds the extreme); runs of four
@@ -1272,7 +1277,7 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
         j += 1
 
 
-@_jit
+@_jit_noref
 def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st):
     """Uniform steps j .. j + nq - 1 (``nq`` 2 or 4) of the step walk in one pass over the
     columns they share (the state stays in registers), then each step's other columns, in
@@ -1379,6 +1384,27 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 @_jit
 def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
                     pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
+    """:func:`_classify_steps_cols` with ``use_fd`` and ``want_ints`` as constants: LLVM
+    does not unswitch the loop on them, and the paths not taken cost more than half its
+    time."""
+    if use_fd:
+        if want_ints:
+            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
+                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, True)
+        else:
+            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
+                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, False)
+    elif want_ints:
+        _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
+                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, True)
+    else:
+        _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
+                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, False)
+
+
+@_jit_inline
+def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison,
+                         i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
     """:func:`_classify` (and :func:`_classify_ints`) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
@@ -1620,7 +1646,7 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
                 fout[qq, orow, c - lc_lo] = np.nan
 
 
-@_jit
+@_jit_noref
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
               npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
               step, use_fd, fh, s, jflat, st, esel, jsel):
