@@ -923,7 +923,7 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
         tb[u] = t
         db[u] = dist[_U(i), u, k]
         m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
-    if not (math.isfinite(m1) and math.isfinite(n1)):
+    if not ((math.isfinite(m1) or not want_z) and (math.isfinite(n1) or not want_n)):
         return False, jz, jn
     tolz = TOL * (1.0 + m1 * m1)
     toln = TOL * (1.0 + n1 * n1)
@@ -1043,23 +1043,35 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
     and the step picked as :func:`_resolve_row` picks it (the extreme slope, or among
     slopes within 1e-12 the first with the largest / smallest libm ``atan2``); its
     float32 height goes to ``esel``.  Cells of the exact path (``acc`` < 0) are left."""
-    for c in range(lc_lo, lc_hi):
-        marked = False
+    for c0 in range(lc_lo, lc_hi, 16):
+        # marks are rare: 16 columns of the eight rays are tested at once first
+        c1 = min(c0 + 16, lc_hi)
+        lo = np.float32(0.0)
         for i in range(8):
-            marked = marked | (jsel[i, c] <= J_STEP_Z)
-        if not marked or acc[c] < 0:
+            for c in range(c0, c1):
+                v = jsel[_U(i), _U(c)]
+                lo = v if v < lo else lo
+        if lo > J_STEP_Z:
             continue
-        gc = gc0 + c
-        for i in range(8):
-            mark = jsel[i, c]
-            if mark > J_STEP_Z:
+        for c in range(c0, c1):
+            if acc[c] < 0:
                 continue
-            want_z = mark == J_STEP_Z
-            _, jz, jn = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist, codes,
-                                      memo_h, memo_d, memo_v, hb, tb, db, want_z, not want_z)
-            js = jz if want_z else jn
-            esel[i, c] = np.float32(hb[js])
-            jsel[i, c] = np.float32(js)
+            gc = gc0 + c
+            for i in range(8):
+                mark = jsel[i, c]
+                if mark > J_STEP_Z:
+                    continue
+                # (one inlined walk per extreme: the other's tracking is then dead code)
+                if mark == J_STEP_Z:
+                    _, js, _ = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist,
+                                             codes, memo_h, memo_d, memo_v, hb, tb, db, True,
+                                             False)
+                else:
+                    _, _, js = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist,
+                                             codes, memo_h, memo_d, memo_v, hb, tb, db, False,
+                                             True)
+                esel[i, c] = np.float32(hb[js])
+                jsel[i, c] = np.float32(js)
 
 
 @_jit_inline
@@ -1639,11 +1651,29 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
         _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig,
                      4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, snb, csb, fout,
                      orow)
-    for c in range(lc_lo, lc_hi):
-        gc = gc0 + c
-        if zc[c] != zc[c] or gc < k0 or gc > ncols - k0 - 1:
-            for qq in range(8):
-                fout[qq, orow, c - lc_lo] = np.nan
+    # NULL cells: the edge columns, and NaN centres looked for 16 columns at a time (a
+    # conditional write per column becomes masked vector stores, slow on every column)
+    ia = max(lc_lo, min(lc_hi, k0 - gc0))
+    ib = min(lc_hi, max(ia, ncols - k0 - gc0))
+    for c in range(lc_lo, ia):
+        _null_floats(fout, orow, c - lc_lo)
+    for c in range(ib, lc_hi):
+        _null_floats(fout, orow, c - lc_lo)
+    for c0 in range(ia, ib, 16):
+        c1 = min(c0 + 16, ib)
+        void = False
+        for c in range(c0, c1):
+            void = void | (zc[_U(c)] != zc[_U(c)])
+        if void:
+            for c in range(c0, c1):
+                if zc[c] != zc[c]:
+                    _null_floats(fout, orow, c - lc_lo)
+
+
+@_jit
+def _null_floats(fout, orow, oc):
+    for qq in range(8):
+        fout[qq, orow, oc] = np.nan
 
 
 @_jit_noref
