@@ -31,6 +31,15 @@ each (direction, step) needs only a few distance evaluations per row.  A step wh
 inverse distances agree to 1e-9 over the row uses one of them in the fast path (the
 spread widens the tolerance); otherwise each column uses its own.
 
+Code-generation rules the hot loops follow (each measured on an AVX2 AMD EPYC; see
+``benchmarks/bench_kernel_ab.py``): a running extreme written back as ``select(t > a,
+t, a)`` becomes a masked vector store (microcoded, 5-9x slower than a max and a plain
+store), so the walks add ``+ 0`` to it (it only turns -0 into +0); flags that decide a
+loop's body (flat distance, integer outputs) are passed as constants to an inlined loop,
+since LLVM does not unswitch on them; functions that take row views or inline helpers
+with arrays compile without NRT reference counts (``_nrt=False``: an atomic increment
+and decrement per view or call otherwise).
+
 All geometry arrives precomputed from :mod:`ptrmgeo.geomorphon.grid` and the glue in
 :mod:`ptrmgeo.geomorphon.blocks`; a block is a pure function of its pixels and global
 constants, so chunked results equal unchunked ones bit for bit, whatever the threads.
