@@ -853,12 +853,31 @@ def _digit_of(az, an, zo, no, uz, un, q, comparison):
 
 
 @_jit
-def _classify(zn, m1, n1, accf, ca, cb, dc, tt, w, q, comparison, i):
+def _classify(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
+              want_ints):
     """Add the digits of direction i for columns [ca, cb) to the float32 accumulator
     ``accf``: +1 digits count 1, -1 digits 16, an undecided ray adds 256 * 2**i (exact
     integers in float32, so the loop runs 8 columns to a vector; numba widens integer
     arithmetic to 64 bits).  ``zn``: the row of the immediate neighbours (NaN: the ray is
-    not counted); ``m1``/``n1``: largest / smallest slopes."""
+    not counted); ``m1``/``n1``: largest / smallest slopes.
+
+    With ``want_ints``, from the same digits and in float32 too, the rays decided add
+    digit x ``pw`` to ``accc`` (the ternary code less CODE_ZERO) and the direction index
+    i to ``accp`` for ``positive`` and 32 i for ``negative`` (sums of at most 28 each);
+    :func:`_pattern_fields` packs them.  One loop of two, ``want_ints`` a constant in
+    each (LLVM does not unswitch on it)."""
+    if want_ints:
+        _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
+                       True)
+    else:
+        _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
+                       False)
+
+
+@_jit_inline
+def _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
+                   want_ints):
+    """The loop of :func:`_classify`."""
     tt = np.float32(tt)
     w = np.float32(w)
     q = np.float32(q)
@@ -866,31 +885,31 @@ def _classify(zn, m1, n1, accf, ca, cb, dc, tt, w, q, comparison, i):
     sixteen = np.float32(16.0)
     zero = np.float32(0.0)
     fw = np.float32(256 * 2**i)
-    for c in range(ca, cb):
-        u = _U(c)
-        v = zn[_U(c + dc)]
-        pp, pm, unc = _digit(m1[u], n1[u], v == v, tt, w, q, comparison)
-        accf[u] += (one if pp else zero) + (sixteen if pm else zero) + (fw if unc else zero)
-
-
-@_jit
-def _classify_ints(zn, m1, n1, acci, ca, cb, dc, tt, w, q, comparison, pw, i):
-    """The ternary code and the direction-index sums of ``positive``/``negative`` for
-    direction i (first pass) in ``acci`` (fields A_CODE, A_POS, A_NEG), for the rays
-    :func:`_classify` decided."""
-    tt = np.float32(tt)
-    w = np.float32(w)
-    q = np.float32(q)
+    fpw = np.float32(pw)
+    fpos = np.float32(i)
+    fneg = np.float32(32 * i)
     for c in range(ca, cb):
         u = _U(c)
         v = zn[_U(c + dc)]
         a = m1[u]
         b = n1[u]
         pp, pm, unc = _digit(a, b, v == v, tt, w, q, comparison)
-        if unc or v != v:
-            continue
-        acci[u] += ((np.int32(pp) - np.int32(pm)) * pw + ((np.int32(a > tt) * i) << A_POS)
-                    + ((np.int32(-b > tt) * i) << A_NEG))
+        accf[u] += (one if pp else zero) + (sixteen if pm else zero) + (fw if unc else zero)
+        if want_ints:
+            sure = (unc | (v != v)) ^ True
+            accc[u] += (fpw if pp else zero) - (fpw if pm else zero)
+            accp[u] += ((fpos if sure & (a > tt) else zero)
+                        + (fneg if sure & (-b > tt) else zero))
+
+
+@_jit
+def _pattern_fields(accc, accp, acci, lc_lo, lc_hi):
+    """``acci`` (fields A_CODE, A_POS, A_NEG) from :func:`_classify`'s float32 sums."""
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        p = np.int32(accp[u])
+        acci[u] = (np.int32(CODE_ZERO + np.int32(accc[u])) + ((p & 31) << A_POS)
+                   + ((p >> 5) << A_NEG))
 
 
 @_jit
@@ -1426,7 +1445,7 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
 @_jit_inline
 def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison,
                          i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
-    """:func:`_classify` (and :func:`_classify_ints`) for the step walk's state ``st``, with
+    """:func:`_classify` (with its integer outputs) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
     also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  The step its
@@ -1700,6 +1719,8 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
         zc[_U(c)] = zrow[_U(c)]
         accf[0, _U(c)] = 0.0
         accf[1, _U(c)] = 0.0
+        accf[2, _U(c)] = 0.0
+        accf[3, _U(c)] = 0.0
         acci[_U(c)] = CODE_ZERO
     if step:
         for i in range(8):
@@ -1745,11 +1766,11 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                         n1[_U(c)] = np.float32(np.inf)
                     _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[ps, i], kinds[ps, i],
                           invu[ps, i], invs32[ps, i], codes[sg], zc, m1, n1)
-                    _classify(z[lr + dr], m1, n1, accf[ps], oa, ob, dc, tt, w, q, comparison, i)
-                    if want_ints and ps == 0:
-                        _classify_ints(z[lr + dr], m1, n1, acci, oa, ob, dc, tt, w, q,
-                                       comparison, pw, i)
+                    _classify(z[lr + dr], m1, n1, accf[ps], accf[2], accf[3], oa, ob, dc, tt,
+                              w, q, comparison, i, pw, want_ints and ps == 0)
         pw *= 3
+    if want_ints and not step:
+        _pattern_fields(accf[2], accf[3], acci, lc_lo, lc_hi)
 
 
 @_jit
@@ -1915,7 +1936,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     m1 = np.empty(wz, dtype=np.float32)
     n1 = np.empty(wz, dtype=np.float32)
     acc = np.zeros(wz, dtype=np.int32)
-    accf = np.zeros((2, wz), dtype=np.float32)
+    accf = np.zeros((4, wz), dtype=np.float32)  # 2 passes, ternary code, pos / neg
     acci = np.zeros(wz, dtype=np.int32)
     flagged = np.empty(wz, dtype=np.int64)
     usdl, un, umap = sdl_table(de_vals, de_n)
