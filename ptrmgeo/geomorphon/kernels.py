@@ -1423,28 +1423,36 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 
 @_jit
 def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
-                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
-    """:func:`_classify_steps_cols` with ``use_fd`` and ``want_ints`` as constants: LLVM
-    does not unswitch the loop on them, and the paths not taken cost more than half its
-    time."""
-    if use_fd:
+                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel):
+    """:func:`_classify_steps_cols` with ``use_fd``, ``want_ints`` and ``want_sel`` (the
+    float outputs need ``esel``/``jsel``; without them only the flat distance needs the
+    step walk) as constants: LLVM does not unswitch the loop on them, and the paths not
+    taken cost more than half its time."""
+    if not want_sel:
         if want_ints:
             _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, True)
+                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, True, False)
         else:
             _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, False)
+                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, False, False)
+    elif use_fd:
+        if want_ints:
+            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
+                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, True, True)
+        else:
+            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
+                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, False, True)
     elif want_ints:
         _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, True)
+                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, True, True)
     else:
         _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, False)
+                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, False, True)
 
 
 @_jit_inline
 def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison,
-                         i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints):
+                         i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel):
     """:func:`_classify` (with its integer outputs) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
@@ -1513,13 +1521,14 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
         sure = okv & (unc ^ True)
         accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
                     + (fw if unc & okv else zero))
-        ev = hz if pp else (hn if pm else zero)
-        esel[u] = ev if okv else zero
-        js = jz if pp else (jn if pm else np.float32(J_SEARCH))
-        # without the flat distance a certain digit keeps; only its step is looked for
-        js = np.float32(J_STEP_Z) if pp & (sz ^ True) else js
-        js = np.float32(J_STEP_N) if pm & (sn ^ True) else js
-        jsel[u] = js if okv else np.float32(J_ABSENT)
+        if want_sel:
+            ev = hz if pp else (hn if pm else zero)
+            esel[u] = ev if okv else zero
+            js = jz if pp else (jn if pm else np.float32(J_SEARCH))
+            # without the flat distance a certain digit keeps; only its step is looked for
+            js = np.float32(J_STEP_Z) if pp & (sz ^ True) else js
+            js = np.float32(J_STEP_N) if pm & (sn ^ True) else js
+            jsel[u] = js if okv else np.float32(J_ABSENT)
         if want_ints:
             acci[u] += ((np.int32(pp & sure) - np.int32(pm & sure)) * pw
                         + ((np.int32(sure & zo & (a > zero)) * i) << A_POS)
@@ -1707,13 +1716,13 @@ def _null_floats(fout, orow, oc):
 @_jit_noref
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
               npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
-              step, use_fd, fh, s, jflat, st, esel, jsel):
+              step, use_fd, fh, s, jflat, st, esel, jsel, want_sel):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
     with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
-    pass is the step walk (:func:`_walk_steps`, state ``st``), which also fills each ray's
-    ``esel``/``jsel`` and applies the flat distance where ``use_fd`` (``fh``, ``jflat``,
-    search distance ``s``)."""
+    pass is the step walk (:func:`_walk_steps`, state ``st``), which applies the flat
+    distance where ``use_fd`` (``fh``, ``jflat``, search distance ``s``) and, where
+    ``want_sel`` (the float outputs), fills each ray's ``esel``/``jsel``."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
@@ -1722,7 +1731,7 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
         accf[2, _U(c)] = 0.0
         accf[3, _U(c)] = 0.0
         acci[_U(c)] = CODE_ZERO
-    if step:
+    if want_sel:
         for i in range(8):
             for c in range(lc_lo, lc_hi):
                 esel[i, _U(c)] = 0.0
@@ -1759,7 +1768,7 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                                     kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
                         _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i], oa, ob,
                                         dc, tt, w, q, rt, comparison, i, pw, use_fd, fh, wf,
-                                        jflat[i, 0], jflat[i, 1], s, want_ints)
+                                        jflat[i, 0], jflat[i, 1], s, want_ints, want_sel)
                         continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
@@ -2014,12 +2023,12 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _flat_steps(dist, de_n, fd, j0, jlast, jflat)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      tile, step, use_fd, fh, s, jflat, st, esel, jsel)
+                      tile, step, use_fd, fh, s, jflat, st, esel, jsel, want_floats)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
                                  invs, dist, codes, thr, tan_thr, fd, fh, comparison, memo_h,
-                                 memo_d, memo_v, hb, tb, db, step, esel, jsel)
+                                 memo_d, memo_v, hb, tb, db, want_floats, esel, jsel)
             _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
                       ternary_table, rotate_table, forms, iout, orow)
             if want_floats:
