@@ -146,6 +146,9 @@ def main() -> int:
     ap.add_argument("--no-compute-only", action="store_true",
                     help="skip the read-only and read + compute (no write) runs")
     ap.add_argument("--load-note", default="", help="what else ran on the machine")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs of each configuration, end-to-end and without writing "
+                         "interleaved; the best of each counts (default 1)")
     args = ap.parse_args()
     if args.memory:
         args.tiles, args.searches, args.threads = 6, "10", "2"
@@ -162,17 +165,26 @@ def main() -> int:
         for search in (int(s) for s in args.searches.split(",")):
             for threads in (int(t) for t in args.threads.split(",")):
                 store = work / f"forms_s{search}_t{threads}.zarr"
-                r = run(tiles, store, search, threads, args.chunks, cluster)
+                r = None
+                for _ in range(max(1, args.repeats)):
+                    rk = run(tiles, store, search, threads, args.chunks, cluster)
+                    if r is not None:
+                        rk["peak_rss_mb"] = max(rk["peak_rss_mb"], r["peak_rss_mb"])
+                    if r is None or rk["run_seconds"] < r["run_seconds"]:
+                        r = rk
+                    else:
+                        r["peak_rss_mb"] = rk["peak_rss_mb"]
+                    if not args.no_compute_only:
+                        # right after each end-to-end run, so that both see the same load
+                        for what, s_ in (("read", 0), ("compute", search)):
+                            key = (what, s_, threads)
+                            t = run_without_write(tiles, what, s_, threads)
+                            without_write[key] = min(without_write.get(key, t), t)
                 r.update(search=search, threads=threads, cluster=cluster,
                          tiles=f"{args.tiles}x{args.tiles}", cells=cells, chunks=chunk_text,
                          mcells_per_s=round(cells / r["seconds"] / 1e6, 2),
                          mcells_per_s_run=round(cells / r["run_seconds"] / 1e6, 2))
                 if not args.no_compute_only:
-                    # right after the end-to-end run, so that both see the same load
-                    for what, s_ in (("read", 0), ("compute", search)):
-                        key = (what, s_, threads)
-                        if key not in without_write:
-                            without_write[key] = run_without_write(tiles, what, s_, threads)
                     rd = without_write[("read", 0, threads)]
                     cp = without_write[("compute", search, threads)]
                     r.update(read_s=round(rd, 2), compute_s=round(cp, 2),
@@ -194,6 +206,7 @@ def main() -> int:
     history = json.loads(path.read_text()) if path.exists() else {"runs": []}
     run_rec = {"date": datetime.now(UTC).isoformat(timespec="seconds"),
                "machine": f"{os.cpu_count()} cores", "load_note": args.load_note,
+               "repeats": max(1, args.repeats),
                "size": size, "rows": rows,
                "memory_bound_mb": round(bound_mb), "mosaic_float32_x2_mb": round(float32_twice_mb)}
     for r in rows:  # against the last earlier run of the same configuration
@@ -211,6 +224,9 @@ def main() -> int:
         f"({cells / 1e6:.0f} M cells), chunks {chunk_text}",
         "",
         *([args.load_note, ""] if args.load_note else []),
+        *([f"Best of {run_rec['repeats']} runs each (end-to-end and without writing "
+           "interleaved); peak RSS the largest of them.", ""]
+          if run_rec["repeats"] > 1 else []),
         "| cluster | search | threads | wall s (with Python start) | run s (summary line) | "
         "Mcells/s wall | Mcells/s run (read → forms → Zarr) | Mcells/s read + forms, no "
         "write | Mcells/s read only | end-to-end / (read + forms) | peak RSS MB | "
