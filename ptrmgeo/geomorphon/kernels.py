@@ -924,10 +924,10 @@ def _memo_index(h, d, mask):
 def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
                   memo_v, hb, tb, db, want_z, want_n):
     """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
-    return (any finite sample, zenith step, nadir step): the step with the extreme slope,
-    or, where other samples come within the tolerance, the first with the largest
-    (smallest) libm ``atan2``, as GRASS compares them (memoised; only for the extremes
-    asked for).  ``hb``/``tb``/``db`` get the ray's heights, slopes and distances."""
+    return (a finite extreme of those asked for, zenith step, nadir step): the step with
+    the extreme slope, or, where other samples come within the tolerance, the first with
+    the largest (smallest) libm ``atan2``, as GRASS compares them (memoised; only for the
+    extremes asked for).  ``hb``/``tb``/``db`` get the ray's heights, slopes and distances."""
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
     zc = np.float64(z[lr, c])
@@ -977,7 +977,7 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
 
 @_jit_noref
 def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
-                 thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, step,
+                 thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, want_sel,
                  esel, jsel):
     """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
     ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
@@ -988,8 +988,8 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
     Each ray is walked again in float64 by :func:`_ray_extremes` (``atan2`` results
     memoised: heights and distances repeat a lot on integer DEMs; the key is compared
     exactly); the digit follows from :func:`_ternary_digit` (flat distance ``fd`` in the
-    first pass).  With ``step`` the ray's float32 height and step go to
-    ``esel``/``jsel`` (as :func:`_classify_steps` writes them)."""
+    first pass).  With ``want_sel`` (the float outputs) the ray's float32 height and step
+    go to ``esel``/``jsel`` (as :func:`_classify_steps` writes them)."""
     nflag = 0
     for q in range(nres):
         c = flagged[q]
@@ -1028,7 +1028,7 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                     p, _, dv = _ternary_digit(comparison, True, hz, dz, tz, hn, dn, tn, fdp,
                                               fh, thr, tan_thr)
                     tie = p == 0 and dv == 0.0
-                if step and ps == 0:
+                if want_sel and ps == 0:
                     if p == 1:
                         esel[i, c] = np.float32(hz)
                         jsel[i, c] = np.float32(jz)
@@ -1728,9 +1728,11 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
         zc[_U(c)] = zrow[_U(c)]
         accf[0, _U(c)] = 0.0
         accf[1, _U(c)] = 0.0
-        accf[2, _U(c)] = 0.0
-        accf[3, _U(c)] = 0.0
         acci[_U(c)] = CODE_ZERO
+    if want_ints and not step:  # the integer outputs' float32 sums (see _classify)
+        for c in range(lc_lo, lc_hi):
+            accf[2, _U(c)] = 0.0
+            accf[3, _U(c)] = 0.0
     if want_sel:
         for i in range(8):
             for c in range(lc_lo, lc_hi):
