@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -42,10 +42,18 @@ Warp = Literal["box", "gdal"]
 WARPS: tuple[str, ...] = ("box", "gdal")
 
 
-def _file_window(dem: xr.DataArray) -> tuple[str, int, int] | None:
-    """(what GDAL opens, row offset, column offset) when ``dem`` is the file it was read
-    from or a window of it as read (a zone of a mosaic), else None (an array, a modified
-    DEM)."""
+class FileWindow(NamedTuple):
+    """Where a lazily read DEM lies in the file GDAL opens for it."""
+
+    path: str
+    row: int  #: row offset of the DEM's first row in the file
+    col: int  #: column offset
+    whole: bool  #: the DEM is the whole file
+
+
+def _file_window(dem: xr.DataArray) -> FileWindow | None:
+    """Where ``dem`` lies in the file it was read from, when it is that file or a window
+    of it as read (a zone of a mosaic), else None (an array, a modified DEM)."""
     source = str(dem.attrs.get("source", ""))
     if not source or not os.path.isfile(source) or not hasattr(dem.data, "dask"):
         return None
@@ -63,20 +71,10 @@ def _file_window(dem: xr.DataArray) -> tuple[str, int, int] | None:
                     and r0 + dem.shape[0] <= src.height and c0 + dem.shape[1] <= src.width
                     and all(abs(a - b) <= 1e-9 * max(1.0, abs(b))
                             for a, b in zip(t[:2] + t[3:5], ft[:2] + ft[3:5], strict=True)))
+            whole = (r0, c0) == (0, 0) and (src.height, src.width) == dem.shape
     except Exception:  # noqa: BLE001 - not readable as it was: warp the array instead
         return None
-    return (path, r0, c0) if same else None
-
-
-def _file_of(dem: xr.DataArray) -> str | None:
-    """What GDAL opens to read ``dem`` as it is (the whole file), or None."""
-    where = _file_window(dem)
-    if where is None or where[1:] != (0, 0):
-        return None
-    import rasterio
-
-    with rasterio.open(where[0]) as src:
-        return where[0] if (src.height, src.width) == dem.shape else None
+    return FileWindow(path, r0, c0, whole) if same else None
 
 
 def _warped_vrt(src: Any, grid: TargetGrid, shape: tuple[int, int], transform: Any,
@@ -202,7 +200,7 @@ def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
         from rasterio.warp import reproject
         from rasterio.windows import Window
 
-        path, r_off, c_off = where
+        path, r_off, c_off, _ = where
         height, width = dem.shape
         with rasterio.open(path) as src:
             k = max(1, int(math.sqrt(height * width / (shape[0] * shape[1]))))
@@ -245,8 +243,10 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
             raise ParameterError(f"warp must be one of {', '.join(WARPS)}, got {warp!r}")
         method = resampling_method(dem, target_res)
         box = warp == "box" and method.name == "average"
-        path = _file_of(dem)
-        where = _file_window(dem) if box else None
+        found = _file_window(dem)
+        # box: read the file's window and average it; GDAL's warper: the whole file only
+        where = found if box else None
+        path = found.path if found is not None and found.whole and not box else None
         data = None if path is not None or where is not None else da.asarray(dem.data)
         h, w = grid.shape
         blocks = []
@@ -264,7 +264,7 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
                          "src_crs": src_crs, "dst_crs": dst_crs, "shape": shape,
                          "dst_transform": grid.transform @ Affine.translation(c[0], r[0])}
                 if where is not None:  # the file, or the window of it that dem is
-                    file, r_off, c_off = where
+                    file, r_off, c_off, _ = where
                     block = dask.delayed(_read_box, pure=True)(
                         file, window=(r0 + r_off, r1 + r_off, c0 + c_off, c1 + c_off), **at)
                 elif path is not None:
