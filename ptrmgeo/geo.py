@@ -34,7 +34,8 @@ class CellSize(NamedTuple):
     y: float  #: north–south, metres
 
 
-def _pyproj_crs(crs: Any):
+def pyproj_crs(crs: Any):
+    """``crs`` (a pyproj or rasterio CRS, or anything pyproj reads) as a pyproj CRS."""
     from pyproj import CRS
 
     if isinstance(crs, CRS):
@@ -59,13 +60,24 @@ def centre_lonlat(dem: xr.DataArray, crs: Any = None) -> tuple[float, float]:
     """
     crs = dem.rio.crs if crs is None else crs
     x, y = _centre(dem)
-    pcrs = _pyproj_crs(crs)
+    pcrs = pyproj_crs(crs)
     if pcrs.is_geographic:
         return x, y
     from pyproj import Transformer
 
     lon, lat = Transformer.from_crs(pcrs, "EPSG:4326", always_xy=True).transform(x, y)
     return float(lon), float(lat)
+
+
+def centred_aeqd(lon: float, lat: float) -> str:
+    """PROJ string of the azimuthal equidistant projection centred on (lon, lat) degrees
+    on WGS 84, metres: the projection the in-memory path, the map and its zones choose
+    where a DEM's own is geographic or not true to scale (centre to 1e-6 degree).
+
+    >>> centred_aeqd(7.25, 46.5)
+    '+proj=aeqd +lat_0=46.500000 +lon_0=7.250000 +datum=WGS84 +units=m +no_defs'
+    """
+    return f"+proj=aeqd +lat_0={lat:.6f} +lon_0={lon:.6f} +datum=WGS84 +units=m +no_defs"
 
 
 def metres_per_degree(lat: float, *, a: float = 6_378_137.0,
@@ -95,7 +107,7 @@ def scale_factors(crs: Any, lon: float, lat: float) -> tuple[float, float] | Non
     from pyproj import Proj
 
     try:
-        f = Proj(_pyproj_crs(crs)).get_factors(lon, lat)
+        f = Proj(pyproj_crs(crs)).get_factors(lon, lat)
     except Exception:  # noqa: BLE001 - projections pyproj cannot evaluate
         return None
     if not (math.isfinite(f.parallel_scale) and math.isfinite(f.meridional_scale)):
@@ -149,7 +161,7 @@ def cell_size_m(dem: xr.DataArray) -> CellSize:
         return CellSize(1.0, 1.0)
     if crs is None:
         return CellSize(res_x, res_y)
-    pcrs = _pyproj_crs(crs)
+    pcrs = pyproj_crs(crs)
     if pcrs.is_geographic:
         ell = pcrs.ellipsoid
         _, lat = _centre(dem)

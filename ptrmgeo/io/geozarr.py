@@ -55,9 +55,9 @@ def geozarr_attrs(crs: Any, transform: Any, shape: tuple[int, int]) -> dict[str,
     ys = [t.f, t.f + t.d * cols, t.f + t.e * rows, t.f + t.d * cols + t.e * rows]
     attrs: dict[str, Any] = {"zarr_conventions": [SPATIAL_CONVENTION]}
     if crs is not None:
-        from pyproj import CRS
+        from ptrmgeo.geo import pyproj_crs
 
-        c = CRS.from_user_input(crs.to_wkt() if hasattr(crs, "to_wkt") else crs)
+        c = pyproj_crs(crs)
         auth = c.to_authority(min_confidence=90)
         if auth is not None:
             attrs["proj:code"] = f"{auth[0]}:{auth[1]}"

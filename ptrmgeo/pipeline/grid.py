@@ -168,8 +168,7 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
             clon, clat = geo.centre_lonlat(dem, src_crs)
             centre_err = 0.0 if src_crs.is_geographic else geo.scale_error(src_crs, clon, clat)
             if src_crs.is_geographic or centre_err > KEEP_CRS_TOLERANCE:
-                dst = CRS.from_proj4(f"+proj=aeqd +lat_0={clat:.6f} +lon_0={clon:.6f} "
-                                     "+datum=WGS84 +units=m +no_defs")
+                dst = CRS.from_proj4(geo.centred_aeqd(clon, clat))
                 why = f"azimuthal equidistant at {clat:.4f},{clon:.4f}"
             else:
                 dst, why = src_crs, "kept the DEM's CRS"

@@ -67,14 +67,12 @@ def zone_bounds(dem: xr.DataArray, n: int) -> list[tuple[int, int]]:
 
 
 def _zone_error(dem: xr.DataArray, c0: int, c1: int) -> float:
-    from ptrmgeo.geo import centre_lonlat
+    from ptrmgeo.geo import centre_lonlat, centred_aeqd
     from ptrmgeo.pipeline.grid import _lonlat_samples, worst_scale_error
 
     part = dem.isel(x=slice(c0, c1))
     lon, lat = _lonlat_samples(part)
-    clon, clat = centre_lonlat(part, part.rio.crs)
-    aeqd = f"+proj=aeqd +lat_0={clat:.6f} +lon_0={clon:.6f} +datum=WGS84 +units=m +no_defs"
-    return worst_scale_error(aeqd, lon, lat)
+    return worst_scale_error(centred_aeqd(*centre_lonlat(part, part.rio.crs)), lon, lat)
 
 
 def zone_count(dem: xr.DataArray, *, bound: float | None = None) -> int:

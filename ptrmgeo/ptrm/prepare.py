@@ -147,9 +147,7 @@ def prepare_dem(
         reproject_needed = crs.is_geographic or err > 0.01
         src_crs = crs
         if reproject_needed:
-            dst_crs = CRS.from_proj4(
-                f"+proj=aeqd +lat_0={lat:.6f} +lon_0={lon:.6f} +datum=WGS84 +units=m +no_defs"
-            )
+            dst_crs = CRS.from_proj4(geo.centred_aeqd(lon, lat))
             why = "geographic CRS" if crs.is_geographic else f"scale error {err:.1%}"
             steps.append(f"reprojected ({why}) to azimuthal equidistant at {lat:.4f},{lon:.4f}")
         else:
