@@ -26,6 +26,7 @@ from ptrmgeo.geomorphon.grid import (
     min_rows,
     region_from_grid,
 )
+from ptrmgeo.halo import map_halo
 from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
@@ -132,13 +133,8 @@ def _fit_chunks(chunks: Sequence[int], depth: int, axis: str, src: str) -> tuple
     return tuple(out)
 
 
-def _float32_block(z: np.ndarray) -> np.ndarray:
-    """A chunk as contiguous float32 (no copy when it already is)."""
-    return np.ascontiguousarray(z, dtype=np.float32)
-
-
 def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
-    import dask.array as da
+    from dask.base import tokenize
 
     depth_r, depth_c = plan.depth
     ch_r = _fit_chunks(data.chunks[0], depth_r, "rows", src)
@@ -147,25 +143,16 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
         log.info("%s: last chunk shorter than the halo (%d x %d cells) merged into its "
                  "neighbour", src, depth_r, depth_c)
         data = data.rechunk((ch_r, ch_c))
-    # one task per chunk before the overlap: without it dask fuses every halo slice into a
-    # read of its own from the file (a 15-column halo of a row-striped SRTM .hgt then reads
-    # whole rows), measured ~25 % slower end to end
-    data = data.map_blocks(_float32_block, dtype=np.float32,
-                           meta=np.empty((0, 0), dtype=np.float32), token="geomorphon-input")
     starts_r = np.concatenate([[0], np.cumsum(ch_r)])
     starts_c = np.concatenate([[0], np.cumsum(ch_c)])
     # an axis in one chunk has no neighbour to borrow from
-    depth = {0: depth_r if len(ch_r) > 1 else 0, 1: depth_c if len(ch_c) > 1 else 0}
-    overlapped = da.overlap.overlap(
-        data, depth=depth, boundary="none", allow_rechunk=False
-    )
+    depth = (depth_r if len(ch_r) > 1 else 0, depth_c if len(ch_c) > 1 else 0)
     want_ints = registry.wants(plan.outputs, "pattern")
     want_floats = registry.wants(plan.outputs, "height") or registry.wants(plan.outputs,
                                                                           "octagon")
     n_stack = 1 + (3 if want_ints else 0) + (8 if want_floats else 0)
 
-    def block(z: np.ndarray, block_info=None) -> np.ndarray:
-        bi, bj = block_info[0]["chunk-location"]
+    def block(z: np.ndarray, bi: int, bj: int) -> np.ndarray:
         r0, r1 = int(starts_r[bi]), int(starts_r[bi + 1])
         c0, c1 = int(starts_c[bj]), int(starts_c[bj + 1])
         gr0 = r0 - depth[0] if bi > 0 else 0
@@ -180,16 +167,15 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
             parts.append(floats)
         return np.concatenate(parts, axis=0)
 
+    # one task per chunk: the halo is cut from the neighbouring chunks (whole, as read) in
+    # the kernel's task, as float32 (ptrmgeo.halo)
+    key = "geomorphon-" + tokenize(data.name, depth, plan)
     if n_stack == 1:
-        forms = da.map_blocks(
-            block, overlapped, chunks=(ch_r, ch_c), dtype=np.uint8,
-            meta=np.empty((0, 0), dtype=np.uint8), token="geomorphon-forms",
-        )
+        forms = map_halo(block, data, depth, name=key, chunks=(ch_r, ch_c),
+                         meta=np.empty((0, 0), dtype=np.uint8))
         return {"forms": forms}
-    stack = da.map_blocks(
-        block, overlapped, chunks=((n_stack,), ch_r, ch_c), new_axis=0, dtype=np.float32,
-        meta=np.empty((0, 0, 0), dtype=np.float32), token="geomorphon-stack",
-    )
+    stack = map_halo(block, data, depth, name=key, chunks=((n_stack,), ch_r, ch_c),
+                     meta=np.empty((0, 0, 0), dtype=np.float32), leading=True)
     # the stack's layers: forms, then the integer slots, then the float slots
     stacks = {"forms": stack[0], "pattern": stack[1:4],
               "float": stack[4:] if want_ints else stack[1:]}
