@@ -23,6 +23,8 @@ import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
 
+from _worktree import base_worktree, short_rev, tree_is_dirty
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 RESULTS = HERE / "results"
@@ -83,29 +85,19 @@ def main() -> int:
     if not tiles:
         print(f"no real tiles under {REAL}", file=sys.stderr)
         return 2
-    base_rev = subprocess.run(["git", "rev-parse", "--short", args.base], cwd=ROOT,
-                              capture_output=True, text=True, check=True).stdout.strip()
-    head_rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
-                              capture_output=True, text=True, check=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "ptrmgeo"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.strip() != ""
+    base_rev = short_rev(args.base)
+    head_rev = short_rev("HEAD")
+    dirty = tree_is_dirty()
     best: dict[str, dict] = {"base": {}, "now": {}}
-    with tempfile.TemporaryDirectory() as d:
-        wt = Path(d) / "base"
-        subprocess.run(["git", "worktree", "add", "--detach", "-q", str(wt), base_rev],
-                       cwd=ROOT, check=True)
-        try:
-            for r in range(args.rounds):
-                for key, tree in (("base", wt), ("now", ROOT)):
-                    res = run_tree(tree, tiles, args.repeats)
-                    for tile, cases in res.items():
-                        for label, t in cases.items():
-                            cur = best[key].setdefault(tile, {})
-                            cur[label] = min(cur.get(label, 1e9), t)
-                    print(f"round {r + 1} {key} done", file=sys.stderr, flush=True)
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(wt)], cwd=ROOT,
-                           check=False)
+    with base_worktree(base_rev) as wt:
+        for r in range(args.rounds):
+            for key, tree in (("base", wt), ("now", ROOT)):
+                res = run_tree(tree, tiles, args.repeats)
+                for tile, cases in res.items():
+                    for label, t in cases.items():
+                        cur = best[key].setdefault(tile, {})
+                        cur[label] = min(cur.get(label, 1e9), t)
+                print(f"round {r + 1} {key} done", file=sys.stderr, flush=True)
     sys.path.insert(0, str(HERE))
     from bench_geomorphons import cpu_info
 

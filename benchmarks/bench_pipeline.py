@@ -7,6 +7,7 @@ the peak resident memory of that process (``ru_maxrss``).
 
     python benchmarks/bench_pipeline.py                       # 2x2 tiles, search 3/10, 1-2 threads
     python benchmarks/bench_pipeline.py --tiles 6 --searches 10 --threads 2 --memory
+    python benchmarks/bench_pipeline.py --memory --clusters none,local --repeats 3 --base HEAD~1
 
 ``--memory`` runs the 6 x 6-tile mosaic (21601², 467 M cells: 1.9 GB as float32, 3.7 GB
 twice over) with the CLI's default chunks (1024 x 8192, Zarr chunks 1024²) and checks the
@@ -14,12 +15,15 @@ peak RSS against the stated bound: the
 interpreter and its libraries, GDAL's block cache (GDAL_CACHEMAX, 256 MB from the CLI) and
 the Zarr region being written (one band of chunk rows across the mosaic) — it grows with
 the mosaic's width, never with its height.
+``--base REV`` also runs that earlier commit (a temporary git worktree) end to end,
+alternating with this tree, for a speed-up measured in the same run.
 Results go to ``benchmarks/results/pipeline.{json,md}`` (earlier runs kept).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -32,6 +36,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+from _worktree import base_worktree, short_rev
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -81,7 +86,9 @@ def synth_tiles(out: Path, n: int, lat0: int = 45, lon0: int = 7) -> list[Path]:
 
 
 def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: str | None,
-        cluster: str) -> dict:
+        cluster: str, tree: Path | None = None) -> dict:
+    """One end-to-end CLI run in a fresh process (``tree``: an earlier commit's checkout to
+    import ``ptrmgeo`` from, default this one)."""
     wrapper = ("import resource, sys; from ptrmgeo.cli import main; rc = main(sys.argv[1:]); "
                "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); "
                "sys.exit(rc)")
@@ -90,8 +97,10 @@ def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: str |
            "--no-progress", "--cluster", cluster]
     if chunks:
         cmd += ["--chunks", chunks]
+    env = None if tree is None else dict(os.environ, PYTHONPATH=str(tree))
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
+                          cwd=None if tree is None else tempfile.gettempdir())
     dt = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(proc.stderr)
@@ -131,43 +140,25 @@ def run_without_write(tiles: list[Path], what: str, search: int, threads: int) -
     return float(proc.stdout.split("SECONDS")[-1])
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--tiles", type=int, default=2, help="tiles per side (default 2)")
-    ap.add_argument("--searches", default="3,10")
-    ap.add_argument("--threads", default="1,2")
-    ap.add_argument("--chunks", default=None,
-                    help="dask chunks ROWS,COLS (default: the CLI's, 1024 x 8192)")
-    ap.add_argument("--clusters", default="local",
-                    help="comma-separated --cluster values to run (default local)")
-    ap.add_argument("--memory", action="store_true",
-                    help="the 6x6-tile memory run (21601², default chunks, 2 threads, search 10)")
-    ap.add_argument("--workdir", default=None, help="where tiles and stores go (default tmp)")
-    ap.add_argument("--no-compute-only", action="store_true",
-                    help="skip the read-only and read + compute (no write) runs")
-    ap.add_argument("--load-note", default="", help="what else ran on the machine")
-    ap.add_argument("--repeats", type=int, default=1,
-                    help="runs of each configuration, end-to-end and without writing "
-                         "interleaved; the best of each counts (default 1)")
-    args = ap.parse_args()
-    if args.memory:
-        args.tiles, args.searches, args.threads = 6, "10", "2"
-    work = Path(args.workdir or tempfile.mkdtemp(prefix="ptrmgeo-bench-"))
-    work.mkdir(parents=True, exist_ok=True)
-    tiles = synth_tiles(work, args.tiles)
-    size = (N1 - 1) * args.tiles + 1
-    cells = size * size
-    rows = []
-    chunk_rows = int(args.chunks.replace("x", ",").split(",")[0]) if args.chunks else 1024
-    chunk_text = args.chunks or "1024,8192 (CLI default; Zarr chunks 1024,1024)"
-    without_write: dict[tuple[str, int, int], float] = {}  # (what, search, threads) -> s
+def _configurations(args, tiles, work, cells, chunk_text, base_tree, base_rev, rows,
+                    without_write) -> None:
+    """Each configuration's best end-to-end run (and, with ``base_tree``, the earlier
+    commit's, alternating), with the runs without writing right after each."""
+    if base_tree is not None:  # a fresh checkout compiles its kernels (numba's cache) first
+        run(tiles, work / "warm.zarr", 3, 1, args.chunks, "none", tree=base_tree)
+        shutil.rmtree(work / "warm.zarr", ignore_errors=True)
     for cluster in args.clusters.split(","):
         for search in (int(s) for s in args.searches.split(",")):
             for threads in (int(t) for t in args.threads.split(",")):
                 store = work / f"forms_s{search}_t{threads}.zarr"
                 r = None
+                base_s = None
                 for _ in range(max(1, args.repeats)):
                     rk = run(tiles, store, search, threads, args.chunks, cluster)
+                    if base_tree is not None:
+                        rb = run(tiles, store, search, threads, args.chunks, cluster,
+                                 tree=base_tree)["run_seconds"]
+                        base_s = rb if base_s is None else min(base_s, rb)
                     if r is not None:
                         rk["peak_rss_mb"] = max(rk["peak_rss_mb"], r["peak_rss_mb"])
                     if r is None or rk["run_seconds"] < r["run_seconds"]:
@@ -184,6 +175,9 @@ def main() -> int:
                          tiles=f"{args.tiles}x{args.tiles}", cells=cells, chunks=chunk_text,
                          mcells_per_s=round(cells / r["seconds"] / 1e6, 2),
                          mcells_per_s_run=round(cells / r["run_seconds"] / 1e6, 2))
+                if base_s is not None:
+                    r.update(base=base_rev, base_run_seconds=base_s,
+                             vs_base=round(base_s / r["run_seconds"], 2))
                 if not args.no_compute_only:
                     rd = without_write[("read", 0, threads)]
                     cp = without_write[("compute", search, threads)]
@@ -194,6 +188,46 @@ def main() -> int:
                 rows.append(r)
                 print(json.dumps(r), flush=True)
                 shutil.rmtree(store, ignore_errors=True)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tiles", type=int, default=2, help="tiles per side (default 2)")
+    ap.add_argument("--searches", default="3,10")
+    ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--chunks", default=None,
+                    help="dask chunks ROWS,COLS (default: the CLI's, 1024 x 8192)")
+    ap.add_argument("--clusters", default="local",
+                    help="comma-separated --cluster values to run (default local)")
+    ap.add_argument("--memory", action="store_true",
+                    help="the 6x6-tile memory run (21601², default chunks, 2 threads, search 10)")
+    ap.add_argument("--workdir", default=None, help="where tiles and stores go (default tmp)")
+    ap.add_argument("--no-compute-only", action="store_true",
+                    help="skip the read-only and read + compute (no write) runs")
+    ap.add_argument("--load-note", default="", help="what else ran on the machine")
+    ap.add_argument("--base", default=None,
+                    help="also run this earlier commit (any git revision) end to end, "
+                         "alternating with this tree, for the speed-up against it")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs of each configuration, end-to-end and without writing "
+                         "interleaved; the best of each counts (default 1)")
+    args = ap.parse_args()
+    if args.memory:
+        args.tiles, args.searches, args.threads = 6, "10", "2"
+    work = Path(args.workdir or tempfile.mkdtemp(prefix="ptrmgeo-bench-"))
+    work.mkdir(parents=True, exist_ok=True)
+    tiles = synth_tiles(work, args.tiles)
+    size = (N1 - 1) * args.tiles + 1
+    cells = size * size
+    rows = []
+    chunk_rows = int(args.chunks.replace("x", ",").split(",")[0]) if args.chunks else 1024
+    chunk_text = args.chunks or "1024,8192 (CLI default; Zarr chunks 1024,1024)"
+    without_write: dict[tuple[str, int, int], float] = {}  # (what, search, threads) -> s
+    base_rev = short_rev(args.base) if args.base else None
+    with contextlib.ExitStack() as stack:
+        base_tree = stack.enter_context(base_worktree(base_rev)) if base_rev else None
+        _configurations(args, tiles, work, cells, chunk_text, base_tree, base_rev, rows,
+                        without_write)
     # interpreter + numba/dask/distributed/xarray/rasterio/zarr (750 MB), GDAL's block cache
     # (the CLI sets GDAL_CACHEMAX=256 MB) and the Zarr region being written: one band of
     # chunk rows across the mosaic, about 12 float32 copies (input with halo, overlap
@@ -230,8 +264,10 @@ def main() -> int:
         "| cluster | search | threads | wall s (with Python start) | run s (summary line) | "
         "Mcells/s wall | Mcells/s run (read → forms → Zarr) | Mcells/s read + forms, no "
         "write | Mcells/s read only | end-to-end / (read + forms) | peak RSS MB | "
-        "run vs previous run |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "run vs previous run |" + (" run s at " + rows[0]["base"] + " (same run, alternating) "
+                                   "| speed-up against it |" if "base" in rows[0] else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if "base" in rows[0]
+                                                              else ""),
     ]
     for r in rows:
         prev = r["vs_previous_run"]
@@ -240,7 +276,9 @@ def main() -> int:
                      f"{r['run_seconds']} | {r['mcells_per_s']} | {r['mcells_per_s_run']} | "
                      f"{r.get('mcells_per_s_compute', '–')} | "
                      f"{r.get('mcells_per_s_read', '–')} | {share} | {r['peak_rss_mb']} | "
-                     f"{'–' if prev is None else f'{prev:.2f}x'} |")
+                     f"{'–' if prev is None else f'{prev:.2f}x'} |"
+                     + (f" {r['base_run_seconds']} | {r['vs_base']:.2f}x |" if "base" in r
+                        else ""))
     worst = max(r["peak_rss_mb"] for r in rows)
     verdict = "holds" if worst <= bound_mb else "EXCEEDED"
     lines += ["", f"Memory bound stated: 750 MB + 256 MB GDAL cache + 12 float32 copies of one "
