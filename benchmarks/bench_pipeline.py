@@ -178,13 +178,6 @@ def _configurations(args, tiles, work, cells, chunk_text, base_tree, base_rev, r
                 if base_s is not None:
                     r.update(base=base_rev, base_run_seconds=base_s,
                              vs_base=round(base_s / r["run_seconds"], 2))
-                if not args.no_compute_only:
-                    rd = without_write[("read", 0, threads)]
-                    cp = without_write[("compute", search, threads)]
-                    r.update(read_s=round(rd, 2), compute_s=round(cp, 2),
-                             mcells_per_s_read=round(cells / rd / 1e6, 2),
-                             mcells_per_s_compute=round(cells / cp / 1e6, 2),
-                             run_over_compute=round(cp / r["run_seconds"], 2))
                 rows.append(r)
                 print(json.dumps(r), flush=True)
                 shutil.rmtree(store, ignore_errors=True)
@@ -228,6 +221,16 @@ def main() -> int:
         base_tree = stack.enter_context(base_worktree(base_rev)) if base_rev else None
         _configurations(args, tiles, work, cells, chunk_text, base_tree, base_rev, rows,
                         without_write)
+    if not args.no_compute_only:
+        # the best run without writing of the whole run for every row (they do not depend
+        # on the cluster option)
+        for r in rows:
+            rd = without_write[("read", 0, r["threads"])]
+            cp = without_write[("compute", r["search"], r["threads"])]
+            r.update(read_s=round(rd, 2), compute_s=round(cp, 2),
+                     mcells_per_s_read=round(cells / rd / 1e6, 2),
+                     mcells_per_s_compute=round(cells / cp / 1e6, 2),
+                     run_over_compute=round(cp / r["run_seconds"], 2))
     # interpreter + numba/dask/distributed/xarray/rasterio/zarr (750 MB), GDAL's block cache
     # (the CLI sets GDAL_CACHEMAX=256 MB) and the Zarr region being written: one band of
     # chunk rows across the mosaic, about 12 float32 copies (input with halo, overlap
