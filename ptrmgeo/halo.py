@@ -8,10 +8,16 @@ per task: 800 tasks for the 66 chunks of a 21601² mosaic cost a LocalCluster ~0
 the neighbouring chunks whole and cuts the strips inside it, so the graph gains one task
 per chunk; the block a function sees is the one ``overlap(..., boundary="none")``
 builds, cell for cell.
+
+Whole neighbours cost nothing to hand over within one process (dask's threaded scheduler,
+a LocalCluster of threads), but a cluster of worker processes would ship eight whole
+chunks to each task instead of eight strips: :func:`shares_memory` tells callers which
+case they are in (``geomorphons()`` keeps ``dask.array.overlap`` for the second).
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -58,6 +64,28 @@ def with_halo(parts: list[list[np.ndarray | None]], depth: tuple[int, int],
             if p is not None:
                 out[rows[a][0], cols[b][0]] = p[rows[a][1], cols[b][1]]
     return out
+
+
+def shares_memory() -> bool:
+    """Whether dask computes in this process now: no distributed client is current, or
+    every worker of the current one runs in this process (``inproc://`` addresses, a
+    LocalCluster with ``processes=False``).
+
+    Examples
+    --------
+    >>> shares_memory()  # dask's threaded scheduler
+    True
+    """
+    if "distributed" not in sys.modules:  # no client without it
+        return True
+    from distributed import default_client
+
+    try:
+        client = default_client()
+    except ValueError:
+        return True
+    workers = client.scheduler_info().get("workers", {})
+    return all(str(addr).startswith("inproc://") for addr in workers)
 
 
 def _task(func: Callable[..., np.ndarray], parts: list[list[np.ndarray | None]],

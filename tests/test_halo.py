@@ -74,3 +74,28 @@ def test_with_halo_corners_and_edges():
     np.testing.assert_array_equal(with_halo(parts, (1, 1), dtype=np.int64), a[1:5, 1:5])
     parts[0] = [None, None, None]  # the raster's top edge: no rows above
     np.testing.assert_array_equal(with_halo(parts, (1, 1), dtype=np.int64), a[2:5, 1:5])
+
+
+def test_worker_processes_keep_overlaps_strips():
+    """A cluster of worker processes gets dask.array.overlap's graph (only the strips
+    travel), and the same forms; in this process the graph has one task per chunk."""
+    from distributed import Client, LocalCluster
+
+    from ptrmgeo.geomorphon.api import geomorphons
+    from ptrmgeo.halo import shares_memory
+    from ptrmgeo.io.dem import dem_from_array
+
+    z = (np.random.default_rng(5).normal(size=(90, 80)).cumsum(0).cumsum(1)).astype(np.float32)
+    dem = dem_from_array(z, transform=(500000.0, 4600000.0, 30.0), crs="EPSG:32633")
+    ref = geomorphons(dem, search=5).values
+    lazy = geomorphons(dem.chunk({"y": 30, "x": 40}), search=5)
+    assert shares_memory()
+    assert len(dict(lazy.data.__dask_graph__())) <= 2 * 6 + 6  # no overlap slices
+    np.testing.assert_array_equal(lazy.values, ref)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster):
+        assert not shares_memory()
+        spread = geomorphons(dem.chunk({"y": 30, "x": 40}), search=5)
+        assert any("overlap" in str(k) for k in dict(spread.data.__dask_graph__()))
+        np.testing.assert_array_equal(spread.values, ref)
+    assert shares_memory()

@@ -26,7 +26,7 @@ from ptrmgeo.geomorphon.grid import (
     min_rows,
     region_from_grid,
 )
-from ptrmgeo.halo import map_halo
+from ptrmgeo.halo import map_halo, shares_memory
 from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
@@ -133,6 +133,41 @@ def _fit_chunks(chunks: Sequence[int], depth: int, axis: str, src: str) -> tuple
     return tuple(out)
 
 
+def _halo_blocks(block, data, depth: tuple[int, int], key: str, chunks: tuple, meta,
+                 *, leading: bool):
+    """``block(z, bi, bj)`` on every chunk of ``data`` with its halo, as float32.
+
+    In one process (:func:`ptrmgeo.halo.shares_memory`) one task per chunk cuts the halo
+    from its neighbours (:func:`ptrmgeo.halo.map_halo`; a scheduler's per-task work is what
+    the slices of ``dask.array.overlap`` cost there); with worker processes overlap's
+    slices run where the neighbours lie, so that only the strips travel.  The blocks are
+    the same cell for cell."""
+    import dask.array as da
+
+    if shares_memory():
+        return map_halo(block, data, depth, name=key, chunks=chunks, meta=meta,
+                        leading=leading)
+    # one task per chunk before the overlap: without it dask fuses every halo slice into a
+    # read of its own from the file (a 15-column halo of a row-striped SRTM .hgt then reads
+    # whole rows)
+    data = data.map_blocks(_float32_block, dtype=np.float32,
+                           meta=np.empty((0, 0), dtype=np.float32), token="geomorphon-input")
+    overlapped = da.overlap.overlap(data, depth={0: depth[0], 1: depth[1]}, boundary="none",
+                                    allow_rechunk=False)
+
+    def located(z: np.ndarray, block_info=None) -> np.ndarray:
+        bi, bj = block_info[0]["chunk-location"][-2:]
+        return block(z, bi, bj)
+
+    return da.map_blocks(located, overlapped, chunks=chunks, dtype=meta.dtype, meta=meta,
+                         new_axis=0 if leading else None, name=key)
+
+
+def _float32_block(z: np.ndarray) -> np.ndarray:
+    """A chunk as contiguous float32 (no copy when it already is)."""
+    return np.ascontiguousarray(z, dtype=np.float32)
+
+
 def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     from dask.base import tokenize
 
@@ -167,15 +202,13 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
             parts.append(floats)
         return np.concatenate(parts, axis=0)
 
-    # one task per chunk: the halo is cut from the neighbouring chunks (whole, as read) in
-    # the kernel's task, as float32 (ptrmgeo.halo)
     key = "geomorphon-" + tokenize(data.name, depth, plan)
     if n_stack == 1:
-        forms = map_halo(block, data, depth, name=key, chunks=(ch_r, ch_c),
-                         meta=np.empty((0, 0), dtype=np.uint8))
+        forms = _halo_blocks(block, data, depth, key, (ch_r, ch_c),
+                             np.empty((0, 0), dtype=np.uint8), leading=False)
         return {"forms": forms}
-    stack = map_halo(block, data, depth, name=key, chunks=((n_stack,), ch_r, ch_c),
-                     meta=np.empty((0, 0, 0), dtype=np.float32), leading=True)
+    stack = _halo_blocks(block, data, depth, key, ((n_stack,), ch_r, ch_c),
+                         np.empty((0, 0, 0), dtype=np.float32), leading=True)
     # the stack's layers: forms, then the integer slots, then the float slots
     stacks = {"forms": stack[0], "pattern": stack[1:4],
               "float": stack[4:] if want_ints else stack[1:]}
