@@ -153,25 +153,23 @@ def _configurations(args, tiles, work, cells, chunk_text, base_tree, base_rev, r
                 store = work / f"forms_s{search}_t{threads}.zarr"
                 r = None
                 base_s = None
+                peak = 0.0
                 for _ in range(max(1, args.repeats)):
                     rk = run(tiles, store, search, threads, args.chunks, cluster)
                     if base_tree is not None:
                         rb = run(tiles, store, search, threads, args.chunks, cluster,
                                  tree=base_tree)["run_seconds"]
                         base_s = rb if base_s is None else min(base_s, rb)
-                    if r is not None:
-                        rk["peak_rss_mb"] = max(rk["peak_rss_mb"], r["peak_rss_mb"])
+                    peak = max(peak, rk["peak_rss_mb"])
                     if r is None or rk["run_seconds"] < r["run_seconds"]:
                         r = rk
-                    else:
-                        r["peak_rss_mb"] = rk["peak_rss_mb"]
                     if not args.no_compute_only:
                         # right after each end-to-end run, so that both see the same load
                         for what, s_ in (("read", 0), ("compute", search)):
                             key = (what, s_, threads)
                             t = run_without_write(tiles, what, s_, threads)
                             without_write[key] = min(without_write.get(key, t), t)
-                r.update(search=search, threads=threads, cluster=cluster,
+                r.update(peak_rss_mb=peak, search=search, threads=threads, cluster=cluster,
                          tiles=f"{args.tiles}x{args.tiles}", cells=cells, chunks=chunk_text,
                          mcells_per_s=round(cells / r["seconds"] / 1e6, 2),
                          mcells_per_s_run=round(cells / r["run_seconds"] / 1e6, 2))
@@ -217,8 +215,7 @@ def main() -> int:
     chunk_text = args.chunks or "1024,8192 (CLI default; Zarr chunks 1024,1024)"
     without_write: dict[tuple[str, int, int], float] = {}  # (what, search, threads) -> s
     base_rev = short_rev(args.base) if args.base else None
-    with contextlib.ExitStack() as stack:
-        base_tree = stack.enter_context(base_worktree(base_rev)) if base_rev else None
+    with base_worktree(base_rev) if base_rev else contextlib.nullcontext() as base_tree:
         _configurations(args, tiles, work, cells, chunk_text, base_tree, base_rev, rows,
                         without_write)
     if not args.no_compute_only:
