@@ -1296,7 +1296,10 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
         if kd == K_UNIFORM and j + 1 <= jl and kinds[j + 1] == K_UNIFORM:
             nq = 4 if (j + 3 <= jl and kinds[j + 2] == K_UNIFORM
                        and kinds[j + 3] == K_UNIFORM) else 2
-            _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st)
+            if nq == 4:
+                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, True, invu, zc, st)
+            else:
+                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, False, invu, zc, st)
             j += nq
             continue
         off = j * dc
@@ -1317,13 +1320,15 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
         j += 1
 
 
-@_jit_noref
-def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, nq, invu, zc, st):
-    """Uniform steps j .. j + nq - 1 (``nq`` 2 or 4) of the step walk in one pass over the
-    columns they share (the state stays in registers), then each step's other columns, in
-    step order per column."""
+@_jit_inline
+def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st):
+    """Uniform steps j .. j + nq - 1 (``nq`` 4 where ``four``, else 2) of the step walk in one
+    pass over the columns they share (the state stays in registers), then each step's other
+    columns, in step order per column.  Inlined with ``four`` a constant: LLVM does not
+    unswitch the column loop on it (a test per column, and masked loads of the rows of
+    steps 3 and 4)."""
     wz = z.shape[1]
-    four = nq == 4
+    nq = 4 if four else 2
     o0 = j * dc
     ol = o0 + (nq - 1) * dc
     ca0, cb0 = _cols(oa, ob, wz, ncols, gc0, o0)
