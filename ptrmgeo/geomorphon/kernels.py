@@ -1065,41 +1065,97 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
 
 @_jit_noref
 def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs, dist,
-                   codes, memo_h, memo_d, memo_v, hb, tb, db):
+                   codes, memo_h, memo_d, memo_v, rq, tq, gbuf):
     """The zenith (J_STEP_Z) or nadir (J_STEP_N) step of rays whose digit the fast path
-    decided but whose extreme slope has a close runner-up: the ray is walked in float64
-    and the step picked as :func:`_resolve_row` picks it (the extreme slope, or among
-    slopes within 1e-12 the first with the largest / smallest libm ``atan2``); its
-    float32 height goes to ``esel``.  Cells of the exact path (``acc`` < 0) are left."""
-    for c0 in range(lc_lo, lc_hi, 16):
-        # marks are rare: 16 columns of the eight rays are tested at once first
-        c1 = min(c0 + 16, lc_hi)
-        lo = np.float32(0.0)
-        for i in range(8):
+    decided but whose extreme slope has a close runner-up, picked as :func:`_ray_extremes`
+    picks it (the first step with the extreme float64 slope, or, where another slope is
+    within 1e-12 of it, the first with the largest / smallest libm ``atan2``); its float32
+    height goes to ``esel``.  Cells of the exact path (``acc`` < 0) are left.
+
+    The marked rays of one direction are walked together, step by step (no branch per
+    sample: a walk per ray mispredicts its extreme's updates).  A nadir is walked as the
+    zenith of the negated slopes (negation is exact, so every comparison and tolerance
+    is the same).  ``rq`` (int64, 2 x w), ``tq`` (float64, 5 x w): per marked ray its
+    column and last step; its centre, sign, extreme, runner-up and first extreme step;
+    ``gbuf`` (float64, steps x w): its signed slopes."""
+    wz = z.shape[1]
+    mask = memo_h.shape[0] - 1
+    ninf = -np.inf
+    for i in range(8):
+        # the marked rays of direction i (marks are rare: 16 columns are tested at once)
+        nq = 0
+        for c0 in range(lc_lo, lc_hi, 16):
+            c1 = min(c0 + 16, lc_hi)
+            lo = np.float32(0.0)
             for c in range(c0, c1):
                 v = jsel[_U(i), _U(c)]
                 lo = v if v < lo else lo
-        if lo > J_STEP_Z:
-            continue
-        for c in range(c0, c1):
-            if acc[c] < 0:
+            if lo > J_STEP_Z:
                 continue
-            gc = gc0 + c
-            for i in range(8):
-                mark = jsel[i, c]
-                if mark > J_STEP_Z:
-                    continue
-                # (one inlined walk per extreme: the other's tracking is then dead code)
-                if mark == J_STEP_Z:
-                    _, js, _ = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist,
-                                             codes, memo_h, memo_d, memo_v, hb, tb, db, True,
-                                             False)
-                else:
-                    _, _, js = _ray_extremes(z, lr, c, gc, ncols, 0, i, j0, jlast, invs, dist,
-                                             codes, memo_h, memo_d, memo_v, hb, tb, db, False,
-                                             True)
-                esel[i, c] = np.float32(hb[js])
-                jsel[i, c] = np.float32(js)
+            # appended without a branch (one per column mispredicts on every mark)
+            for c in range(c0, c1):
+                v = jsel[_U(i), _U(c)]
+                rq[0, _U(nq)] = c
+                tq[1, _U(nq)] = 1.0 if v == J_STEP_Z else -1.0
+                nq += np.int64((v <= J_STEP_Z) & (acc[_U(c)] >= 0))
+        if nq == 0:
+            continue
+        dr = DR[i]
+        dc = DC[i]
+        sg = _U((dc + 1) // 2 if dc != 0 else 0)
+        jl = jlast[0, i]
+        for q in range(nq):
+            u = _U(q)
+            c = rq[0, u]
+            rq[1, u] = _ray_end(jl, dc, ncols, gc0 + c, wz, c)
+            tq[4, u] = -1.0
+            tq[0, u] = np.float64(z[lr, c])
+            tq[2, u] = ninf
+            tq[3, u] = ninf
+        for j in range(j0, jl + 1):
+            zr = z[lr + j * dr]
+            ju = _U(j)
+            jf = np.float64(j)
+            for q in range(nq):
+                u = _U(q)
+                c = rq[0, u]
+                ok = j <= rq[1, u]
+                k = _U(0 if dc == 0 else codes[sg, ju, _U(c)])
+                cc = c + j * dc if ok else c
+                t = (np.float64(zr[_U(cc)]) - tq[0, u]) * invs[0, _U(i), ju, k] * tq[1, u]
+                t = t if ok and t == t else ninf
+                gbuf[ju, u] = t
+                m1 = tq[2, u]
+                m2 = tq[3, u]
+                jb = tq[4, u]
+                up = t > m1
+                lo = t if t < m1 else m1
+                tq[3, u] = lo if lo > m2 else m2
+                # (+ 0 as in _walk1: a select that may store back what it loaded becomes
+                # a branch, mispredicted on every new extreme)
+                tq[2, u] = (t if up else m1) + 0.0
+                tq[4, u] = (jf if up else jb) + 0.0
+        for q in range(nq):
+            u = _U(q)
+            c = rq[0, u]
+            m1 = tq[2, u]
+            m2 = tq[3, u]
+            js = np.int64(tq[4, u])
+            tol = TOL * (1.0 + m1 * m1)
+            if m1 - m2 <= tol and not (m1 == 0.0 and m2 == 0.0):
+                sgn = tq[1, u]
+                best = ninf
+                for j in range(j0, rq[1, u] + 1):
+                    if gbuf[_U(j), u] >= m1 - tol:
+                        k = _U(0 if dc == 0 else codes[sg, _U(j), _U(c)])
+                        h = np.float64(z[_U(lr + j * dr), _U(c + j * dc)]) - tq[0, u]
+                        aa = _memo_atan2(h, dist[_U(i), _U(j), k], memo_h, memo_d, memo_v,
+                                         mask) * sgn
+                        if aa > best:
+                            best = aa
+                            js = j
+            esel[i, c] = np.float32(np.float64(z[_U(lr + js * dr), _U(c + js * dc)]) - tq[0, u])
+            jsel[i, c] = np.float32(js)
 
 
 @_jit_inline
@@ -1979,6 +2035,10 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     esel = np.zeros((8, wz if step else 1), dtype=np.float32)
     jsel = np.zeros((8, wz if step else 1), dtype=np.float32)
     jflat = np.zeros((8, 2), dtype=np.float32)
+    wr = wz if want_floats else 1
+    rq = np.empty((2, wr), dtype=np.int64)
+    tq = np.empty((5, wr))
+    gbuf = np.empty((jmax + 1, wr))
     tile = TILE // 2 if step else TILE
     wd = wz if want_d else 1
     dbuf = np.empty((8, wd))
@@ -2040,7 +2100,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                       ternary_table, rotate_table, forms, iout, orow)
             if want_floats:
                 _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
-                               dist, codes, memo_h, memo_d, memo_v, hb, tb, db)
+                               dist, codes, memo_h, memo_d, memo_v, rq, tq, gbuf)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
                              want_e, want_d, trig, dbuf, bbuf, snb, csb, fout, orow)
         else:
