@@ -236,23 +236,59 @@ def _random_dem(seed: int, kind: str, voids: float, latlon: bool):
        latlon=st.booleans(), comparison=st.sampled_from(["anglev1", "anglev2",
                                                           "anglev2_distance"]),
        search=st.integers(2, 9), skip=st.integers(0, 2), extended=st.booleans(),
-       voids=st.sampled_from([0.0, 0.05, 0.3]))
+       voids=st.sampled_from([0.0, 0.05, 0.3]), dist=st.sampled_from([0.0, 1.5, 4.0]))
 def test_fast_path_equals_exact_path(seed, kind, latlon, comparison, search, skip, extended,
-                                     voids):
+                                     voids, dist):
     """The fast path's forms and integer outputs equal the exact per-cell walk's (voids,
-    exact ties and both CRS kinds)."""
+    exact ties, both CRS kinds, with and without a flat distance)."""
     from ptrmgeo.geomorphon.blocks import make_plan, run_whole
     from ptrmgeo.geomorphon.grid import derive_constants
 
     z, reg = _random_dem(seed, kind, voids, latlon)
     skip = min(skip, search - 1)
     k = derive_constants(reg, search=search, skip=skip, comparison=comparison,
-                         extended=extended)
+                         extended=extended, dist=dist)
     ints = ("forms", "ternary", "positive", "negative")
     fast = run_whole(z, make_plan(reg, k, ints), 1)
     exact = run_whole(z, make_plan(reg, k, ints, exact=True), 1)
     for o in ints:
         np.testing.assert_array_equal(fast[o], exact[o], err_msg=o)
+    # forms alone take fewer rays to the step walk under a flat distance (_fd_digit)
+    alone = run_whole(z, make_plan(reg, k, ("forms",)), 1)
+    np.testing.assert_array_equal(alone["forms"], exact["forms"], err_msg="forms alone")
+
+
+@pytest.mark.parametrize("latlon", [False, True])
+def test_flat_distance_paths_agree_with_exact_path(latlon):
+    """With a flat distance and no float outputs, a tile row takes the plain walk plus the
+    step walk of the few rays whose digit depends on their zenith's (nadir's) step, or,
+    where the previous row had many such rays, the step walk over every column.  A DEM
+    whose rows go from gentle (slopes near the 1 degree threshold: most rays depend on the
+    step) to steep and back takes both, in both orders; every cell equals the exact
+    per-cell walk's."""
+    from ptrmgeo.geomorphon.blocks import make_plan, run_whole
+    from ptrmgeo.geomorphon.grid import derive_constants, region_from_grid
+
+    rng = np.random.default_rng(11)
+    h, w = 90, 70
+    rows = np.arange(h, dtype=np.float64)[:, None]
+    steep = np.abs(rows - h / 2) < h / 6  # the middle third
+    gentle = 0.012 * 30 * np.arange(w)[None, :] + 0.3 * rng.normal(size=(h, w))
+    rough = rng.normal(size=(h, w)).cumsum(0).cumsum(1) * 2
+    z = (np.where(steep, rough, gentle) + 500).astype(np.float32)
+    if latlon:
+        reg = region_from_grid((7.3, 1 / 1200, 0.0, 61.5, 0.0, -1 / 1200), z.shape, latlon=True)
+    else:
+        reg = region_from_grid((500000.0, 30.0, 0.0, 4000000.0, 0.0, -30.0), z.shape,
+                               latlon=False)
+    ints = ("forms", "ternary", "positive", "negative")
+    for kw in (dict(search=8, dist=3), dict(search=10, skip=1, dist=5, comparison="anglev2")):
+        k = derive_constants(reg, **kw)
+        exact = run_whole(z, make_plan(reg, k, ints, exact=True), 1)
+        for outs in (ints, ("forms",)):  # (forms alone list fewer rays: _fd_digit)
+            fast = run_whole(z, make_plan(reg, k, outs), 1)
+            for o in outs:
+                np.testing.assert_array_equal(fast[o], exact[o], err_msg=f"{o} {outs} {kw}")
 
 
 def test_grid_and_crs_of_results_follow_the_dem(dems):

@@ -16,7 +16,10 @@ is not.  Three paths, all exact:
   per row with libm ``atan``/``sin``/``cos`` per cell (only those the wanted outputs
   need).  With a flat distance the threshold depends on the zenith's (nadir's) step, but
   a slope above tan(threshold) + margin is above both thresholds and one below
-  0.999 fh / S below both, so the digit stays certain where the step is not;
+  0.999 fh / S below both, so the digit stays certain where the step is not; without
+  the float outputs only the rays between those bounds need the step at all, so the
+  plain walk classifies the others and the step walk runs ray by ray over these
+  (where the previous row had few of them: see BAND_MAX);
 * **ray resolution**: a ray whose digit (or zenith / nadir step) is not certain is walked
   again in float64 and decided from libm ``atan2`` of the samples whose slopes are within
   1e-12 of the extreme ones (``atan2`` results memoised per block);
@@ -1317,6 +1320,19 @@ def _step_upd(t, h, jf, a, a2, ja, ha, b, b2, jb, hb):
     return a, a2, ja, ha, b, b2, jb, hb
 
 
+@_jit_inline
+def _put_state(st, u, a, a2, ja, ha, b, b2, jb, hb):
+    """Store column (or list position) ``u``'s step-walk state: rows S_*."""
+    st[S_M1, u] = a
+    st[S_M2, u] = a2
+    st[S_JZ, u] = ja
+    st[S_HZ, u] = ha
+    st[S_N1, u] = b
+    st[S_N2, u] = b2
+    st[S_JN, u] = jb
+    st[S_HN, u] = hb
+
+
 @_jit_noref
 def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
     """One uniform step of the step walk over columns [ca, cb) (``+ 0``: see :func:`_walk1`)."""
@@ -1424,14 +1440,7 @@ def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st):
                 h = z3[_U(c + o0 + 3 * dc)] - zz
                 a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v3, h, f3, a, a2, ja, ha, b, b2,
                                                          jb, hb)
-            st[S_M1, u] = a
-            st[S_M2, u] = a2
-            st[S_JZ, u] = ja
-            st[S_HZ, u] = ha
-            st[S_N1, u] = b
-            st[S_N2, u] = b2
-            st[S_JN, u] = jb
-            st[S_HN, u] = hb
+            _put_state(st, u, a, a2, ja, ha, b, b2, jb, hb)
     else:
         ib = ia
     for part in range(2):
@@ -1488,27 +1497,132 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
     """:func:`_classify_steps_cols` with ``use_fd``, ``want_ints`` and ``want_sel`` (the
     float outputs need ``esel``/``jsel``; without them only the flat distance needs the
     step walk) as constants: LLVM does not unswitch the loop on them, and the paths not
-    taken cost more than half its time."""
+    taken cost more than half its time.  Returns the count of rays :func:`_classify_fd`
+    would have listed (flat distance without ``want_sel``; else 0)."""
     if not want_sel:
         if want_ints:
-            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, True, False)
+            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
+                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, True,
+                                        False)
         else:
-            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, False, False)
+            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
+                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, False,
+                                        False)
     elif use_fd:
         if want_ints:
-            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, True, True)
+            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
+                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, True,
+                                        True)
         else:
-            _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                                 comparison, i, pw, True, fh, wf, jflo, jfhi, s, False, True)
+            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
+                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, False,
+                                        True)
     elif want_ints:
-        _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, True, True)
+        return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
+                                    rt, comparison, i, pw, False, fh, wf, jflo, jfhi, s, True,
+                                    True)
     else:
-        _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt,
-                             comparison, i, pw, False, fh, wf, jflo, jfhi, s, False, True)
+        return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
+                                    rt, comparison, i, pw, False, fh, wf, jflo, jfhi, s, False,
+                                    True)
+
+
+@_jit
+def _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s):
+    """The float32 constants of the step walk's digits: (tt, w, q, rt, fh, wf, jflo, jfhi,
+    tlo); ``tlo``: a slope below it is below both thresholds wherever its step lies (fh / s
+    with a relative margin of 1e-3, far above the slopes' rounding error)."""
+    return (np.float32(tt), np.float32(w), np.float32(q), np.float32(rt), np.float32(fh),
+            np.float32(wf), np.float32(jflo), np.float32(jfhi),
+            np.float32(0.999 * np.float32(fh) / s))
+
+
+@_jit
+def _fd_known(az, tt, w, tlo):
+    """Whether the side of |slope| ``az`` against the flat distance's two thresholds is
+    known whatever step holds it: above tan(thr) + w it is above both (beyond fd the
+    threshold atan2(fh, d) < thr), below ``tlo`` below both (|h| = slope * d < slope * s <
+    fh)."""
+    return (az > tt + w) | (az < tlo)
+
+
+@_jit_inline
+def _fd_digit(az, an, tt, w, tlo, q, comparison, either):
+    """(+1 digit, -1 digit, undecided, needs the step) of a ray under a flat distance from
+    its |largest| / |smallest| slope alone.  It needs its zenith's (nadir's) step unless
+    the side of both against their thresholds is known (:func:`_fd_known`), or, with
+    ``either``, that of one is and the digit is the same whichever side the other is on
+    (anglev1: a zenith surely above makes the nadir's side irrelevant; on mountains that
+    leaves some 0.1-0.3 % of the rays instead of 5-10 %).  The integer outputs also need
+    each side itself: no ``either`` for them."""
+    kz = _fd_known(az, tt, w, tlo)
+    kn = _fd_known(an, tt, w, tlo)
+    zo = az > tt
+    no = an > tt
+    pp, pm, unc = _digit_of(az, an, zo | (kz ^ True), no | (kn ^ True), False, False, q,
+                            comparison)
+    need = (kz & kn) ^ True
+    if either:
+        p2, m2, u2 = _digit_of(az, an, zo & kz, no & kn, False, False, q, comparison)
+        same = (pp == p2) & (pm == m2) & (unc == u2)
+        need = need & ((same & (kz | kn)) ^ True)
+    return pp, pm, unc, need
+
+
+@_jit
+def _count_add(pp, pm, sure, undecided, fw):
+    """A ray's float32 term of the accumulator (see :func:`_classify`): 1 for a certain
+    +1 digit, 16 for a -1, ``fw`` where undecided."""
+    zero = np.float32(0.0)
+    return ((np.float32(1.0) if pp & sure else zero) + (np.float32(16.0) if pm & sure else zero)
+            + (fw if undecided else zero))
+
+
+@_jit
+def _int_add(pp, pm, sure, zo, no, a, b, pw, i):
+    """A certain ray's term of the integer fields A_CODE (digit x ``pw``), A_POS and A_NEG
+    (direction ``i`` where the zenith / nadir is above its threshold)."""
+    zero = np.float32(0.0)
+    return ((np.int32(pp & sure) - np.int32(pm & sure)) * pw
+            + ((np.int32(sure & zo & (a > zero)) * i) << A_POS)
+            + ((np.int32(sure & no & (b < zero)) * i) << A_NEG))
+
+
+@_jit_inline
+def _step_ray(a, a2, jz, hz, b, b2, jn, hn, tt, w, q, rt, fh, wf, jflo, jfhi, tlo, comparison,
+              use_fd):
+    """(+1 digit, -1 digit, undecided, zenith above, nadir above, zenith step certain,
+    nadir step certain) of a ray from the step walk's state (float32 constants from
+    :func:`_fd_consts`); see :func:`_classify_steps_cols`."""
+    ninf = np.float32(-np.inf)
+    pinf = np.float32(np.inf)
+    zero = np.float32(0.0)
+    az = abs(a)
+    an = abs(b)
+    zo = az > tt
+    no = an > tt
+    uz = abs(az - tt) <= w
+    un = abs(an - tt) <= w
+    # the extreme's step is certain
+    sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
+    sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
+    if use_fd:
+        bz = jz > jfhi
+        bn = jn > jfhi
+        zo = (abs(hz) > fh) if bz else zo
+        no = (abs(hn) > fh) if bn else no
+        uz = (abs(abs(hz) - fh) <= wf) if bz else uz
+        un = (abs(abs(hn) - fh) <= wf) if bn else un
+        uz = uz | ((jz > jflo) & (bz ^ True)) | (sz ^ True)
+        un = un | ((jn > jflo) & (bn ^ True)) | (sn ^ True)
+        kz = _fd_known(az, tt, w, tlo)
+        kn = _fd_known(an, tt, w, tlo)
+        zo = (az > tt) if kz else zo
+        no = (an > tt) if kn else no
+        uz = uz & (kz ^ True)
+        un = un & (kn ^ True)
+    pp, pm, unc = _digit_of(az, an, zo, no, uz, un, q, comparison)
+    return pp, pm, unc, zo, no, sz, sn
 
 
 @_jit_inline
@@ -1523,65 +1637,27 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
     the digit is then still certain but for the flat distance's threshold of a slope
     between ``fh / s`` and tan(threshold) (search distance ``s``), and the step is left to
     :func:`_resolve_steps` (J_STEP_Z / J_STEP_N)."""
-    tt = np.float32(tt)
-    w = np.float32(w)
-    q = np.float32(q)
-    rt = np.float32(rt)
-    fh = np.float32(fh)
-    wf = np.float32(wf)
-    jflo = np.float32(jflo)
-    jfhi = np.float32(jfhi)
-    # a slope below this is below both thresholds wherever its step lies (fh / s with a
-    # relative margin of 1e-3, far above the slopes' rounding error)
-    tlo = np.float32(0.999 * fh / s)
-    one = np.float32(1.0)
-    sixteen = np.float32(16.0)
+    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
     zero = np.float32(0.0)
     fw = np.float32(256 * 2**i)
-    ninf = np.float32(-np.inf)
-    pinf = np.float32(np.inf)
+    nband = 0
     for c in range(ca, cb):
         u = _U(c)
         okv = zn[_U(c + dc)] == zn[_U(c + dc)]
         a = st[S_M1, u]
-        a2 = st[S_M2, u]
         b = st[S_N1, u]
-        b2 = st[S_N2, u]
         jz = st[S_JZ, u]
         jn = st[S_JN, u]
         hz = st[S_HZ, u]
         hn = st[S_HN, u]
-        az = abs(a)
-        an = abs(b)
-        zo = az > tt
-        no = an > tt
-        uz = abs(az - tt) <= w
-        un = abs(an - tt) <= w
-        # the extreme's step is certain
-        sz = (a2 == ninf) | (a - a2 > rt * (az + abs(a2))) | ((a == zero) & (a2 == zero))
-        sn = (b2 == pinf) | (b2 - b > rt * (an + abs(b2))) | ((b == zero) & (b2 == zero))
-        if use_fd:
-            bz = jz > jfhi
-            bn = jn > jfhi
-            zo = (abs(hz) > fh) if bz else zo
-            no = (abs(hn) > fh) if bn else no
-            uz = (abs(abs(hz) - fh) <= wf) if bz else uz
-            un = (abs(abs(hn) - fh) <= wf) if bn else un
-            uz = uz | ((jz > jflo) & (bz ^ True)) | (sz ^ True)
-            un = un | ((jn > jflo) & (bn ^ True)) | (sn ^ True)
-            # whatever step holds the extreme: above tan(thr) + w it is above both
-            # thresholds (beyond fd the threshold atan2(fh, d) < thr), below ``tlo`` below
-            # both (|h| = slope * d < slope * s < fh)
-            kz = (az > tt + w) | (az < tlo)
-            kn = (an > tt + w) | (an < tlo)
-            zo = (az > tt) if kz else zo
-            no = (an > tt) if kn else no
-            uz = uz & (kz ^ True)
-            un = un & (kn ^ True)
-        pp, pm, unc = _digit_of(az, an, zo, no, uz, un, q, comparison)
+        pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[S_M2, u], jz, hz, b, st[S_N2, u], jn, hn,
+                                                tt, w, q, rt, fh, wf, jflo, jfhi, tlo,
+                                                comparison, use_fd)
+        if use_fd and not want_sel:  # the rays :func:`_classify_fd` would list
+            nband += np.int64(okv & _fd_digit(abs(a), abs(b), tt, w, tlo, q, comparison,
+                                              not want_ints)[3])
         sure = okv & (unc ^ True)
-        accf[u] += ((one if pp & sure else zero) + (sixteen if pm & sure else zero)
-                    + (fw if unc & okv else zero))
+        accf[u] += _count_add(pp, pm, sure, unc & okv, fw)
         if want_sel:
             ev = hz if pp else (hn if pm else zero)
             esel[u] = ev if okv else zero
@@ -1591,9 +1667,168 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
             js = np.float32(J_STEP_N) if pm & (sn ^ True) else js
             jsel[u] = js if okv else np.float32(J_ABSENT)
         if want_ints:
-            acci[u] += ((np.int32(pp & sure) - np.int32(pm & sure)) * pw
-                        + ((np.int32(sure & zo & (a > zero)) * i) << A_POS)
-                        + ((np.int32(sure & no & (b < zero)) * i) << A_NEG))
+            acci[u] += _int_add(pp, pm, sure, zo, no, a, b, pw, i)
+    return nband
+
+
+# --- the flat distance without the float outputs: the step walk only where it matters ----
+#
+# A ray's digit under a flat distance depends on its zenith's (nadir's) step only where
+# the slope is neither above tan(thr) + w nor below 0.999 fh / s (:func:`_fd_known`): on
+# mountains some 5-10 % of the rays, on plains most.  So the plain walk (:func:`_walk`)
+# classifies every ray but those, which it lists; the step walk then runs over the listed
+# rays only, one at a time with its state in registers (:func:`_walk_list`), in the same
+# float32 operations and step order.  A listed ray costs some 40 ns there against ~5 ns
+# per ray for the plain walk and ~9 ns for the step walk over every column (Big Tujunga,
+# 1 thread, AVX2 EPYC): where the previous row listed more than BAND_MAX of a tile's
+# rays, the tile takes the step walk over all its columns instead.  Either way the
+# digits are the same, so the choice (which depends on the block) changes no output.
+
+#: largest share of listed rays (previous row, same direction and tile) for the list path
+BAND_MAX = 0.08
+
+
+@_jit
+def _classify_fd(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i, pw, fh,
+                 wf, jflo, jfhi, s, want_ints):
+    """:func:`_classify_fd_cols` with ``want_ints`` a constant."""
+    if want_ints:
+        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i,
+                          pw, fh, wf, jflo, jfhi, s, True)
+    else:
+        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i,
+                          pw, fh, wf, jflo, jfhi, s, False)
+
+
+@_jit_inline
+def _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i, pw,
+                      fh, wf, jflo, jfhi, s, want_ints):
+    """:func:`_classify_steps_cols` (flat distance, no float outputs) from the plain walk's
+    largest / smallest slopes ``m1``/``n1``, for the rays whose digit does not depend on
+    the step (:func:`_fd_digit`): the same digits, the same terms.  ``bf`` gets 1 for the
+    other counted rays (they add nothing here)."""
+    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
+    zero = np.float32(0.0)
+    fw = np.float32(256 * 2**i)
+    for c in range(ca, cb):
+        u = _U(c)
+        okv = zn[_U(c + dc)] == zn[_U(c + dc)]
+        a = m1[u]
+        b = n1[u]
+        az = abs(a)
+        an = abs(b)
+        pp, pm, unc, listed = _fd_digit(az, an, tt, w, tlo, q, comparison, not want_ints)
+        band = okv & listed
+        ok1 = okv & (band ^ True)
+        zo = az > tt
+        no = an > tt
+        sure = ok1 & (unc ^ True)
+        accf[u] += _count_add(pp, pm, sure, unc & ok1, fw)
+        bf[u] = np.float32(1.0) if band else zero
+        if want_ints:
+            acci[u] += _int_add(pp, pm, sure, zo, no, a, b, pw, i)
+
+
+@_jit
+def _list_band(bf, ca, cb, bq):
+    """The columns c of [ca, cb) with ``bf[c]`` set, in order, into ``bq``; their count."""
+    nb = 0
+    for c in range(ca, cb):
+        bq[nb] = c
+        nb += np.int64(bf[_U(c)] != np.float32(0.0))
+    return nb
+
+
+@_jit_noref
+def _walk_list(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq, nb, accf,
+               acci, st, lf, li, tt, w, q, rt, comparison, i, pw, fh, wf, jflo, jfhi, s,
+               want_ints):
+    """The step walk and :func:`_classify_steps_cols` (flat distance, no float outputs) for
+    the rays of direction (dr, dc) listed by :func:`_classify_fd` (counted) at columns
+    ``bq[:nb]``, one ray at a time with its state in registers: per ray the steps of
+    :func:`_walk_steps` in the same order and the same float32 operations (the steps
+    whose target is inside the block and the raster), then its terms added to
+    ``accf``/``acci``.  Steps all uniform (the common case) take a loop without the
+    per-step kind."""
+    k9 = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
+    uniform = True
+    for j in range(j0, jl + 1):
+        uniform = uniform and kinds[j] == K_UNIFORM
+    if uniform:
+        _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq,
+                        nb, accf, acci, st, lf, li, k9, comparison, i, pw, want_ints, True)
+    else:
+        _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq,
+                        nb, accf, acci, st, lf, li, k9, comparison, i, pw, want_ints, False)
+
+
+@_jit_inline
+def _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq, nb,
+                    accf, acci, st, lf, li, k9, comparison, i, pw, want_ints, uniform):
+    """The loop of :func:`_walk_list` (``k9`` from :func:`_fd_consts`), ``uniform`` a
+    constant."""
+    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = k9
+    fw = np.float32(256 * 2**i)
+    wz = z.shape[1]
+    t_lo = max(0, -gc0)  # the targets' columns: [t_lo, t_hi)
+    t_hi = min(wz, ncols - gc0)
+    for k in range(nb):
+        c = bq[_U(k)]
+        zz = zc[_U(c)]
+        jb = j0
+        je = jl
+        if dc > 0:  # (|dc| = 1)
+            je = min(je, t_hi - 1 - c)
+            jb = max(jb, t_lo - c)
+        elif dc < 0:
+            je = min(je, c - t_lo)
+            jb = max(jb, c - t_hi + 1)
+        a = np.float32(-np.inf)
+        a2 = np.float32(-np.inf)
+        b = np.float32(np.inf)
+        b2 = np.float32(np.inf)
+        ja = np.float32(-1.0)
+        jn = np.float32(-1.0)
+        h0 = np.float32(0.0)
+        for j in range(jb, je + 1):
+            if uniform:
+                inv = invu[_U(j)]
+            else:
+                kd = kinds[_U(j)]
+                if kd == K_NONE:
+                    continue
+                inv = invu[_U(j)] if kd == K_UNIFORM else invs32[_U(j), _U(codes[_U(j), _U(c)])]
+            h = z[_U(lr + j * dr), _U(c + j * dc)] - zz
+            # (the heights are read back below: a select of a loaded value becomes a branch)
+            a, a2, ja, _, b, b2, jn, _ = _step_upd(h * inv, h0, np.float32(j), a, a2, ja, h0, b,
+                                                   b2, jn, h0)
+        ha = h0
+        hn = h0
+        if ja >= 0:
+            ka = np.int64(ja)
+            ha = z[_U(lr + ka * dr), _U(c + ka * dc)] - zz
+        if jn >= 0:
+            kn = np.int64(jn)
+            hn = z[_U(lr + kn * dr), _U(c + kn * dc)] - zz
+        _put_state(st, _U(k), a, a2, ja, ha, b, b2, jn, hn)
+    # the digits: one vectorised loop into ``lf``/``li``, then added at the columns
+    for k in range(nb):
+        u = _U(k)
+        a = st[S_M1, u]
+        b = st[S_N1, u]
+        pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[S_M2, u], st[S_JZ, u], st[S_HZ, u], b,
+                                                st[S_N2, u], st[S_JN, u], st[S_HN, u], tt, w,
+                                                q, rt, fh, wf, jflo, jfhi, tlo, comparison, True)
+        sure = unc ^ True
+        lf[u] = _count_add(pp, pm, sure, unc, fw)
+        if want_ints:
+            li[u] = _int_add(pp, pm, sure, zo, no, a, b, pw, i)
+    for k in range(nb):
+        u = _U(k)
+        c = _U(bq[u])
+        accf[c] += lf[u]
+        if want_ints:
+            acci[c] += li[u]
 
 
 @_jit
@@ -1777,13 +2012,17 @@ def _null_floats(fout, orow, oc):
 @_jit_noref
 def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
               npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
-              step, use_fd, fh, s, jflat, st, esel, jsel, want_sel):
+              step, use_fd, fh, s, jflat, st, esel, jsel, want_sel, bands, bq, bf, li):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
     with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
     pass is the step walk (:func:`_walk_steps`, state ``st``), which applies the flat
     distance where ``use_fd`` (``fh``, ``jflat``, search distance ``s``) and, where
-    ``want_sel`` (the float outputs), fills each ray's ``esel``/``jsel``."""
+    ``want_sel`` (the float outputs), fills each ray's ``esel``/``jsel``.  With the flat
+    distance and without ``want_sel``, a tile whose share of listed rays in ``bands``
+    (direction, tile; from the previous row) is at most BAND_MAX takes the plain walk and
+    the step walk over the rays it lists only (:func:`_walk_list`; ``bf`` their flags,
+    ``bq`` their columns, ``st``, ``m1`` and ``li`` its buffers)."""
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
@@ -1815,7 +2054,24 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                 ob = min(b0, ncols - gc0 - j0 * dc)
                 if oa >= ob:
                     continue
+                ti = (a0 - lc_lo) // tile
                 for ps in range(npass):
+                    if step and ps == 0 and use_fd and not want_sel and bands[i, ti] <= BAND_MAX:
+                        for c in range(oa, ob):
+                            m1[_U(c)] = np.float32(-np.inf)
+                            n1[_U(c)] = np.float32(np.inf)
+                        _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i], kinds[0, i],
+                              invu[0, i], invs32[0, i], codes[sg], zc, m1, n1)
+                        _classify_fd(z[lr + dr], m1, n1, accf[0], acci, bf, oa, ob, dc, tt, w, q,
+                                     rt, comparison, i, pw, fh, wf, jflat[i, 0], jflat[i, 1], s,
+                                     want_ints)
+                        nb = _list_band(bf, oa, ob, bq)
+                        _walk_list(z, lr, dr, dc, gc0, ncols, j0, jlast[0, i], kinds[0, i],
+                                   invu[0, i], invs32[0, i], codes[sg], zc, bq, nb, accf[0], acci,
+                                   st, m1, li, tt, w, q, rt, comparison, i, pw, fh, wf,
+                                   jflat[i, 0], jflat[i, 1], s, want_ints)
+                        bands[i, ti] = nb / (ob - oa)
+                        continue
                     if step and ps == 0:
                         for c in range(oa, ob):
                             u = _U(c)
@@ -1829,9 +2085,11 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                             st[S_HN, u] = np.float32(0.0)
                         _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i],
                                     kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
-                        _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i], oa, ob,
-                                        dc, tt, w, q, rt, comparison, i, pw, use_fd, fh, wf,
-                                        jflat[i, 0], jflat[i, 1], s, want_ints, want_sel)
+                        nb = _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i],
+                                             oa, ob, dc, tt, w, q, rt, comparison, i, pw, use_fd,
+                                             fh, wf, jflat[i, 0], jflat[i, 1], s, want_ints,
+                                             want_sel)
+                        bands[i, ti] = nb / (ob - oa)
                         continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
@@ -2040,6 +2298,11 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     tq = np.empty((5, wr))
     gbuf = np.empty((jmax + 1, wr))
     tile = TILE // 2 if step else TILE
+    wb = wz if use_fd and not want_floats else 1  # the list path's buffers (see _fast_row)
+    bands = np.zeros((8, wz // tile + 1))
+    bq = np.empty(wb + 1, dtype=np.int64)
+    bf = np.empty(wb, dtype=np.float32)
+    li = np.empty(wb, dtype=np.int32)
     wd = wz if want_d else 1
     dbuf = np.empty((8, wd))
     bbuf = np.empty(wd)
@@ -2090,7 +2353,8 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _flat_steps(dist, de_n, fd, j0, jlast, jflat)
             _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
                       codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      tile, step, use_fd, fh, s, jflat, st, esel, jsel, want_floats)
+                      tile, step, use_fd, fh, s, jflat, st, esel, jsel, want_floats, bands, bq,
+                      bf, li)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
             nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
