@@ -98,11 +98,14 @@ def ray_steps(tif: Path, search: int) -> int:
     return sum(len(ray.steps) for ray in rays)
 
 
-#: real int16 SRTM tiles (``../shared/data/real``): lat-lon with voids, lat-lon steep, projected
+#: real int16 SRTM tiles (``../shared/data/real``): lat-lon with voids, lat-lon steep, projected,
+#: lat-lon hills and plains (where most rays sit near the flat threshold)
 REAL_TILES = (
     ("N42E001.hgt", "lat-lon, 7652 voids"),
     ("srtm3_N27E088_kangchenjunga.tif", "lat-lon"),
     ("srtm30m_bigtujunga_utm11.tif", "projected (UTM 11N, 30 m)"),
+    ("srtm3_S36E149_canberra.tif", "lat-lon, hills and plains"),
+    ("hydrosheds3_dfw_texas.tif", "lat-lon, plains"),
 )
 REAL = HERE.parent.parent / "shared" / "data" / "real"
 FLOATS = ("intensity", "exposition", "range", "variance", "elongation", "azimuth", "extend",
