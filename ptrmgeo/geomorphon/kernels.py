@@ -925,12 +925,12 @@ def _memo_index(h, d, mask):
 
 @_jit_inline
 def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
-                  memo_v, hb, tb, db, want_z, want_n):
+                  memo_v, hb, tb, db):
     """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
-    return (a finite extreme of those asked for, zenith step, nadir step): the step with
-    the extreme slope, or, where other samples come within the tolerance, the first with
-    the largest (smallest) libm ``atan2``, as GRASS compares them (memoised; only for the
-    extremes asked for).  ``hb``/``tb``/``db`` get the ray's heights, slopes and distances."""
+    return (both extremes finite, zenith step, nadir step): the step with the extreme
+    slope, or, where other samples come within the tolerance, the first with the largest
+    (smallest) libm ``atan2``, as GRASS compares them (memoised).  ``hb``/``tb``/``db``
+    get the ray's heights, slopes and distances."""
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
     zc = np.float64(z[lr, c])
@@ -954,12 +954,12 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
         tb[u] = t
         db[u] = dist[_U(i), u, k]
         m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
-    if not ((math.isfinite(m1) or not want_z) and (math.isfinite(n1) or not want_n)):
+    if not (math.isfinite(m1) and math.isfinite(n1)):
         return False, jz, jn
     tolz = TOL * (1.0 + m1 * m1)
     toln = TOL * (1.0 + n1 * n1)
-    near_z = want_z and (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
-    near_n = want_n and (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
+    near_z = (m1 - m2 <= tolz) and not (m1 == 0.0 and m2 == 0.0)
+    near_n = (n2 - n1 <= toln) and not (n1 == 0.0 and n2 == 0.0)
     if near_z or near_n:
         za = -np.inf
         na = np.inf
@@ -1008,8 +1008,7 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
                     pw *= 3
                     continue
                 ok, jz, jn = _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist,
-                                           codes, memo_h, memo_d, memo_v, hb, tb, db, True,
-                                           True)
+                                           codes, memo_h, memo_d, memo_v, hb, tb, db)
                 if not ok:
                     exact = True  # no finite sample: stale slots
                     continue
@@ -2056,7 +2055,7 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                     continue
                 ti = (a0 - lc_lo) // tile
                 for ps in range(npass):
-                    if step and ps == 0 and use_fd and not want_sel and bands[i, ti] <= BAND_MAX:
+                    if ps == 0 and use_fd and not want_sel and bands[i, ti] <= BAND_MAX:
                         for c in range(oa, ob):
                             m1[_U(c)] = np.float32(-np.inf)
                             n1[_U(c)] = np.float32(np.inf)
