@@ -163,16 +163,18 @@ def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str
         return _run(z, plan, geometry, (int(edges[b]), int(edges[b + 1]), 0, ncols))
 
     if n_bands == 1:
-        parts = [band(0)]
-    else:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            parts = list(pool.map(band, range(n_bands)))
-    stacks = {"forms": np.concatenate([p[0] for p in parts], axis=0)}
-    if registry.wants(plan.outputs, "pattern"):
-        stacks["pattern"] = np.concatenate([p[1] for p in parts], axis=1)
-    if registry.wants(plan.outputs, "height") or registry.wants(plan.outputs, "octagon"):
-        stacks["float"] = np.concatenate([p[2] for p in parts], axis=1)
-    return {name: pick(stacks, name) for name in plan.outputs}
+        forms, ints, floats = band(0)
+        stacks = {"forms": forms, "pattern": ints, "float": floats}
+        return {name: pick(stacks, name) for name in plan.outputs}
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        parts = list(pool.map(band, range(n_bands)))
+    # each output from its own slot of the bands (the kernel writes only the groups asked
+    # for, so the other slots' pages are never touched: copying whole stacks would be)
+    out = {}
+    for name in plan.outputs:
+        out[name] = np.concatenate(
+            [pick({"forms": f, "pattern": i, "float": x}, name) for f, i, x in parts], axis=0)
+    return out
 
 
 def pick(stacks: dict[str, np.ndarray], name: str) -> np.ndarray:

@@ -85,6 +85,10 @@ FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
 F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = (
     _outputs.by_name(n).slot for n in ("intensity", "exposition", "range", "variance",
                                       "elongation", "azimuth", "extend", "width"))
+#: per float slot, whether it holds a height output (else an octagon one)
+_FLOAT_GROUP_E = np.zeros(8, dtype=np.bool_)
+for _q in (F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE):
+    _FLOAT_GROUP_E[_q] = True
 #: the octagon trigonometry a run needs (RunParams.trig)
 TRIG_NONE, TRIG_ATAN, TRIG_ROTATE = 0, 1, 2
 #: output slots of the integer stack
@@ -94,7 +98,9 @@ I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
 TOL = 1e-12
 #: relative error bound of a float32 slope (z - zc) * inv of the fast path: three roundings
 TOL32 = 3.0 * 2.0**-24
-#: columns per tile of the fast path (its state arrays stay in L1)
+#: columns per tile of the fast path (the plain walk's state stays in L1; the step walk's
+#: eight rows, 64 KB, do not, but on a 1201-column SRTM row one tile beats two of 1024 by
+#: 3-8 %, and two of 2048 beat four of 1024 on 3591 columns: AVX-512 EPYC, 1 thread)
 TILE = 2048
 #: entries of the atan2 memo of the exact ray resolution (a power of 2)
 MEMO_SIZE = 1 << 14
@@ -443,10 +449,15 @@ def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr
 
 
 @_jit
-def _float_outputs(e, d, n, s, fout, r, c, x, y):
-    """intensity ... width of one cell (spec section 9), written to fout[:, r, c]; ``x``,
-    ``y``: scratch of 8.  The exact path's; the fast path's are :func:`_heights_row`
-    and :func:`_octagon_outputs`."""
+def _float_outputs(e, d, n, s, fout, r, c, x, y, want_e, want_d):
+    """intensity ... width of one cell (spec section 9), written to fout[:, r, c]: the
+    height outputs where ``want_e``, the octagon outputs where ``want_d``; ``x``, ``y``:
+    scratch of 8.  The exact path's; the fast path's are :func:`_heights_row` and
+    :func:`_octagon_outputs`."""
+    if want_d:
+        _octagon_outputs(d, n, s, fout, r, c, x, y)
+    if not want_e:
+        return
     f32 = np.float32
     nf = f32(n)
     acc = f32(0.0)
@@ -473,8 +484,6 @@ def _float_outputs(e, d, n, s, fout, r, c, x, y):
         dv = f32(sm - e[i])
         var = f32(var + f32(dv * dv))
     fout[F_VARIANCE, r, c] = f32(var / nf)
-
-    _octagon_outputs(d, n, s, fout, r, c, x, y)
 
 
 @_jit
@@ -577,20 +586,27 @@ def row_window(gr, nrows, row_radius):
 
 
 @_jit
-def _null_cell(forms, iout, fout, orow, oc, want_ints, want_floats):
+def _null_cell(forms, iout, fout, orow, oc, want_ints, want_e, want_d):
     forms[orow, oc] = 0
     if want_ints:
         for q in range(3):
             iout[q, orow, oc] = 65535
-    if want_floats:
-        for q in range(8):
+    _null_floats(fout, orow, oc, want_e, want_d)
+
+
+@_jit
+def _null_floats(fout, orow, oc, want_e, want_d):
+    """NaN in the float outputs of a NULL cell: only the groups computed (the planes of
+    the others are never written, so their pages are never touched)."""
+    for q in range(8):
+        if want_e if _FLOAT_GROUP_E[q] else want_d:
             fout[q, orow, oc] = np.nan
 
 
 @_jit
 def _exact_cells(
     flagged, nflag, lc_lo, z, lr, gc0, ncols, j0, npass, row_ok, jrow, jany, invs, dist, codes,
-    s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
+    s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_e, want_d,
     ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
 ):
     """The cells ``flagged[:nflag]`` of block row ``lr``, every comparison exact: slopes
@@ -745,8 +761,8 @@ def _exact_cells(
             iout[I_TERNARY, orow, oc] = ternary_table[code]
             iout[I_POSITIVE, orow, oc] = rotate_table[posb & 0xFF]
             iout[I_NEGATIVE, orow, oc] = rotate_table[negb & 0xFF]
-        if want_floats:
-            _float_outputs(e8, d8, n, s, fout, orow, oc, x8, y8)
+        if want_e or want_d:
+            _float_outputs(e8, d8, n, s, fout, orow, oc, x8, y8, want_e, want_d)
 
 
 # --- fast path: slopes only -------------------------------------------------------------------
@@ -1088,11 +1104,11 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
         nq = 0
         for c0 in range(lc_lo, lc_hi, 16):
             c1 = min(c0 + 16, lc_hi)
-            lo = np.float32(0.0)
+            # (an integer count: a float minimum is a chain of scalar minima, not vectorised)
+            nm = 0
             for c in range(c0, c1):
-                v = jsel[_U(i), _U(c)]
-                lo = v if v < lo else lo
-            if lo > J_STEP_Z:
+                nm += np.int32(jsel[_U(i), _U(c)] <= J_STEP_Z)
+            if nm == 0:
                 continue
             # appended without a branch (one per column mispredicts on every mark)
             for c in range(c0, c1):
@@ -1293,6 +1309,11 @@ def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes,
 
 #: rows of the step walk's state (per column, float32)
 S_M1, S_M2, S_JZ, S_HZ, S_N1, S_N2, S_JN, S_HN = 0, 1, 2, 3, 4, 5, 6, 7
+#: the state is one flat float32 array, row k at k * SW (a constant: the rows' distances
+#: are then known to LLVM, which otherwise checks each pair of them for overlap on entry
+#: to every vectorised loop); columns are relative to the tile's first (a tile <= SW)
+SW = TILE
+O_M1, O_M2, O_JZ, O_HZ, O_N1, O_N2, O_JN, O_HN = (np.uint64(k * SW) for k in range(8))
 #: ``jsel`` values: the ray's (e, d) is (0, S) / an anglev1 tie (0, 0) / absent (0, 0)
 J_SEARCH, J_TIE, J_ABSENT = -1.0, -2.0, -3.0
 #: ``jsel`` of a ray whose digit is certain but not its zenith (nadir) step:
@@ -1320,43 +1341,47 @@ def _step_upd(t, h, jf, a, a2, ja, ha, b, b2, jb, hb):
 
 
 @_jit_inline
-def _put_state(st, u, a, a2, ja, ha, b, b2, jb, hb):
-    """Store column (or list position) ``u``'s step-walk state: rows S_*."""
-    st[S_M1, u] = a
-    st[S_M2, u] = a2
-    st[S_JZ, u] = ja
-    st[S_HZ, u] = ha
-    st[S_N1, u] = b
-    st[S_N2, u] = b2
-    st[S_JN, u] = jb
-    st[S_HN, u] = hb
+def _put_state(st, v, a, a2, ja, ha, b, b2, jb, hb):
+    """Store the step-walk state of tile column (or list position) ``v`` (uint64)."""
+    st[O_M1 + v] = a
+    st[O_M2 + v] = a2
+    st[O_JZ + v] = ja
+    st[O_HZ + v] = ha
+    st[O_N1 + v] = b
+    st[O_N2 + v] = b2
+    st[O_JN + v] = jb
+    st[O_HN + v] = hb
 
 
 @_jit_noref
-def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st):
-    """One uniform step of the step walk over columns [ca, cb) (``+ 0``: see :func:`_walk1`)."""
+def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st, sb):
+    """One uniform step of the step walk over columns [ca, cb) (``+ 0``: see :func:`_walk1`);
+    ``sb``: the tile's first column, column 0 of the flat state ``st`` (see SW)."""
     z0 = np.float32(0.0)
     for c in range(ca, cb):
         u = _U(c)
+        v = _U(c - sb)
         h = zr[_U(c + off)] - zc[u]
         a, a2, ja, ha, b, b2, jb, hb = _step_upd(
-            h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u],
-            st[S_N2, u], st[S_JN, u], st[S_HN, u])
-        st[S_M1, u] = a + z0
-        st[S_M2, u] = a2
-        st[S_JZ, u] = ja
-        st[S_HZ, u] = ha
-        st[S_N1, u] = b + z0
-        st[S_N2, u] = b2
-        st[S_JN, u] = jb
-        st[S_HN, u] = hb
+            h * inv, h, jf, st[O_M1 + v], st[O_M2 + v], st[O_JZ + v], st[O_HZ + v], st[O_N1 + v],
+            st[O_N2 + v], st[O_JN + v], st[O_HN + v])
+        st[O_M1 + v] = a + z0
+        st[O_M2 + v] = a2
+        st[O_JZ + v] = ja
+        st[O_HZ + v] = ha
+        st[O_N1 + v] = b + z0
+        st[O_N2 + v] = b2
+        st[O_JN + v] = jb
+        st[O_HN + v] = hb
 
 
 @_jit_noref
-def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st):
-    """:func:`_walk` keeping the step walk's state ``st`` (rows S_*), steps in increasing
-    order for every column (the first of equal slopes holds the extreme); runs of four
-    (else two) uniform steps share one pass over the columns (:func:`_walk_run_steps`)."""
+def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st,
+                sb):
+    """:func:`_walk` keeping the step walk's state ``st`` (flat, rows O_*, columns from the
+    tile's first ``sb``), steps in increasing order for every column (the first of equal
+    slopes holds the extreme); runs of four (else two) uniform steps share one pass over
+    the columns (:func:`_walk_run_steps`)."""
     wz = z.shape[1]
     j = j0
     while j <= jl:
@@ -1368,9 +1393,9 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
             nq = 4 if (j + 3 <= jl and kinds[j + 2] == K_UNIFORM
                        and kinds[j + 3] == K_UNIFORM) else 2
             if nq == 4:
-                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, True, invu, zc, st)
+                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, True, invu, zc, st, sb)
             else:
-                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, False, invu, zc, st)
+                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, False, invu, zc, st, sb)
             j += nq
             continue
         off = j * dc
@@ -1378,21 +1403,22 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
         zr = z[lr + j * dr]
         jf = np.float32(j)
         if kd == K_UNIFORM:
-            _walk1_steps(zr, off, invu[j], jf, ca, cb, zc, st)
+            _walk1_steps(zr, off, invu[j], jf, ca, cb, zc, st, sb)
         else:
             for c in range(ca, cb):
                 u = _U(c)
+                v = _U(c - sb)
                 h = zr[_U(c + off)] - zc[u]
                 inv = invs32[j, _U(codes[j, u])]
-                (st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u], st[S_N1, u], st[S_N2, u],
-                 st[S_JN, u], st[S_HN, u]) = _step_upd(
-                    h * inv, h, jf, st[S_M1, u], st[S_M2, u], st[S_JZ, u], st[S_HZ, u],
-                    st[S_N1, u], st[S_N2, u], st[S_JN, u], st[S_HN, u])
+                (st[O_M1 + v], st[O_M2 + v], st[O_JZ + v], st[O_HZ + v], st[O_N1 + v], st[O_N2 + v],
+                 st[O_JN + v], st[O_HN + v]) = _step_upd(
+                    h * inv, h, jf, st[O_M1 + v], st[O_M2 + v], st[O_JZ + v], st[O_HZ + v],
+                    st[O_N1 + v], st[O_N2 + v], st[O_JN + v], st[O_HN + v])
         j += 1
 
 
 @_jit_inline
-def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st):
+def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st, sb):
     """Uniform steps j .. j + nq - 1 (``nq`` 4 where ``four``, else 2) of the step walk in one
     pass over the columns they share (the state stays in registers), then each step's other
     columns, in step order per column.  Inlined with ``four`` a constant: LLVM does not
@@ -1422,10 +1448,11 @@ def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st):
     if ia < ib:
         for c in range(ia, ib):
             u = _U(c)
+            v = _U(c - sb)
             zz = zc[u]
-            a, a2, ja, ha, b, b2, jb, hb = (st[S_M1, u], st[S_M2, u], st[S_JZ, u],
-                                            st[S_HZ, u], st[S_N1, u], st[S_N2, u],
-                                            st[S_JN, u], st[S_HN, u])
+            a, a2, ja, ha, b, b2, jb, hb = (st[O_M1 + v], st[O_M2 + v], st[O_JZ + v],
+                                            st[O_HZ + v], st[O_N1 + v], st[O_N2 + v],
+                                            st[O_JN + v], st[O_HN + v])
             h = z0[_U(c + o0)] - zz
             a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v0, h, f0, a, a2, ja, ha, b, b2, jb,
                                                      hb)
@@ -1439,7 +1466,7 @@ def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st):
                 h = z3[_U(c + o0 + 3 * dc)] - zz
                 a, a2, ja, ha, b, b2, jb, hb = _step_upd(h * v3, h, f3, a, a2, ja, ha, b, b2,
                                                          jb, hb)
-            _put_state(st, u, a, a2, ja, ha, b, b2, jb, hb)
+            _put_state(st, v, a, a2, ja, ha, b, b2, jb, hb)
     else:
         ib = ia
     for part in range(2):
@@ -1451,7 +1478,7 @@ def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st):
             else:
                 caq = max(caq, ib)
             _walk1_steps(z[lr + (j + q) * dr], oq, invu[j + q], np.float32(j + q), caq, cbq,
-                         zc, st)
+                         zc, st, sb)
 
 
 @_jit
@@ -1492,7 +1519,7 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 
 @_jit
 def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
-                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel):
+                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel, sb):
     """:func:`_classify_steps_cols` with ``use_fd``, ``want_ints`` and ``want_sel`` (the
     float outputs need ``esel``/``jsel``; without them only the flat distance needs the
     step walk) as constants: LLVM does not unswitch the loop on them, and the paths not
@@ -1502,28 +1529,28 @@ def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, co
         if want_ints:
             return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
                                         rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, True,
-                                        False)
+                                        False, sb)
         else:
             return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
                                         rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, False,
-                                        False)
+                                        False, sb)
     elif use_fd:
         if want_ints:
             return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
                                         rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, True,
-                                        True)
+                                        True, sb)
         else:
             return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
                                         rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, False,
-                                        True)
+                                        True, sb)
     elif want_ints:
         return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
                                     rt, comparison, i, pw, False, fh, wf, jflo, jfhi, s, True,
-                                    True)
+                                    True, sb)
     else:
         return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
                                     rt, comparison, i, pw, False, fh, wf, jflo, jfhi, s, False,
-                                    True)
+                                    True, sb)
 
 
 @_jit
@@ -1626,7 +1653,7 @@ def _step_ray(a, a2, jz, hz, b, b2, jn, hn, tt, w, q, rt, fh, wf, jflo, jfhi, tl
 
 @_jit_inline
 def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison,
-                         i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel):
+                         i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel, sb):
     """:func:`_classify` (with its integer outputs) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
@@ -1635,21 +1662,23 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
     runner-up, unless both are exactly 0 (equal atan2: the first step wins either way);
     the digit is then still certain but for the flat distance's threshold of a slope
     between ``fh / s`` and tan(threshold) (search distance ``s``), and the step is left to
-    :func:`_resolve_steps` (J_STEP_Z / J_STEP_N)."""
+    :func:`_resolve_steps` (J_STEP_Z / J_STEP_N).  ``sb``: the tile's first column (the
+    state's column 0)."""
     tt, w, q, rt, fh, wf, jflo, jfhi, tlo = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
     zero = np.float32(0.0)
     fw = np.float32(256 * 2**i)
     nband = 0
     for c in range(ca, cb):
         u = _U(c)
+        v = _U(c - sb)
         okv = zn[_U(c + dc)] == zn[_U(c + dc)]
-        a = st[S_M1, u]
-        b = st[S_N1, u]
-        jz = st[S_JZ, u]
-        jn = st[S_JN, u]
-        hz = st[S_HZ, u]
-        hn = st[S_HN, u]
-        pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[S_M2, u], jz, hz, b, st[S_N2, u], jn, hn,
+        a = st[O_M1 + v]
+        b = st[O_N1 + v]
+        jz = st[O_JZ + v]
+        jn = st[O_JN + v]
+        hz = st[O_HZ + v]
+        hn = st[O_HN + v]
+        pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[O_M2 + v], jz, hz, b, st[O_N2 + v], jn, hn,
                                                 tt, w, q, rt, fh, wf, jflo, jfhi, tlo,
                                                 comparison, use_fd)
         if use_fd and not want_sel:  # the rays :func:`_classify_fd` would list
@@ -1812,11 +1841,12 @@ def _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, code
         _put_state(st, _U(k), a, a2, ja, ha, b, b2, jn, hn)
     # the digits: one vectorised loop into ``lf``/``li``, then added at the columns
     for k in range(nb):
-        u = _U(k)
-        a = st[S_M1, u]
-        b = st[S_N1, u]
-        pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[S_M2, u], st[S_JZ, u], st[S_HZ, u], b,
-                                                st[S_N2, u], st[S_JN, u], st[S_HN, u], tt, w,
+        v = _U(k)
+        u = v
+        a = st[O_M1 + v]
+        b = st[O_N1 + v]
+        pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[O_M2 + v], st[O_JZ + v], st[O_HZ + v], b,
+                                                st[O_N2 + v], st[O_JN + v], st[O_HN + v], tt, w,
                                                 q, rt, fh, wf, jflo, jfhi, tlo, comparison, True)
         sure = unc ^ True
         lf[u] = _count_add(pp, pm, sure, unc, fw)
@@ -1988,9 +2018,9 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
     ia = max(lc_lo, min(lc_hi, k0 - gc0))
     ib = min(lc_hi, max(ia, ncols - k0 - gc0))
     for c in range(lc_lo, ia):
-        _null_floats(fout, orow, c - lc_lo)
+        _null_floats(fout, orow, c - lc_lo, want_e, want_d)
     for c in range(ib, lc_hi):
-        _null_floats(fout, orow, c - lc_lo)
+        _null_floats(fout, orow, c - lc_lo, want_e, want_d)
     for c0 in range(ia, ib, 16):
         c1 = min(c0 + 16, ib)
         void = False
@@ -1999,13 +2029,9 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
         if void:
             for c in range(c0, c1):
                 if zc[c] != zc[c]:
-                    _null_floats(fout, orow, c - lc_lo)
+                    _null_floats(fout, orow, c - lc_lo, want_e, want_d)
 
 
-@_jit
-def _null_floats(fout, orow, oc):
-    for qq in range(8):
-        fout[qq, orow, oc] = np.nan
 
 
 @_jit_noref
@@ -2073,21 +2099,22 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
                         continue
                     if step and ps == 0:
                         for c in range(oa, ob):
-                            u = _U(c)
-                            st[S_M1, u] = np.float32(-np.inf)
-                            st[S_M2, u] = np.float32(-np.inf)
-                            st[S_N1, u] = np.float32(np.inf)
-                            st[S_N2, u] = np.float32(np.inf)
-                            st[S_JZ, u] = np.float32(-1.0)
-                            st[S_JN, u] = np.float32(-1.0)
-                            st[S_HZ, u] = np.float32(0.0)
-                            st[S_HN, u] = np.float32(0.0)
+                            v = _U(c - a0)
+                            st[O_M1 + v] = np.float32(-np.inf)
+                            st[O_M2 + v] = np.float32(-np.inf)
+                            st[O_N1 + v] = np.float32(np.inf)
+                            st[O_N2 + v] = np.float32(np.inf)
+                            st[O_JZ + v] = np.float32(-1.0)
+                            st[O_JN + v] = np.float32(-1.0)
+                            st[O_HZ + v] = np.float32(0.0)
+                            st[O_HN + v] = np.float32(0.0)
                         _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i],
-                                    kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st)
+                                    kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st,
+                                    a0)
                         nb = _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i],
                                              oa, ob, dc, tt, w, q, rt, comparison, i, pw, use_fd,
                                              fh, wf, jflat[i, 0], jflat[i, 1], s, want_ints,
-                                             want_sel)
+                                             want_sel, a0)
                         bands[i, ti] = nb / (ob - oa)
                         continue
                     for c in range(oa, ob):
@@ -2288,7 +2315,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     # the float outputs and the flat distance need each ray's zenith / nadir step
     step = want_floats or fd > 0
     use_fd = fd > 0
-    st = np.empty((8, wz if step else 1), dtype=np.float32)
+    st = np.empty(8 * SW if step else 8, dtype=np.float32)
     esel = np.zeros((8, wz if step else 1), dtype=np.float32)
     jsel = np.zeros((8, wz if step else 1), dtype=np.float32)
     jflat = np.zeros((8, 2), dtype=np.float32)
@@ -2296,7 +2323,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     rq = np.empty((2, wr), dtype=np.int64)
     tq = np.empty((5, wr))
     gbuf = np.empty((jmax + 1, wr))
-    tile = TILE // 2 if step else TILE
+    tile = TILE  # (also the step walk's, SW)
     wb = wz if use_fd and not want_floats else 1  # the list path's buffers (see _fast_row)
     bands = np.zeros((8, wz // tile + 1))
     bq = np.empty(wb + 1, dtype=np.int64)
@@ -2315,7 +2342,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
         win_lo, win_hi = row_window(gr, nrows, row_radius)
         if gr < k0 or gr > nrows - k0 - 1:
             for c in range(lc_lo, lc_hi):
-                _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
+                _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_e, want_d)
             continue
         same = False
         if latlon:
@@ -2370,14 +2397,14 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
                 if math.isnan(z[lr, c]) or gc < k0 or gc > ncols - k0 - 1:
-                    _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_floats)
+                    _null_cell(forms, iout, fout, orow, c - lc_lo, want_ints, want_e, want_d)
                     continue
                 flagged[nflag] = c
                 nflag += 1
         n_exact += nflag
         _exact_cells(
             flagged, nflag, lc_lo, z, lr, gc0, ncols, j0, npass, row_ok, jrow, jany, invs, dist,
-            codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_floats,
+            codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_e, want_d,
             ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
         )
     return n_res, n_exact
