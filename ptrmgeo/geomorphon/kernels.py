@@ -1903,15 +1903,24 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, 
     needs none, azimuth atan; the others of the four are then not written).
     ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``snb``, ``csb``: scratch (8, w) and
     (w,)."""
+    # (unsigned indices and selects: no negative-index wraparound or branch per ray)
     for i in range(8):
         dc = DC[i]
-        sg = (dc + 1) // 2 if dc != 0 else 0
-        for c in range(lc_lo, lc_hi):
-            js = jsel[i, c]
-            j = np.int64(js) if js >= 0 else 0
-            k = 0 if dc == 0 else codes[sg, j, c]
-            dd = dist[i, j, k]
-            dbuf[i, c] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+        di = dist[i]
+        if dc == 0:
+            for c in range(lc_lo, lc_hi):
+                u = _U(c)
+                js = jsel[i, u]
+                dd = di[_U(np.int64(max(js, np.float32(0.0)))), 0]
+                dbuf[i, u] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+        else:
+            cs = codes[_U((dc + 1) // 2)]
+            for c in range(lc_lo, lc_hi):
+                u = _U(c)
+                js = jsel[i, u]
+                j = _U(np.int64(max(js, np.float32(0.0))))
+                dd = di[j, _U(cs[j, u])]
+                dbuf[i, u] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
     if trig == TRIG_NONE:
         _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
         return
