@@ -182,10 +182,7 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     starts_c = np.concatenate([[0], np.cumsum(ch_c)])
     # an axis in one chunk has no neighbour to borrow from
     depth = (depth_r if len(ch_r) > 1 else 0, depth_c if len(ch_c) > 1 else 0)
-    want_ints = registry.wants(plan.outputs, "pattern")
-    want_floats = registry.wants(plan.outputs, "height") or registry.wants(plan.outputs,
-                                                                          "octagon")
-    n_stack = 1 + (3 if want_ints else 0) + (8 if want_floats else 0)
+    outs = tuple(plan.outputs)
 
     def block(z: np.ndarray, bi: int, bj: int) -> np.ndarray:
         r0, r1 = int(starts_r[bi]), int(starts_r[bi + 1])
@@ -193,27 +190,24 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
         gr0 = r0 - depth[0] if bi > 0 else 0
         gc0 = c0 - depth[1] if bj > 0 else 0
         f, ints, floats = run_block(z, plan, (gr0, gc0), (r0, r1, c0, c1))
-        if n_stack == 1:
+        if outs == ("forms",):
             return f
-        parts = [f[None].astype(np.float32)]
-        if want_ints:
-            parts.append(ints.astype(np.float32))
-        if want_floats:
-            parts.append(floats)
-        return np.concatenate(parts, axis=0)
+        # one float32 layer per output asked for, in their order (not whole stacks: the
+        # kernel leaves the slots of groups not asked for unwritten)
+        stacks = {"forms": f, "pattern": ints, "float": floats}
+        out = np.empty((len(outs),) + f.shape, dtype=np.float32)
+        for q, name in enumerate(outs):
+            out[q] = pick(stacks, name)
+        return out
 
     key = "geomorphon-" + tokenize(data.name, depth, plan)
-    if n_stack == 1:
+    if outs == ("forms",):
         forms = _halo_blocks(block, data, depth, key, (ch_r, ch_c),
                              np.empty((0, 0), dtype=np.uint8), leading=False)
         return {"forms": forms}
-    stack = _halo_blocks(block, data, depth, key, ((n_stack,), ch_r, ch_c),
+    stack = _halo_blocks(block, data, depth, key, ((len(outs),), ch_r, ch_c),
                          np.empty((0, 0, 0), dtype=np.float32), leading=True)
-    # the stack's layers: forms, then the integer slots, then the float slots
-    stacks = {"forms": stack[0], "pattern": stack[1:4],
-              "float": stack[4:] if want_ints else stack[1:]}
-    return {name: pick(stacks, name).astype(registry.by_name(name).dtype)
-            for name in plan.outputs}
+    return {name: stack[q].astype(registry.by_name(name).dtype) for q, name in enumerate(outs)}
 
 
 def _attrs(name: str, params: dict) -> dict:
