@@ -791,7 +791,7 @@ K_NONE, K_UNIFORM, K_CODED = 0, 1, 2
 MAX_SPREAD = 1e-9
 
 
-@_jit
+@_jit_noref
 def _step_table(invs, de_n, jlast, j0, npass, kinds, invu, invs32):
     """Classify each (pass, direction, step) of a row as K_NONE, K_UNIFORM (``invu`` holds
     the largest of its inverse distances, float32) or K_CODED (``invs32``: float32 copies
@@ -1481,7 +1481,7 @@ def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st, sb
                          zc, st, sb)
 
 
-@_jit
+@_jit_noref
 def _side(dist, de_n, i, j, fd):
     """1: step j of direction i is beyond ``fd`` for every column, -1: within for every
     column, 0: mixed."""
@@ -1494,7 +1494,7 @@ def _side(dist, de_n, i, j, fd):
     return 1 if beyond == nk else (-1 if beyond == 0 else 0)
 
 
-@_jit
+@_jit_noref
 def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
     """For the flat distance: ``jflat[i] = (lo, hi)``: steps <= lo of direction i are within
     ``fd`` for every column, steps > hi beyond it for every column (those between: some
