@@ -189,15 +189,14 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
         c0, c1 = int(starts_c[bj]), int(starts_c[bj + 1])
         gr0 = r0 - depth[0] if bi > 0 else 0
         gc0 = c0 - depth[1] if bj > 0 else 0
-        f, ints, floats = run_block(z, plan, (gr0, gc0), (r0, r1, c0, c1))
+        result = run_block(z, plan, (gr0, gc0), (r0, r1, c0, c1))
         if outs == ("forms",):
-            return f
+            return result[0]
         # one float32 layer per output asked for, in their order (not whole stacks: the
         # kernel leaves the slots of groups not asked for unwritten)
-        stacks = {"forms": f, "pattern": ints, "float": floats}
-        out = np.empty((len(outs),) + f.shape, dtype=np.float32)
+        out = np.empty((len(outs),) + result[0].shape, dtype=np.float32)
         for q, name in enumerate(outs):
-            out[q] = pick(stacks, name)
+            out[q] = pick(result, name)
         return out
 
     key = "geomorphon-" + tokenize(data.name, depth, plan)

@@ -163,23 +163,22 @@ def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str
         return _run(z, plan, geometry, (int(edges[b]), int(edges[b + 1]), 0, ncols))
 
     if n_bands == 1:
-        forms, ints, floats = band(0)
-        stacks = {"forms": forms, "pattern": ints, "float": floats}
-        return {name: pick(stacks, name) for name in plan.outputs}
-    with ThreadPoolExecutor(max_workers=threads) as pool:
-        parts = list(pool.map(band, range(n_bands)))
+        parts = [band(0)]
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            parts = list(pool.map(band, range(n_bands)))
+    if len(parts) == 1:
+        return {name: pick(parts[0], name) for name in plan.outputs}
     # each output from its own slot of the bands (the kernel writes only the groups asked
     # for, so the other slots' pages are never touched: copying whole stacks would be)
-    out = {}
-    for name in plan.outputs:
-        out[name] = np.concatenate(
-            [pick({"forms": f, "pattern": i, "float": x}, name) for f, i, x in parts], axis=0)
-    return out
+    return {name: np.concatenate([pick(p, name) for p in parts], axis=0)
+            for name in plan.outputs}
 
 
-def pick(stacks: dict[str, np.ndarray], name: str) -> np.ndarray:
-    """Output ``name`` from the kernel's result stacks (``forms``, ``pattern``, ``float``)."""
+def pick(result: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> np.ndarray:
+    """Output ``name`` from a kernel result (forms, integer stack, float stack)."""
+    forms, ints, floats = result
     o = registry.by_name(name)
     if o.group == "forms":
-        return stacks["forms"]
-    return stacks["pattern" if o.group == "pattern" else "float"][o.slot]
+        return forms
+    return (ints if o.group == "pattern" else floats)[o.slot]

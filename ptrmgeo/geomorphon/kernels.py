@@ -87,8 +87,9 @@ F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEN
                                       "elongation", "azimuth", "extend", "width"))
 #: per float slot, whether it holds a height output (else an octagon one)
 _FLOAT_GROUP_E = np.zeros(8, dtype=np.bool_)
-for _q in (F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE):
-    _FLOAT_GROUP_E[_q] = True
+for _o in _outputs.OUTPUTS:
+    if _o.group == "height":
+        _FLOAT_GROUP_E[_o.slot] = True
 #: the octagon trigonometry a run needs (RunParams.trig)
 TRIG_NONE, TRIG_ATAN, TRIG_ROTATE = 0, 1, 2
 #: output slots of the integer stack
@@ -1842,16 +1843,15 @@ def _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, code
     # the digits: one vectorised loop into ``lf``/``li``, then added at the columns
     for k in range(nb):
         v = _U(k)
-        u = v
         a = st[O_M1 + v]
         b = st[O_N1 + v]
         pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[O_M2 + v], st[O_JZ + v], st[O_HZ + v], b,
                                                 st[O_N2 + v], st[O_JN + v], st[O_HN + v], tt, w,
                                                 q, rt, fh, wf, jflo, jfhi, tlo, comparison, True)
         sure = unc ^ True
-        lf[u] = _count_add(pp, pm, sure, unc, fw)
+        lf[v] = _count_add(pp, pm, sure, unc, fw)
         if want_ints:
-            li[u] = _int_add(pp, pm, sure, zo, no, a, b, pw, i)
+            li[v] = _int_add(pp, pm, sure, zo, no, a, b, pw, i)
     for k in range(nb):
         u = _U(k)
         c = _U(bq[u])
@@ -2039,8 +2039,6 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
             for c in range(c0, c1):
                 if zc[c] != zc[c]:
                     _null_floats(fout, orow, c - lc_lo, want_e, want_d)
-
-
 
 
 @_jit_noref
