@@ -108,8 +108,8 @@ def run_params(plan: Plan) -> kernels.RunParams:
         fh=float(k.flat_height), comparison=k.comparison, extended=bool(k.extended),
         s2=float(k.ext_search_distance), want_ints=registry.wants(outs, "pattern"),
         want_e=registry.wants(outs, "height"), want_d=registry.wants(outs, "octagon"),
-        trig=(kernels.TRIG_ROTATE if {"elongation", "width"} & set(outs)
-              else kernels.TRIG_ATAN if "azimuth" in outs else kernels.TRIG_NONE),
+        trig=((kernels.TRIG_ROTATE if {"elongation", "width"} & set(outs) else 0)
+              | (kernels.TRIG_ATAN if "azimuth" in outs else 0)),
         exact=plan.exact,
     )
 

@@ -58,6 +58,7 @@ import numpy as np
 
 from ptrmgeo import outputs as _outputs
 from ptrmgeo.forms import FORM_TABLE
+from ptrmgeo.geomorphon.trig import AZIMUTH_MARGIN, B_MAX, ROTATE_MARGIN, atan_vec, sin_cos_of_atan
 
 PI2 = 2.0 * math.atan(1.0)
 DEG_PER_RAD = 180.0 / (4.0 * math.atan(1.0))
@@ -90,7 +91,8 @@ _FLOAT_GROUP_E = np.zeros(8, dtype=np.bool_)
 for _o in _outputs.OUTPUTS:
     if _o.group == "height":
         _FLOAT_GROUP_E[_o.slot] = True
-#: the octagon trigonometry a run needs (RunParams.trig)
+#: the octagon trigonometry a run needs (RunParams.trig, bit flags): none (extend), atan
+#: (azimuth), a rotation by it (elongation, width)
 TRIG_NONE, TRIG_ATAN, TRIG_ROTATE = 0, 1, 2
 #: output slots of the integer stack
 I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
@@ -510,10 +512,28 @@ def _octagon_outputs(d, n, s, fout, r, c, x, y):
     axy /= fn
     axx /= fn
     b = (axy - ax * ay) / (axx - ax * ax)
-    b = math.atan(b)
-    fout[F_AZIMUTH, r, c] = f32((PI2 - b) * DEG_PER_RAD)
-    sn = math.sin(b)
-    cs = math.cos(b)
+    _octagon_trig(x, y, b, TRIG_ATAN | TRIG_ROTATE, fout, r, c)
+    area = f32(0.0)
+    for i in range(8):
+        jn = (i + 1) % 8
+        area = f32(np.float64(area) + (x[i] * y[jn] - x[jn] * y[i]))
+    half = f32(abs(np.float64(area)) / 2.0)
+    fout[F_EXTEND, r, c] = f32(np.float64(half) / (4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD)))
+
+
+@_jit
+def _octagon_trig(x, y, b, trig, fout, r, c):
+    """azimuth (where ``trig`` has TRIG_ATAN), elongation and width (TRIG_ROTATE) of the
+    octagon of vertices (``x``, ``y``) with libm's atan, sin and cos of its fitted slope
+    ``b`` (spec 9.2), written to fout[:, r, c]."""
+    f32 = np.float32
+    beta = math.atan(b)
+    if trig & TRIG_ATAN:
+        fout[F_AZIMUTH, r, c] = f32((PI2 - beta) * DEG_PER_RAD)
+    if not trig & TRIG_ROTATE:
+        return
+    sn = math.sin(beta)
+    cs = math.cos(beta)
     rxmin = rxmax = x[0] * cs - y[0] * sn
     rymin = rymax = x[0] * sn + y[0] * cs
     for i in range(1, 8):
@@ -531,12 +551,6 @@ def _octagon_outputs(d, n, s, fout, r, c, x, y):
         el = np.float64(f32(w2)) / w1
     fout[F_ELONGATION, r, c] = f32(el)
     fout[F_WIDTH, r, c] = f32(w1 if w1 < w2 else w2)
-    area = f32(0.0)
-    for i in range(8):
-        jn = (i + 1) % 8
-        area = f32(np.float64(area) + (x[i] * y[jn] - x[jn] * y[i]))
-    half = f32(abs(np.float64(area)) / 2.0)
-    fout[F_EXTEND, r, c] = f32(np.float64(half) / (4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD)))
 
 
 @_jit
@@ -1895,14 +1909,13 @@ def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
 
 
 @_jit
-def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, snb, csb, fout,
-                 orow):
+def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, bad, fout, orow):
     """azimuth, elongation, width and extend of one row (spec 9.2; the operations of
-    :func:`_octagon_outputs` in the same order), branch-free over the columns but for the
-    libm atan / sin / cos of each cell, evaluated only where ``trig`` asks for them (extend
-    needs none, azimuth atan; the others of the four are then not written).
-    ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``snb``, ``csb``: scratch (8, w) and
-    (w,)."""
+    :func:`_octagon_outputs` in the same order), branch-free over the columns: the
+    trigonometry that ``trig`` asks for (extend needs none, azimuth atan; the others of the
+    four are then not written) by the vectorisable functions of :mod:`.trig`, and by libm
+    where their float32 results are not certified equal to libm's.
+    ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``bad``: scratch (8, w), (w,), (w,)."""
     # (unsigned indices and selects: no negative-index wraparound or branch per ray)
     for i in range(8):
         dc = DC[i]
@@ -1921,6 +1934,14 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, 
                 j = _U(np.int64(max(js, np.float32(0.0))))
                 dd = di[j, _U(cs[j, u])]
                 dbuf[i, u] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
+    _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fout, orow)
+
+
+@_jit
+def _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fout, orow):
+    """:func:`_octagon_row` once the rays' distances are in ``dbuf`` (8, w): the outputs
+    with the vectorisable trigonometry of :mod:`.trig`, each cell certified equal to libm's
+    or recomputed with libm (:func:`_octagon_trig`); ``jsel`` says which rays are absent."""
     if trig == TRIG_NONE:
         _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
         return
@@ -1944,33 +1965,67 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, 
         axy /= n
         axx /= n
         bbuf[u] = (axy - ax * ay) / (axx - ax * ax)
-    f32 = np.float32
+    # per cell whether its outputs are certified (``bad`` 0), then the others with libm
     for c in range(lc_lo, lc_hi):
-        bbuf[c] = math.atan(bbuf[c])
-        fout[F_AZIMUTH, orow, _U(c - lc_lo)] = f32((PI2 - bbuf[_U(c)]) * DEG_PER_RAD)
-    if trig == TRIG_ROTATE:
-        _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow)
+        bad[c] = 0.0
+    if trig & TRIG_ATAN:
+        _azimuth_row(bbuf, lc_lo, lc_hi, bad, fout, orow)
+    if trig & TRIG_ROTATE:
+        _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, bad, fout, orow)
+    for c0 in range(lc_lo, lc_hi, 16):
+        c1 = min(c0 + 16, lc_hi)
+        nbad = 0.0
+        for c in range(c0, c1):
+            nbad += bad[_U(c)]
+        if nbad == 0.0:
+            continue
+        x = np.empty(8)
+        y = np.empty(8)
+        for c in range(c0, c1):
+            if bad[c] != 0.0:
+                for i in range(8):
+                    x[i] = dbuf[i, c] * SINS[i]
+                    y[i] = dbuf[i, c] * COSS[i]
+                _octagon_trig(x, y, bbuf[c], trig, fout, orow, c - lc_lo)
     _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
 
 
 @_jit
-def _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow):
-    """elongation and width of one row: the octagon's extents rotated by the angle ``bbuf``
-    (the libm sin and cos of each cell; scratch ``snb``, ``csb``)."""
+def _azimuth_row(bbuf, lc_lo, lc_hi, bad, fout, orow):
+    """azimuth of one row from the octagon's slopes ``bbuf``, by :func:`.trig.atan_vec`;
+    ``bad`` (float64) grows where the float32 value is not certified libm's."""
     f32 = np.float32
+    f64 = np.float64
+    m = AZIMUTH_MARGIN
+    # (the flags as float sums, the output row as a view: either a comparison per cell
+    # or indexing the 3-d stack keeps this loop scalar)
+    out = fout[F_AZIMUTH, orow]
     for c in range(lc_lo, lc_hi):
-        b = bbuf[c]
-        snb[c] = math.sin(b)
-        csb[c] = math.cos(b)
+        u = _U(c)
+        v = (PI2 - atan_vec(bbuf[u])) * DEG_PER_RAD
+        out[_U(c - lc_lo)] = f32(v)
+        bad[u] = bad[u] + abs(f64(f32(v + m)) - f64(f32(v - m)))
+
+
+@_jit
+def _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, bad, fout, orow):
+    """elongation and width of one row: the octagon's extents rotated by atan of the
+    slopes ``bbuf``, with :func:`.trig.sin_cos_of_atan`; ``bad`` (float64) grows where
+    either float32 value is not certified libm's (see :mod:`.trig`)."""
+    f32 = np.float32
+    f64 = np.float64
+    el_out = fout[F_ELONGATION, orow]
+    w_out = fout[F_WIDTH, orow]
     for c in range(lc_lo, lc_hi):
         u = _U(c)
         oc = _U(c - lc_lo)
-        sn = snb[u]
-        cs = csb[u]
+        b = bbuf[u]
+        sn, cs = sin_cos_of_atan(b)
         x0 = dbuf[0, u] * SINS[0]
         y0 = dbuf[0, u] * COSS[0]
         rxmin = rxmax = x0 * cs - y0 * sn
         rymin = rymax = x0 * sn + y0 * cs
+        dmax = dbuf[0, u]
         for i in range(1, 8):
             x = dbuf[i, u] * SINS[i]
             y = dbuf[i, u] * COSS[i]
@@ -1980,13 +2035,24 @@ def _rotated_widths(dbuf, bbuf, lc_lo, lc_hi, snb, csb, fout, orow):
             rxmax = rx if rx > rxmax else rxmax
             rymin = ry if ry < rymin else rymin
             rymax = ry if ry > rymax else rymax
+            dmax = dbuf[i, u] if dbuf[i, u] > dmax else dmax
         w1 = rxmax - rxmin
         w2 = rymax - rymin
         wide = w1 > w2
         num = w1 if wide else w2
         den = w2 if wide else w1
-        fout[F_ELONGATION, orow, oc] = f32(np.float64(f32(num)) / den)
-        fout[F_WIDTH, orow, oc] = f32(w1 if w1 < w2 else w2)
+        n32 = f64(f32(num))
+        el_out[oc] = f32(n32 / den)
+        w_out[oc] = f32(den)
+        # certified where every width within the margin rounds alike, and so does every
+        # ratio (each term is 0 then; a NaN anywhere makes the sum NaN)
+        m = ROTATE_MARGIN * dmax
+        lo = den - m
+        hi = den + m
+        bad[u] = (bad[u] + (0.0 if abs(b) < B_MAX else 1.0) + (0.0 if lo > 0.0 else 1.0)
+                  + abs(f64(f32(hi)) - f64(f32(lo)))
+                  + abs(f64(f32(num + m)) - f64(f32(num - m)))
+                  + abs(f64(f32(n32 / lo)) - f64(f32(n32 / hi))))
 
 
 @_jit
@@ -2011,7 +2077,7 @@ def _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow):
 
 @_jit
 def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
-                 trig, dbuf, bbuf, snb, csb, fout, orow):
+                 trig, dbuf, bbuf, bad, fout, orow):
     """The float outputs of one row from the fast path's rays: the height outputs where
     ``want_e``, the octagon outputs where ``want_d`` (with the trigonometry ``trig``); NULL
     cells get NaN (cells of the
@@ -2020,8 +2086,7 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
     if want_d:
         _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig,
-                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, snb, csb, fout,
-                     orow)
+                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, bad, fout, orow)
     # NULL cells: the edge columns, and NaN centres looked for 16 columns at a time (a
     # conditional write per column becomes masked vector stores, slow on every column)
     ia = max(lc_lo, min(lc_hi, k0 - gc0))
@@ -2246,8 +2311,8 @@ class RunParams(NamedTuple):
     want_ints: bool  #: ternary / positive / negative
     want_e: bool  #: intensity, exposition, range, variance
     want_d: bool  #: elongation, azimuth, extend, width
-    #: the octagon's trigonometry the wanted outputs need: TRIG_NONE (extend), TRIG_ATAN
-    #: (azimuth), TRIG_ROTATE (elongation, width: also sin and cos)
+    #: the octagon's trigonometry the wanted outputs need, bit flags: TRIG_ATAN (azimuth),
+    #: TRIG_ROTATE (elongation, width); TRIG_NONE (0) for extend alone
     trig: int
     exact: bool  #: every cell by the exact per-cell walk (tests of the fast path)
 
@@ -2339,8 +2404,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     wd = wz if want_d else 1
     dbuf = np.empty((8, wd))
     bbuf = np.empty(wd)
-    snb = np.empty(wd)
-    csb = np.empty(wd)
+    bad = np.empty(wd)
     n_exact = 0
     n_res = 0
     for gr in range(cr0, cr1):
@@ -2399,7 +2463,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
                                dist, codes, memo_h, memo_d, memo_v, rq, tq, gbuf)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
-                             want_e, want_d, trig, dbuf, bbuf, snb, csb, fout, orow)
+                             want_e, want_d, trig, dbuf, bbuf, bad, fout, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
