@@ -350,18 +350,21 @@ def _ray_end(je, dc, ncols, gc, wz, c):
 @_jit
 def _track(t, j, m1, m2, jz, n1, n2, jn):
     """Fold slope ``t`` of step j (NaN: no sample) into the two largest slopes m1 >= m2
-    (jz: the first step holding m1) and the two smallest n1 <= n2 (jn likewise)."""
-    if t == t:
-        upz = t > m1
-        lo = t if t < m1 else m1
-        m2 = lo if lo > m2 else m2
-        jz = j if upz else jz
-        m1 = t if upz else m1
-        upn = t < n1
-        hi = t if t > n1 else n1
-        n2 = hi if hi < n2 else n2
-        jn = j if upn else jn
-        n1 = t if upn else n1
+    (jz: the first step holding m1) and the two smallest n1 <= n2 (jn likewise).
+    Without a branch: a NaN folds in as -inf and +inf, which change nothing."""
+    ok = t == t
+    tz = t if ok else -np.inf
+    tn = t if ok else np.inf
+    upz = tz > m1
+    lo = tz if tz < m1 else m1
+    m2 = lo if lo > m2 else m2
+    jz = j if upz else jz
+    m1 = tz if upz else m1
+    upn = tn < n1
+    hi = tn if tn > n1 else n1
+    n2 = hi if hi < n2 else n2
+    jn = j if upn else jn
+    n1 = tn if upn else n1
     return m1, m2, jz, n1, n2, jn
 
 
@@ -975,16 +978,27 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
     n2 = np.inf
     jz = -1
     jn = -1
-    # unsigned indices (all are >= 0): no negative-index wraparound per step
-    for j in range(j0, je + 1):
-        u = _U(j)
-        k = _U(0 if dc == 0 else codes[_U(sg), u, _U(c)])
-        h = np.float64(z[_U(lr + j * dr), _U(c + j * dc)]) - zc
-        t = h * invs[_U(ps), _U(i), u, k]
-        hb[u] = h
-        tb[u] = t
-        db[u] = dist[_U(i), u, k]
-        m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
+    # unsigned indices (all are >= 0): no negative-index wraparound per step; a loop for
+    # rays without distance codes (dc == 0), as LLVM does not take the test out of it
+    if dc == 0:
+        for j in range(j0, je + 1):
+            u = _U(j)
+            h = np.float64(z[_U(lr + j * dr), _U(c)]) - zc
+            t = h * invs[_U(ps), _U(i), u, 0]
+            hb[u] = h
+            tb[u] = t
+            db[u] = dist[_U(i), u, 0]
+            m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
+    else:
+        for j in range(j0, je + 1):
+            u = _U(j)
+            k = _U(codes[_U(sg), u, _U(c)])
+            h = np.float64(z[_U(lr + j * dr), _U(c + j * dc)]) - zc
+            t = h * invs[_U(ps), _U(i), u, k]
+            hb[u] = h
+            tb[u] = t
+            db[u] = dist[_U(i), u, k]
+            m1, m2, jz, n1, n2, jn = _track(t, j, m1, m2, jz, n1, n2, jn)
     if not (math.isfinite(m1) and math.isfinite(n1)):
         return False, jz, jn
     tolz = TOL * (1.0 + m1 * m1)
