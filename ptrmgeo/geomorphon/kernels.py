@@ -1112,7 +1112,7 @@ def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, 
 
 @_jit_noref
 def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs, dist,
-                   codes, memo_h, memo_d, memo_v, rq, tq, gbuf):
+                   codes, memo_h, memo_d, memo_v, rq, tq, gbuf, mk, ml, mc):
     """The zenith (J_STEP_Z) or nadir (J_STEP_N) step of rays whose digit the fast path
     decided but whose extreme slope has a close runner-up, picked as :func:`_ray_extremes`
     picks it (the first step with the extreme float64 slope, or, where another slope is
@@ -1124,29 +1124,21 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
     zenith of the negated slopes (negation is exact, so every comparison and tolerance
     is the same).  ``rq`` (int64, 2 x w), ``tq`` (float64, 5 x w): per marked ray its
     column and last step; its centre, sign, extreme, runner-up and first extreme step;
-    ``gbuf`` (float64, steps x w): its signed slopes."""
+    ``gbuf`` (float64, steps x w): its signed slopes; ``mk``, ``ml``, ``mc``: the scratch
+    of :func:`_mark_lists`."""
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
     ninf = -np.inf
+    _mark_lists(jsel, acc, lc_lo, lc_hi, mk, ml, mc)
     for i in range(8):
-        # the marked rays of direction i (marks are rare: 16 columns are tested at once)
-        nq = 0
-        for c0 in range(lc_lo, lc_hi, 16):
-            c1 = min(c0 + 16, lc_hi)
-            # (an integer count: a float minimum is a chain of scalar minima, not vectorised)
-            nm = 0
-            for c in range(c0, c1):
-                nm += np.int32(jsel[_U(i), _U(c)] <= J_STEP_Z)
-            if nm == 0:
-                continue
-            # appended without a branch (one per column mispredicts on every mark)
-            for c in range(c0, c1):
-                v = jsel[_U(i), _U(c)]
-                rq[0, _U(nq)] = c
-                tq[1, _U(nq)] = 1.0 if v == J_STEP_Z else -1.0
-                nq += np.int64((v <= J_STEP_Z) & (acc[_U(c)] >= 0))
+        nq = mc[i]
         if nq == 0:
             continue
+        for q in range(nq):
+            u = _U(q)
+            c = ml[_U(i), u]
+            rq[0, u] = c
+            tq[1, u] = 1.0 if jsel[_U(i), _U(c)] == J_STEP_Z else -1.0
         dr = DR[i]
         dc = DC[i]
         sg = _U((dc + 1) // 2 if dc != 0 else 0)
@@ -1203,6 +1195,41 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
                             js = j
             esel[i, c] = np.float32(np.float64(z[_U(lr + js * dr), _U(c + js * dc)]) - tq[0, u])
             jsel[i, c] = np.float32(js)
+
+
+@_jit
+def _mark_lists(jsel, acc, lc_lo, lc_hi, mk, ml, mc):
+    """The columns of each direction's marked rays (J_STEP_Z, J_STEP_N; not in cells of
+    the exact path): ml[i, :mc[i]], in column order.  ``mk``: uint8 scratch of at least
+    lc_hi + 8 bytes, a multiple of 8.
+
+    Marks are rare (1-7 % of the rays on real tiles), so one vector pass puts each
+    column's 8 marks in a byte, 8 columns are skipped at once where their word is 0, and a
+    marked column is appended to all 8 lists without a branch (the count grows by its
+    bit)."""
+    w0 = lc_lo // 8
+    w1 = (lc_hi + 7) // 8
+    for c in range(w0 * 8, w1 * 8):
+        mk[_U(c)] = 0
+    for c in range(lc_lo, lc_hi):
+        u = _U(c)
+        bits = np.uint8(0)
+        for i in range(8):
+            bits |= np.uint8(jsel[_U(i), u] <= J_STEP_Z) << np.uint8(i)
+        mk[u] = bits if acc[u] >= 0 else np.uint8(0)
+    for i in range(8):
+        mc[i] = 0
+    words = mk.view(np.uint64)
+    for k in range(w0, w1):
+        if words[_U(k)] == _U(0):
+            continue
+        for c in range(k * 8, k * 8 + 8):
+            bits = mk[_U(c)]
+            if bits == 0:
+                continue
+            for i in range(8):
+                ml[_U(i), _U(mc[i])] = c
+                mc[i] += np.int64((bits >> np.uint8(i)) & np.uint8(1))
 
 
 @_jit_inline
@@ -2409,6 +2436,9 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     rq = np.empty((2, wr), dtype=np.int64)
     tq = np.empty((5, wr))
     gbuf = np.empty((jmax + 1, wr))
+    mk = np.zeros(((wr + 15) // 8) * 8, dtype=np.uint8)
+    ml = np.empty((8, wr), dtype=np.int64)
+    mc = np.zeros(8, dtype=np.int64)
     tile = TILE  # (also the step walk's, SW)
     wb = wz if use_fd and not want_floats else 1  # the list path's buffers (see _fast_row)
     bands = np.zeros((8, wz // tile + 1))
@@ -2475,7 +2505,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                       ternary_table, rotate_table, forms, iout, orow)
             if want_floats:
                 _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
-                               dist, codes, memo_h, memo_d, memo_v, rq, tq, gbuf)
+                               dist, codes, memo_h, memo_d, memo_v, rq, tq, gbuf, mk, ml, mc)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
                              want_e, want_d, trig, dbuf, bbuf, bad, fout, orow)
         else:
