@@ -311,24 +311,26 @@ def geomorphons(
         results = run_whole(z, plan, threads=threads)
 
     coords = {k: v for k, v in dem.coords.items() if set(v.dims) <= set(dem.dims)}
-    arrays = {}
-    for name in outs:
-        arr = xr.DataArray(results[name], dims=dem.dims, coords=coords, name=name,
-                           attrs=_attrs(name, params))
-        arrays[name] = arr
     crs = dem.rio.crs
-    if crs is not None:
-        if "spatial_ref" in coords and dem.rio.grid_mapping == "spatial_ref":
-            # the DEM's own CF grid mapping came along with the coords (write_crs would
-            # rebuild it: ~1.5 ms an output)
-            for arr in arrays.values():
-                arr.encoding["grid_mapping"] = "spatial_ref"
-        else:
-            arrays = {name: arr.rio.write_crs(crs) for name, arr in arrays.items()}
+    # the DEM's own CF grid mapping comes along with the coords (write_crs would rebuild
+    # it: ~1.5 ms an output); several outputs become one Dataset of plain variables
+    # (12 DataArrays merged into one cost ~5 ms of coordinate alignment)
+    own_grid_mapping = (crs is not None and "spatial_ref" in coords
+                        and dem.rio.grid_mapping == "spatial_ref")
+    variables = {name: xr.Variable(dem.dims, results[name], attrs=_attrs(name, params))
+                 for name in outs}
+    if own_grid_mapping:
+        for var in variables.values():
+            var.encoding["grid_mapping"] = "spatial_ref"
     if len(outs) == 1:
-        return arrays[outs[0]]
-    ds = xr.Dataset(arrays)
-    ds.attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
-    ds.attrs["source"] = src
-    return ds
+        out: xr.DataArray | xr.Dataset = xr.DataArray(variables[outs[0]], coords=coords,
+                                                      name=outs[0])
+        out.encoding.update(variables[outs[0]].encoding)
+    else:
+        out = xr.Dataset(variables, coords=coords)
+        out.attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
+        out.attrs["source"] = src
+    if crs is not None and not own_grid_mapping:
+        out = out.rio.write_crs(crs)
+    return out
 

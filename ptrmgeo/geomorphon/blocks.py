@@ -158,21 +158,25 @@ def run_whole(z: np.ndarray, plan: Plan, threads: int | None = None) -> dict[str
     edges = np.linspace(0, nrows, n_bands + 1).astype(int)
     z = np.ascontiguousarray(z, dtype=np.float32)
     geometry = _geometry(plan, (0, 0), z.shape)  # once: the bands share it
-
-    def band(b: int):
-        return _run(z, plan, geometry, (int(edges[b]), int(edges[b + 1]), 0, ncols))
-
     if n_bands == 1:
-        parts = [band(0)]
-    else:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            parts = list(pool.map(band, range(n_bands)))
-    if len(parts) == 1:
-        return {name: pick(parts[0], name) for name in plan.outputs}
-    # each output from its own slot of the bands (the kernel writes only the groups asked
-    # for, so the other slots' pages are never touched: copying whole stacks would be)
-    return {name: np.concatenate([pick(p, name) for p in parts], axis=0)
-            for name in plan.outputs}
+        part = _run(z, plan, geometry, (0, nrows, 0, ncols))
+        return {name: pick(part, name) for name in plan.outputs}
+    out = {name: np.empty((nrows, ncols), dtype=registry.by_name(name).dtype)
+           for name in plan.outputs}
+
+    def band(b: int) -> None:
+        # each band copies its rows of the outputs asked for into place itself: the copies
+        # run on the pool's threads (numpy releases the GIL) beside the other bands, and a
+        # band's stacks are freed as soon as it is done (the kernel writes only the groups
+        # asked for, so the other slots' pages are never touched)
+        r0, r1 = int(edges[b]), int(edges[b + 1])
+        part = _run(z, plan, geometry, (r0, r1, 0, ncols))
+        for name in plan.outputs:
+            out[name][r0:r1] = pick(part, name)
+
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        list(pool.map(band, range(n_bands)))
+    return out
 
 
 def pick(result: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> np.ndarray:
