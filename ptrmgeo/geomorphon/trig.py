@@ -41,6 +41,7 @@ B_MAX = 1e150
 _HALF_PI = math.pi / 2.0
 _QUARTER_PI = math.pi / 4.0
 _TAN_PI_8 = math.sqrt(2.0) - 1.0
+_TAN_3PI_8 = math.sqrt(2.0) + 1.0
 #: terms of the alternating Taylor series of atan(t) for |t| <= tan(π/8): the first one
 #: left out, 0.4143**47 / 47, is below 1e-19
 _N_TERMS = 23
@@ -50,9 +51,9 @@ _C = tuple((-1.0) ** k / (2 * k + 1) for k in range(_N_TERMS - 1, 0, -1))
 
 @_jit_inline
 def atan_vec(x: float) -> float:
-    """atan(x) (radians) without a branch: atan(x) = π/2 − atan(1/x) above 1, then
-    π/4 + atan((y − 1)/(y + 1)) above tan(π/8), then a Taylor series of 23 terms in
-    |t| ≤ tan(π/8).  NaN gives NaN, ±inf ±π/2.
+    """atan(x) (radians) without a branch and with one division: for |x| in (tan(π/8),
+    tan(3π/8)] π/4 + atan((|x| − 1)/(|x| + 1)), above π/2 + atan(−1/|x|), then a Taylor
+    series of 23 terms in |t| ≤ tan(π/8).  NaN gives NaN, ±inf ±π/2.
 
     Examples
     --------
@@ -61,10 +62,12 @@ def atan_vec(x: float) -> float:
     True
     """
     ax = abs(x)
-    inv = ax > 1.0
-    y = 1.0 / ax if inv else ax
-    mid = y > _TAN_PI_8
-    t = (y - 1.0) / (y + 1.0) if mid else y
+    mid = ax > _TAN_PI_8
+    big = ax > _TAN_3PI_8
+    num = -1.0 if big else (ax - 1.0 if mid else ax)
+    den = ax if big else (ax + 1.0 if mid else 1.0)
+    off = _HALF_PI if big else (_QUARTER_PI if mid else 0.0)
+    t = num / den
     t2 = t * t
     # (Horner, written out: a loop over a coefficient array is not unrolled)
     q = _C[0]
@@ -89,10 +92,7 @@ def atan_vec(x: float) -> float:
     q = q * t2 + _C[19]
     q = q * t2 + _C[20]
     q = q * t2 + _C[21]
-    r = t + t * (t2 * q)
-    r = r + _QUARTER_PI if mid else r
-    r = _HALF_PI - r if inv else r
-    return math.copysign(r, x)
+    return math.copysign(off + (t + t * (t2 * q)), x)
 
 
 @_jit_inline
