@@ -86,6 +86,23 @@ def run_ours(tif: Path, search: int, threads: int, repeats: int = 5) -> tuple[fl
     return best, forms
 
 
+#: numba's target for the AVX2 rows: Haswell's instruction set (AVX2, FMA; no AVX-512)
+AVX2_CPU = "haswell"
+
+
+def run_ours_avx2(tif: Path, search: int, threads: int, repeats: int, cache: Path) -> float:
+    """:func:`run_ours` in a subprocess whose numba emits AVX2 code only
+    (``NUMBA_CPU_NAME``; its own kernel cache ``cache``): what the code does with an AVX2
+    machine's instructions, on this CPU.  Returns the best wall time (s)."""
+    code = (f"import sys; sys.path.insert(0, {str(HERE)!r}); from pathlib import Path; "
+            f"from bench_geomorphons import run_ours; "
+            f"print(run_ours(Path({str(tif)!r}), {search}, {threads}, {repeats})[0])")
+    env = dict(os.environ, NUMBA_CPU_NAME=AVX2_CPU, NUMBA_CACHE_DIR=str(cache))
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, check=True)
+    return float(proc.stdout.split()[-1])
+
+
 def ray_steps(tif: Path, search: int) -> int:
     """Steps the eight rays of the DEM's centre cell take (GRASS's rule: every step closer
     than the search distance), the work per cell of the walk, as ``ptrmgeo explain``
@@ -224,6 +241,8 @@ def main() -> int:
     ap.add_argument("--real-search", type=int, default=10,
                     help="search of the real-tile rows (default 10)")
     ap.add_argument("--no-real", action="store_true", help="skip the real SRTM tiles")
+    ap.add_argument("--no-avx2", action="store_true",
+                    help="on an AVX-512 CPU, skip the forms rows' runs with AVX2 code only")
     ap.add_argument("--load-note", default="",
                     help="what else ran on the machine (written to the results)")
     ap.add_argument("--repeats", type=int, default=5,
@@ -233,6 +252,8 @@ def main() -> int:
     sizes = [1201] if args.quick else [int(s) for s in args.sizes.split(",")]
     searches = [3, 10] if args.quick else [int(s) for s in args.searches.split(",")]
     have_grass = ORACLE.is_file() and not args.no_grass
+    # on an AVX-512 CPU the forms rows are also timed with AVX2 code only
+    avx2_rows = cpu_info()["avx512"] and not args.no_avx2
     rows = []
     grass_rate: dict[tuple[bool, int], float] = {}  # Mcells/s measured, per (latlon, search)
     with tempfile.TemporaryDirectory() as d:
@@ -270,6 +291,12 @@ def main() -> int:
                         row["grass_s"] = None
                         row["grass_note"] = ("not run: estimated %.0f s > budget" % est
                                              if have_grass else "GRASS not available")
+                    if avx2_rows:
+                        ta = run_ours_avx2(tif, search, args.threads, args.repeats,
+                                           d / "numba-avx2")
+                        row[f"avx2_{args.threads}t_mcells"] = round(cells / ta / 1e6, 2)
+                        if row.get("grass_s"):
+                            row["avx2_speedup_vs_grass"] = round(row["grass_s"] / ta, 1)
                     rows.append(row)
                     print(json.dumps(row), flush=True)
         warm = cli_warm_start(d / f"dem_{sizes[0]}_utm.tif")
@@ -310,8 +337,8 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
         "",
         f"| DEM | CRS | search | ray steps per cell | ptrmgeo 1 thread Mcells/s | ptrmgeo "
         f"{threads} threads Mcells/s | GRASS Mcells/s | speed-up vs GRASS | identical | "
-        "vs previous run |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"vs previous run | AVX2 code {threads} threads Mcells/s | AVX2 code vs GRASS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in run["rows"]:
         p = prev.get((r["size"], r["crs"], r["search"]))
@@ -319,9 +346,16 @@ def write_markdown(run: dict, previous: dict | None, threads: int) -> None:
         g = f"{r['grass_mcells']:.3f}" if r.get("grass_s") else r.get("grass_note", "–")
         sp = f"{r['speedup_vs_grass']:.0f}x" if r.get("grass_s") else "–"
         ident = {True: "yes", False: "NO"}.get(r.get("identical_to_grass"), "–")
+        a2 = r.get(f"avx2_{threads}t_mcells", "–")
+        a2g = f"{r['avx2_speedup_vs_grass']:.0f}x" if r.get("avx2_speedup_vs_grass") else "–"
         lines.append(f"| {r['size']}² | {r['crs']} | {r['search']} | {r.get('ray_steps', '–')} "
                      f"| {r['ptrmgeo_1t_mcells']} "
-                     f"| {r[key]} | {g} | {sp} | {ident} | {vs} |")
+                     f"| {r[key]} | {g} | {sp} | {ident} | {vs} | {a2} | {a2g} |")
+    if any(f"avx2_{threads}t_mcells" in r for r in run["rows"]):
+        lines += ["", f"AVX2 code: the same forms runs in a process whose numba emits "
+                      f"`NUMBA_CPU_NAME={AVX2_CPU}` code (AVX2 and FMA, no AVX-512), on this "
+                      "CPU: what the kernels do with an AVX2 machine's instruction set. Its "
+                      "caches and clock stay this CPU's, and GRASS's time is this run's."]
     ll = {(r["size"], r["search"]): r[key] for r in run["rows"] if r["crs"] == "lat-lon"}
     pj = {(r["size"], r["search"]): r[key] for r in run["rows"] if r["crs"] == "projected"}
     ratios = [pj[k] / ll[k] for k in ll if k in pj and ll[k]]
