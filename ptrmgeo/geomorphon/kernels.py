@@ -13,13 +13,15 @@ is not.  Three paths, all exact:
   the flat distance the *step walk* also keeps the runner-up slope, the step holding the
   extreme and its float32 height, so that the zenith / nadir sample is known where it is
   certain; the height outputs are then computed per row branch-free, the octagon outputs
-  per row with libm ``atan``/``sin``/``cos`` per cell (only those the wanted outputs
-  need).  With a flat distance the threshold depends on the zenith's (nadir's) step, but
-  a slope above tan(threshold) + margin is above both thresholds and one below
-  0.999 fh / S below both, so the digit stays certain where the step is not; without
-  the float outputs only the rays between those bounds need the step at all, so the
-  plain walk classifies the others and the step walk runs ray by ray over these
-  (where the previous row had few of them: see BAND_MAX);
+  per row with the vectorisable ``atan`` and sin/cos of ``atan`` of :mod:`.trig` (only
+  what the wanted outputs need), each cell's float32 results checked to round as libm's
+  would and recomputed with libm where they might not.  With a flat distance the
+  threshold depends on the zenith's (nadir's) step, but a slope above tan(threshold) +
+  margin is above both thresholds and one below 0.999 fh / S below both, so the digit
+  stays certain where the step is not; without the float outputs only the rays between
+  those bounds need the step at all, so the plain walk classifies the others and the
+  step walk runs ray by ray over these (where the previous row had few of them: see
+  BAND_MAX);
 * **ray resolution**: a ray whose digit (or zenith / nadir step) is not certain is walked
   again in float64 and decided from libm ``atan2`` of the samples whose slopes are within
   1e-12 of the extreme ones (``atan2`` results memoised per block);
@@ -41,7 +43,8 @@ store), so the walks add ``+ 0`` to it (it only turns -0 into +0); flags that de
 loop's body (flat distance, integer outputs) are passed as constants to an inlined loop,
 since LLVM does not unswitch on them; functions that take row views or inline helpers
 with arrays compile without NRT reference counts (``_nrt=False``: an atomic increment
-and decrement per view or call otherwise).
+and decrement per view or call otherwise); per-cell flags are float sums, not
+comparisons, and output rows are 1-d views (either kept a loop scalar, AVX-512 EPYC).
 
 All geometry arrives precomputed from :mod:`ptrmgeo.geomorphon.grid` and the glue in
 :mod:`ptrmgeo.geomorphon.blocks`; a block is a pure function of its pixels and global
