@@ -84,11 +84,14 @@ def test_one_and_many_threads_identical(dems):
     from ptrmgeo.io.dem import open_dem
 
     dem = open_dem(dems / "srtm3_jacksboro_fault_tennessee.tif")
-    outs = ("forms", "ternary", "intensity", "azimuth")
+    outs = ("forms", "ternary", "positive", "negative", "intensity", "exposition", "range",
+            "variance", "elongation", "azimuth", "extend", "width")
     one = geomorphons(dem, search=6, outputs=outs, threads=1)
-    many = geomorphons(dem, search=6, outputs=outs, threads=4)
-    for o in outs:
-        np.testing.assert_array_equal(one[o].values, many[o].values)
+    for threads in (2, 4):  # (bands write their rows into place)
+        many = geomorphons(dem, search=6, outputs=outs, threads=threads)
+        for o in outs:
+            assert many[o].dtype == one[o].dtype
+            np.testing.assert_array_equal(one[o].values, many[o].values)
 
 
 def test_lazy_results_computed_together_stay_apart(dems):
@@ -309,6 +312,13 @@ def test_grid_and_crs_of_results_follow_the_dem(dems):
         assert out.rio.crs == dem.rio.crs
         assert out.rio.transform() == dem.rio.transform()
         assert out.rio.transform(recalc=True) == dem.rio.transform(recalc=True)
+    # a DEM whose CRS sits in another grid-mapping coordinate: the results get their own
+    # (one output and a Dataset of several, every variable)
+    other = dem.drop_vars("spatial_ref").rio.write_crs(dem.rio.crs, grid_mapping_name="gm")
+    ds = geomorphons(other, search=3, outputs=("forms", "intensity", "azimuth"))
+    for out in (geomorphons(other, search=3), *ds.data_vars.values()):
+        assert out.rio.crs == dem.rio.crs
+        assert out.rio.transform() == other.rio.transform()
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
