@@ -103,7 +103,8 @@ def test_octagon_outputs_equal_the_libm_cell_by_cell(trig_flags, cell):
     ext_den = 4.0 * (s * s) * math.sin(45.0 / K.DEG_PER_RAD)
     fout = np.full((8, 1, w), -7.0, np.float32)
     bbuf, bad = np.empty(w), np.empty(w)
-    K._octagon_of_distances(jsel, dbuf, 0, w, trig_flags, ext_den, bbuf, bad, fout, 0)
+    K._octagon_of_distances(jsel, dbuf, 0, w, trig_flags, ext_den, bbuf, bad, fout, 0,
+                            np.empty(8), np.empty(8))
 
     ref = np.zeros((8, 1, w), np.float32)
     x, y = np.empty(8), np.empty(8)

@@ -56,11 +56,13 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
 from ptrmgeo import outputs as _outputs
 from ptrmgeo.forms import FORM_TABLE
+from ptrmgeo.geomorphon.jit import jit as _jit
+from ptrmgeo.geomorphon.jit import jit_inline as _jit_inline
+from ptrmgeo.geomorphon.jit import jit_noref as _jit_noref
 from ptrmgeo.geomorphon.trig import AZIMUTH_MARGIN, B_MAX, ROTATE_MARGIN, atan_vec, sin_cos_of_atan
 
 PI2 = 2.0 * math.atan(1.0)
@@ -142,15 +144,6 @@ ROTATE8_TABLE = _rotate8_table()
 FORM_LUT = np.zeros((16, 16), dtype=np.uint8)
 FORM_LUT[: FORM_TABLE.shape[0], : FORM_TABLE.shape[1]] = FORM_TABLE
 
-_jit = numba.njit(nogil=True, cache=True, error_model="numpy")
-#: for small helpers called per ray from scalar loops: numba passes each array as several
-#: scalars, so a call with many arrays costs more than the work
-_jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
-#: for loops over rows and rays that take views (``z[r]``) or inline helpers with arrays:
-#: without the runtime's reference counts (numba's ``_nrt`` flag) a view or an inlined call
-#: costs no atomic increment and decrement.  Only for functions that allocate nothing and
-#: whose arrays their caller owns.
-_jit_noref = numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)
 _U = np.uint64
 
 
@@ -1953,13 +1946,15 @@ def _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow):
 
 
 @_jit
-def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, bad, fout, orow):
+def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, bad, fout, orow,
+                 xs, ys):
     """azimuth, elongation, width and extend of one row (spec 9.2; the operations of
     :func:`_octagon_outputs` in the same order), branch-free over the columns: the
     trigonometry that ``trig`` asks for (extend needs none, azimuth atan; the others of the
     four are then not written) by the vectorisable functions of :mod:`.trig`, and by libm
     where their float32 results are not certified equal to libm's.
-    ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``bad``: scratch (8, w), (w,), (w,)."""
+    ``ext_den``: extend's divisor; ``dbuf``, ``bbuf``, ``bad``, ``xs``, ``ys``: scratch
+    (8, w), (w,), (w,), (8,), (8,)."""
     # (unsigned indices and selects: no negative-index wraparound or branch per ray)
     for i in range(8):
         dc = DC[i]
@@ -1978,14 +1973,17 @@ def _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, ext_den, dbuf, bbuf, 
                 j = _U(np.int64(max(js, np.float32(0.0))))
                 dd = di[j, _U(cs[j, u])]
                 dbuf[i, u] = dd if js >= 0 else (s if js == J_SEARCH else 0.0)
-    _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fout, orow)
+    _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fout, orow, xs,
+                          ys)
 
 
 @_jit
-def _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fout, orow):
+def _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fout, orow, xs,
+                          ys):
     """:func:`_octagon_row` once the rays' distances are in ``dbuf`` (8, w): the outputs
     with the vectorisable trigonometry of :mod:`.trig`, each cell certified equal to libm's
-    or recomputed with libm (:func:`_octagon_trig`); ``jsel`` says which rays are absent."""
+    or recomputed with libm (:func:`_octagon_trig`); ``jsel`` says which rays are absent;
+    ``xs``, ``ys``: scratch of 8."""
     if trig == TRIG_NONE:
         _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
         return
@@ -2023,14 +2021,12 @@ def _octagon_of_distances(jsel, dbuf, lc_lo, lc_hi, trig, ext_den, bbuf, bad, fo
             nbad += bad[_U(c)]
         if nbad == 0.0:
             continue
-        x = np.empty(8)
-        y = np.empty(8)
         for c in range(c0, c1):
             if bad[c] != 0.0:
                 for i in range(8):
-                    x[i] = dbuf[i, c] * SINS[i]
-                    y[i] = dbuf[i, c] * COSS[i]
-                _octagon_trig(x, y, bbuf[c], trig, fout, orow, c - lc_lo)
+                    xs[i] = dbuf[i, c] * SINS[i]
+                    ys[i] = dbuf[i, c] * COSS[i]
+                _octagon_trig(xs, ys, bbuf[c], trig, fout, orow, c - lc_lo)
     _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow)
 
 
@@ -2121,7 +2117,7 @@ def _extend_row(dbuf, lc_lo, lc_hi, ext_den, fout, orow):
 
 @_jit
 def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
-                 trig, dbuf, bbuf, bad, fout, orow):
+                 trig, dbuf, bbuf, bad, fout, orow, xs, ys):
     """The float outputs of one row from the fast path's rays: the height outputs where
     ``want_e``, the octagon outputs where ``want_d`` (with the trigonometry ``trig``); NULL
     cells get NaN (cells of the
@@ -2130,7 +2126,8 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
     if want_d:
         _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig,
-                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, bad, fout, orow)
+                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, bad, fout, orow,
+                     xs, ys)
     # NULL cells: the edge columns, and NaN centres looked for 16 columns at a time (a
     # conditional write per column becomes masked vector stores, slow on every column)
     ia = max(lc_lo, min(lc_hi, k0 - gc0))
@@ -2510,7 +2507,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
                                dist, codes, memo_h, memo_d, memo_v, rq, tq, gbuf, mk, ml, mc)
                 _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
-                             want_e, want_d, trig, dbuf, bbuf, bad, fout, orow)
+                             want_e, want_d, trig, dbuf, bbuf, bad, fout, orow, x8, y8)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c

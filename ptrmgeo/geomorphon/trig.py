@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import math
 
-import numba
-
-_jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
+from ptrmgeo.geomorphon.jit import jit_inline as _jit_inline
 
 #: margin (degrees) of a fast azimuth (π/2 − β)·180/π: see the module's text
 AZIMUTH_MARGIN = 2e-12
