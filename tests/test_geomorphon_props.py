@@ -285,7 +285,9 @@ def test_flat_distance_paths_agree_with_exact_path(latlon):
         reg = region_from_grid((500000.0, 30.0, 0.0, 4000000.0, 0.0, -30.0), z.shape,
                                latlon=False)
     ints = ("forms", "ternary", "positive", "negative")
-    for kw in (dict(search=8, dist=3), dict(search=10, skip=1, dist=5, comparison="anglev2")):
+    # (each comparison: the plain walk's classification takes anglev1 or not as a constant)
+    for kw in (dict(search=8, dist=3), dict(search=10, skip=1, dist=5, comparison="anglev2"),
+               dict(search=8, dist=3, comparison="anglev2_distance")):
         k = derive_constants(reg, **kw)
         exact = run_whole(z, make_plan(reg, k, ints, exact=True), 1)
         for outs in (ints, ("forms",)):  # (forms alone list fewer rays: _fd_digit)

@@ -1771,13 +1771,21 @@ BAND_MAX = 0.08
 @_jit
 def _classify_fd(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i, pw, fh,
                  wf, jflo, jfhi, s, want_ints):
-    """:func:`_classify_fd_cols` with ``want_ints`` a constant."""
-    if want_ints:
-        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i,
-                          pw, fh, wf, jflo, jfhi, s, True)
+    """:func:`_classify_fd_cols` with ``want_ints`` and whether ``comparison`` is anglev1 (the
+    only test of it the digits make) constants."""
+    if comparison == 0:
+        if want_ints:
+            _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 0, i, pw,
+                              fh, wf, jflo, jfhi, s, True)
+        else:
+            _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 0, i, pw,
+                              fh, wf, jflo, jfhi, s, False)
+    elif want_ints:
+        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 1, i, pw, fh,
+                          wf, jflo, jfhi, s, True)
     else:
-        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i,
-                          pw, fh, wf, jflo, jfhi, s, False)
+        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 1, i, pw, fh,
+                          wf, jflo, jfhi, s, False)
 
 
 @_jit_inline
