@@ -344,3 +344,28 @@ def test_fast_float_outputs_equal_exact_path(seed, kind, latlon, comparison, sea
     exact = run_whole(z, make_plan(reg, k, ALL_OUTPUTS, exact=True), 1)
     for o in ALL_OUTPUTS:
         np.testing.assert_array_equal(fast[o], exact[o], err_msg=o)  # (NaN equals NaN here)
+
+
+@pytest.mark.parametrize("share", [0.0, 0.02, 0.5, 1.0])
+def test_marked_ray_lists(share):
+    """The step resolution's lists of marked rays (J_STEP_Z / J_STEP_N) per direction hold
+    exactly the marked columns of [lc_lo, lc_hi), in column order, without the cells of
+    the exact path (acc < 0), however dense the marks."""
+    from ptrmgeo.geomorphon import kernels as K
+
+    rng = np.random.default_rng(int(share * 100))
+    w, lo, hi = 203, 3, 197
+    jsel = rng.choice(np.array([2.0, K.J_SEARCH, K.J_ABSENT], dtype=np.float32), size=(8, w))
+    marked = rng.random((8, w)) < share
+    jsel[marked] = rng.choice(np.array([K.J_STEP_Z, K.J_STEP_N], dtype=np.float32),
+                              size=int(marked.sum()))
+    acc = np.where(rng.random(w) < 0.05, -1, 7).astype(np.int32)
+    mk = np.zeros(w, dtype=np.uint8)
+    ml = np.full((8, w), -9, dtype=np.int64)
+    mc = np.zeros(8, dtype=np.int64)
+    K._mark_lists(jsel, acc, lo, hi, mk, ml, mc)
+    cols = np.arange(w)
+    for i in range(8):
+        want = cols[(cols >= lo) & (cols < hi) & marked[i] & (acc >= 0)]
+        assert mc[i] == want.size
+        np.testing.assert_array_equal(ml[i, :mc[i]], want)

@@ -1197,35 +1197,31 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
 def _mark_lists(jsel, acc, lc_lo, lc_hi, mk, ml, mc):
     """The columns of each direction's marked rays (J_STEP_Z, J_STEP_N; not in cells of
     the exact path): ml[i, :mc[i]], in column order.  ``mk``: uint8 scratch of at least
-    lc_hi + 8 bytes, a multiple of 8.
+    lc_hi bytes.
 
-    Marks are rare (1-7 % of the rays on real tiles), so one vector pass puts each
-    column's 8 marks in a byte, 8 columns are skipped at once where their word is 0, and a
-    marked column is appended to all 8 lists without a branch (the count grows by its
-    bit)."""
-    w0 = lc_lo // 8
-    w1 = (lc_hi + 7) // 8
-    for c in range(w0 * 8, w1 * 8):
-        mk[_U(c)] = 0
+    Marks are rare (1-7 % of the rays on real tiles), and which columns hold one is
+    unpredictable: one vector pass puts each column's 8 marks in a byte, a branch-free
+    pass lists the columns whose byte is not 0 (in ``ml[7]``, which stays ahead of the
+    lists written from it: a column goes to a list at most once), and each of those is
+    appended to all 8 lists without a branch (the count grows by its bit)."""
     for c in range(lc_lo, lc_hi):
         u = _U(c)
         bits = np.uint8(0)
         for i in range(8):
             bits |= np.uint8(jsel[_U(i), u] <= J_STEP_Z) << np.uint8(i)
         mk[u] = bits if acc[u] >= 0 else np.uint8(0)
+    nz = 0
+    for c in range(lc_lo, lc_hi):
+        ml[7, _U(nz)] = c
+        nz += np.int64(mk[_U(c)] != np.uint8(0))
     for i in range(8):
         mc[i] = 0
-    words = mk.view(np.uint64)
-    for k in range(w0, w1):
-        if words[_U(k)] == _U(0):
-            continue
-        for c in range(k * 8, k * 8 + 8):
-            bits = mk[_U(c)]
-            if bits == 0:
-                continue
-            for i in range(8):
-                ml[_U(i), _U(mc[i])] = c
-                mc[i] += np.int64((bits >> np.uint8(i)) & np.uint8(1))
+    for q in range(nz):
+        c = ml[7, _U(q)]
+        bits = mk[_U(c)]
+        for i in range(8):
+            ml[_U(i), _U(mc[i])] = c
+            mc[i] += np.int64((bits >> np.uint8(i)) & np.uint8(1))
 
 
 @_jit_inline
@@ -2444,7 +2440,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     rq = np.empty((2, wr), dtype=np.int64)
     tq = np.empty((5, wr))
     gbuf = np.empty((jmax + 1, wr))
-    mk = np.zeros(((wr + 15) // 8) * 8, dtype=np.uint8)
+    mk = np.zeros(wr, dtype=np.uint8)
     ml = np.empty((8, wr), dtype=np.int64)
     mc = np.zeros(8, dtype=np.int64)
     tile = TILE  # (also the step walk's, SW)
