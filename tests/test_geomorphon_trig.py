@@ -100,7 +100,7 @@ def test_octagon_outputs_equal_the_libm_cell_by_cell(trig_flags, cell):
     rng = np.random.default_rng(int(cell * 1000) + trig_flags)
     w, s = 4000, 11 * cell
     dbuf, jsel = _octagons(rng, w, cell, s)
-    ext_den = 4.0 * (s * s) * math.sin(45.0 / K.DEG_PER_RAD)
+    ext_den = K.extend_divisor(s)
     fout = np.full((8, 1, w), -7.0, np.float32)
     bbuf, bad = np.empty(w), np.empty(w)
     K._octagon_of_distances(jsel, dbuf, 0, w, trig_flags, ext_den, bbuf, bad, fout, 0,

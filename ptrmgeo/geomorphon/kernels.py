@@ -489,6 +489,13 @@ def _float_outputs(e, d, n, s, fout, r, c, x, y, want_e, want_d):
 
 
 @_jit
+def extend_divisor(s: float) -> float:
+    """extend's divisor for search distance ``s``: GRASS's 4 s² sin 45° (spec 9.2), as
+    GRASS computes it (the per-cell and the per-row paths share it)."""
+    return 4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD)
+
+
+@_jit
 def _octagon_outputs(d, n, s, fout, r, c, x, y):
     """azimuth, elongation, width and extend of one cell from the rays' distances ``d``
     (spec 9.2), written to fout[:, r, c]; ``x``, ``y``: scratch of 8."""
@@ -517,7 +524,7 @@ def _octagon_outputs(d, n, s, fout, r, c, x, y):
         jn = (i + 1) % 8
         area = f32(np.float64(area) + (x[i] * y[jn] - x[jn] * y[i]))
     half = f32(abs(np.float64(area)) / 2.0)
-    fout[F_EXTEND, r, c] = f32(np.float64(half) / (4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD)))
+    fout[F_EXTEND, r, c] = f32(np.float64(half) / extend_divisor(s))
 
 
 @_jit
@@ -2129,9 +2136,8 @@ def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, w
     if want_e:
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
     if want_d:
-        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig,
-                     4.0 * (s * s) * math.sin(45.0 / DEG_PER_RAD), dbuf, bbuf, bad, fout, orow,
-                     xs, ys)
+        _octagon_row(jsel, lc_lo, lc_hi, codes, dist, s, trig, extend_divisor(s), dbuf, bbuf,
+                     bad, fout, orow, xs, ys)
     # NULL cells: the edge columns, and NaN centres looked for 16 columns at a time (a
     # conditional write per column becomes masked vector stores, slow on every column)
     ia = max(lc_lo, min(lc_hi, k0 - gc0))
