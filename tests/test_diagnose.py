@@ -9,6 +9,7 @@ import pytest
 from ptrmgeo.cli import main
 from ptrmgeo.errors import InputError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 from ptrmgeo.ptrm.model import PTRMModel
 from ptrmgeo.realism.diagnose import diagnose, real_reference
 
@@ -104,7 +105,7 @@ def test_diagnose_cli_text_table_and_figure(dems, tmp_path, capsys):
     out = capsys.readouterr().out
     # a prairie: flat is within real terrain (the corpus has plains now), but its
     # shoulders and footslopes (the breaks between flats and slopes) are not
-    assert "realism-v2" in out and "too many shoulders and footslopes" in out
+    assert DEFAULT_MODEL in out and "too many shoulders and footslopes" in out
     df = pd.read_csv(table)
     cover = df[df["measure"] == "coverage"]
     shoulder, flat = cover[cover["class"] == "shoulder"], cover[cover["class"] == "flat"]

@@ -203,9 +203,9 @@ def test_train_end_to_end_writes_model_and_report(tiny_corpus, tiny_spec, tmp_pa
         assert (tmp_path / fig).stat().st_size > 1000
 
 
-def test_shipped_model_is_the_default_and_documents_itself():
-    m = PTRMModel.load(DEFAULT_MODEL)
-    assert DEFAULT_MODEL == "realism-v2" and m.name == "realism-v2"
+def test_realism_v2_still_loads_and_documents_itself():
+    m = PTRMModel.load("realism-v2")
+    assert m.name == "realism-v2" and not m.terrain and not m.open_set
     assert m.link == "logistic" and m.resolution == 200.0 and m.min_side == 64
     prov = m.provenance
     best = prov["cv"]["candidates"][prov["cv"]["chosen"]]
@@ -305,7 +305,7 @@ def test_score_cli_default_is_realism_and_paper_is_one_option_away(dems, tmp_pat
                  "--diagnose"])
     assert code == 0
     df = pd.read_csv(out)
-    assert (df["model"] == "realism-v2").all() and df["ptrm"].between(0, 1).all()
+    assert (df["model"] == DEFAULT_MODEL).all() and df["ptrm"].between(0, 1).all()
     np.testing.assert_allclose(df["realism"], df["ptrm"])
     assert df["diagnosis"].str.len().gt(10).all()
     direct = ptrm(str(dems / BOULDER)).score

@@ -30,7 +30,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("output", metavar="OUT", help="output .tif or .zarr")
     p.add_argument("--window", default="100km", help="window size (default 100km)")
     p.add_argument("--step", default="10km", help="output spacing (default 10km)")
-    add_model_options(p)
+    from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
+
+    add_model_options(p, default=DEFAULT_MAP_MODEL)
     p.add_argument("--min-valid", type=float, default=0.5,
                    help="least valid share of a window's cells, else NaN (default 0.5)")
     p.add_argument("--target-res", type=float, default=None, help="DEM: metres per cell")

@@ -34,7 +34,11 @@ def register(subparsers: Any) -> None:
     t.add_argument("--window", type=int, default=128, help="window side in cells (128)")
     t.add_argument("--searches", default="3,10,20",
                    help="geomorphon search radii computed, comma-separated (3,10,20)")
-    t.add_argument("--name", default="realism-v2", help="model name")
+    t.add_argument("--name", default=None,
+                   help="model name (default realism-v3, or realism-v2 with --version 2)")
+    t.add_argument("--version", type=int, choices=(2, 3), default=3,
+                   help="3 (default): the open-set model realism-v3, its fake families and "
+                        "terrain features; 2: the recipe of realism-v2")
     t.set_defaults(func=train_handler)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -57,14 +61,32 @@ def train_handler(args: argparse.Namespace) -> int:
                       synth_step=args.window, min_side=max(16, args.window // 2),
                       synth_size=args.synth_size, seeds=tuple(range(args.seeds)),
                       searches=searches, data_root=args.data, cache_dir=args.cache)
-    res = train(spec, name=args.name)
+    if args.version == 2:
+        res = train(spec, name=args.name or "realism-v2")
+    else:
+        from dataclasses import replace
+
+        from ptrmgeo.realism.train_v3 import V3_KINDS, train_v3
+
+        res = train_v3(replace(spec, kinds=V3_KINDS, terrain=True),
+                       name=args.name or "realism-v3")
     path = res.model.to_json(args.out)
     for k, v in res.candidates.items():
-        print(f"{k:<38} held-out AUC {v['auc_all']:.3f} (noise-based {v['auc_noise_based']:.3f}),"
-              f" real DEMs >= 0.5: {v['real_dems_ge_0.5']:.0%}"
-              f"{'  (shipped)' if v['shipped'] else ''}")
+        if args.version == 2:
+            print(f"{k:<38} held-out AUC {v['auc_all']:.3f} "
+                  f"(noise-based {v['auc_noise_based']:.3f}),"
+                  f" real DEMs >= 0.5: {v['real_dems_ge_0.5']:.0%}"
+                  f"{'  (shipped)' if v['shipped'] else ''}")
+        else:
+            print(f"{k:<38} held-out (leave-one-family-out) AUC {v['auc_pooled_lofo']:.3f}, "
+                  f"highest family mean {v['max_family_mean']:.3f}, "
+                  f"real DEMs >= 0.5: {v['real_dems_ge_0.5']:.0%}"
+                  f"{'  (shipped)' if v['shipped'] else ''}")
     if args.report:
-        from ptrmgeo.realism.report import write_report
+        if args.version == 2:
+            from ptrmgeo.realism.report import write_report
+        else:
+            from ptrmgeo.realism.report_v3 import write_report_v3 as write_report
 
         rep = write_report(res, args.report)
         print(f"report -> {rep}")

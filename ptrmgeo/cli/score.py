@@ -24,16 +24,17 @@ def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return GeomorphonParams.given(args)
 
 
-def add_model_options(p: argparse.ArgumentParser) -> None:
-    """--model and --reference."""
+def add_model_options(p: argparse.ArgumentParser, *, default: str | None = None) -> None:
+    """--model (default: the default model) and --reference."""
     from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
-    p.add_argument("--model", default=DEFAULT_MODEL,
-                   help=f"default {DEFAULT_MODEL} (the project's validated real-vs-fake "
-                        "model, score in [0, 1]; docs/realism.md); realism-v1 (its "
-                        "predecessor); paper-eq1, paper-eq2 (the paper's coefficients on this "
-                        "package's own min-max reference, not the paper's scale; "
-                        "docs/ptrm.md) or a model .json")
+    default = default or DEFAULT_MODEL
+    p.add_argument("--model", default=default,
+                   help=f"default {default} (the project's validated real-vs-fake "
+                        "model, score in [0, 1]; docs/realism.md); realism-v3, realism-v2, "
+                        "realism-v1 (its predecessors); paper-eq1, paper-eq2 (the paper's "
+                        "coefficients on this package's own min-max reference, not the "
+                        "paper's scale; docs/ptrm.md) or a model .json")
     p.add_argument("--reference", default=None, metavar="REF.json",
                    help="with a paper preset: use this min-max reference instead of the "
                         "packaged one (see 'ptrmgeo reference')")

@@ -21,7 +21,8 @@ import xarray as xr
 
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.pipeline.warp import Warp
-from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
+from ptrmgeo.ptrm.model import PTRMModel
 
 log = logging.getLogger(__name__)
 
@@ -35,7 +36,7 @@ def _block_size(step_cells: int) -> int:
     return max(1, -(-BLOCK // step_cells)) * step_cells
 
 
-def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MODEL, window: int | str = "100km",
+def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: int | str = "100km",
             step: int | str = "10km", min_valid: float = 0.5, target_res: float | None = None,
             resample: bool = True, sea_level: float = 0.0, keep_sea: bool = False,
             crs: Any = None, geomorphon: dict[str, Any] | None = None,

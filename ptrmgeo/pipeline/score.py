@@ -77,7 +77,7 @@ def columns() -> list[str]:
     return [
         "id", "path", "group", "category", "score",
         *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
-        "ptrm", "model", "realism", "realism_model", "diagnosis", "input",
+        "ptrm", "typicality", "model", "realism", "realism_model", "diagnosis", "input",
         *GeomorphonParams.names(),
         "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
         "status", "error", "notes", "seconds",
@@ -135,7 +135,7 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
     from ptrmgeo.ptrm.api import GEOMORPHON_KEYS, ptrm
 
     if res.parameters.get("input") == "forms":
-        if rmodel.stack:  # needs geomorphons at several settings: a forms raster has one
+        if rmodel.stack or rmodel.terrain:  # needs several settings or the heights
             return {"realism": float("nan"), "realism_model": rmodel.name}
         same = True
     else:

@@ -44,6 +44,11 @@ class PTRMResult:
     #: setting label ("" = primary): the share of adjacent valid cell pairs whose two cells
     #: are that class
     adjacency: dict[str, pd.Series] = field(default_factory=dict)
+    #: height-based terrain features (``tf_<name>``) of models that use them
+    terrain: pd.Series = field(default_factory=lambda: pd.Series(dtype=float))
+    #: open-set models: how typical of real terrain the DEM is, in (0, 1]
+    #: (:mod:`ptrmgeo.ptrm.typicality`); None for other models
+    typicality: float | None = None
 
     def all_fractions(self) -> pd.Series:
         """Fractions of every setting: ``<class>`` then ``<class>@<label>`` (stacked models)."""
@@ -57,7 +62,7 @@ class PTRMResult:
         :meth:`PTRMModel.score` and :func:`ptrmgeo.realism.diagnose.diagnose` take)."""
         adj = [a.rename(lambda n, lab=lab: adj_col(n) + (f"@{lab}" if lab else ""))
                for lab, a in self.adjacency.items()]
-        return pd.concat([self.all_fractions(), *adj]).rename("input")
+        return pd.concat([self.all_fractions(), *adj, self.terrain]).rename("input")
 
     def to_row(self) -> dict[str, Any]:
         """Flat dict for a results table (``frac_<class>``, ``G_<class>``, ``ptrm``, ...)."""
@@ -66,6 +71,8 @@ class PTRMResult:
             key = feat_col(n)
             row[key] = float(self.features[key]) if key in self.features.index else np.nan
         row["ptrm"] = self.score
+        row["typicality"] = np.nan if self.typicality is None else float(self.typicality)
+        row.update({k: float(v) for k, v in self.terrain.items()})
         row["model"] = self.model
         row.update({k: v for k, v in self.parameters.items() if not isinstance(v, dict)})
         row["notes"] = " | ".join(self.notes)
@@ -176,10 +183,11 @@ def ptrm(
     source = str(arr.attrs.get("source", getattr(dem_or_forms, "name", None) or "array"))
     notes: list[str] = []
     params: dict[str, Any] = {"source": source}
+    terrain = pd.Series(dtype=float)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScaleWarning)
         if _is_forms(arr):
-            if mdl.stack:
+            if mdl.stack or mdl.terrain:
                 raise ParameterError(
                     f"{source}: model {mdl.name!r} stacks geomorphons at several settings "
                     f"({', '.join(mdl.labels[1:])}); give it the DEM, not a forms raster, or "
@@ -212,6 +220,7 @@ def ptrm(
             forms = compute_forms(dem, gparams)
             stacked = {lab: compute_forms(dem, {**gparams, **o})
                        for lab, o in zip(mdl.labels[1:], mdl.stack, strict=True)}
+            terrain = _terrain(dem, mdl, res, source)
             params.update({"input": "dem", **gparams})
             params["target_res"] = res if resample else np.nan
             params["sea_level"] = np.nan if sea_level is None else float(sea_level)
@@ -246,13 +255,17 @@ def ptrm(
     result = PTRMResult(score=np.nan, fractions=fractions.rename("fraction"),
                         counts=hist["count"].rename("count"), features=pd.Series(dtype=float),
                         model=mdl.name, parameters=params, notes=notes,
-                        stack_fractions=stack_fractions, adjacency=adjacency)
+                        stack_fractions=stack_fractions, adjacency=adjacency,
+                        terrain=terrain)
     inputs = result.model_inputs()
     if mdl.arrangement and not np.isfinite(mdl.fractions_matrix(inputs)[0]).all():
         raise OutOfScaleError(f"{source}: no two adjacent valid cells; model {mdl.name!r} "
                               "scores the arrangement of the forms")
     result.features = mdl.features(inputs)
     result.score = float(mdl.score(inputs))
+    if mdl.open_set:
+        result.typicality = float(mdl.typicality(inputs))
+        notes.extend(typicality_notes(result.score, result.typicality))
     params.update(
         {
             "rows": int(forms.shape[0]),
@@ -262,6 +275,35 @@ def ptrm(
         }
     )
     return result
+
+
+def _terrain(dem: xr.DataArray, mdl: PTRMModel, cell: float, source: str) -> pd.Series:
+    """The model's terrain features of a prepared DEM (empty for models without)."""
+    if not mdl.terrain:
+        return pd.Series(dtype=float)
+    from ptrmgeo.ptrm.terrain import col, terrain_features
+
+    tf = terrain_features(np.asarray(dem.values, dtype=np.float64), float(cell), source=source)
+    return pd.Series({col(k): tf[k] for k in mdl.terrain}, dtype=float)
+
+
+#: typicality below this: the DEM lies outside what the model knows
+ATYPICAL = 0.01
+#: a typical DEM (typicality at least this) scored below :data:`CONFIDENT_FAKE`
+TYPICAL = 0.1
+CONFIDENT_FAKE = 0.05
+
+
+def typicality_notes(score: float, typicality: float) -> list[str]:
+    """What a score table's ``notes`` say about an open-set model's typicality."""
+    if typicality < ATYPICAL:
+        return [f"outside what the model knows: typicality {typicality:.2g} (fewer than "
+                f"{ATYPICAL:.0%} of real training regions lie as far from the others); the "
+                "score is low because the terrain is unlike every real window"]
+    if typicality >= TYPICAL and score < CONFIDENT_FAKE:
+        return [f"typical of real terrain (typicality {typicality:.2f}) yet scored fake: "
+                "the discriminator's evidence, not novelty; see 'ptrmgeo diagnose'"]
+    return []
 
 
 def _measure(rasters: dict[str, Any], pairs_of: set[str]

@@ -1,11 +1,16 @@
-"""The default model's name, importable without numpy or pandas (``ptrmgeo --help`` stays light).
+"""The default models' names, importable without numpy or pandas (``ptrmgeo --help`` stays light).
 
-:data:`DEFAULT_MODEL` is the model ``ptrmgeo score``, ``ptrmgeo map``, ``ptrmgeo diagnose``
-and :func:`ptrmgeo.ptrm.api.ptrm` use when none is named: the validated realism model
-(docs/realism.md).  The paper presets (``paper-eq1``, ``paper-eq2``) are one option away.
+:data:`DEFAULT_MODEL` is the model ``ptrmgeo score``, ``ptrmgeo diagnose`` and
+:func:`ptrmgeo.ptrm.api.ptrm` use when none is named: the validated realism model
+(docs/realism.md).  :data:`DEFAULT_MAP_MODEL` is the one of ``ptrmgeo map``.  The paper
+presets (``paper-eq1``, ``paper-eq2``) are one option away.
 """
 
 from __future__ import annotations
 
-#: the model `score`, `map` and `ptrm()` use when none is named (one place for it)
-DEFAULT_MODEL = "realism-v2"
+#: the model `score`, `diagnose` and `ptrm()` use when none is named (one place for it)
+DEFAULT_MODEL = "realism-v3"
+#: the model `map` uses when none is named: sliding-window maps count classes and pairs
+#: from integral images, and realism-v3's height-based terrain features are not additive
+#: over cells (they need each window's heights), so maps keep realism-v2
+DEFAULT_MAP_MODEL = "realism-v2"

@@ -48,6 +48,9 @@ from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import ADJACENCY_PREFIX, CLUMP_PREFIX, clumping
 from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported: one definition)
+from ptrmgeo.ptrm.terrain import NAMES as TERRAIN_NAMES
+from ptrmgeo.ptrm.terrain import col as terrain_col
+from ptrmgeo.ptrm.typicality import Stacker, Typicality
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +92,7 @@ def register_link(name: str, function: Callable[[np.ndarray], np.ndarray]) -> No
         raise ParameterError("register_link needs a name and a callable")
     LINK_FUNCTIONS[str(name)] = function
 #: shipped realism models (package data ``ptrmgeo/data/<name>.json``), see ptrmgeo.realism
-REALISM_PRESETS = ("realism-v1", "realism-v2")
+REALISM_PRESETS = ("realism-v1", "realism-v2", "realism-v3")
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 #: (a plain dict, as model files store it)
 DEFAULT_GEOMORPHON: dict[str, Any] = GeomorphonParams().to_dict()
@@ -236,6 +239,12 @@ class PTRMModel:
     stack: list[dict[str, Any]] = field(default_factory=list)
     #: settings (0 = primary, i = ``stack[i - 1]``) whose forms' arrangement is a feature
     arrangement: list[int] = field(default_factory=list)
+    #: height-based terrain features (names of :data:`ptrmgeo.ptrm.terrain.NAMES`), inputs
+    #: and features ``tf_<name>`` after the geomorphon ones (they need the DEM's heights)
+    terrain: list[str] = field(default_factory=list)
+    #: open-set part (realism-v3): ``{"typicality": ..., "stacker": ...}``
+    #: (:mod:`ptrmgeo.ptrm.typicality`); the score is then the stacker's P(real)
+    open_set: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.link not in LINK_FUNCTIONS:
@@ -252,6 +261,20 @@ class PTRMModel:
         except (TypeError, ValueError) as exc:
             raise ParameterError(f"model {self.name!r}: arrangement must list setting "
                                  f"indices, got {self.arrangement!r}") from exc
+        self.terrain = [str(t) for t in self.terrain]
+        bad = sorted(set(self.terrain) - set(TERRAIN_NAMES))
+        if bad or len(set(self.terrain)) != len(self.terrain):
+            raise ParameterError(f"model {self.name!r}: terrain features {self.terrain} must "
+                                 f"be distinct names among {list(TERRAIN_NAMES)}")
+        self._typicality = None
+        self._stacker = None
+        if self.open_set:
+            try:
+                self._typicality = Typicality.from_dict(self.open_set["typicality"])
+                self._stacker = Stacker.from_dict(self.open_set["stacker"])
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ParameterError(f"model {self.name!r}: incomplete open_set part "
+                                     f"({exc})") from exc
         n_set = 1 + len(self.stack)
         if (len(set(self.arrangement)) != len(self.arrangement)
                 or any(not 0 <= i < n_set for i in self.arrangement)):
@@ -297,8 +320,9 @@ class PTRMModel:
     @property
     def n_inputs(self) -> int:
         """Length of an input vector: the fractions, then 10 adjacency shares per
-        arrangement setting."""
-        return self.n_fractions + len(PAPER_ORDER) * len(self.arrangement)
+        arrangement setting, then the terrain features."""
+        return (self.n_fractions + len(PAPER_ORDER) * len(self.arrangement)
+                + len(self.terrain))
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -307,7 +331,7 @@ class PTRMModel:
         frac = [n + ("@" + lab if lab else "") for lab in labels for n in PAPER_ORDER]
         adj = [ADJACENCY_PREFIX + n + ("@" + labels[i] if labels[i] else "")
                for i in self.arrangement for n in PAPER_ORDER]
-        return tuple(frac + adj)
+        return tuple(frac + adj + [terrain_col(t) for t in self.terrain])
 
     @property
     def feature_names(self) -> tuple[str, ...]:
@@ -317,7 +341,8 @@ class PTRMModel:
         labels = self.labels
         return (tuple(n + ("@" + lab if lab else "") for lab in labels for n in base)
                 + tuple(CLUMP_PREFIX + n + ("@" + labels[i] if labels[i] else "")
-                        for i in self.arrangement for n in PAPER_ORDER))
+                        for i in self.arrangement for n in PAPER_ORDER)
+                + tuple(terrain_col(t) for t in self.terrain))
 
     # -- evaluation -------------------------------------------------------------------
     def _coef_vector(self) -> np.ndarray:
@@ -336,7 +361,7 @@ class PTRMModel:
         k = len(PAPER_ORDER)
         if frac.shape[-1] != self.n_inputs:
             raise self._wrong_inputs(frac.shape[-1])
-        if not self.stack and not self.arrangement:
+        if not self.stack and not self.arrangement and not self.terrain:
             return self.normalization.apply(frac)
         blocks = [self.normalization.apply(frac[..., i * k:(i + 1) * k])
                   for i in range(1 + len(self.stack))]
@@ -344,12 +369,33 @@ class PTRMModel:
         for j, i in enumerate(self.arrangement):
             adj = frac[..., self.n_fractions + j * k:self.n_fractions + (j + 1) * k]
             blocks.append(clumping(adj, frac[..., i * k:(i + 1) * k], eps))
+        if self.terrain:
+            blocks.append(frac[..., self.n_inputs - len(self.terrain):])
         return np.concatenate(blocks, axis=-1)
 
     def score_array(self, frac: np.ndarray) -> np.ndarray:
         """PTRM for inputs whose last axis holds the 10 classes in paper order per setting
-        (then the adjacency shares of a model with ``arrangement``)."""
+        (then the adjacency shares of a model with ``arrangement``, then its terrain
+        features).  An open-set model returns its stacker's P(real) of the linear
+        predictor and the typicality."""
+        if self._stacker is not None:
+            return self._stacker(self.linear_predictor(frac), self.log_typicality_array(frac))
         return LINK_FUNCTIONS[self.link](self.linear_predictor(frac))
+
+    def log_typicality_array(self, frac: np.ndarray) -> np.ndarray:
+        """``log`` typicality (:class:`ptrmgeo.ptrm.typicality.Typicality`) of inputs
+        ``frac``; NaN for a model without an open-set part."""
+        if self._typicality is None:
+            return np.full(np.shape(frac)[:-1], np.nan)
+        g = self.features_array(frac)
+        return self._typicality.log_p(g.reshape(-1, g.shape[-1])).reshape(g.shape[:-1])
+
+    def typicality(self, fractions: Any) -> float | pd.Series:
+        """Typicality in (0, 1] of one DEM's inputs (float) or of a table's rows (Series);
+        NaN for models without an open-set part."""
+        mat, index, single = self.fractions_matrix(fractions)
+        t = np.exp(self.log_typicality_array(mat))
+        return float(t[0]) if single else pd.Series(t, index=index, name="typicality")
 
     def linear_predictor(self, frac: np.ndarray) -> np.ndarray:
         """``(intercept + G @ coef) / scale`` (the score before the link)."""
@@ -384,6 +430,14 @@ class PTRMModel:
                 except InputError as exc:
                     raise InputError(f"model {self.name!r}, {what}: {exc}") from exc
                 parts.append(mat)
+            if self.terrain:
+                names = [terrain_col(t) for t in self.terrain]
+                missing = [n for n in names if n not in keys]
+                if missing:
+                    raise InputError(f"model {self.name!r} needs the terrain features "
+                                     f"{missing} (computed from the DEM's heights)")
+                tv = fractions[names]
+                parts.append(np.asarray(tv, dtype=np.float64).reshape(-1, len(names)))
             return np.concatenate(parts, axis=-1), index, single
         arr = np.asarray(fractions, dtype=np.float64)
         if arr.shape[-1] != self.n_inputs:
@@ -411,6 +465,9 @@ class PTRMModel:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (with a format tag)."""
         d = asdict(self)
+        for k in ("terrain", "open_set"):  # older models' files stay byte for byte
+            if not d[k]:
+                del d[k]
         return {"format": FORMAT, "format_version": FORMAT_VERSION, **d}
 
     @classmethod
@@ -432,6 +489,8 @@ class PTRMModel:
                 link=d.get("link", "identity"),
                 stack=d.get("stack", []),
                 arrangement=d.get("arrangement", []),
+                terrain=d.get("terrain", []),
+                open_set=d.get("open_set", {}),
             )
         except (KeyError, TypeError) as exc:
             raise InputError(f"{source}: incomplete PTRM model ({exc})") from exc
@@ -537,7 +596,8 @@ def fitted_model(*, name: str, link: str, normalization: Normalization, intercep
                  coef: Sequence[float], provenance: dict[str, Any],
                  geomorphon: dict[str, Any] | None = None, resolution: float = 200.0,
                  stack: Sequence[dict[str, Any]] = (), arrangement: Sequence[int] = (),
-                 names: Sequence[str] | None = None) -> PTRMModel:
+                 names: Sequence[str] | None = None, terrain: Sequence[str] = ()
+                 ) -> PTRMModel:
     """A fitted model of any registered ``link`` (scale 1) from its coefficient vector.
 
     ``coef`` follows ``names`` (default: the model's :attr:`PTRMModel.feature_names`,
@@ -550,7 +610,8 @@ def fitted_model(*, name: str, link: str, normalization: Normalization, intercep
                       coefficients={}, scale=1.0,
                       geomorphon=dict(geomorphon or DEFAULT_GEOMORPHON),
                       resolution=float(resolution), provenance=provenance, link=link,
-                      stack=list(stack), arrangement=list(arrangement))
+                      stack=list(stack), arrangement=list(arrangement),
+                      terrain=list(terrain))
     names = list(model.feature_names if names is None else names)
     if len(names) != len(coef):
         raise ParameterError(f"model {name!r}: {len(coef)} coefficients for {len(names)} "

@@ -36,8 +36,9 @@ import xarray as xr
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
 from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS, adjacency_shares
+from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
-from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+from ptrmgeo.ptrm.model import PTRMModel
 
 log = logging.getLogger(__name__)
 
@@ -325,12 +326,22 @@ def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
         warnings.warn(msg, ScaleWarning, stacklevel=3)
 
 
+def check_mappable(model: PTRMModel) -> None:
+    """Raise :class:`ParameterError` for a model a sliding-window map cannot evaluate."""
+    if model.terrain:
+        raise ParameterError(
+            f"model {model.name!r} scores height-based terrain features "
+            f"({', '.join(model.terrain)}), which need every window's heights and are not "
+            f"additive over cells: maps use {DEFAULT_MAP_MODEL!r} (the map default) or "
+            "another model without them; score DEMs one by one with 'ptrmgeo score'")
+
+
 def ptrm_map(
     dem_or_forms: xr.DataArray,
     *,
     window: int | str = "100km",
     step: int | str = "10km",
-    model: PTRMModel | str = DEFAULT_MODEL,
+    model: PTRMModel | str = DEFAULT_MAP_MODEL,
     min_valid: float = 0.5,
     geomorphon: dict[str, Any] | None = None,
 ) -> xr.DataArray:
@@ -347,7 +358,9 @@ def ptrm_map(
     window, step
         Cells (``25``) or metres (``"5000m"``, ``"100km"``).
     model
-        A :class:`PTRMModel` or its name (default :data:`ptrmgeo.ptrm.model.DEFAULT_MODEL`).
+        A :class:`PTRMModel` or its name (default
+        :data:`ptrmgeo.ptrm.defaults.DEFAULT_MAP_MODEL`); models with height-based terrain
+        features (realism-v3) are refused: they are not additive over cells.
     min_valid
         Least share of the window area (0..1) that must be valid cells (every setting).
     geomorphon
@@ -365,6 +378,7 @@ def ptrm_map(
         raise ParameterError(f"min_valid must be within 0..1, got {min_valid!r}")
     mdl = PTRMModel.load(model)
     src = dem_or_forms.attrs.get("source", "raster")
+    check_mappable(mdl)
     if np.issubdtype(dem_or_forms.dtype, np.integer):
         if mdl.stack:
             raise ParameterError(f"{src}: model {mdl.name!r} stacks geomorphons at several "

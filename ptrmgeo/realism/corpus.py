@@ -54,6 +54,10 @@ REAL_TABLE = Path(str(resources.files("ptrmgeo.realism") / "corpus_real.csv"))
 #: terrain generators (ptrmgeo.synth) and simple noises
 SYNTH_KINDS: tuple[str, ...] = ("SP", "SR", "SM", "ST", "SF", "SC")
 NOISE_KINDS: tuple[str, ...] = ("XN", "XB", "XP")
+#: further fake families (:mod:`ptrmgeo.synth.constructions`): generated, then transforms
+#: of real DEMs
+FAMILY_KINDS: tuple[str, ...] = ("YS", "YC", "YW", "YD", "YG", "YF", "YL")
+TRANSFORM_KINDS: tuple[str, ...] = ("YT", "YI")
 #: fakes built from noise alone (no erosion): the targets of issue 14 are set on these
 #: (XP, a plane with a dome, is left out: it is too easy and would flatter the AUC)
 NOISE_BASED: tuple[str, ...] = ("SP", "SR", "SM", "XN", "XB")
@@ -146,6 +150,8 @@ class CorpusSpec:
     table: str = str(REAL_TABLE)
     data_root: str | None = None  #: None: $PTRMGEO_REAL_DATA or ../shared/data
     cache_dir: str | None = field(default=None, compare=False)  #: forms cache (development)
+    #: also compute the height-based terrain features (:mod:`ptrmgeo.realism.terrain`)
+    terrain: bool = False
 
     def entries(self) -> list[RealEntry]:
         """The real DEMs of this corpus."""
@@ -161,7 +167,7 @@ class CorpusSpec:
     def to_dict(self) -> dict[str, Any]:
         """JSON-able record (paths relative to the repository; no machine-specific paths)."""
         d = {k: getattr(self, k) for k in self.__dataclass_fields__
-             if k not in ("cache_dir", "data_root")}
+             if k not in ("cache_dir", "data_root") and not (k == "terrain" and not self.terrain)}
         for k in ("seeds", "kinds", "searches"):
             d[k] = list(d[k])
         d["dems"] = None if self.dems is None else list(self.dems)
@@ -327,8 +333,16 @@ def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
     elif kind == "XP":
         p = {"tilt_deg": u(0.0, 8.0), "azimuth_deg": u(0.0, 360.0),
              "dome_m": u(-1.0, 1.0) * top, "dome_km": u(15.0, 60.0), "noise_m": u(0.0, 5.0)}
+    elif kind in FAMILY_KINDS:
+        return {"kind": kind, "seed": int(seed), "relief": None,
+                "params": {"family": "ptrmgeo.synth.constructions"}}
+    elif kind in TRANSFORM_KINDS:
+        return {"kind": kind, "seed": int(seed), "relief": None,
+                "params": {"family": "ptrmgeo.synth.constructions",
+                           "source_index": transform_source(kind, seed)}}
     else:
-        raise ParameterError(f"unknown fake kind {kind!r}; known: {[*SYNTH_KINDS, *NOISE_KINDS]}")
+        raise ParameterError(f"unknown fake kind {kind!r}; known: "
+                             f"{[*SYNTH_KINDS, *NOISE_KINDS, *FAMILY_KINDS, *TRANSFORM_KINDS]}")
     if kind in ("ST", "SF", "SC"):  # landscape-evolution generators (drawn last, so the
         # draws above are the same with generators that lack these parameters)
         k = float(f"{np.exp(rng.uniform(np.log(3e-5), np.log(3e-4))):.4g}")
@@ -341,6 +355,12 @@ def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
         ok = _accepted(kind)
         p = {k: v for k, v in p.items() if ok is None or k in ok}
     return {"kind": kind, "seed": int(seed), "relief": relief, "params": p}
+
+
+def transform_source(kind: str, seed: int) -> int:
+    """Index (into the used real entries, in table order) of the real DEM a transform
+    family's ``seed`` starts from: spread over the table, different per family."""
+    return (int(seed) * 7 + (3 if kind == "YI" else 0)) % 40
 
 
 def prepared_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
@@ -370,6 +390,17 @@ def _make_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
 
     rec = synth_recipe(kind, seed)
     n, cell = spec.synth_size, spec.target_res
+    if kind in FAMILY_KINDS or kind in TRANSFORM_KINDS:
+        from ptrmgeo.synth import constructions
+
+        if kind in FAMILY_KINDS:
+            z = constructions.make(kind, n, cell, int(seed))
+        else:
+            entries = spec.entries()
+            real = prepared_real(spec, entries[rec["params"]["source_index"] % len(entries)])
+            z = constructions.TRANSFORMS[kind](real.values, int(seed))
+        return to_dataarray(z, float(cell), kind=kind, seed=int(seed), params=rec["params"],
+                            relief=(float(np.nanmin(z)), float(np.nanmax(z))))
     if kind in NOISE_KINDS:
         from scipy import ndimage
 
@@ -430,9 +461,25 @@ def _rows(dem: xr.DataArray, spec: CorpusSpec, step: int, meta: dict[str, Any],
                 row[count_col(name, s)] = int(v)
                 row[pair_col(name, s)] = int(p)
             row[f"pairs@{label(s)}"] = b["pairs"]
+        if ok and spec.terrain:
+            row.update(_terrain_row(dem, r, c, wy, wx, spec.target_res,
+                                    f"{meta['dem']} {scope} {r},{c}"))
         if ok:
             rows.append(row)
     return rows
+
+
+def _terrain_row(dem: xr.DataArray, r: int, c: int, wy: int, wx: int, cell: float,
+                 source: str) -> dict[str, Any]:
+    """The terrain features of one box (NaN, with the reason logged, where undefined)."""
+    from ptrmgeo.ptrm.terrain import NAMES, TerrainFeatureError, col, terrain_features
+
+    z = np.asarray(dem.values[r:r + wy, c:c + wx], dtype=np.float64)
+    try:
+        return {col(k): v for k, v in terrain_features(z, cell, source=source).items()}
+    except TerrainFeatureError as exc:
+        log.info("%s", exc)
+        return {col(k): float("nan") for k in NAMES}
 
 
 def _hash(dem: xr.DataArray) -> str:

@@ -24,6 +24,7 @@ from ptrmgeo.errors import InputError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.ptrm.adjacency import CLUMP_PREFIX, clumping
 from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.terrain import col as terrain_col
 
 #: plural words for the diagnosis text
 _PLURAL = {"depression": "depressions", "summit": "summits", "flat": "flats",
@@ -31,6 +32,13 @@ _PLURAL = {"depression": "depressions", "summit": "summits", "flat": "flats",
            "shoulder": "shoulders", "slope": "slope", "footslope": "footslopes"}
 
 
+#: what the terrain features' rows are called in the summary sentence
+TERRAIN_WORDS = {"rough": "cell-scale relief", "hurst_s": "short-range scale dependence",
+                 "hurst_l": "long-range scale dependence", "aniso": "anisotropy",
+                 "curv_skew": "valley-ridge curvature asymmetry",
+                 "curv_skew4": "valley-ridge curvature asymmetry (smoothed)",
+                 "hypso": "hypsometric integral", "pits": "closed-depression share",
+                 "theta": "slope-area concavity", "hack": "Hack exponent"}
 #: classes named as a mass ("too much slope"), the others are counted ("too many ridges")
 _MASS = {"slope"}
 
@@ -61,6 +69,8 @@ def _measures(model: PTRMModel, inputs: np.ndarray) -> np.ndarray:
     for j, i in enumerate(model.arrangement):
         parts.append(clumping(inputs[..., nf + j * k:nf + (j + 1) * k],
                               inputs[..., i * k:(i + 1) * k], eps))
+    if model.terrain:  # height-based terrain features, as they are
+        parts.append(inputs[..., model.n_inputs - len(model.terrain):])
     return np.concatenate(parts, axis=-1)
 
 
@@ -77,6 +87,10 @@ def _rows(model: PTRMModel) -> tuple[list[str], list[str], list[str], list[str]]
         classes += list(PAPER_ORDER)
         settings += [f"clumping, {names[i]}"] * len(PAPER_ORDER)
         measure += ["clumping"] * len(PAPER_ORDER)
+    index += [terrain_col(t) for t in model.terrain]
+    classes += list(model.terrain)
+    settings += ["terrain"] * len(model.terrain)
+    measure += ["terrain"] * len(model.terrain)
     return index, classes, settings, measure
 
 
@@ -124,8 +138,11 @@ def diagnose(fractions: Any, model: PTRMModel | str = "realism-v1", *, lo: float
     sd[sd == 0] = 1.0
     z = (np.where(coverage, np.log(np.where(coverage, f, 1.0) + eps), f)
          - logs.mean(axis=0)) / sd
-    much, little = np.where(coverage, "too much", "too clumped"), np.where(
-        coverage, "too little", "too scattered")
+    kind = np.asarray(measure)
+    much = np.where(coverage, "too much", np.where(kind == "clumping", "too clumped",
+                                                    "too high"))
+    little = np.where(coverage, "too little", np.where(kind == "clumping", "too scattered",
+                                                        "too low"))
     verdict = np.where(pct > hi, much, np.where(pct < lo, little, "ok"))
     df = pd.DataFrame({
         "class": classes, "setting": settings, "measure": measure, "value": f,
@@ -182,6 +199,7 @@ def summary_text(df: pd.DataFrame, *, lo: float = 5.0, hi: float = 95.0) -> str:
     Classes are listed most costly first (by their push on the realism logit); with
     several geomorphon settings a class outside the range at only some of them says where.
     """
+    df_all = df
     arrangement = df[df["measure"] == "clumping"] if "measure" in df else df.iloc[:0]
     df = df[df["measure"] == "coverage"] if "measure" in df else df
     n_settings = df["setting"].nunique() if "setting" in df else 1
@@ -192,7 +210,10 @@ def summary_text(df: pd.DataFrame, *, lo: float = 5.0, hi: float = 95.0) -> str:
         [w for part in _words(arrangement.assign(setting=arrangement["setting"].str.replace(
             "clumping, ", "", regex=False)), which, arrangement["setting"].nunique())
          for w in part] for which in ("too clumped", "too scattered"))
-    if not (much_mass or much_many or little or clumped or scattered):
+    terrain = df_all[df_all["measure"] == "terrain"] if "measure" in df_all else df.iloc[:0]
+    high = [TERRAIN_WORDS.get(c, c) for c in terrain.loc[terrain.verdict == "too high", "class"]]
+    low = [TERRAIN_WORDS.get(c, c) for c in terrain.loc[terrain.verdict == "too low", "class"]]
+    if not (much_mass or much_many or little or clumped or scattered or high or low):
         return (f"every class within the {lo:g}-{hi:g} percentile range of real terrain "
                 "windows at this scale")
     parts = []
@@ -209,6 +230,10 @@ def summary_text(df: pd.DataFrame, *, lo: float = 5.0, hi: float = 95.0) -> str:
     if scattered:
         parts.append(f"{_join(scattered)} more scattered than in {100 - lo:g} % of real "
                      "terrain windows")
+    if high:
+        parts.append(f"{_join(high)} higher than in {hi:g} % of real terrain windows")
+    if low:
+        parts.append(f"{_join(low)} lower than in {100 - lo:g} % of real terrain windows")
     return "; ".join(parts) + " at this scale"
 
 
@@ -224,24 +249,40 @@ def plot_diagnosis(df: pd.DataFrame, model: PTRMModel | str, path: str | Path, *
     settings = list(dict.fromkeys(df["setting"])) if "setting" in df else [""]
     fig, axes = plt.subplots(len(settings), 1, figsize=(9, 3.2 * len(settings) + 1.0),
                              squeeze=False)
-    pos = np.arange(len(PAPER_ORDER))
     colours = {"too much": "tab:red", "too little": "tab:blue", "ok": "tab:green",
-               "too clumped": "tab:red", "too scattered": "tab:blue"}
-    for i, (ax, setting) in enumerate(zip(axes[:, 0], settings, strict=True)):
-        cols = slice(i * len(PAPER_ORDER), (i + 1) * len(PAPER_ORDER))
+               "too clumped": "tab:red", "too scattered": "tab:blue",
+               "too high": "tab:red", "too low": "tab:blue"}
+    start = 0
+    for ax, setting in zip(axes[:, 0], settings, strict=True):
+        n = int((df["setting"] == setting).sum()) if "setting" in df else len(PAPER_ORDER)
+        cols = slice(start, start + n)
+        start += n
         part = df.iloc[cols]
-        ax.boxplot([ref[:, cols][:, k] for k in pos], positions=pos, widths=0.6,
+        pos = np.arange(n)
+        terrain = setting == "terrain"
+        vals = ref[:, cols]
+        if terrain:  # features on their own scales: show each as its real percentile
+            below = np.array([[np.mean(vals[:, k] < v) for k, v in enumerate(row)]
+                              for row in vals])
+            mine = part["percentile"].to_numpy() / 100.0
+            vals = below
+        ax.boxplot([vals[:, k] for k in pos], positions=pos, widths=0.6,
                    whis=(df.attrs.get("lo", 5.0), df.attrs.get("hi", 95.0)), showfliers=False)
         for k, (_, r) in enumerate(part.iterrows()):
             v = r["verdict"]
-            ax.scatter([k], [r.get("value", r["fraction"])], color=colours[v], zorder=3, s=40,
+            y = mine[k] if terrain else r.get("value", r["fraction"])
+            ax.scatter([k], [y], color=colours[v], zorder=3, s=40,
                        label=v if v not in ax.get_legend_handles_labels()[1] else None)
-        ax.set_xticks(pos, [BY_NAME[n].paper_name for n in PAPER_ORDER], rotation=30)
+        names = (list(part["class"]) if terrain
+                 else [BY_NAME[c].paper_name for c in part["class"]])
+        ax.set_xticks(pos, names, rotation=30)
         clump = str(setting).startswith("clumping")
-        ax.set_ylabel(f"{setting}" if clump else
+        ax.set_ylabel("terrain feature, percentile\nof real windows" if terrain else
+                      f"{setting}" if clump else
                       f"coverage ({setting})" if setting else "coverage fraction")
         ax.legend(title=f"whiskers: {df.attrs.get('lo', 5.0):g}-{df.attrs.get('hi', 95.0):g} "
-                        f"% of {ref.shape[0]} real windows", fontsize=8, title_fontsize=8)
+                        f"% of {ref.shape[0]} real windows", fontsize=8, title_fontsize=8,
+                  loc="best")
     axes[0, 0].set_title(title or f"realism {df.attrs.get('score', float('nan')):.2f}: "
                          f"{df.attrs.get('text', '')}", fontsize=9, wrap=True)
     fig.tight_layout()

@@ -220,8 +220,8 @@ def auc(y: np.ndarray, p: np.ndarray) -> float:
 
 def to_model(fit: LogitFit, norm: Normalization, *, name: str, geomorphon: dict[str, Any],
              resolution: float, provenance: dict[str, Any],
-             stack: Sequence[dict[str, Any]] = (), arrangement: Sequence[int] = ()
-             ) -> PTRMModel:
+             stack: Sequence[dict[str, Any]] = (), arrangement: Sequence[int] = (),
+             terrain: Sequence[str] = ()) -> PTRMModel:
     """A logistic-link :class:`PTRMModel` from a fit on ``norm``'s features.
 
     With ``stack`` the fit's features are those of the primary setting followed by those
@@ -231,4 +231,4 @@ def to_model(fit: LogitFit, norm: Normalization, *, name: str, geomorphon: dict[
     return fitted_model(name=name, link="logistic", normalization=norm,
                         intercept=fit.intercept, coef=list(fit.coef), provenance=provenance,
                         geomorphon=geomorphon, resolution=resolution, stack=stack,
-                        arrangement=arrangement)
+                        arrangement=arrangement, terrain=terrain)

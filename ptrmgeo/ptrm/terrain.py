@@ -1,0 +1,176 @@
+"""Height-based features of a window of terrain: what geomorphon class fractions cannot see.
+
+A plain with rivers and a plain of random speckle have nearly the same class fractions;
+their heights do not.  Each feature is a number per window of a prepared DEM (``z`` in
+metres, square cells of ``cell`` metres, NaN = void or masked sea):
+
+``rough``
+    ``log10`` of the root-mean-square height difference of adjacent cells (m): relief at
+    the cell scale.
+``hurst_s``, ``hurst_l``
+    scale dependence of relief: half the slope of ``log γ(h)`` against ``log h`` for the
+    semivariogram ``γ`` between lags 1 and 4 cells and between 4 and 16 cells (the Hurst
+    exponent of a fractal surface; white noise gives 0, a plane 1).
+``aniso``
+    ``log`` of the largest over the smallest of ``γ(4)`` along the rows, the columns and
+    the two diagonals: how directional the relief is.
+``curv_skew``, ``curv_skew4``
+    skewness of the Laplacian (cell scale) and of the Laplacian of the heights smoothed by
+    a Gaussian of 2 cells: are the valleys sharper than the ridges (> 0) or the ridges
+    sharper (< 0)?  Symmetric noise gives about 0; an inverted DEM flips the sign.
+``hypso``
+    hypsometric integral ``(mean - p1) / (p99 - p1)`` of the heights.
+``pits``, ``theta``, ``hack``
+    drainage organisation (:func:`ptrmgeo.synth.drainage.drainage_metrics`: fastscapelib's
+    routing, priority-flood filling, outlets on the edge and beside voids): ``logit`` of the
+    closed-depression share (clipped to [0.001, 0.999]), the slope-area concavity θ
+    (``S ~ A^-θ``) and Hack's exponent (``L ~ A^h``) of the channel cells; θ and h are 0
+    where fewer than 30 cells drain 2 km² (no organised drainage to scale).
+
+A window whose features cannot be computed (all flat, all void, fewer than
+:data:`MIN_CELLS` valid cells) raises :class:`TerrainFeatureError` with the reason.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from scipy import ndimage
+
+from ptrmgeo.errors import InputError
+from ptrmgeo.synth.drainage import drainage_metrics
+
+#: the features, in the order models store them
+NAMES: tuple[str, ...] = ("rough", "hurst_s", "hurst_l", "aniso", "curv_skew", "curv_skew4",
+                          "hypso", "pits", "theta", "hack")
+#: prefix of the features' names in model inputs and score tables
+PREFIX = "tf_"
+#: least valid cells of a window whose features are computed
+MIN_CELLS = 32 * 32
+#: semivariogram lags (cells)
+LAGS: tuple[int, ...] = (1, 4, 16)
+
+
+class TerrainFeatureError(InputError):
+    """The terrain features of a window cannot be computed (the message says why)."""
+
+
+def col(name: str) -> str:
+    """Column / input name of a terrain feature: ``tf_<name>``."""
+    return PREFIX + name
+
+
+def _gamma(z: np.ndarray, dy: int, dx: int) -> float:
+    """Semivariogram of ``z`` at offset (dy, dx) cells over valid pairs (NaN: none)."""
+    ny, nx = z.shape
+    a = z[max(0, -dy):ny - max(0, dy), max(0, -dx):nx - max(0, dx)]
+    b = z[max(0, dy):ny + min(0, dy) or None, max(0, dx):nx + min(0, dx) or None]
+    d = (a - b).ravel()
+    d = d[np.isfinite(d)]
+    return float(0.5 * np.mean(d * d)) if d.size else float("nan")
+
+
+def _skew(v: np.ndarray) -> float:
+    v = v[np.isfinite(v)]
+    if v.size < 3:
+        return float("nan")
+    s = v.std()
+    return float(np.mean((v - v.mean()) ** 3) / s**3) if s > 0 else 0.0
+
+
+def _laplacian(z: np.ndarray) -> np.ndarray:
+    """5-point Laplacian (NaN where a neighbour is NaN; the border is NaN)."""
+    out = np.full(z.shape, np.nan)
+    out[1:-1, 1:-1] = (z[:-2, 1:-1] + z[2:, 1:-1] + z[1:-1, :-2] + z[1:-1, 2:]
+                       - 4.0 * z[1:-1, 1:-1])
+    return out
+
+
+def _smoothed(z: np.ndarray, sigma: float) -> np.ndarray:
+    """Normalized Gaussian smoothing that ignores NaN (NaN stays NaN)."""
+    valid = np.isfinite(z)
+    num = ndimage.gaussian_filter(np.where(valid, z, 0.0), sigma, mode="nearest")
+    den = ndimage.gaussian_filter(valid.astype(float), sigma, mode="nearest")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(valid, num / den, np.nan)
+
+
+def terrain_features(z: np.ndarray, cell: float, *, source: str = "window"
+                     ) -> dict[str, float]:
+    """The terrain features (module docstring) of one window.
+
+    Parameters
+    ----------
+    z : 2-D array
+        Heights (m) on square cells, NaN for voids and masked sea.
+    cell : float
+        Cell size (m).
+    source : str
+        Named in the error message.
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` for every name of :data:`NAMES`.
+
+    Raises
+    ------
+    TerrainFeatureError
+        Fewer than :data:`MIN_CELLS` valid cells, or no relief.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> noise = terrain_features(rng.normal(0, 5, (128, 128)), 200.0)
+    >>> round(noise["hurst_s"], 1), noise["pits"] > 0   # white noise: no scale dependence
+    (0.0, True)
+    >>> yy, xx = np.mgrid[0:128, 0:128]
+    >>> plane = terrain_features(0.05 * 200 * xx + 0.02 * 200 * yy, 200.0)
+    >>> round(plane["hurst_s"], 2), round(plane["hurst_l"], 2)   # a plane: 1
+    (1.0, 1.0)
+    """
+    z = np.asarray(z, dtype=np.float64)
+    valid = np.isfinite(z)
+    n = int(valid.sum())
+    if n < MIN_CELLS:
+        raise TerrainFeatureError(
+            f"{source}: {n} valid cells, the terrain features need at least {MIN_CELLS}")
+    g = {h: _gamma(z, 0, h) + _gamma(z, h, 0) for h in LAGS}
+    if not all(np.isfinite(v) for v in g.values()) or min(g.values()) <= 0:
+        raise TerrainFeatureError(f"{source}: no relief (every cell at the same height), "
+                                  "the terrain features are undefined")
+    diag4 = [_gamma(z, 0, 4), _gamma(z, 4, 0), _gamma(z, 3, 3), _gamma(z, 3, -3)]
+    diag4 = [v for v in diag4 if np.isfinite(v)]
+    lap = _laplacian(z)
+    lap4 = _laplacian(_smoothed(z, 2.0))
+    p1, p99 = np.percentile(z[valid], [1, 99])
+    hypso = float((z[valid].mean() - p1) / (p99 - p1)) if p99 > p1 else 0.5
+    dm = drainage_metrics(z, float(cell))
+    pitc = min(max(dm.closed_depression_share, 1e-3), 1 - 1e-3)
+    out = {
+        "rough": float(np.log10(np.sqrt(g[1]))),
+        "hurst_s": float(0.5 * np.log(g[4] / g[1]) / np.log(4.0)),
+        "hurst_l": float(0.5 * np.log(g[16] / g[4]) / np.log(4.0)),
+        "aniso": float(np.log(max(diag4) / min(diag4))) if min(diag4) > 0 else 0.0,
+        "curv_skew": _skew(lap),
+        "curv_skew4": _skew(lap4),
+        "hypso": hypso,
+        "pits": float(np.log(pitc / (1 - pitc))),
+        # fewer than 30 channel cells: no organised drainage to scale (0)
+        "theta": float(np.clip(dm.concavity, -2.0, 3.0)) if np.isfinite(dm.concavity) else 0.0,
+        "hack": float(np.clip(dm.hack_exponent, 0.0, 2.0))
+        if np.isfinite(dm.hack_exponent) else 0.0,
+    }
+    bad = [k for k, v in out.items() if not np.isfinite(v)]
+    if bad:
+        raise TerrainFeatureError(
+            f"{source}: terrain features {bad} cannot be computed (too few draining cells or "
+            "too little relief for a slope-area fit)")
+    return out
+
+
+def feature_vector(values: Mapping[str, float], names: tuple[str, ...] = NAMES) -> np.ndarray:
+    """The features of ``names`` as an array, in that order."""
+    return np.array([float(values[k]) for k in names])

@@ -1,0 +1,159 @@
+"""Open-set validation and fitting of ``realism-v3``: a discriminator, typicality against
+real terrain only, and the stacker that combines them, every figure held out.
+
+Three parts (``docs/realism.md``):
+
+1. **Discriminator** ``eta_d``: the logistic regression of real against fake windows
+   (:mod:`ptrmgeo.realism.fit`) on geomorphon features plus height-based terrain features
+   (:mod:`ptrmgeo.ptrm.terrain`).
+2. **Typicality** ``t``: a p-value of the distance to the real windows alone
+   (:class:`ptrmgeo.ptrm.typicality.Typicality`).
+3. **Stacker** (a gate): ``P(real) = sigmoid(a0 + a1 * eta_d) * sigmoid(b0 + b1 * log t)``,
+   fitted by weighted maximum likelihood on *held-out* values: ``eta_d`` of real windows
+   from models that never saw their region, ``eta_d`` of fake windows from models that
+   never saw their *family* (leave one family out), ``t`` of real windows from a
+   reference without their region.  So the stacker learns how far a discriminator can be
+   trusted on a generator it has never seen, and lets typicality pull terrain that is
+   unlike every real window down.
+
+:func:`held_out` computes every held-out score: a real window or DEM is scored by parts
+fitted without its region fold (or, for :func:`held_out` with ``by="terrain"``, without its
+terrain type), a fake one by parts fitted without its family.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ptrmgeo.ptrm.typicality import Stacker, Typicality
+from ptrmgeo.realism import fit as rfit
+
+log = logging.getLogger(__name__)
+
+@dataclass
+class HeldOut:
+    """Held-out parts of every window and whole DEM (row order of ``win`` and ``dem``)."""
+
+    eta: np.ndarray
+    log_t: np.ndarray
+    p: np.ndarray
+    eta_dem: np.ndarray
+    log_t_dem: np.ndarray
+    p_dem: np.ndarray
+
+
+def _fit_d(g, y, w, train, C) -> rfit.LogitFit:
+    return rfit.fit_logit(g[train], y[train], C=C, weight=w[train])
+
+
+def held_out(win: pd.DataFrame, dem: pd.DataFrame, g: np.ndarray, gd: np.ndarray, *,
+             C: float, by: str = "region", k: int = 5) -> HeldOut:
+    """Held-out eta, log t and P(real) of every window and whole DEM.
+
+    ``by="region"``: real rows are held out by their CV fold (``win["fold"]``, region
+    groups); ``by="terrain"``: by their terrain type.  Fake rows are always held out by
+    their family (``category``): the discriminator, the typicality's calibration and the
+    stacker that score them never saw that family.
+    """
+    y = win["real"].to_numpy()
+    w = win["weight"].to_numpy()
+    cat = win["category"].to_numpy()
+    dy = dem["real"].to_numpy()
+    dcat = dem["category"].to_numpy()
+    if by == "region":
+        unit, dunit = win["fold"].to_numpy(), dem["fold"].to_numpy()
+    else:
+        unit, dunit = win["terrain"].to_numpy(), dem["terrain"].to_numpy()
+    eta, logt = np.full(len(win), np.nan), np.full(len(win), np.nan)
+    eta_d, logt_d = np.full(len(dem), np.nan), np.full(len(dem), np.nan)
+    real_units = sorted(set(unit[y == 1].tolist()))
+    groups = win["group"].to_numpy()
+    typ_all = Typicality.fit(g[y == 1], groups[y == 1], k=k)
+    for u in real_units:  # real rows: parts without their unit
+        train = ~((y == 1) & (unit == u))
+        m = _fit_d(g, y, w, train, C)
+        ref = (y == 1) & (unit != u)
+        typ = Typicality.fit(g[ref], groups[ref], k=k)
+        sel, dsel = (y == 1) & (unit == u), (dy == 1) & (dunit == u)
+        eta[sel], logt[sel] = m.decision(g[sel]), typ.log_p(g[sel])
+        if dsel.any():
+            eta_d[dsel], logt_d[dsel] = m.decision(gd[dsel]), typ.log_p(gd[dsel])
+    for f in sorted(set(cat[y == 0].tolist())):  # fake rows: parts without their family
+        train = cat != f
+        m = _fit_d(g, y, w, train, C)
+        sel, dsel = cat == f, (dy == 0) & (dcat == f)
+        eta[sel], logt[sel] = m.decision(g[sel]), typ_all.log_p(g[sel])
+        if dsel.any():
+            eta_d[dsel], logt_d[dsel] = m.decision(gd[dsel]), typ_all.log_p(gd[dsel])
+    # the stacker, itself held out: without the row's unit (real) or family (fake)
+    p, pdm = np.full(len(win), np.nan), np.full(len(dem), np.nan)
+    for u in real_units:
+        train = ~((y == 1) & (unit == u))
+        st = Stacker.fit(eta[train], logt[train], y[train], w[train])
+        sel, dsel = (y == 1) & (unit == u), (dy == 1) & (dunit == u)
+        p[sel] = st(eta[sel], logt[sel])
+        pdm[dsel] = st(eta_d[dsel], logt_d[dsel])
+    for f in sorted(set(cat[y == 0].tolist())):
+        train = cat != f
+        st = Stacker.fit(eta[train], logt[train], y[train], w[train])
+        sel, dsel = cat == f, (dy == 0) & (dcat == f)
+        p[sel] = st(eta[sel], logt[sel])
+        pdm[dsel] = st(eta_d[dsel], logt_d[dsel])
+    return HeldOut(eta=eta, log_t=logt, p=p, eta_dem=eta_d, log_t_dem=logt_d, p_dem=pdm)
+
+
+def sigmoid(x: np.ndarray) -> np.ndarray:
+    """1 / (1 + exp(-x))."""
+    return 1.0 / (1.0 + np.exp(-np.asarray(x, dtype=float)))
+
+
+def metrics(win: pd.DataFrame, dem: pd.DataFrame, ho: HeldOut) -> dict[str, Any]:
+    """The headline held-out figures of one feature set."""
+    y = win["real"].to_numpy()
+    cat = win["category"].to_numpy()
+    real_dem = dem["real"].to_numpy() == 1
+    dcat = dem["category"].to_numpy()
+    w = win["weight"].to_numpy()
+    fams = sorted(set(cat[y == 0].tolist()))
+    disc = sigmoid(ho.eta)
+    return {
+        "auc_pooled_lofo": rfit.auc(y, ho.p),
+        "auc_pooled_lofo_dems": rfit.auc(real_dem.astype(int), ho.p_dem),
+        "auc_discriminator_only": rfit.auc(y, disc),
+        "real_dems_ge_0.5": float(np.mean(ho.p_dem[real_dem] >= 0.5)),
+        "real_windows_ge_0.5": float(np.mean(ho.p[y == 1] >= 0.5)),
+        "max_family_mean": float(max(np.mean(ho.p[cat == f]) for f in fams)),
+        "family_mean": {f: float(np.mean(ho.p[cat == f])) for f in fams},
+        "family_dem_mean": {f: float(np.mean(ho.p_dem[dcat == f])) for f in fams
+                            if (dcat == f).any()},
+        "family_share_ge_0.5": {f: float(np.mean(ho.p[cat == f] >= 0.5)) for f in fams},
+        "family_auc": {f: rfit.auc(y[(y == 1) | (cat == f)], ho.p[(y == 1) | (cat == f)])
+                       for f in fams},
+        "family_mean_discriminator_only": {f: float(np.mean(disc[cat == f])) for f in fams},
+        "log_loss": rfit.weighted_log_loss(y, ho.p, w),
+    }
+
+
+def calibration(y: np.ndarray, p: np.ndarray, w: np.ndarray, bins: int = 10
+                ) -> dict[str, Any]:
+    """Reliability diagram rows and the expected calibration error (weighted)."""
+    edges = np.linspace(0, 1, bins + 1)
+    idx = np.clip(np.digitize(p, edges) - 1, 0, bins - 1)
+    rows, ece = [], 0.0
+    for b in range(bins):
+        m = idx == b
+        if not m.any():
+            continue
+        mp = float(np.average(p[m], weights=w[m]))
+        share = float(np.average(y[m], weights=w[m]))
+        ece += float(w[m].sum() / w.sum()) * abs(mp - share)
+        rows.append({"lo": float(edges[b]), "hi": float(edges[b + 1]), "n": int(m.sum()),
+                     "mean_p": mp, "real_share": share})
+    return {"bins": rows, "ece": ece,
+            "brier_weighted": float(np.average((p - y) ** 2, weights=w)),
+            "prior": "equal: real and fake carry half the weight each"}

@@ -1,0 +1,176 @@
+"""realism-v3: terrain features, typicality, the new fake families, the open-set model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ptrmgeo.errors import InputError
+from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+from ptrmgeo.ptrm.terrain import NAMES, TerrainFeatureError, col, terrain_features
+from ptrmgeo.ptrm.typicality import Stacker, Typicality
+from ptrmgeo.synth import constructions
+
+CELL = 200.0
+
+
+def _fbm(n: int, seed: int, beta: float = 3.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return constructions._spectral(rng, n, beta) * 300.0 + 1000.0
+
+
+# -- terrain features ---------------------------------------------------------------------
+
+def test_scale_dependence_of_noise_fractal_and_plane():
+    rng = np.random.default_rng(1)
+    noise = terrain_features(rng.normal(0, 20, (128, 128)), CELL)
+    frac = terrain_features(_fbm(128, 2, beta=3.0), CELL)  # Hurst 0.5
+    yy, xx = np.mgrid[0:128, 0:128]
+    plane = terrain_features(3.0 * xx + 1.0 * yy, CELL)
+    assert abs(noise["hurst_s"]) < 0.05 and abs(noise["hurst_l"]) < 0.05
+    assert 0.3 < frac["hurst_s"] < 0.7
+    assert plane["hurst_s"] == pytest.approx(1.0, abs=1e-6)
+    assert noise["pits"] > frac["pits"]  # white noise is full of closed depressions
+
+
+def test_inverting_terrain_flips_the_curvature_asymmetry():
+    from ptrmgeo.synth.api import synth
+
+    z = synth("SF", size=128, cell=CELL, seed=1).values.astype(float)
+    up, down = terrain_features(z, CELL), terrain_features(z.max() - z, CELL)
+    assert np.sign(up["curv_skew4"]) == -np.sign(down["curv_skew4"])
+    assert up["curv_skew4"] == pytest.approx(-down["curv_skew4"], rel=1e-6)
+    assert up["pits"] < down["pits"]  # an eroded landscape drains; upside down it ponds
+
+
+def test_voids_are_outlets_not_pits():
+    z = _fbm(128, 3)
+    holed = z.copy()
+    holed[40:60, 40:60] = np.nan
+    f = terrain_features(holed, CELL)
+    assert set(f) == set(NAMES) and all(np.isfinite(list(f.values())))
+
+
+@pytest.mark.parametrize("z, why", [
+    (np.full((128, 128), 5.0), "no relief"),
+    (np.full((128, 128), np.nan), "valid cells"),
+    (np.ones((20, 20)), "valid cells"),
+])
+def test_undefined_terrain_features_say_why(z, why):
+    with pytest.raises(TerrainFeatureError, match=why):
+        terrain_features(z, CELL, source="x.tif")
+    assert issubclass(TerrainFeatureError, InputError)
+
+
+# -- typicality -----------------------------------------------------------------------------
+
+def test_typicality_is_calibrated_on_held_out_regions_and_round_trips():
+    rng = np.random.default_rng(0)
+    groups = np.repeat(np.arange(10), 60)
+    centres = rng.normal(0, 1, (10, 4))
+    g = centres[groups] + rng.normal(0, 1, (600, 4))
+    typ = Typicality.fit(g, groups)
+    # new points drawn like a new region: about uniform p-values
+    new = rng.normal(0, 1, (1, 4)) + rng.normal(0, 1, (400, 4))
+    t = typ(new)
+    assert 0.3 < float(np.mean(t)) < 0.7
+    assert float(np.mean(t < 0.05)) < 0.15
+    far = typ(np.full((1, 4), 12.0))
+    assert far[0] < 1e-4  # the tail keeps falling beyond the calibration
+    again = Typicality.from_dict(typ.to_dict(digits=10))
+    np.testing.assert_allclose(again(new), t, rtol=1e-6)
+
+
+def test_stacker_pulls_atypical_terrain_down():
+    st = Stacker(a0=0.0, a1=1.0, b0=10.0, b1=2.0)
+    assert st(np.array([8.0]), np.array([-20.0]))[0] < 0.01
+    assert st(np.array([8.0]), np.array([-0.5]))[0] > 0.99
+
+
+# -- fake families --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kind", sorted(constructions.FAMILIES))
+def test_every_family_is_deterministic_and_finite(kind):
+    if kind == "YL":
+        pytest.skip("landscape evolution is covered by the corpus build (slow)")
+    a = constructions.make(kind, 64, CELL, 3)
+    b = constructions.make(kind, 64, CELL, 3)
+    assert a.shape == (64, 64) and a.dtype == np.float32
+    assert np.isfinite(a).all() and np.ptp(a) > 0
+    np.testing.assert_array_equal(a, b)
+
+
+def test_transforms_of_real_terrain_keep_voids():
+    z = _fbm(96, 4)
+    z[:10] = np.nan
+    for kind, fn in constructions.TRANSFORMS.items():
+        for seed in range(4):
+            out = fn(z, seed)
+            assert np.isnan(out[:10]).all() and np.isfinite(out[10:]).all(), (kind, seed)
+
+
+# -- the shipped model ------------------------------------------------------------------------
+
+def test_v3_is_the_default_and_carries_its_parts():
+    m = PTRMModel.load(DEFAULT_MODEL)
+    assert DEFAULT_MODEL == "realism-v3" and m.open_set and m.link == "logistic"
+    cv = m.provenance["cv"]
+    assert cv["chosen"] in cv["candidates"]
+    fams = cv["candidates"][cv["chosen"]]["family_mean"]
+    assert len(fams) >= 17  # the six categories, three noises, nine new families
+    assert PTRMModel.load("realism-v2").provenance["cv"]["chosen"]  # v2 stays selectable
+
+
+def test_v3_scores_real_terrain_real_and_says_how_typical(dems):
+    import ptrmgeo
+
+    res = ptrmgeo.ptrm(dems / "srtm3_N27E088_kangchenjunga.tif")
+    assert res.model == "realism-v3"
+    assert 0.0 < res.score < 1.0 and res.score >= 0.5
+    assert res.typicality is not None and 0.0 < res.typicality <= 1.0
+    row = res.to_row()
+    assert row["typicality"] == res.typicality
+    assert all(col(k) in row for k in PTRMModel.load("realism-v3").terrain)
+
+
+def test_v3_calls_constructions_it_never_saw_fake():
+    """Constructions unlike every training family: a terraced cone field, speckle on a
+    plain at 2 m, a checkerboard of plateaus."""
+    import ptrmgeo
+    from ptrmgeo.synth.grid import to_dataarray
+
+    n = 160
+    yy, xx = np.mgrid[0:n, 0:n].astype(float)
+    rng = np.random.default_rng(11)
+    cases = {
+        "terraced cones": np.floor(np.maximum(0, 80 - np.hypot((yy % 80) - 40,
+                                                               (xx % 80) - 40)) / 8) * 40.0,
+        "speckled plain": 120.0 + rng.normal(0, 2.0, (n, n)),
+        "plateau checkerboard": 300.0 * ((yy // 32 + xx // 32) % 2)
+        + rng.normal(0, 3.0, (n, n)),
+    }
+    for name, z in cases.items():
+        dem = to_dataarray(z.astype(np.float32), CELL, kind="test", seed=0, params={},
+                           relief=(float(z.min()), float(z.max())))
+        res = ptrmgeo.ptrm(dem)
+        assert res.score < 0.5, (name, res.score, res.typicality)
+
+
+def test_flat_dem_is_a_row_with_the_reason(tmp_path):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    from ptrmgeo.cli import main
+
+    path = tmp_path / "flat.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=128, height=128, count=1,
+                       dtype="float32", crs="EPSG:32633",
+                       transform=from_origin(500000, 5000000, 200, 200)) as ds:
+        ds.write(np.full((1, 128, 128), 7.0, dtype=np.float32))
+    out = tmp_path / "scores.csv"
+    # the batch goes on and writes the row; the exit status says a DEM failed
+    assert main(["-q", "score", str(path), "--out", str(out)]) == 1
+    row = pd.read_csv(out).iloc[0]
+    assert row["status"] != "ok"
+    assert "relief" in row["error"] or "flat" in row["error"]
