@@ -108,7 +108,9 @@ def write_report_v3(res: TrainResultV3, path: str | Path) -> Path:
     lines = [
         f"# Validation of `{res.model.name}`",
         "",
-        f"Written by `ptrmgeo realism train --report` ({prov['windows']['real']} real windows "
+        "Written by `ptrmgeo realism train --out ptrmgeo/data/realism-v3.json --report "
+        "docs/realism/validation.md` (deterministic: a rerun gives identical bytes; "
+        f"{prov['windows']['real']} real windows "
         f"of {n_real} DEMs, {prov['windows']['fake']} fake windows of "
         f"{len(c['family_mean'])} families). Every figure is **held out**: a real window or "
         "DEM is scored by a discriminator, typicality reference and stacker fitted without "
