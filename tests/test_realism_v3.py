@@ -174,3 +174,29 @@ def test_flat_dem_is_a_row_with_the_reason(tmp_path):
     row = pd.read_csv(out).iloc[0]
     assert row["status"] != "ok"
     assert "relief" in row["error"] or "flat" in row["error"]
+
+
+def test_a_plain_with_rivers_is_told_from_a_plain_of_speckle(dems):
+    """Dallas-Fort Worth (a prairie with rivers) against white noise of 3 m on a plain: nearly
+    the same flat, shoulder and footslope shares, but only one of them drains."""
+    import warnings
+
+    import ptrmgeo
+    from ptrmgeo.io.dem import open_dem
+    from ptrmgeo.ptrm.prepare import prepare_dem
+    from ptrmgeo.synth.grid import to_dataarray
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plain = prepare_dem(open_dem(str(dems / "hydrosheds3_dfw_texas.tif")), target_res=CELL)
+        rivers = ptrmgeo.ptrm(plain, resample=False)
+        z = plain.values.astype(float)
+        speckle = np.nanmean(z) + np.random.default_rng(5).normal(0.0, 3.0, z.shape)
+        noise = ptrmgeo.ptrm(to_dataarray(speckle.astype(np.float32), CELL, kind="test", seed=0,
+                                          params={}, relief=(0.0, 1.0)), resample=False)
+    for cls in ("flat", "shoulder", "footslope"):
+        assert abs(rivers.fractions[cls] - noise.fractions[cls]) < 0.08, cls
+    assert noise.terrain[col("pits")] > rivers.terrain[col("pits")] + 2.0  # logit of share
+    assert noise.score < 0.01 < 0.3 < rivers.score
+    assert noise.typicality < 0.01 and any("outside what the model knows" in n
+                                           for n in noise.notes)
