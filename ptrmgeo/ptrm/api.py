@@ -163,7 +163,7 @@ def ptrm(
     >>> from ptrmgeo.synth.api import synth
     >>> r = ptrm(synth("SP", size=128, cell=200, seed=0))
     >>> 0.0 <= r.score <= 1.0, r.model
-    (True, 'realism-v2')
+    (True, 'realism-v3')
 
     A bundled 3" SRTM DEM with the paper's equation 1, prepared to the model's 200 m cells
     (it is smaller than the calibrated extent, which the result's notes say):
