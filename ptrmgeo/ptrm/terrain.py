@@ -124,7 +124,8 @@ def terrain_features(z: np.ndarray, cell: float, *, source: str = "window"
     >>> import numpy as np
     >>> rng = np.random.default_rng(0)
     >>> noise = terrain_features(rng.normal(0, 5, (128, 128)), 200.0)
-    >>> round(noise["hurst_s"], 1), noise["pits"] > 0   # white noise: no scale dependence
+    >>> share = 1 / (1 + np.exp(-noise["pits"]))   # closed-depression share from its logit
+    >>> round(noise["hurst_s"], 1), bool(share > 0.2)   # white noise: no scale, many pits
     (0.0, True)
     >>> yy, xx = np.mgrid[0:128, 0:128]
     >>> plane = terrain_features(0.05 * 200 * xx + 0.02 * 200 * yy, 200.0)
