@@ -238,6 +238,14 @@ def _jobqueue_kwargs(o: ClusterOptions) -> dict[str, Any]:
         kwargs["processes"] = 1
     if o.memory_limit is not None:
         kwargs["memory"] = o.memory_limit
+    from ptrmgeo.io.storage import job_script_lines
+
+    exports = job_script_lines()  # object-storage settings, secrets left out (see there)
+    if exports:
+        import dask
+
+        prologue = dask.config.get(f"jobqueue.{o.kind}.job-script-prologue", None) or []
+        kwargs["job_script_prologue"] = [*prologue, *exports]
     return kwargs
 
 

@@ -88,14 +88,13 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     from ptrmgeo import parallel
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.geomorphon.api import geomorphons
+    from ptrmgeo.io import storage
     from ptrmgeo.io.dem import open_dem
 
-    out = Path(args.output)
+    out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
     kwargs = geomorphon_kwargs(args)
-    to_zarr = out.suffix.lower() == ".zarr"
-    if not to_zarr and out.suffix.lower() not in (".tif", ".tiff"):
-        raise ParameterError(f"{out}: the output must end in .tif/.tiff or .zarr")
+    to_zarr = storage.suffix(out) == ".zarr"
     if args.dry_run:
         print(parallel.dry_run(args))
         return 0

@@ -65,17 +65,14 @@ def register(subparsers: Any) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from ptrmgeo import __version__, parallel
     from ptrmgeo.cli.score import _cluster_requested, geomorphon_overrides, load_model
     from ptrmgeo.errors import ParameterError
+    from ptrmgeo.io import storage
     from ptrmgeo.pipeline.maps import map_dem, write_map
     from ptrmgeo.ptrm.api import is_forms_file, open_forms
 
-    out = Path(args.output)
-    if out.suffix.lower() not in (".tif", ".tiff", ".zarr"):
-        raise ParameterError(f"{out}: output must end in .tif or .zarr")
+    out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     if (code := parallel.dry_run(args)) is not None:
         return code
     model = load_model(args)
@@ -117,10 +114,9 @@ def handler(args: argparse.Namespace) -> int:
 def _zoned(args: argparse.Namespace, source: Any, model: Any, params: dict[str, Any],
            out: Any, client: Any) -> int:
     """``--zones``: each zone's map to OUT.zones/zoneK.zarr (resumable), merged to OUT."""
-    from pathlib import Path
-
     from ptrmgeo import parallel
     from ptrmgeo.cli.score import geomorphon_overrides
+    from ptrmgeo.io import storage
     from ptrmgeo.io.zarr_store import open_result
     from ptrmgeo.pipeline.maps import write_map
     from ptrmgeo.pipeline.zones import map_zones, merge_zones
@@ -133,10 +129,9 @@ def _zoned(args: argparse.Namespace, source: Any, model: Any, params: dict[str, 
                             target_res=args.target_res, sea_level=args.sea_level,
                             keep_sea=args.keep_sea, warp=args.warp, crs=args.crs,
                             geomorphon=geomorphon_overrides(args) or None)
-    folder = Path(f"{out}.zones")
     done, seconds = [], 0.0
     for k, m in enumerate(maps):
-        store = folder / f"zone{k}.zarr"
+        store = storage.join(f"{out}.zones", f"zone{k}.zarr")
         seconds += write_map(m, store, params={**params, "zones": str(args.zones), "zone": k},
                              overwrite=args.overwrite, progress=progress,
                              client=client)["seconds"]
@@ -155,8 +150,9 @@ def _summary(out: Any, attrs: dict[str, Any], info: dict[str, Any]) -> None:
     import numpy as np
 
     from ptrmgeo import parallel
+    from ptrmgeo.io import storage
 
-    if out.suffix.lower() == ".zarr":
+    if storage.suffix(out) == ".zarr":
         from ptrmgeo.io.zarr_store import open_result
 
         values = open_result(out)["ptrm"].values

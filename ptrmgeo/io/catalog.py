@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from ptrmgeo.errors import InputError, in_file
+from ptrmgeo.io import storage
 
 log = logging.getLogger(__name__)
 
@@ -57,21 +58,23 @@ def _float(value: Any, where: str, what: str = "score") -> float:
 
 
 def read_csv_catalog(path: str | Path) -> list[CatalogItem]:
-    """Items of a CSV catalog; raises InputError listing every bad row."""
-    path = Path(path)
+    """Items of a CSV catalog (a file or an ``s3://`` / ``https://`` object); raises
+    InputError listing every bad row. Relative paths are taken from the catalog's folder
+    (for a URL, its prefix)."""
+    import io
+
+    path = str(path) if storage.is_url(path) else Path(path)
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(fh)
-            header = [h.strip() for h in (reader.fieldnames or [])]
-            rows = list(reader)
-    except FileNotFoundError as exc:
-        raise in_file(path, "catalog not found") from exc
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        text = storage.read_bytes(path, what="catalog").decode("utf-8-sig")
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        rows = list(reader)
+    except (UnicodeDecodeError, csv.Error) as exc:
         raise in_file(path, f"cannot read CSV catalog ({exc})") from exc
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
         raise in_file(path, f"missing column(s) {missing}; found {header}")
-    base = path.parent
+    base = storage.parent(path)
     problems: list[str] = []
     items: list[CatalogItem] = []
     seen: dict[str, int] = {}
@@ -98,7 +101,7 @@ def read_csv_catalog(path: str | Path) -> list[CatalogItem]:
         group = row.get("group", "")
         if group and group not in GROUPS:
             log.warning("%s: group %r is not one of %s", where, group, GROUPS)
-        resolved = rel if "://" in rel or os.path.isabs(rel) else str(base / rel)
+        resolved = rel if "://" in rel else storage.resolve(base, rel)
         items.append(CatalogItem(ident, resolved, group, row.get("category", ""), score, sea))
     if problems:
         raise in_file(path, "bad catalog rows:\n  " + "\n  ".join(problems))
@@ -122,21 +125,54 @@ def _stac_asset_href(item: Any) -> str | None:
     return None
 
 
-def read_stac_catalog(path: str | Path) -> list[CatalogItem]:
-    """Items of a STAC Item/Collection/Catalog JSON file (read with pystac)."""
+def _stac_io() -> Any:
+    """A pystac StacIO that reads (and writes) ``s3://`` and ``https://`` hrefs through
+    :mod:`ptrmgeo.io.storage` (obstore), and local files as pystac does."""
     import pystac
 
-    path = Path(path)
-    if not path.exists():
+    class ObjectStoreStacIO(pystac.StacIO):
+        def read_text(self, source: Any, *args: Any, **kwargs: Any) -> str:
+            return storage.read_bytes(os.fspath(source), what="STAC file").decode("utf-8")
+
+        def write_text(self, dest: Any, txt: str, *args: Any, **kwargs: Any) -> None:
+            storage.write_bytes(str(dest), txt.encode("utf-8"))
+
+    return ObjectStoreStacIO()
+
+
+def read_stac_catalog(path: str | Path) -> list[CatalogItem]:
+    """Items of a STAC Item/Collection/Catalog/ItemCollection JSON (a file or an
+    ``s3://`` / ``https://`` object; read with pystac). Relative asset hrefs are taken
+    from the file holding them."""
+    import pystac
+
+    path = str(path) if storage.is_url(path) else Path(path)
+    if not storage.is_url(path) and not path.exists():
         raise in_file(path, "STAC file not found")
+    stac_io = _stac_io()
     try:
-        obj = pystac.read_file(str(path))
+        data = json.loads(stac_io.read_text(str(path)))
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - bad bytes or JSON
+        raise in_file(path, f"cannot read STAC JSON ({exc})") from exc
+    try:
+        if isinstance(data, dict) and data.get("type") == "FeatureCollection":
+            obj: Any = pystac.ItemCollection.from_dict(data, root=None)
+            stac_items: Iterable[Any] = list(obj)
+        else:
+            obj = pystac.read_dict(data, href=str(path), stac_io=stac_io)
+            stac_items = [obj] if isinstance(obj, pystac.Item) \
+                else list(obj.get_items(recursive=True))
+    except InputError as exc:  # a child catalog or item that cannot be read
+        raise in_file(path, f"cannot read a linked STAC file ({exc})") from exc
     except Exception as exc:  # noqa: BLE001 - pystac raises many types for bad JSON
         raise in_file(path, f"cannot read STAC JSON ({exc})") from exc
-    if isinstance(obj, pystac.Item):
-        stac_items: Iterable[Any] = [obj]
-    else:
-        stac_items = obj.get_items(recursive=True)
+    return _stac_items(path, stac_items)
+
+
+def _stac_items(path: Any, stac_items: Iterable[Any]) -> list[CatalogItem]:
+    """Catalog items of pystac Items (shared by files and STAC API searches)."""
     items: list[CatalogItem] = []
     problems: list[str] = []
     seen: set[str] = set()
@@ -173,8 +209,8 @@ def read_stac_catalog(path: str | Path) -> list[CatalogItem]:
 
 
 def read_catalog(path: str | Path) -> list[CatalogItem]:
-    """A CSV (``.csv``) or STAC (``.json``) catalog."""
-    suffix = Path(path).suffix.lower()
+    """A CSV (``.csv``) or STAC (``.json``) catalog: a file or an object URL."""
+    suffix = storage.suffix(path)
     if suffix == ".csv":
         return read_csv_catalog(path)
     if suffix == ".json":
@@ -193,7 +229,7 @@ def items_from_args(sources: Sequence[str]) -> list[CatalogItem]:
         if low.endswith((".csv", ".json")):
             items.extend(read_catalog(src))
         else:
-            name = Path(src).name
+            name = storage.name(src)
             for suffix in (".hgt.zip", ".tif", ".tiff", ".hgt", ".vrt"):
                 if name.lower().endswith(suffix):
                     name = name[: -len(suffix)]
@@ -207,7 +243,8 @@ def items_from_args(sources: Sequence[str]) -> list[CatalogItem]:
 
 
 class ResultsTable:
-    """A results table on disk (``.csv`` or ``.parquet``), one row per item id, streamed.
+    """A results table (``.csv`` or ``.parquet``), one row per item id, streamed: a local
+    file or an ``s3://`` object.
 
     Rows are persisted as they come and not kept in memory (only each id's last status).
     CSV: each row is appended and flushed.  Parquet: each row is appended (flushed,
@@ -217,20 +254,26 @@ class ResultsTable:
     the time a merge took, so a huge table is not rewritten over and over); readers merge
     the journal, so a kill loses nothing.  On reading, the last row of an id wins, so a
     retried item replaces its failure.  ``done`` holds the ids whose last row is ok.
+
+    In object storage (a URL; objects cannot be appended to), every row, CSV or Parquet,
+    is one journal object ``OUT.journal/<time>-<id>.json`` (a PUT is atomic), merged into
+    ``OUT`` in the same way; a merge deletes the journal objects it read once ``OUT``
+    holds their rows.
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], *,
                  rewrite_seconds: float = 60.0):
-        self.path = Path(path)
+        self.remote = storage.is_url(path)
+        self.path: Any = str(path) if self.remote else Path(path)
         self.kind = _kind(self.path)
         self.columns = list(columns)
         self.rewrite_seconds = float(rewrite_seconds)
         self._status: dict[str, str] = {}
         self._merge_cost = 0.0
-        journal = _journal(self.path)
         self._csv_header_ok = False
-        if (self.path.exists() and self.path.stat().st_size > 0) or journal.exists():
-            old = read_results(self.path)
+        self._merged: list[str] = []  # journal objects read by the last read (remote)
+        if self._has_rows():
+            old, self._merged = _read(self.path)
             for c in old.columns:
                 if c not in self.columns:
                     self.columns.append(c)
@@ -241,6 +284,12 @@ class ResultsTable:
             self._write(old)  # normalise the header to the full column list
         self._last_write = time.monotonic()
 
+    def _has_rows(self) -> bool:
+        if self.remote:
+            return storage.exists(self.path) or bool(storage.list_keys(_journal(self.path)))
+        return (self.path.exists() and self.path.stat().st_size > 0) or \
+            _journal(self.path).exists()
+
     @property
     def done(self) -> set[str]:
         """Ids whose last row is ok."""
@@ -250,16 +299,22 @@ class ResultsTable:
         """Add one row and persist it now."""
         extra = [k for k in row if k not in self.columns]
         self._status[str(row.get("id"))] = str(row.get("status"))
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.columns.extend(extra)
+        if self.remote:
+            import uuid
+
+            name = f"{time.time_ns():020d}-{uuid.uuid4().hex[:12]}.json"
+            storage.write_bytes(storage.join(_journal(self.path), name),
+                                json.dumps(row, default=_json_default).encode("utf-8"))
+            self._merge_if_due()
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.kind == "parquet":
             with open(_journal(self.path), "a", encoding="utf-8") as fh:
                 fh.write(json.dumps(row, default=_json_default) + "\n")
                 fh.flush()
                 os.fsync(fh.fileno())
-            wait = max(self.rewrite_seconds, 20 * self._merge_cost)
-            if time.monotonic() - self._last_write >= wait:
-                self._merge()
+            self._merge_if_due()
             return
         if extra or not self._csv_header_ok:
             old = read_results(self.path) if self.path.exists() and \
@@ -273,9 +328,14 @@ class ResultsTable:
             fh.flush()
             os.fsync(fh.fileno())
 
+    def _merge_if_due(self) -> None:
+        wait = max(self.rewrite_seconds, 20 * self._merge_cost)
+        if time.monotonic() - self._last_write >= wait:
+            self._merge()
+
     def close(self) -> None:
-        """Merge a Parquet table's journal into its file; no-op for CSV."""
-        if self.kind == "parquet" and _journal(self.path).exists():
+        """Merge the journal into the table; no-op for a local CSV."""
+        if self.remote or (self.kind == "parquet" and _journal(self.path).exists()):
             self._merge()
 
     def __enter__(self) -> ResultsTable:
@@ -285,20 +345,35 @@ class ResultsTable:
         self.close()
 
     def frame(self) -> pd.DataFrame:
-        """The table (last row per id), in the order ids were first seen (read from disk)."""
-        if not self.path.exists() and not _journal(self.path).exists():
+        """The table (last row per id), in the order ids were first seen (read back)."""
+        if not self._has_rows():
             return pd.DataFrame(columns=self.columns)
         return read_results(self.path).reindex(columns=self.columns)
 
     def _merge(self) -> None:
         t0 = time.monotonic()
-        self._write(read_results(self.path))
+        df, self._merged = _read(self.path)
+        self._write(df)
         self._merge_cost = time.monotonic() - t0
 
     def _write(self, df: pd.DataFrame) -> None:
+        df = _dedup(df).reindex(columns=self.columns)
+        if self.remote:
+            import io
+
+            buf = io.BytesIO()
+            if self.kind == "csv":
+                buf.write(df.to_csv(index=False).encode("utf-8"))
+            else:
+                _to_parquet(df, buf)
+            storage.write_bytes(self.path, buf.getvalue())
+            for url in self._merged:  # their rows are in the table now
+                storage.delete(url)
+            self._merged = []
+            self._last_write = time.monotonic()
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.name + ".tmp")
-        df = _dedup(df).reindex(columns=self.columns)
         if self.kind == "csv":
             df.to_csv(tmp, index=False)
         else:
@@ -310,7 +385,10 @@ class ResultsTable:
         self._last_write = time.monotonic()
 
 
-def _journal(path: Path) -> Path:
+def _journal(path: Any) -> Any:
+    """The journal of a table: a file next to a local one, a prefix next to an object."""
+    if storage.is_url(path):
+        return f"{path}.journal"
     return path.with_name(path.name + ".journal.jsonl")
 
 
@@ -333,8 +411,8 @@ def _read_journal(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def _kind(path: Path) -> str:
-    suffix = path.suffix.lower()
+def _kind(path: Any) -> str:
+    suffix = storage.suffix(path)
     if suffix == ".csv":
         return "csv"
     if suffix in (".parquet", ".pq"):
@@ -342,7 +420,7 @@ def _kind(path: Path) -> str:
     raise in_file(path, "results table must end in .csv or .parquet")
 
 
-def _to_parquet(df: pd.DataFrame, path: Path) -> None:
+def _to_parquet(df: pd.DataFrame, path: Any) -> None:
     df = df.copy()
     for c in df.columns:
         if df[c].dtype == object:
@@ -366,25 +444,63 @@ def _dedup(df: pd.DataFrame) -> pd.DataFrame:
     return last.sort_values("id", key=lambda s: s.map(order)).reset_index(drop=True)
 
 
-def read_results(path: str | Path) -> pd.DataFrame:
-    """A results table written by :class:`ResultsTable` (last row per id; a Parquet
-    table's journal of rows not yet rewritten is included)."""
-    path = Path(path)
+def _parse(source: Any, kind: str) -> pd.DataFrame:
+    if kind == "csv":
+        # only empty cells are missing: ids or categories such as "NA" stay text
+        return pd.read_csv(source, dtype={"id": str}, keep_default_na=False, na_values=[""])
+    return pd.read_parquet(source)
+
+
+def _read_remote(url: str, kind: str) -> tuple[pd.DataFrame, list[str]]:
+    import io
+
+    journal = storage.list_keys(_journal(url))
+    if storage.exists(url):
+        df = _parse(io.BytesIO(storage.read_bytes(url, what="results table")), kind)
+    elif journal:
+        df = pd.DataFrame()
+    else:
+        raise in_file(url, "results table not found")
+    rows = []
+    for part in journal:
+        try:
+            rows.append(json.loads(storage.read_bytes(part)))
+        except (json.JSONDecodeError, InputError):  # deleted by a concurrent merge
+            log.warning("%s: skipped an unreadable journal object", part)
+    if rows:
+        extra = pd.DataFrame(rows)
+        df = extra if df.empty else pd.concat([df, extra], ignore_index=True)
+    return df, journal
+
+
+def _read(path: Any) -> tuple[pd.DataFrame, list[str]]:
+    """The merged table at ``path`` and (remote) the journal objects it includes."""
     kind = _kind(path)
-    journal = _journal(path)
     try:
+        if storage.is_url(path):
+            df, parts = _read_remote(str(path), kind)
+            return _dedup(df), parts
+        path = Path(path)
+        journal = _journal(path)
         if kind == "csv":
-            # only empty cells are missing: ids or categories such as "NA" stay text
-            df = pd.read_csv(path, dtype={"id": str}, keep_default_na=False, na_values=[""])
+            df = _parse(path, kind)
         elif path.exists() or not journal.exists():
-            df = pd.read_parquet(path)
+            df = _parse(path, kind)
         else:
             df = pd.DataFrame()
         if kind == "parquet" and journal.exists():
             extra = pd.DataFrame(_read_journal(journal))
             df = extra if df.empty else pd.concat([df, extra], ignore_index=True)
+    except InputError:
+        raise
     except FileNotFoundError as exc:
         raise in_file(path, "results table not found") from exc
     except Exception as exc:  # noqa: BLE001 - pandas/pyarrow parse errors
         raise in_file(path, f"cannot read results table ({exc})") from exc
-    return _dedup(df)
+    return _dedup(df), []
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """A results table written by :class:`ResultsTable` (last row per id; the journal of
+    rows not yet merged is included), from a local file or an ``s3://`` URL."""
+    return _read(path)[0]

@@ -17,6 +17,7 @@ left on the result, so writing it does not re-mask valid values later.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import hashlib
 import logging
@@ -36,6 +37,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
+from ptrmgeo.io import storage
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +79,8 @@ def _expand(source: Any) -> tuple[list[str], bool]:
     """Paths named by ``source`` and whether it named a set of files (dir, glob, list)."""
     if isinstance(source, (str, os.PathLike)):
         text = os.fspath(source)
+        if storage.is_url(text):
+            return _expand_url(text)
         if os.path.isdir(text):
             names = sorted(
                 os.path.join(text, n)
@@ -100,8 +104,48 @@ def _expand(source: Any) -> tuple[list[str], bool]:
     raise ParameterError(f"open_dem: cannot open a {type(source).__name__}; give a path or paths")
 
 
+def _expand_url(url: str) -> tuple[list[str], bool]:
+    """Objects named by a URL: a glob, a folder-like prefix ending in ``/``, or one object."""
+    if storage.has_glob(url):
+        names = storage.glob(url)
+        if not names:
+            raise in_file(url, "glob pattern matches no objects")
+        return names, True
+    if url.endswith("/"):
+        names = [u for u in storage.list_keys(url) if u.lower().endswith(DEM_SUFFIXES)]
+        if not names:
+            raise in_file(url, f"prefix holds no DEM files ({', '.join(DEM_SUFFIXES)})")
+        return names, True
+    return [url], False
+
+
+def _gdal_url(url: str) -> str:
+    """The GDAL name of a DEM object (``/vsis3/``, ``/vsicurl/``), after checking that it
+    can be read (one clear message for a missing bucket or object, or bad credentials)."""
+    size = int(storage.head(url).get("size", 0))
+    name = storage.gdal_name(url)
+    lower = url.lower()
+    if lower.endswith(".zip"):
+        try:
+            with contextlib.closing(storage.open_reader(url)) as fh, zipfile.ZipFile(fh) as zf:
+                members = [m for m in zf.namelist() if m.lower().endswith(".hgt")]
+                sizes = {m: zf.getinfo(m).file_size for m in members}
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise in_file(url, f"not a readable zip archive ({exc})") from None
+        if len(members) != 1:
+            raise in_file(url, f"expected one .hgt file in the zip, found {len(members)}")
+        _check_hgt_size(url, sizes[members[0]])
+        return f"/vsizip/{name}/{members[0]}"
+    if lower.endswith(".hgt"):
+        _check_hgt_size(url, size)
+    return name
+
+
 def _gdal_path(path: str) -> str:
-    """The name GDAL opens for ``path``: ``/vsizip/`` for zipped .hgt, else the path."""
+    """The name GDAL opens for ``path``: ``/vsizip/`` for zipped .hgt, ``/vsis3/`` or
+    ``/vsicurl/`` for URLs, else the path."""
+    if storage.is_url(path):
+        return _gdal_url(path)
     if not os.path.exists(path):
         raise in_file(path, "file not found")
     if os.path.isdir(path):
@@ -152,11 +196,13 @@ def _inspect(path: str) -> _Raster:
                 count=src.count,
             )
     except RasterioError as exc:
-        raise in_file(path, f"unreadable or corrupt raster ({_first_line(exc)})") from None
+        raise in_file(path, storage.redact(
+            f"unreadable or corrupt raster ({_first_line(exc)})")) from None
 
 
 def _corrupt(path: str, exc: BaseException) -> InputError:
-    return in_file(path, f"corrupt raster, cannot read its data ({_first_line(exc)})")
+    return in_file(path, storage.redact(
+        f"corrupt raster, cannot read its data ({_first_line(exc)})"))
 
 
 def _first_line(exc: BaseException) -> str:

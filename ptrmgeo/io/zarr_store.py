@@ -1,6 +1,7 @@
 """Resumable Zarr v3 result stores: one store, one variable per output, CRS kept.
 
-Layout of a store written by :func:`write_zarr` (a local folder):
+Layout of a store written by :func:`write_zarr` (a local folder, or an ``s3://`` prefix
+through obstore: :func:`ptrmgeo.io.storage.zarr_store`):
 
 - one array per output (``forms`` uint8 fill 0, ``ternary``/``positive``/``negative``
   uint16 fill 65535, others float32 fill NaN: the GeoTIFF encodings of
@@ -43,7 +44,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ptrmgeo.errors import ParameterError, in_file
+from ptrmgeo.errors import ParameterError, PtrmgeoError, in_file
+from ptrmgeo.io import storage
 from ptrmgeo.io.write import output_encoding
 
 log = logging.getLogger(__name__)
@@ -72,14 +74,36 @@ def _normalize(params: dict[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(params, sort_keys=True, default=default))
 
 
-def _root_attrs(store: Path) -> dict[str, Any] | None:
-    meta = store / "zarr.json"
-    if not meta.is_file():
+Root = Path | str  #: a store: a local folder (Path) or an s3:// URL (str)
+
+
+def _root(store: str | os.PathLike) -> Root:
+    return str(store).rstrip("/") if storage.is_url(store) else Path(store)
+
+
+def _zarr(root: Root) -> Any:
+    """What zarr-python and xarray open for ``root``: the folder, or an obstore store."""
+    return root if isinstance(root, Path) else storage.zarr_store(root)
+
+
+def _has(root: Root, key: str) -> bool:
+    """Whether the store holds the file/object ``key`` (e.g. ``zarr.json``)."""
+    return (root / key).is_file() if isinstance(root, Path) else \
+        storage.exists(storage.join(root, key))
+
+
+def _root_meta(store: Root) -> dict[str, Any] | None:
+    if not _has(store, "zarr.json"):
         return None
     try:
-        return json.loads(meta.read_text()).get("attributes", {})
-    except (OSError, ValueError) as exc:
+        return json.loads(storage.read_bytes(storage.join(store, "zarr.json")))
+    except ValueError as exc:
         raise in_file(store, f"unreadable Zarr metadata ({exc})") from None
+
+
+def _root_attrs(store: Root) -> dict[str, Any] | None:
+    meta = _root_meta(store)
+    return None if meta is None else meta.get("attributes", {})
 
 
 def _as_dataset(obj: xr.Dataset | xr.DataArray) -> xr.Dataset:
@@ -180,14 +204,13 @@ def _diff(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     return sorted(k for k in set(a) | set(b) if a.get(k, object()) != b.get(k, object()))
 
 
-def _markers(store: Path, mode: str = "r+") -> Any | None:
+def _markers(store: Root, mode: str = "r+") -> Any | None:
     """The ``regions_done`` array, or None where the template was never completed."""
     import zarr
 
-    path = store / MARKER_GROUP / MARKER_ARRAY
-    if not (path / "zarr.json").is_file():
+    if not _has(store, f"{MARKER_GROUP}/{MARKER_ARRAY}/zarr.json"):
         return None
-    return zarr.open_array(path, mode=mode)
+    return zarr.open_array(_zarr(store), path=f"{MARKER_GROUP}/{MARKER_ARRAY}", mode=mode)
 
 
 def _done_regions(markers: Any, n: int) -> set[int]:
@@ -228,8 +251,11 @@ def _fsync_tree(paths: list[Path]) -> None:
             _fsync(root)
 
 
-def _remove_partials(store: Path) -> None:
-    """Delete the temp files (``*.partial``) zarr leaves when a write is killed mid-file."""
+def _remove_partials(store: Root) -> None:
+    """Delete the temp files (``*.partial``) zarr leaves when a write is killed mid-file
+    (a local store only: an object PUT leaves nothing behind)."""
+    if not isinstance(store, Path):
+        return
     n = 0
     for root, _, files in os.walk(store):
         for name in files:
@@ -242,28 +268,35 @@ def _remove_partials(store: Path) -> None:
 
 def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
                _written: Any = None) -> int:
-    """Make region ``index``'s chunk files durable, then set its marker (runs as a task)."""
+    """Make region ``index``'s chunk files durable, then set its marker (runs as a task).
+
+    In object storage a chunk is durable once its PUT has returned."""
     import zarr
 
-    root = Path(store)
-    _fsync_tree([root / n / "c" / str(r) for n in names for r in chunk_rows])
-    markers = zarr.open_array(root / MARKER_GROUP / MARKER_ARRAY, mode="r+")
+    root = _root(store)
+    if isinstance(root, Path):
+        _fsync_tree([root / n / "c" / str(r) for n in names for r in chunk_rows])
+    markers = zarr.open_array(_zarr(root), path=f"{MARKER_GROUP}/{MARKER_ARRAY}", mode="r+")
     markers[index] = 1
-    chunks = root / MARKER_GROUP / MARKER_ARRAY / "c"
-    _fsync(str(chunks / str(index)))
-    _fsync(str(chunks))
+    if isinstance(root, Path):
+        chunks = root / MARKER_GROUP / MARKER_ARRAY / "c"
+        _fsync(str(chunks / str(index)))
+        _fsync(str(chunks))
     return index
 
 
-def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Path, n_regions: int,
+def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Root, n_regions: int,
                      consolidated: bool) -> None:
     import zarr
 
-    if store.exists():
-        shutil.rmtree(store)
-    ds.to_zarr(store, mode="w", compute=False, zarr_format=3, consolidated=False,
+    if isinstance(store, Path):
+        if store.exists():
+            shutil.rmtree(store)
+    else:
+        storage.delete_prefix(store)
+    ds.to_zarr(_zarr(store), mode="w", compute=False, zarr_format=3, consolidated=False,
                encoding=enc, write_empty_chunks=False)
-    group = zarr.open_group(store / MARKER_GROUP, mode="w", zarr_format=3)
+    group = zarr.open_group(_zarr(store), path=MARKER_GROUP, mode="w", zarr_format=3)
     group.attrs["description"] = "ptrmgeo resume bookkeeping: regions_done[i] = 1 when written"
     group.create_array(MARKER_ARRAY, shape=(n_regions,), chunks=(1,), dtype="uint8",
                        fill_value=0, config={"write_empty_chunks": False})
@@ -275,7 +308,8 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
                params: dict[str, Any], overwrite: bool = False, progress: bool = True,
                consolidated: bool = True, region_rows: int | None = None,
                store_chunks: tuple[int, int] | None = None) -> dict[str, Any]:
-    """Write ``ds`` (outputs on one y/x grid) to a resumable Zarr v3 store (a local folder).
+    """Write ``ds`` (outputs on one y/x grid) to a resumable Zarr v3 store (a local folder,
+    or an ``s3://bucket/prefix`` URL).
 
     ``params``: what produced ``ds`` (JSON-able); kept in the store attrs. A rerun with the
     same params (and the same grid/variables/chunks) writes only the regions an earlier,
@@ -291,9 +325,8 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
 
     Returns ``{"store", "regions", "written", "skipped", "seconds"}``.
     """
-    store = Path(store)
-    if store.exists() and not store.is_dir():
-        raise in_file(store, "exists and is a regular file, not a Zarr store (a folder)")
+    store = _root(store)
+    _check_target(store)
     wanted = _normalize(params)
     dsx, enc, (cy, cx) = _prepare(_as_dataset(ds), store_chunks)
     rows = cy if region_rows is None else max(cy, -(-int(region_rows) // cy) * cy)
@@ -306,10 +339,8 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
 
     dsx.attrs[VERSION_ATTR] = __version__
 
-    attrs = _root_attrs(store) if store.is_dir() else None
+    attrs = _root_attrs(store)
     markers = None
-    if store.is_dir() and attrs is None and any(store.iterdir()):
-        raise in_file(store, "folder exists and is not a Zarr store; not touching it")
     if attrs is not None:
         if PARAMS_ATTR not in attrs and not overwrite:
             raise ParameterError(f"{store}: a Zarr store not written by ptrmgeo (no params); "
@@ -348,13 +379,36 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
 
         with warnings.catch_warnings():  # "not part of the v3 spec": the caller chose it
             warnings.filterwarnings("ignore", message="Consolidated metadata")
-            zarr.consolidate_metadata(store, zarr_format=3)
+            zarr.consolidate_metadata(_zarr(store), zarr_format=3)
     seconds = time.perf_counter() - t0
     log.info("%s: wrote %d region(s), skipped %d already written, %d x %d cells, %d output(s) "
              "(%s) in %.1f s", store, len(todo), len(done), height, dsx.sizes["x"], len(names),
              ", ".join(names), seconds)
     return {"store": str(store), "regions": n_regions, "written": len(todo),
             "skipped": len(done), "seconds": seconds}
+
+
+def _check_target(store: Root) -> None:
+    """InputError for a file/object at the store's name, or a non-empty folder/prefix
+    that is not a Zarr store (never deleted)."""
+    if isinstance(store, Path):
+        if store.exists() and not store.is_dir():
+            raise in_file(store, "exists and is a regular file, not a Zarr store (a folder)")
+        if store.is_dir() and not (store / "zarr.json").is_file() and any(store.iterdir()):
+            raise in_file(store, "folder exists and is not a Zarr store; not touching it")
+        return
+    if storage.exists(store):
+        raise in_file(store, "exists and is an object, not a Zarr store (a prefix)")
+    if not _has(store, "zarr.json") and storage.list_keys(store):
+        raise in_file(store, "prefix holds objects and is not a Zarr store; not touching it")
+
+
+def _delete_chunk(folder: str, key: str) -> None:
+    """Remove a chunk's file or object (missing is fine)."""
+    if storage.is_url(folder):
+        storage.delete(storage.join(folder, key))
+    else:
+        Path(folder, key).unlink(missing_ok=True)
 
 
 def _is_fill(part: np.ndarray, fill: float) -> bool:
@@ -386,7 +440,7 @@ def _store_block(block: np.ndarray, target: Any, folder: str, fill: float,
                 target[r0:r1, c0 + run_start:c0 + a] = block[:, run_start:a]
                 run_start = None
             key = target.metadata.encode_chunk_key((i, (c0 + a) // store_width))
-            Path(folder, key).unlink(missing_ok=True)
+            _delete_chunk(folder, key)
         else:
             written += 1
             run_start = a if run_start is None else run_start
@@ -395,7 +449,7 @@ def _store_block(block: np.ndarray, target: Any, folder: str, fill: float,
     return np.array([[written]], dtype=np.int64)
 
 
-def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int],
+def _region_tasks(ds: xr.Dataset, names: list[str], store: Root, todo: list[int],
                   rows: int, store_width: int) -> list[Any]:
     """One delayed task per region in ``todo``: it runs after the region's chunks are
     stored and marks the region done.
@@ -415,10 +469,11 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int]
     stored = []
     for n in names:
         data = ds[n].data
-        target = zarr.open_array(store / n, mode="r+", config={"write_empty_chunks": True})
+        target = zarr.open_array(_zarr(store), path=n, mode="r+",
+                                 config={"write_empty_chunks": True})
         _, fill = output_encoding(n, data.dtype)
         stored.append(data.map_blocks(
-            _store_block, target=target, folder=str(store / n), fill=fill,
+            _store_block, target=target, folder=storage.join(store, n), fill=fill,
             store_width=store_width, dtype=np.int64, meta=np.empty((0, 0), np.int64),
             chunks=tuple((1,) * len(c) for c in data.chunks), token=f"store-{n}"))
     # optimised as one graph: the outputs share the kernel's tasks and each input chunk
@@ -441,12 +496,12 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Path, todo: list[int]
     return [Delayed(key, graph) for key in marks]
 
 
-def _is_consolidated(store: Path) -> bool:
+def _is_consolidated(store: Root) -> bool:
     try:
-        meta = json.loads((store / "zarr.json").read_text())
-    except (OSError, ValueError):
+        meta = _root_meta(store)
+    except PtrmgeoError:
         return False
-    return bool(meta.get("consolidated_metadata"))
+    return bool(meta and meta.get("consolidated_metadata"))
 
 
 def open_result(store: str | os.PathLike) -> xr.Dataset:
@@ -458,16 +513,18 @@ def open_result(store: str | os.PathLike) -> xr.Dataset:
     """
     import rioxarray  # noqa: F401  (registers .rio)
 
-    store = Path(store)
-    if not store.exists():
+    store = _root(store)
+    if isinstance(store, Path) and not store.exists():
         raise in_file(store, "Zarr store not found")
-    attrs = _root_attrs(store) if store.is_dir() else None
+    attrs = None if isinstance(store, Path) and not store.is_dir() else _root_attrs(store)
     if attrs is None:
-        raise in_file(store, "not a Zarr v3 store (no zarr.json)")
+        raise in_file(store, "not a Zarr v3 store (no zarr.json)"
+                      if isinstance(store, Path) else "Zarr store not found (no zarr.json)")
     consolidated = _is_consolidated(store)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Consolidated metadata")
-        ds = xr.open_zarr(store, zarr_format=3, consolidated=consolidated, decode_coords="all")
+        ds = xr.open_zarr(_zarr(store), zarr_format=3, consolidated=consolidated,
+                          decode_coords="all")
     if "spatial_ref" in ds.coords:
         sr = ds.spatial_ref.attrs
         if sr.get("crs_wkt"):

@@ -133,12 +133,12 @@ def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
     (resumable: a rerun with the same ``params`` writes only what a killed run left),
     ``.tif`` as a GeoTIFF (``cog``: Cloud-Optimized). Returns a summary dict."""
     from ptrmgeo import parallel
+    from ptrmgeo.io import storage
 
-    out = Path(out)
-    suffix = out.suffix.lower()
-    if suffix not in (".tif", ".tiff", ".zarr"):
-        raise ParameterError(f"{out}: output must end in .tif or .zarr")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = storage.output_location(out, (".tif", ".tiff", ".zarr"))
+    suffix = storage.suffix(out)
+    if isinstance(out, Path):
+        out.parent.mkdir(parents=True, exist_ok=True)
     cells = int(result.attrs.get("input_cells", result.size))
     with parallel.Timer() as timer:
         if suffix == ".zarr":

@@ -55,7 +55,10 @@ def _file_window(dem: xr.DataArray) -> FileWindow | None:
     """Where ``dem`` lies in the file it was read from, when it is that file or a window
     of it as read (a zone of a mosaic), else None (an array, a modified DEM)."""
     source = str(dem.attrs.get("source", ""))
-    if not source or not os.path.isfile(source) or not hasattr(dem.data, "dask"):
+    from ptrmgeo.io.storage import is_url
+
+    if not source or not (is_url(source) or os.path.isfile(source)) \
+            or not hasattr(dem.data, "dask"):
         return None
     import rasterio
 

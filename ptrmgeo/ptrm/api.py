@@ -342,11 +342,16 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
     import rasterio
     import rioxarray
 
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: file not found")
+    from ptrmgeo.io import storage
+
+    if storage.is_url(path):
+        storage.head(str(path))  # one clear message for a missing object or bucket
+    else:
+        path = Path(path)
+        if not path.exists():
+            raise InputError(f"{path}: file not found")
     try:
-        raw = rioxarray.open_rasterio(path, chunks=chunks, masked=False)
+        raw = rioxarray.open_rasterio(storage.gdal_name(path), chunks=chunks, masked=False)
     except (rasterio.errors.RasterioIOError, OSError) as exc:
         raise InputError(f"{path}: cannot read raster ({exc})") from exc
     if "band" in raw.dims:
@@ -374,8 +379,10 @@ def is_forms_file(path: str | Path) -> bool:
     """
     import rasterio
 
+    from ptrmgeo.io import storage
+
     try:
-        with rasterio.open(str(path)) as src:
+        with rasterio.open(storage.gdal_name(path)) as src:
             dtype = np.dtype(src.dtypes[0])
             if dtype.kind not in "ui" or dtype.itemsize != 1:
                 return False
