@@ -184,6 +184,10 @@ def test_csv_catalog_in_the_bucket_resolves_relative_paths_there(s3):
 
 
 def _comparable(df: pd.DataFrame) -> pd.DataFrame:
+    """A results table without what names the file (path, notes quoting it) or times."""
+    df = df.copy()
+    df["notes"] = [str(n).replace(str(p), "DEM") for n, p in zip(df["notes"], df["path"],
+                                                                  strict=True)]
     return df.drop(columns=["path", "seconds"]).set_index("id")
 
 
@@ -360,7 +364,7 @@ def test_wrong_credentials_missing_bucket_and_object_in_one_batch(strict, tmp_pa
     from ptrmgeo.io.catalog import read_results
 
     out = tmp_path / "scores.csv"
-    urls = ["s3://strict/N42E001.hgt", "s3://no-such-bucket/N42E001.hgt",
+    urls = ["s3://strict/N42E001.hgt", "s3://no-such-bucket/other.hgt",
             "s3://strict/missing.hgt"]
     cmd = [sys.executable, "-m", "ptrmgeo", "-vv", "score", *urls, "--out", str(out),
            "--model", "paper-eq1", "--realism-model", "none", "--jobs", "1"]
@@ -369,7 +373,7 @@ def test_wrong_credentials_missing_bucket_and_object_in_one_batch(strict, tmp_pa
     assert list(df["status"]) == ["ok", "error", "error"], done.stderr
     assert df.loc["N42E001", "ptrm"] == df.loc["N42E001", "ptrm"]  # a number
     errors = list(df["error"])[1:]
-    assert errors[0] == "s3://no-such-bucket/N42E001.hgt: bucket 'no-such-bucket' does not exist"
+    assert errors[0] == "s3://no-such-bucket/other.hgt: bucket 'no-such-bucket' does not exist"
     assert errors[1] == "s3://strict/missing.hgt: object not found"
     secret = strict.env["AWS_SECRET_ACCESS_KEY"]
     assert secret not in done.stdout + done.stderr + out.read_text()

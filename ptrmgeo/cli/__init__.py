@@ -45,9 +45,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _setup_logging(verbose: int, quiet: bool) -> None:
     level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    from ptrmgeo.io.storage import RedactSecrets
+
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    for handler in logging.getLogger().handlers:  # object-storage secrets never reach a log
+        handler.addFilter(RedactSecrets())
     if verbose < 2:
-        for noisy in ("distributed", "numba", "rasterio", "matplotlib", "fiona", "PIL"):
+        for noisy in ("distributed", "numba", "rasterio", "matplotlib", "fiona", "PIL",
+                      "botocore", "boto3", "urllib3"):
             logging.getLogger(noisy).setLevel(logging.WARNING)
 
 

@@ -279,6 +279,23 @@ def redact(text: str) -> str:
     return text
 
 
+class RedactSecrets(logging.Filter):
+    """A logging filter (for handlers) that replaces secret values in every record, the
+    records of other libraries (botocore at DEBUG, GDAL) included."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        clean = redact(text)
+        if clean != text:
+            record.msg, record.args = clean, ()
+        if record.exc_info and record.exc_info[1] is not None:
+            exc = record.exc_info[1]
+            if redact(str(exc)) != str(exc):  # keep the traceback out, with the secret
+                record.msg = f"{clean} ({type(exc).__name__}: {redact(str(exc))})"
+                record.args, record.exc_info, record.exc_text = (), None, None
+        return True
+
+
 def _region() -> str:
     return os.environ.get("AWS_REGION") or os.environ.get("AWS_DEFAULT_REGION") or "us-east-1"
 
