@@ -44,7 +44,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="compute forms with real GRASS through this oracle script instead")
     p.add_argument("--check", action="store_true",
                    help="only check that the members of the packaged reference (or --out, if "
-                        "it exists) still hash as recorded; exit 1 if any changed")
+                        "it exists) still hash as recorded; exit 1 if any changed. Real "
+                        "members are read from --root (default: the working directory, or "
+                        "the source tree of an editable install, when it holds catalogs/dems)"
+                        "; with --no-synthetic only they are checked")
+    p.add_argument("--root", default=None, metavar="CLONE",
+                   help="--check: the repository clone the real members' paths "
+                        "(catalogs/dems/...) are relative to")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,19 +61,12 @@ def run(args: argparse.Namespace) -> int:
         build_reference,
         default_corpus,
         grass_forms,
-        stale_members,
         write_reference,
     )
 
     out = Path(args.out) if args.out else _packaged()
     if args.check:
-        ref = load_reference(out if args.out and out.exists() else None)
-        stale = stale_members(ref)
-        if stale:
-            print(f"stale members (rebuild the reference): {', '.join(stale)}")
-            return 1
-        print(f"all {len(ref['members'])} members hash as recorded")
-        return 0
+        return _check(load_reference(out if args.out and out.exists() else None), args)
     corpus = default_corpus(args.dems, seeds=args.seeds, synthetic=not args.no_synthetic)
     fn, engine = None, "ptrmgeo.geomorphons"
     if args.grass_oracle:
@@ -77,4 +76,25 @@ def run(args: argparse.Namespace) -> int:
     print(f"reference over {len(ref['members'])} DEMs -> {path}")
     for n in PAPER_ORDER:
         print(f"  {n:<11} lo {ref['lo'][n]:.4f}  hi {ref['hi'][n]:.4f}")
+    return 0
+
+
+def _check(ref: dict[str, Any], args: argparse.Namespace) -> int:
+    """``--check``: 1 when a member changed; members that could not be checked are named,
+    with what is needed to check them."""
+    from ptrmgeo.ptrm.reference import check_members
+
+    found = check_members(ref, root=args.root, synthetic=not args.no_synthetic)
+    if found.stale:
+        print(f"stale members (rebuild the reference): {', '.join(found.stale)}")
+    if found.missing:
+        where = (f"not under {found.root}" if found.root is not None else
+                 "not here: the bundled real DEMs ship with the repository "
+                 f"({BUNDLED_DEMS}/), not with the installed package")
+        print(f"{len(found.missing)} real member(s) not checked, their files are {where}: "
+              f"{', '.join(found.missing)}; to check them run from a clone's root or pass "
+              "--root CLONE")
+    if found.stale:
+        return 1
+    print(f"{len(found.ok)} of {len(ref['members'])} members checked: all hash as recorded")
     return 0

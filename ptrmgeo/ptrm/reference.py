@@ -18,7 +18,10 @@ checked by its ``sha256``; a synthetic member is its recipe and the hash of its 
 
 Rebuild, from the repository root: ``ptrmgeo reference`` (writes
 ``ptrmgeo/data/ptrm_reference.json``; :mod:`ptrmgeo.cli.reference`).  Check that the
-members still hash as recorded: ``ptrmgeo reference --check``.
+members still hash as recorded: ``ptrmgeo reference --check`` (:func:`check_members`;
+real members are read from a clone: the working directory, the source tree of an
+editable install, or ``--root CLONE``; an installed release run elsewhere checks the
+synthetic members and says which real ones it could not check and why).
 """
 
 from __future__ import annotations
@@ -269,29 +272,74 @@ def build_reference(
     }
 
 
-def stale_members(ref: dict[str, Any], *, root: str | Path = ".") -> list[str]:
-    """Ids of members whose file or generated heights no longer match the recorded hash.
+@dataclass
+class MemberCheck:
+    """What :func:`check_members` found: ids that hash as recorded, that changed (or
+    cannot be made), and real members whose file is not there to check."""
 
-    Relative member paths are taken from ``root`` (default the working directory).
+    root: Path | None  #: the folder real member paths were taken from
+    ok: list[str] = field(default_factory=list)
+    stale: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+
+
+def member_root(root: str | Path | None = None) -> Path | None:
+    """The folder a reference's relative member paths (``catalogs/dems/...``) start from.
+
+    ``root`` when given; else the working directory when it holds ``catalogs/dems``, else
+    the source tree this package was imported from when it does (an editable install or
+    a clone on ``PYTHONPATH``); None for an installed release run outside a clone: the
+    bundled real DEMs ship with the repository, not with the package.
     """
-    stale = []
+    if root is not None:
+        return Path(root)
+    for candidate in (Path.cwd(), Path(__file__).resolve().parents[2]):
+        if (candidate / BUNDLED_DEMS).is_dir():
+            return candidate
+    return None
+
+
+def check_members(ref: dict[str, Any], *, root: str | Path | None = None,
+                  synthetic: bool = True) -> MemberCheck:
+    """Hash every member of ``ref`` again (real files from :func:`member_root`, synthetic
+    ones regenerated unless ``synthetic`` is false); a real member whose file is absent
+    is *missing*, not stale."""
+    base = member_root(root)
+    out = MemberCheck(root=base)
     for row in ref.get("members", []):
         path = row.get("path")
+        if path is None and not synthetic:
+            continue
+        if path is not None and not Path(path).is_absolute():
+            if base is None or not (base / path).is_file():
+                out.missing.append(row["id"])
+                continue
+            path = str(base / path)
         member = CorpusMember(
             id=row["id"], group=row.get("group", ""), category=row.get("category", ""),
-            path=None if path is None else str(Path(root) / path), synth=row.get("synth"),
-            sea_level=row.get("sea_level"),
+            path=path, synth=row.get("synth"), sea_level=row.get("sea_level"),
         )
         recorded = row.get("sha256")
         try:
             _load(member)
         except Exception as exc:  # noqa: BLE001 - a member that cannot be made is stale
             log.warning("%s: %s", member.id, exc)
-            stale.append(member.id)
+            out.stale.append(member.id)
             continue
-        if recorded is None or member.sha256 != recorded:
-            stale.append(member.id)
-    return stale
+        (out.ok if recorded is not None and member.sha256 == recorded
+         else out.stale).append(member.id)
+    return out
+
+
+def stale_members(ref: dict[str, Any], *, root: str | Path = ".") -> list[str]:
+    """Ids of members whose file or generated heights no longer match the recorded hash
+    (a real member whose file is absent counts as stale here; see :func:`check_members`).
+
+    Relative member paths are taken from ``root`` (default the working directory).
+    """
+    found = check_members(ref, root=root)
+    return [r["id"] for r in ref.get("members", []) if r["id"] in {*found.stale,
+                                                                     *found.missing}]
 
 
 def write_reference(ref: dict[str, Any], path: str | Path) -> Path:
