@@ -432,3 +432,86 @@ def test_process_workers_read_the_bucket(s3):
         total = client.submit(lambda u: float(np.nansum(open_dem(u).values)),
                               "s3://dems/tiles/N42E001.hgt").result()
     assert total == local
+
+
+# --------------------------------------------------------------------------- STAC API
+
+
+def _stac_api(features: list[dict]) -> tuple[str, list[dict], object]:
+    """A minimal STAC API (landing page, POST /search by collection and bbox) on
+    127.0.0.1; returns its URL, the list of search bodies it received, and the server."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    bodies: list[dict] = []
+
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args):  # quiet
+            pass
+
+        def _send(self, doc: dict) -> None:
+            data = json.dumps(doc).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.write(data)
+
+        def do_GET(self):
+            root = f"http://127.0.0.1:{self.server.server_port}"
+            self._send({"type": "Catalog", "id": "api", "stac_version": "1.0.0",
+                        "description": "test API", "conformsTo": [
+                            "https://api.stacspec.org/v1.0.0/core",
+                            "https://api.stacspec.org/v1.0.0/item-search",
+                            "https://api.stacspec.org/v1.0.0/item-search#query"],
+                        "links": [{"rel": "self", "href": root},
+                                  {"rel": "root", "href": root},
+                                  {"rel": "search", "href": f"{root}/search",
+                                   "type": "application/geo+json", "method": "POST"}]})
+
+        def do_POST(self):
+            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+            bodies.append(body)
+            w, s, e, n = body.get("bbox", [-180, -90, 180, 90])
+            hits = [f for f in features
+                    if f["collection"] in body.get("collections", [f["collection"]])
+                    and f["bbox"][0] <= e and f["bbox"][2] >= w
+                    and f["bbox"][1] <= n and f["bbox"][3] >= s]
+            self._send({"type": "FeatureCollection", "features": hits, "links": []})
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return f"http://127.0.0.1:{server.server_port}", bodies, server
+
+
+def _feature(item_id: str, href: str, bbox: list[float]) -> dict:
+    w, s, e, n = bbox
+    return {"type": "Feature", "stac_version": "1.0.0", "id": item_id, "collection": "srtm",
+            "bbox": bbox, "geometry": {"type": "Polygon", "coordinates": [
+                [[w, s], [e, s], [e, n], [w, n], [w, s]]]},
+            "properties": {"datetime": "2000-02-11T00:00:00Z", "ptrm:group": "real"},
+            "assets": {"data": {"href": href, "roles": ["data"]}}, "links": []}
+
+
+def test_stac_api_search_is_a_catalog_source(s3):
+    from ptrmgeo.cli import main
+    from ptrmgeo.io.catalog import read_results, search_stac_api
+
+    features = [_feature("N42E001", "s3://dems/tiles/N42E001.hgt", [1, 42, 2, 43]),
+                _feature("N49E011", "s3://dems/tiles/N49E011.hgt.zip", [11, 49, 12, 50])]
+    url, bodies, server = _stac_api(features)
+    try:
+        items = search_stac_api(url, collections=["srtm"], bbox=[0, 40, 5, 45],
+                                query=["gsd<=90"])
+        assert [(i.id, i.path, i.group) for i in items] == [
+            ("N42E001", "s3://dems/tiles/N42E001.hgt", "real")]
+        assert bodies[-1]["collections"] == ["srtm"] and bodies[-1]["bbox"] == [0, 40, 5, 45]
+        assert bodies[-1]["query"] == {"gsd": {"lte": 90}}
+        rc = main(["-q", "score", "--stac-api", url, "--collections", "srtm", "--bbox",
+                   "0,40,15,55", "--out", "s3://dems/api/scores.csv", "--model", "paper-eq1",
+                   "--realism-model", "none", "--jobs", "1"])
+        assert rc == 0
+        df = read_results("s3://dems/api/scores.csv")
+        assert list(df["id"]) == ["N42E001", "N49E011"] and (df["status"] == "ok").all()
+    finally:
+        server.shutdown()

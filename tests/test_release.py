@@ -8,6 +8,7 @@ is built and installed (~20-30 s, most of it pip's isolated build of the wheel).
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -22,11 +23,17 @@ REAL = 8  #: real members of the packaged reference
 def release(tmp_path_factory):
     """(venv python, venv ptrmgeo script, a folder outside the clone)."""
     base = tmp_path_factory.mktemp("release")
+    source = base / "source"  # the package's files only, so the build leaves the clone be
+    source.mkdir()
+    shutil.copytree(REPO / "ptrmgeo", source / "ptrmgeo",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(REPO / name, source / name)
     venv = base / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
                    check=True, capture_output=True)
     py = venv / "bin" / "python"
-    done = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(REPO)],
+    done = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(source)],
                           capture_output=True, text=True, cwd=base)
     if done.returncode != 0:
         text = done.stdout + done.stderr

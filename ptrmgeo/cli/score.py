@@ -79,7 +79,18 @@ def register(subparsers: Any) -> None:
             "written as they come; a rerun skips DEMs already scored ok."
         ),
     )
-    p.add_argument("inputs", nargs="+", metavar="CATALOG|DEM", help=".csv/.json catalogs or DEMs")
+    p.add_argument("inputs", nargs="*", metavar="CATALOG|DEM",
+                   help=".csv/.json catalogs or DEMs (files or s3:// / https:// URLs)")
+    p.add_argument("--stac-api", default=None, metavar="URL",
+                   help="also score the items of a STAC API search (pystac-client) at URL")
+    p.add_argument("--collections", default=None, metavar="ID[,ID...]",
+                   help="--stac-api: collections to search")
+    p.add_argument("--bbox", default=None, metavar="W,S,E,N",
+                   help="--stac-api: bounding box in degrees")
+    p.add_argument("--query", action="append", default=None, metavar="EXPR",
+                   help="--stac-api: a property filter of the query extension, e.g. "
+                        "'gsd<=30' (repeatable)")
+    p.add_argument("--max-items", type=int, default=None, help="--stac-api: at most N items")
     p.add_argument("--out", required=True, help="results table (.csv or .parquet)")
     add_model_options(p)
     p.add_argument("--target-res", type=float, default=None,
@@ -123,7 +134,7 @@ def handler(args: argparse.Namespace) -> int:
     if (code := dry_run(args)) is not None:
         return code
     summary = score_catalog(
-        args.inputs, args.out, model=load_model(args), resample=not args.no_resample,
+        _inputs(args), args.out, model=load_model(args), resample=not args.no_resample,
         target_res=args.target_res, sea_level=args.sea_level, keep_sea=args.keep_sea,
         geomorphon=geomorphon_overrides(args),
         realism=load_realism(args.realism_model, args.diagnose), diagnose=args.diagnose,
@@ -132,3 +143,30 @@ def handler(args: argparse.Namespace) -> int:
     print(summary)
     # out_of_scale is a result (the row says why), not a failure of the run
     return 0 if summary.failed == 0 else 1
+
+
+def _inputs(args: argparse.Namespace) -> list[Any]:
+    """The command line's catalogs and DEMs, plus the items of ``--stac-api``'s search."""
+    from ptrmgeo.errors import ParameterError
+    from ptrmgeo.io.catalog import items_from_args, search_stac_api
+
+    if not args.inputs and not args.stac_api:
+        raise ParameterError("score: give catalogs or DEMs, or --stac-api URL")
+    items = items_from_args(args.inputs) if args.inputs else []
+    if args.stac_api:
+        bbox = None
+        if args.bbox:
+            try:
+                bbox = [float(v) for v in args.bbox.split(",")]
+            except ValueError:
+                bbox = []
+            if len(bbox) != 4:
+                raise ParameterError(f"--bbox: expected W,S,E,N in degrees, got {args.bbox!r}")
+        items += search_stac_api(
+            args.stac_api, bbox=bbox, query=args.query, max_items=args.max_items,
+            collections=args.collections.split(",") if args.collections else None)
+        ids = [it.id for it in items]
+        dups = sorted({i for i in ids if ids.count(i) > 1})
+        if dups:
+            raise ParameterError(f"duplicate ids across the inputs: {dups}")
+    return items

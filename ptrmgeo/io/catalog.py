@@ -208,6 +208,43 @@ def _stac_items(path: Any, stac_items: Iterable[Any]) -> list[CatalogItem]:
     return items
 
 
+def search_stac_api(url: str, *, collections: Sequence[str] | None = None,
+                    bbox: Sequence[float] | None = None, query: Sequence[str] | None = None,
+                    max_items: int | None = None) -> list[CatalogItem]:
+    """Items of a STAC API search (pystac-client), as a catalog.
+
+    Parameters
+    ----------
+    url : str
+        The API's landing page (``https://.../v1``).
+    collections : list of str, optional
+        Collection ids to search.
+    bbox : (west, south, east, north), optional
+        Degrees (WGS84), as the API takes it.
+    query : list of str, optional
+        Property filters of the API's ``query`` extension, e.g. ``["gsd<=30"]``.
+    max_items : int, optional
+        Stop after this many items.
+
+    Each item's ``data`` asset (else its first GeoTIFF asset) is the DEM; ``group``,
+    ``category``, ``score`` and ``sea_level`` come from its properties as for a STAC file.
+    """
+    from pystac_client import Client
+    from pystac_client.exceptions import APIError
+
+    label = f"STAC API {url}"
+    try:
+        client = Client.open(url)
+        search = client.search(collections=list(collections) if collections else None,
+                               bbox=list(bbox) if bbox else None,
+                               query=list(query) if query else None, max_items=max_items)
+        found = list(search.items())
+    except (APIError, OSError, ValueError) as exc:
+        raise InputError(storage.redact(f"{label}: search failed ({exc})")) from None
+    log.info("%s: %d item(s) found", label, len(found))
+    return _stac_items(label, found)
+
+
 def read_catalog(path: str | Path) -> list[CatalogItem]:
     """A CSV (``.csv``) or STAC (``.json``) catalog: a file or an object URL."""
     suffix = storage.suffix(path)
