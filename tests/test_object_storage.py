@@ -515,3 +515,20 @@ def test_stac_api_search_is_a_catalog_source(s3):
         assert list(df["id"]) == ["N42E001", "N49E011"] and (df["status"] == "ok").all()
     finally:
         server.shutdown()
+
+
+def test_a_profile_gives_gdal_and_obstore_the_credentials(strict, tmp_path, monkeypatch):
+    """AWS_PROFILE alone (no key variables): GDAL and obstore both sign with its keys."""
+    from ptrmgeo import open_dem
+    from ptrmgeo.io import storage
+
+    creds = tmp_path / "credentials"
+    creds.write_text(f"[ptrm]\naws_access_key_id = {strict.env['AWS_ACCESS_KEY_ID']}\n"
+                     f"aws_secret_access_key = {strict.env['AWS_SECRET_ACCESS_KEY']}\n")
+    _use(monkeypatch, {"AWS_ENDPOINT_URL": strict.endpoint, "AWS_REGION": "us-east-1",
+                       "AWS_PROFILE": "ptrm", "AWS_SHARED_CREDENTIALS_FILE": str(creds),
+                       "AWS_CONFIG_FILE": str(tmp_path / "none")})
+    dem = open_dem("s3://strict/N42E001.hgt")
+    np.testing.assert_array_equal(dem.values, open_dem(str(DEMS / "N42E001.hgt")).values)
+    assert storage.read_bytes("s3://strict/N42E001.hgt")[:4] == (DEMS / "N42E001.hgt"
+                                                                 ).read_bytes()[:4]

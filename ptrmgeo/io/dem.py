@@ -196,6 +196,8 @@ def _inspect(path: str) -> _Raster:
                 count=src.count,
             )
     except RasterioError as exc:
+        if storage.is_url(path) and storage.access_problem(str(exc)):
+            raise storage.storage_error(path, exc) from None
         raise in_file(path, storage.redact(
             f"unreadable or corrupt raster ({_first_line(exc)})")) from None
 

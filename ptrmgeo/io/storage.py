@@ -49,6 +49,7 @@ AWS_VARIABLES: tuple[str, ...] = (
     "AWS_ENDPOINT_URL", "AWS_ENDPOINT_URL_S3", "AWS_REGION", "AWS_DEFAULT_REGION",
     "AWS_PROFILE", "AWS_S3_ENDPOINT", "AWS_HTTPS", "AWS_VIRTUAL_HOSTING",
     "AWS_SHARED_CREDENTIALS_FILE", "AWS_CONFIG_FILE", "AWS_NO_SIGN_REQUEST",
+    "CPL_AWS_CREDENTIALS_FILE",
     *SECRET_VARIABLES,
 )
 _GLOB_CHARS = set("*?[")
@@ -220,14 +221,23 @@ def gdal_settings(env: dict[str, str] | None = None) -> dict[str, str]:
     env = dict(os.environ if env is None else env)
     url = env.get("AWS_ENDPOINT_URL_S3") or env.get("AWS_ENDPOINT_URL")
     if not url:
-        return {}
+        return _gdal_credentials_file(env)
     parts = urlsplit(url if "://" in url else f"https://{url}")
     wanted = {
         "AWS_S3_ENDPOINT": parts.netloc + parts.path.rstrip("/"),
         "AWS_HTTPS": "NO" if parts.scheme == "http" else "YES",
         "AWS_VIRTUAL_HOSTING": "FALSE",
     }
-    return {k: v for k, v in wanted.items() if k not in env}
+    return {**_gdal_credentials_file(env),
+            **{k: v for k, v in wanted.items() if k not in env}}
+
+
+def _gdal_credentials_file(env: dict[str, str]) -> dict[str, str]:
+    """GDAL's name for the standard ``AWS_SHARED_CREDENTIALS_FILE`` (profiles' keys)."""
+    path = env.get("AWS_SHARED_CREDENTIALS_FILE")
+    if path and "CPL_AWS_CREDENTIALS_FILE" not in env:
+        return {"CPL_AWS_CREDENTIALS_FILE": path}
+    return {}
 
 
 def configure() -> dict[str, str]:
@@ -370,6 +380,10 @@ def storage_error(location: str, exc: BaseException | str, *, what: str = "objec
     elif "permission" in low or " 403" in low or "forbidden" in low:
         problem = ("access denied (HTTP 403); check AWS_ACCESS_KEY_ID / "
                    "AWS_SECRET_ACCESS_KEY / AWS_SESSION_TOKEN or AWS_PROFILE")
+    elif "credentials" in low and ("not defined" in low or "not filled" in low
+                                   or "no credentials" in low or "not found" in low):
+        problem = ("no credentials found; set AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY, "
+                   "or AWS_PROFILE")
     elif "connect" in low or "dns" in low or "timed out" in low:
         endpoint = _endpoint_url(dict(os.environ)) or "the default AWS endpoint"
         problem = f"cannot reach the object store at {endpoint}"
@@ -380,6 +394,15 @@ def storage_error(location: str, exc: BaseException | str, *, what: str = "objec
 
 
 # --------------------------------------------------------------------------- objects
+
+
+def access_problem(text: str) -> bool:
+    """Whether an error's text (GDAL's, obstore's) is about reaching or signing for the
+    store, not about the object's content."""
+    low = text.lower()
+    return any(w in low for w in ("credentials", "signature", "access denied", "accessdenied",
+                                  "http response code: 403", "nosuchbucket",
+                                  "could not resolve", "connection refused"))
 
 
 def read_bytes(location: str | os.PathLike, *, what: str = "object") -> bytes:
