@@ -532,3 +532,30 @@ def test_a_profile_gives_gdal_and_obstore_the_credentials(strict, tmp_path, monk
     np.testing.assert_array_equal(dem.values, open_dem(str(DEMS / "N42E001.hgt")).values)
     assert storage.read_bytes("s3://strict/N42E001.hgt")[:4] == (DEMS / "N42E001.hgt"
                                                                  ).read_bytes()[:4]
+
+
+def test_dems_and_catalogs_over_plain_https_urls(s3):
+    """``http(s)://`` URLs (GDAL /vsicurl/, obstore's HTTP store): moto serves the
+    bucket's objects to unsigned GETs too, with ranged reads, as a web server does."""
+    from ptrmgeo import open_dem
+    from ptrmgeo.errors import InputError
+    from ptrmgeo.io.catalog import read_catalog
+
+    s3.bucket("web")
+    client = s3.client()
+    for name in ("N42E001.hgt", "srtm30m_bigtujunga_utm11.tif"):  # readable by anyone
+        client.put_object(Bucket="web", Key=f"tiles/{name}", ACL="public-read",
+                          Body=(DEMS / name).read_bytes())
+    client.put_object(Bucket="web", Key="cat/c.csv", ACL="public-read",
+                      Body=b"id,path\na,../tiles/srtm30m_bigtujunga_utm11.tif\n")
+    base = f"{s3.endpoint}/web"
+    dem = open_dem(f"{base}/tiles/N42E001.hgt")
+    np.testing.assert_array_equal(dem.values, open_dem(str(DEMS / "N42E001.hgt")).values)
+    items = read_catalog(f"{base}/cat/c.csv")
+    assert [i.path for i in items] == [f"{base}/tiles/srtm30m_bigtujunga_utm11.tif"]
+    lazy = open_dem(items[0].path, chunks="auto")
+    local = open_dem(str(DEMS / "srtm30m_bigtujunga_utm11.tif"))
+    np.testing.assert_array_equal(lazy.values, local.values)
+    with pytest.raises(InputError) as e:
+        open_dem(f"{base}/tiles/nothere.tif")
+    assert str(e.value) == f"{base}/tiles/nothere.tif: object not found"

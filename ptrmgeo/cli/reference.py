@@ -15,6 +15,15 @@ def _packaged() -> Path:
     return Path(str(resources.files("ptrmgeo").joinpath("data", REFERENCE_FILE)))
 
 
+def _source_tree() -> Path | None:
+    """The working directory when it holds the bundled DEMs, else the source tree of an
+    editable install (or a clone on PYTHONPATH) when it does; None for a release."""
+    for candidate in (Path.cwd(), Path(__file__).resolve().parents[2]):
+        if (candidate / BUNDLED_DEMS).is_dir():
+            return candidate
+    return None
+
+
 def register(subparsers: Any) -> None:
     """Add ``reference``."""
     from ptrmgeo.ptrm import reference
@@ -84,7 +93,8 @@ def _check(ref: dict[str, Any], args: argparse.Namespace) -> int:
     with what is needed to check them."""
     from ptrmgeo.ptrm.reference import check_members
 
-    found = check_members(ref, root=args.root, synthetic=not args.no_synthetic)
+    found = check_members(ref, root=args.root or _source_tree(),
+                          synthetic=not args.no_synthetic)
     if found.stale:
         print(f"stale members (rebuild the reference): {', '.join(found.stale)}")
     if found.missing:

@@ -341,7 +341,8 @@ def _cached_store(scheme: str, bucket: str, prefix: str,
                 boto3.Session(profile_name=os.environ["AWS_PROFILE"]))
         return S3Store(bucket, prefix=prefix or None, config=config, client_options=client,
                        **kwargs)
-    return HTTPStore.from_url(f"{scheme}://{bucket}")
+    return HTTPStore.from_url(f"{scheme}://{bucket}",
+                              client_options={"allow_http": scheme == "http"})
 
 
 def _store_key(url: str) -> tuple[Any, str]:
@@ -378,8 +379,10 @@ def storage_error(location: str, exc: BaseException | str, *, what: str = "objec
             or "does not exist" in low or " 404" in low:
         problem = f"{what} not found"
     elif "permission" in low or " 403" in low or "forbidden" in low:
-        problem = ("access denied (HTTP 403); check AWS_ACCESS_KEY_ID / "
-                   "AWS_SECRET_ACCESS_KEY / AWS_SESSION_TOKEN or AWS_PROFILE")
+        problem = "access denied (HTTP 403)"
+        if not is_url(location) or _split(location)[0] == "s3":
+            problem += ("; check AWS_ACCESS_KEY_ID / AWS_SECRET_ACCESS_KEY / "
+                        "AWS_SESSION_TOKEN or AWS_PROFILE")
     elif "credentials" in low and ("not defined" in low or "not filled" in low
                                    or "no credentials" in low or "not found" in low):
         problem = ("no credentials found; set AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY, "

@@ -284,19 +284,14 @@ class MemberCheck:
 
 
 def member_root(root: str | Path | None = None) -> Path | None:
-    """The folder a reference's relative member paths (``catalogs/dems/...``) start from.
-
-    ``root`` when given; else the working directory when it holds ``catalogs/dems``, else
-    the source tree this package was imported from when it does (an editable install or
-    a clone on ``PYTHONPATH``); None for an installed release run outside a clone: the
-    bundled real DEMs ship with the repository, not with the package.
+    """The folder a reference's relative member paths (``catalogs/dems/...``) start from:
+    ``root`` when given, else the working directory when it holds ``catalogs/dems``, else
+    None (an installed release run outside a clone: the bundled real DEMs ship with the
+    repository, not with the package; the CLI also tries an editable install's tree).
     """
     if root is not None:
         return Path(root)
-    for candidate in (Path.cwd(), Path(__file__).resolve().parents[2]):
-        if (candidate / BUNDLED_DEMS).is_dir():
-            return candidate
-    return None
+    return Path.cwd() if (Path.cwd() / BUNDLED_DEMS).is_dir() else None
 
 
 def check_members(ref: dict[str, Any], *, root: str | Path | None = None,
