@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import runpy
 import signal
 import subprocess
 import sys
@@ -111,6 +112,15 @@ def test_missing_object_and_bucket_each_give_one_clear_message(s3):
     assert str(e.value) == "s3://no-such-bucket/dem.tif: bucket 'no-such-bucket' does not exist"
     with pytest.raises(InputError, match="glob pattern matches no objects"):
         open_dem("s3://dems/tiles/*.nope")
+    # a prefix is listed like a folder: here its tiles do not share a CRS, which is said
+    with pytest.raises(InputError, match="tiles must share one CRS"):
+        open_dem("s3://dems/tiles/")
+    # an output in a missing bucket: one message before anything is scored
+    from ptrmgeo.pipeline.score import score_catalog
+
+    with pytest.raises(InputError) as e:
+        score_catalog(["s3://dems/tiles/N42E001.hgt"], "s3://no-such-bucket/s.csv")
+    assert str(e.value) == "s3://no-such-bucket/s.csv: bucket 'no-such-bucket' does not exist"
 
 
 def _stac_catalog(root: str):
@@ -246,6 +256,11 @@ def test_map_and_geomorphons_into_the_bucket_equal_local(s3, tmp_path):
     a, b = open_result("s3://dems/out/forms.zarr"), open_result(tmp_path / "forms.zarr")
     for name in ("forms", "intensity"):
         np.testing.assert_array_equal(a[name].values, b[name].values)
+    # no secret in any object written (attributes, params, metadata)
+    secret = s3.env["AWS_SECRET_ACCESS_KEY"].encode()
+    for key in s3.keys("s3://dems/out/"):
+        body = s3.client().get_object(Bucket="dems", Key=key)["Body"].read()
+        assert secret not in body, key
     # a GeoTIFF is not written to a bucket: one clear message
     assert main(["-q", "geomorphons", f"s3://dems/tiles/{src}", "s3://dems/out/f.tif",
                  *common]) == 2
@@ -280,7 +295,7 @@ def _markers(s3, store: str) -> list[str]:
             if k.rsplit("/", 1)[-1].isdigit()]
 
 
-def test_zarr_in_the_bucket_resumes_after_sigkill(s3, tmp_path):
+def test_zarr_in_the_bucket_resumes_after_sigkill(s3, tmp_path, monkeypatch):
     from ptrmgeo.io.zarr_store import open_result
 
     script = tmp_path / "writer.py"
@@ -311,9 +326,9 @@ def test_zarr_in_the_bucket_resumes_after_sigkill(s3, tmp_path):
     assert summary["skipped"] >= len(done) and summary["written"] == 12 - summary["skipped"]
     after = {k: s3.client().get_object(Bucket="dems", Key=k)["LastModified"] for k in done}
     assert after == before  # finished regions were not redone
-    clean = tmp_path / "clean.zarr"
-    subprocess.run([sys.executable, str(script), str(clean), "0"], env=env, check=True,
-                   capture_output=True)
+    clean = tmp_path / "clean.zarr"  # the same job, uninterrupted, in this process
+    monkeypatch.setattr(sys, "argv", [str(script), str(clean), "0"])
+    runpy.run_path(str(script), run_name="__main__")
     a, b = open_result(store), open_result(clean)
     xr.testing.assert_identical(a, b)
     assert a.attrs["ptrmgeo:complete"] is True
@@ -321,6 +336,7 @@ def test_zarr_in_the_bucket_resumes_after_sigkill(s3, tmp_path):
 
 def test_score_into_the_bucket_resumes_after_sigkill(s3, tmp_path):
     from ptrmgeo.io.catalog import read_results
+    from ptrmgeo.pipeline.score import score_catalog
 
     names = ["N42E001.hgt", "N49E011.hgt.zip", "srtm30m_bigtujunga_utm11.tif"]
     out = "s3://dems/killscore/scores.parquet"
@@ -350,9 +366,9 @@ def test_score_into_the_bucket_resumes_after_sigkill(s3, tmp_path):
     # the rows written before the kill were not redone (same seconds, same values)
     pd.testing.assert_frame_equal(final.iloc[:len(first)].reset_index(drop=True),
                                   first.reindex(columns=final.columns))
-    local = tmp_path / "local.parquet"
-    subprocess.run([*cmd[:4], *[str(DEMS / n) for n in names], "--out", str(local),
-                    *cmd[-6:]], env=env, check=True, capture_output=True)
+    local = tmp_path / "local.parquet"  # the same DEMs read locally, in this process
+    score_catalog([str(DEMS / n) for n in names], local, model="paper-eq1", realism=None,
+                  jobs=1)
     pd.testing.assert_frame_equal(_comparable(final), _comparable(read_results(local)))
 
 
