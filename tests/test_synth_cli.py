@@ -137,14 +137,14 @@ def test_synth_gallery_renders_every_kind(tmp_path, capsys):
     from ptrmgeo.synth.gallery import KIND_ORDER, geomorphon_fractions
 
     out = tmp_path / "g.png"
-    # no real corpus in this folder: the real row is left out, the six kinds are there
+    # no shared corpus in this folder: the real row comes from catalogs/dems
     assert main(["synth-gallery", str(out), "--seeds", "1", "--size", "32",
                  "--real", str(tmp_path / "none")]) == 0
     with Image.open(out) as im:
         w, h = im.size
         px = np.asarray(im.convert("RGB"))
-    assert (w, h) == (360, len(KIND_ORDER) * 270)
-    for row in range(len(KIND_ORDER)):  # every tile shows terrain, not only sky
+    assert (w, h) == (360, (len(KIND_ORDER) + 1) * 270)
+    for row in range(len(KIND_ORDER) + 1):  # every tile shows terrain, not only sky
         tile = px[row * 270:(row + 1) * 270, :360].astype(int)
         assert (np.abs(tile - tile[0, 0]).sum(axis=2) > 60).mean() > 0.1
     f = geomorphon_fractions(synth("SF", size=64, seed=1))
@@ -165,3 +165,37 @@ def test_synth_gallery_table_has_a_row_per_kind_and_preset(tmp_path):
     assert [r[:2] for r in cells[2:]] == [[k, "hills"] for k in KIND_ORDER]
     for row in cells[2:]:  # geomorphon percentages of one DEM add up to 100
         assert len(row) == len(cells[0]) and abs(sum(map(float, row[-10:])) - 100) < 0.6
+
+
+def test_gallery_labels_keep_their_spaces_and_real_tiles_fall_back(tmp_path):
+    from ptrmgeo.synth.gallery import BUNDLED, _label, real_tiles
+
+    blank = np.full((270, 360, 3), 128, np.uint8)
+
+    def ink(text):  # columns with dark label pixels
+        return np.flatnonzero((_label(blank, text).min(axis=2) < 60).any(axis=0))
+
+    spaced, joined = ink("SP seed 1"), ink("SPseed 1")
+    assert spaced.max() - joined.max() >= 3  # the space takes room
+    tiles = real_tiles(tmp_path / "none")
+    assert len(tiles) == 3 and all(p.is_file() and p.parent == BUNDLED for p, _, _ in tiles)
+    assert [lab.split(" (")[0] for _, lab, _ in tiles] == [
+        "real: Kangchenjunga", "real: Franconia", "real: Big Tujunga"]
+
+
+def test_sea_renders_as_water_not_holes():
+    from ptrmgeo.study.render import WATER, RenderSettings, render
+
+    dem = synth("SC", size=64, seed=1)
+    assert np.isnan(dem.values).any()
+    s = RenderSettings(width=120, height=90, supersample=1)
+    holes, wet = render(dem, s), render(dem, s, water=WATER)
+    water = np.asarray(WATER) * 255
+    # blue-dominant pixels (water, lit by the sky) appear only with water=...
+    def blue(img):
+        return ((img[..., 2].astype(int) - img[..., 0]) > 40).mean()
+    assert blue(wet) > blue(holes) + 0.05
+    assert water[2] > water[0]
+    # land pixels are the same colours either way where there is no sea nearby
+    assert (render(synth("SF", size=64, seed=1), s, water=WATER)
+            == render(synth("SF", size=64, seed=1), s)).all()

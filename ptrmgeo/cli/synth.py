@@ -53,7 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "synth-gallery",
         help="render every synthetic kind at three seeds beside three real tiles (PNG)",
         description="Render every synthetic kind (rows) at --seeds (columns) with the study "
-        "renderer, above three real tiles of ../shared/data resampled to 200 m; optionally "
+        "renderer, above three real tiles resampled to 200 m (from ../shared/data, "
+        "$PTRMGEO_REAL_DATA or --real; without them from the DEMs bundled in catalogs/dems), "
+        "sea drawn as water; optionally "
         "write the statistics table of docs/synth.md (slope, 5-km relief, drainage metrics, "
         "geomorphon fractions per kind and relief preset, and the real corpus's bands).",
     )

@@ -28,6 +28,8 @@ log = logging.getLogger(__name__)
 SAND = (0.89, 0.80, 0.55)
 GRASS = (0.45, 0.62, 0.30)
 STONE = (0.62, 0.62, 0.62)
+#: albedo of water (``render(..., water=WATER)``)
+WATER = (0.30, 0.45, 0.70)
 
 __all__ = ["GRASS", "SAND", "STONE", "RenderSettings", "parse_size", "render", "render_file",
            "write_png", "open_dem_for_render", "heightfield"]
@@ -133,11 +135,14 @@ def _background(h: int) -> np.ndarray:
     return ((1 - t) * top + t * bottom).astype(np.float32)
 
 
-def render(dem: xr.DataArray, settings: RenderSettings | None = None) -> np.ndarray:
+def render(dem: xr.DataArray, settings: RenderSettings | None = None, *,
+           water: tuple[float, float, float] | None = None) -> np.ndarray:
     """Render a DEM (DataArray y/x, metres) into an sRGB uint8 image of shape (height, width, 3).
 
-    NaN cells are skipped (holes show the background).  Deterministic.  Horizontal
-    proportions are true metres (:func:`ptrmgeo.geo.cell_size_m`).
+    NaN cells are skipped (holes show the background), or with ``water`` (an sRGB 0..1
+    albedo, e.g. :data:`WATER`) drawn as a flat water surface at the lowest valid height
+    (sea, lakes, voids).  Deterministic.  Horizontal proportions are true metres
+    (:func:`ptrmgeo.geo.cell_size_m`).
 
     Examples
     --------
@@ -156,6 +161,11 @@ def render(dem: xr.DataArray, settings: RenderSettings | None = None) -> np.ndar
     valid = np.isfinite(z)
     if valid.sum() < 4 or min(z.shape) < 2:
         raise in_file(src, "fewer than 2x2 valid cells: nothing to render")
+    wet = None
+    if water is not None and not valid.all():
+        wet = ~valid
+        z = np.where(valid, z, np.nanmin(z))
+        valid = np.ones_like(valid)
     zmin, zmax = float(np.nanmin(z)), float(np.nanmax(z))
     relief = zmax - zmin
     hn = (z - zmin) / relief if relief > 0 else np.zeros_like(z)
@@ -164,7 +174,10 @@ def render(dem: xr.DataArray, settings: RenderSettings | None = None) -> np.ndar
     light = _raster.sky_irradiance(
         np.ascontiguousarray(ze), nx, ny, nz, cx, cy, s.sky_directions, s.sky_radius, 8
     )
-    colour = albedo(np.nan_to_num(hn), slope, s) * np.clip(np.nan_to_num(light), 0, 1)[..., None]
+    base = albedo(np.nan_to_num(hn), slope, s)
+    if wet is not None:
+        base[wet] = water
+    colour = base * np.clip(np.nan_to_num(light), 0, 1)[..., None]
     rows, cols = z.shape
     extent = max(cols * cx, rows * cy)
     xs = (np.arange(cols) - (cols - 1) / 2) * cx / extent

@@ -31,12 +31,19 @@ from ptrmgeo.realdata import data_root
 log = logging.getLogger(__name__)
 
 KIND_ORDER = ("SP", "SR", "SM", "ST", "SF", "SC")
-#: the three real tiles of the gallery: (folder under the real-data root, file, label, sea)
+#: the three real tiles of the gallery: (folder under the real-data root, file, label, sea);
+#: a tile missing there is read from the bundled catalog (catalogs/dems) if it ships, else
+#: replaced by the bundled fallback below
 GALLERY_REAL = (
     ("real", "srtm3_N27E088_kangchenjunga.tif", "real: Kangchenjunga (alpine)", None),
     ("real", "N49E011.hgt.zip", "real: Franconia (fluvial hills)", None),
     ("real2", "vfp3_N36W122_monterey_big_sur.tif", "real: Big Sur (coast)", 0.0),
 )
+#: bundled stand-in for a real tile that does not ship: (file, label, sea)
+GALLERY_FALLBACK = ("srtm30m_bigtujunga_utm11.tif", "real: Big Tujunga (fluvial mountains)",
+                    None)
+#: the bundled real DEMs (catalogs/dems of the repository)
+BUNDLED = Path(__file__).resolve().parents[2] / "catalogs" / "dems"
 #: real-corpus groups of the table, by words of MANIFEST.csv's terrain guess
 REAL_GROUPS = (
     ("alpine / glacial", ("glacial", "alpine", "himalaya")),
@@ -63,11 +70,36 @@ def _centre(dem: xr.DataArray, size: int) -> xr.DataArray:
 
 
 def _label(img: np.ndarray, text: str) -> np.ndarray:
-    from PIL import Image, ImageDraw
+    """``text`` in a scalable font on a white box at the top left (PIL's tiny bitmap font
+    drew "SP seed 1" as "SPseed 1")."""
+    from PIL import Image, ImageDraw, ImageFont
 
     im = Image.fromarray(img)
-    ImageDraw.Draw(im).text((8, 6), text, fill=(20, 20, 20))
+    draw = ImageDraw.Draw(im)
+    font = ImageFont.load_default(size=max(12, img.shape[0] // 18))
+    box = draw.textbbox((8, 6), text, font=font)
+    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(255, 255, 255))
+    draw.text((8, 6), text, fill=(20, 20, 20), font=font)
     return np.asarray(im)
+
+
+def real_tiles(real_root: str | Path | None = None) -> list[tuple[Path, str, float | None]]:
+    """(path, label, sea level) of the gallery's real tiles: from the shared corpus
+    (``real_root``, $PTRMGEO_REAL_DATA or ../shared/data), else from catalogs/dems, else the
+    bundled stand-in (logged)."""
+    root = data_root(real_root)
+    out = []
+    for folder, name, label, sea in GALLERY_REAL:
+        for path in (root / folder / name, BUNDLED / name):
+            if path.is_file():
+                out.append((path, label, sea))
+                break
+        else:
+            fb, fb_label, fb_sea = GALLERY_FALLBACK
+            log.warning("gallery: real tile %s is not in %s (the shared corpus) nor bundled; "
+                        "showing %s instead", name, root / folder, fb_label)
+            out.append((BUNDLED / fb, fb_label, fb_sea))
+    return out
 
 
 def gallery(
@@ -80,9 +112,10 @@ def gallery(
 ) -> Path:
     """Render every kind at ``seeds`` (one row per kind) and three real tiles (last row).
 
-    Returns the PNG path.  Real tiles missing from ``real_root`` are left out (logged).
+    Returns the PNG path.  Real tiles missing from ``real_root`` come from the bundled
+    catalog (:func:`real_tiles`).  Sea (SC's, and the real coast's) is drawn as water.
     """
-    from ptrmgeo.study.render import RenderSettings, render, write_png
+    from ptrmgeo.study.render import WATER, RenderSettings, render, write_png
     from ptrmgeo.synth.api import synth
 
     settings = RenderSettings(width=tile[0], height=tile[1], supersample=2)
@@ -91,17 +124,12 @@ def gallery(
         row = []
         for seed in seeds:
             dem = synth(kind, size=size, seed=seed)
-            row.append(_label(render(dem, settings), f"{kind} seed {seed} ({dem.attrs['relief']})"))
+            row.append(_label(render(dem, settings, water=WATER),
+                              f"{kind} seed {seed} ({dem.attrs['relief']})"))
             log.info("gallery: %s seed %d", kind, seed)
         rows.append(np.concatenate(row, axis=1))
-    root = data_root(real_root)
-    real = []
-    for folder, name, label, sea in GALLERY_REAL:
-        path = root / folder / name
-        if not path.exists():
-            log.warning("gallery: real tile %s not found; left out", path)
-            continue
-        real.append(_label(render(_centre(_prepared(path, sea), size), settings), label))
+    real = [_label(render(_centre(_prepared(path, sea), size), settings, water=WATER), label)
+            for path, label, sea in real_tiles(real_root)]
     if real:
         blank = np.full_like(real[0], 255)
         real += [blank] * (len(seeds) - len(real))
