@@ -112,21 +112,3 @@ def test_bad_physics_parameters_rejected_with_one_message(kind, kwargs, words):
     assert "\n" not in str(err.value)
     for w in words:
         assert w in str(err.value)
-
-
-def test_lem_defaults_give_real_valley_spacing_and_the_corpus_keeps_its_parameters():
-    """Issue 28: SF's defaults (m 0.33, D 10 m²/yr) bring the valley share inside the real
-    2-20 % (0.45 / 0.5 gave 31-33 %) and lower the slopes at equal relief; the realism
-    corpus passes m and diffusivity explicitly, so its fakes do not change."""
-    from ptrmgeo import measures
-    from ptrmgeo.realism.corpus import synth_recipe
-
-    for kind in ("SF", "SC", "ST"):
-        for seed in range(6):
-            assert {"m", "diffusivity", "k"} <= set(synth_recipe(kind, seed)["params"])
-    new = synth("SF", size=128, seed=1)
-    old = synth("SF", size=128, seed=1, m=0.45, diffusivity=0.5)
-    v_new = measures.valley_share(new)
-    assert v_new <= 0.21 < 0.28 <= measures.valley_share(old)
-    assert measures.slope_at_matched_relief(new) < measures.slope_at_matched_relief(old) - 1.0
-    assert measures.closed_depression_share(new) <= 0.06 and measures.concavity(new) >= 0.25

@@ -220,9 +220,10 @@ def _comparisons(pairs: list[tuple[str, str]], sets: pd.DataFrame,
         matched = terrain or sets.set_index("set").loc[a, "matched_terrain"]
         mask = _type_mask(ref, matched)
         c = stats.compare(vec[a], vec[b], ref_x[mask], n_boot=n_boot, seed=seed)
+        p_text = (f"p < {1 / n_boot:.2g}" if c.p_value == 0 else f"p = {c.p_value:.3f}")
         verdict = (f"{a if c.better == 'A' else b} is closer to real {matched} terrain "
-                   f"(significant, p = {c.p_value:.3f})" if c.significant else
-                   f"no significant difference (p = {c.p_value:.3f})")
+                   f"(significant, {p_text})" if c.significant else
+                   f"no significant difference ({p_text})")
         rows.append({"a": a, "b": b, "terrain": matched, "energy_diff": c.diff.value,
                      "diff_lo": c.diff.lo, "diff_hi": c.diff.hi, "p_value": c.p_value,
                      "significant": c.significant, "verdict": verdict})

@@ -142,7 +142,8 @@ def load_height_map(path: str | Path, *, cell_size: float | str | None = None,
 
 def expand_inputs(items: list[str | Path]) -> list[tuple[str, Path]]:
     """(set name, file) for every input: a folder gives its height-map files (sorted, not
-    recursive; set = folder name), a file its own (set = its folder's name).  A name that
+    recursive; set = the folder's name as given, so a link names its set), a file its own
+    (set = its folder's name).  A name that
     is neither is kept (its error is recorded when it is read)."""
     out: list[tuple[str, Path]] = []
     for item in items:
@@ -153,7 +154,7 @@ def expand_inputs(items: list[str | Path]) -> list[tuple[str, Path]]:
             if not files:
                 raise InputError(f"{p}: no height maps ({', '.join(HEIGHT_MAP_SUFFIXES)}) "
                                  "in this folder")
-            out += [(p.resolve().name, f) for f in files]
+            out += [(p.name or p.resolve().name, f) for f in files]
         else:
-            out.append((p.resolve().parent.name or "inputs", p))
+            out.append((p.parent.name or p.resolve().parent.name or "inputs", p))
     return out

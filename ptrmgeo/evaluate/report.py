@@ -189,8 +189,10 @@ def plot_measures(ev: Evaluation, path: Path) -> Path:
     for ax, (a, b) in zip(axes, pairs, strict=True):
         for t, g in ref.groupby("terrain"):
             ax.scatter(g[a], g[b], s=22, marker="s", alpha=0.45, label=f"real {t}")
-        for name, g in ok.groupby("set", sort=False):
-            ax.scatter(g[a], g[b], s=30, marker="o", edgecolor="k", lw=0.5, label=name)
+        for i, (name, g) in enumerate(ok.groupby("set", sort=False)):
+            ax.scatter(g[a], g[b], s=34, marker="o", edgecolor="k", lw=0.6, label=name,
+                       color=plt.get_cmap("Dark2")(i % 8) if i < 8 else
+                       plt.get_cmap("Set1")(i % 9))
         ax.set_xlabel(a.replace("_", " "))
         ax.set_ylabel(b.replace("_", " ") + (" (°)" if "slope_at" in b else ""))
     axes[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))

@@ -27,7 +27,7 @@ import json
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
@@ -85,9 +85,7 @@ _COAST = (
           "sea-level rise after the evolution, as a share of the land's median 5-km relief: "
           "drowns the valley mouths into embayments (rias)"),
 )
-#: SC's own default m: at SF's 0.33 its short coastal rivers give θ 0.1-0.2 (seeds 1, 3);
-#: 0.4 keeps θ >= 0.25 (0.27, 0.33) at the same valley share (0.20)
-_SC = (*(replace(p, default=0.4) if p.name == "m" else p for p in _SF), *_COAST)
+_SC = (*_SF, *_COAST)
 #: parameters of each erosion kind when applied to a given DEM (:func:`erode`)
 EROSION_PARAMS: dict[str, tuple[Param, ...]] = {
     "ST": THERMAL_PARAMS, "SF": HYDRAULIC_PARAMS,
