@@ -33,8 +33,9 @@ TILE = (300, 225)
 
 
 def hillshade_rgb(z: np.ndarray, cell: float, *, azimuth: float = 315.0,
-                  altitude: float = 45.0) -> np.ndarray:
-    """Grey hillshade (uint8 RGB) of heights ``z`` (m); NaN cells in :data:`SEA_RGB`."""
+                  altitude: float = 45.0,
+                  nan_rgb: tuple[int, int, int] = SEA_RGB) -> np.ndarray:
+    """Grey hillshade (uint8 RGB) of heights ``z`` (m); NaN cells in ``nan_rgb``."""
     from matplotlib.colors import LightSource
 
     z = np.asarray(z, dtype=np.float64)
@@ -43,7 +44,7 @@ def hillshade_rgb(z: np.ndarray, cell: float, *, azimuth: float = 315.0,
     hs = LightSource(azdeg=azimuth, altdeg=altitude).hillshade(filled, vert_exag=1.0,
                                                               dx=cell, dy=cell)
     rgb = np.repeat((np.clip(hs, 0, 1) * 255).astype(np.uint8)[..., None], 3, axis=2)
-    rgb[wet] = SEA_RGB
+    rgb[wet] = nan_rgb
     return rgb
 
 
@@ -88,8 +89,13 @@ def render_pair(dem: xr.DataArray, title: str) -> list[np.ndarray]:
     from ptrmgeo.study.render import WATER, RenderSettings, render
 
     settings = RenderSettings(width=TILE[0], height=TILE[1], supersample=1, sky_directions=8)
-    hs = _fit(hillshade_rgb(dem.values, 200.0), TILE)
-    st = render(dem, settings, water=WATER)
+    # water where there is sea (masked, or a generator's NaN sea), not for the few NaN
+    # corners a reprojected tile has
+    wet = (float(dem.attrs.get("sea_fraction", 0.0)) > 0
+           or float(np.isnan(dem.values).mean()) > 0.05)
+    hs = _fit(hillshade_rgb(dem.values, 200.0,
+                            nan_rgb=SEA_RGB if wet else (255, 255, 255)), TILE)
+    st = render(dem, settings, water=WATER if wet else None)
     return [_label(hs, f"{title}: hillshade"), _label(st, f"{title}: rendered")]
 
 

@@ -124,11 +124,13 @@ def gallery(
         row = []
         for seed in seeds:
             dem = synth(kind, size=size, seed=seed)
-            row.append(_label(render(dem, settings, water=WATER),
+            row.append(_label(render(dem, settings, water=WATER if kind == "SC" else None),
                               f"{kind} seed {seed} ({dem.attrs['relief']})"))
             log.info("gallery: %s seed %d", kind, seed)
         rows.append(np.concatenate(row, axis=1))
-    real = [_label(render(_centre(_prepared(path, sea), size), settings, water=WATER), label)
+    # water only where there is sea: the NaN corners of a reprojected tile are no sea
+    real = [_label(render(_centre(_prepared(path, sea), size), settings,
+                          water=None if sea is None else WATER), label)
             for path, label, sea in real_tiles(real_root)]
     if real:
         blank = np.full_like(real[0], 255)
