@@ -1,6 +1,7 @@
 """Time every physical terrain measure (ptrmgeo.measures) beside ptrm() of the same DEM.
 
-    python benchmarks/bench_measures.py [--sizes 128 512 1024] [--repeat 3] [--out benchmarks/results]
+    python benchmarks/bench_measures.py [--sizes 128 512 1024] [--repeat 3]
+                                        [--out benchmarks/results]
 
 Per size an SP and an SF terrain at 200 m (SF: drained, SP: full of closed depressions).
 Each call runs once to compile, then ``--repeat`` times; best wall and CPU seconds are kept.
@@ -48,7 +49,7 @@ def run(sizes: list[int], repeat: int) -> list[dict]:
             dem = ptrmgeo.synth(kind, size=n, seed=1)
             z = dem.values
             for name, fn in calls.items():
-                w, c = _best(lambda fn=fn: fn(z, cell=200.0), repeat)
+                w, c = _best(lambda fn=fn, z=z: fn(z, cell=200.0), repeat)
                 rows.append({"size": n, "kind": kind, "call": name, "wall_s": w, "cpu_s": c})
             w, c = _best(lambda dem=dem: ptrmgeo.ptrm(dem, resample=False), repeat)
             rows.append({"size": n, "kind": kind, "call": "ptrm() (realism-v2)", "wall_s": w,
@@ -72,7 +73,9 @@ def main() -> None:
     lines = ["# Physical terrain measures: seconds per DEM at 200 m", "",
              f"Python {meta['python']}, {meta['cpus']} CPUs shared with other jobs (load "
              f"average {' / '.join(map(str, meta['load']))} at the end); best of "
-             f"{a.repeat}. ptrm() timed in the same run.", "",
+             f"{a.repeat}. ptrm() timed in the same run. On a loaded machine CPU time "
+             "(process_time, all threads) is the fair number; wall time is inflated by the "
+             "load.", "",
              "| cells | kind | call | best wall s | best CPU s | wall / ptrm() |",
              "|---|---|---|---|---|---|"]
     for n in a.sizes:

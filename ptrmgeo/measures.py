@@ -13,19 +13,23 @@ a DEM with no land has nothing) raises :class:`UndefinedMeasure` with the reason
 NaN with the reason for each undefined one.
 
 ==============================  =========  ===========================================
-measure (``terrain_measures``)  unit       real terrain at 200 m cells (reference)
+measure (``terrain_measures``)  unit       the 40 real DEMs of the realism corpus at
+                                           200 m (``ptrmgeo/data/evaluate-reference.csv``)
 ==============================  =========  ===========================================
-valley_share                    fraction   0.02–0.20 (geomorphon *valley*, search 3)
-closed_depression_share         fraction   0.005–0.11 of the land
-concavity                       1          θ 0.15–0.50 (fluvial 0.26–0.50)
-drainage_density                km⁻¹       channel length per land area, channels
-                                           draining > 1 km²
-slope_mean, slope_p10/50/90     degrees    mean: Alpine 18–25°, hilly fluvial 4–5°
-slope_at_matched_relief         degrees    mean slope with the heights scaled to a
-                                           700 m median 5-km relief
+valley_share                    fraction   0.015–0.197 (geomorphon *valley*, search 3;
+                                           fluvial 0.13–0.20, glacial 0.09–0.16)
+closed_depression_share         fraction   0.004–0.24 of the land (basin and range up
+                                           to 0.24, the others ≤ 0.12); noise 0.15–0.3
+concavity                       1          θ 0.11–0.47 (fluvial 0.11–0.32)
+drainage_density                km⁻¹       0.45–1.03: channel length per land area,
+                                           channels draining > 1 km²
+slope_mean, slope_p10/50/90     degrees    mean 0.8–24.1 (glacial 6.6–24.1)
+slope_at_matched_relief         degrees    10.0–26.2 (fluvial 12.7–17.4): mean slope
+                                           with the heights scaled to a 700 m median
+                                           5-km relief
 relief_5km                      m          median 5-km local relief
-hypsometric_integral            fraction   (mean − min) / (max − min) of the land
-spectral_slope                  1          β of P(k) ∝ k^-β, 0.8–20 km wavelengths
+hypsometric_integral            fraction   0.06–0.56: (mean − min) / (max − min)
+spectral_slope                  1          1.8–3.6: β of P(k) ∝ k^-β, 0.8–20 km
 ==============================  =========  ===========================================
 
 The measures are computed on the DEM's own grid: valley share (geomorphons at search 3
