@@ -29,3 +29,13 @@ def data_root(root: str | Path | None = None) -> Path:
     True
     """
     return Path(root or os.environ.get(ENV_VAR) or Path.cwd().parent / "shared" / "data")
+
+
+def bundled_dems(root: str | Path | None = None) -> Path:
+    """The real DEMs bundled with the repository: ``root``, else ``catalogs/dems`` from the
+    working directory (the repository root, as ``../shared/data`` above).
+
+    >>> bundled_dems() == Path.cwd() / "catalogs" / "dems"
+    True
+    """
+    return Path(root) if root else Path.cwd() / "catalogs" / "dems"

@@ -168,7 +168,8 @@ def test_synth_gallery_table_has_a_row_per_kind_and_preset(tmp_path):
 
 
 def test_gallery_labels_keep_their_spaces_and_real_tiles_fall_back(tmp_path):
-    from ptrmgeo.synth.gallery import BUNDLED, _label, real_tiles
+    from ptrmgeo.realdata import bundled_dems
+    from ptrmgeo.synth.gallery import _label, real_tiles
 
     blank = np.full((270, 360, 3), 128, np.uint8)
 
@@ -178,7 +179,7 @@ def test_gallery_labels_keep_their_spaces_and_real_tiles_fall_back(tmp_path):
     spaced, joined = ink("SP seed 1"), ink("SPseed 1")
     assert spaced.max() - joined.max() >= 3  # the space takes room
     tiles = real_tiles(tmp_path / "none")
-    assert len(tiles) == 3 and all(p.is_file() and p.parent == BUNDLED for p, _, _ in tiles)
+    assert len(tiles) == 3 and all(p.is_file() and p.parent == bundled_dems() for p, _, _ in tiles)
     assert [lab.split(" (")[0] for _, lab, _ in tiles] == [
         "real: Kangchenjunga", "real: Franconia", "real: Big Tujunga"]
 

@@ -44,6 +44,24 @@ def register(subparsers: Any) -> None:
 
     p.add_argument("--model", default=DEFAULT_MODEL, help="realism model (default %(default)s)")
     p.set_defaults(func=handler)
+    r = subparsers.add_parser(
+        "evaluate-reference",
+        help="rebuild evaluate's real reference rows from the shared real corpus",
+        description="Describe every real DEM of the realism corpus (ptrmgeo/realism/"
+                    "corpus_real.csv) read from --data, $PTRMGEO_REAL_DATA or ../shared/data "
+                    "(else the bundled catalogs/dems) and write the rows evaluate compares "
+                    "with (default: the shipped ptrmgeo/data/evaluate-reference.csv).")
+    r.add_argument("--out", default=None, metavar="CSV", help="where to write (default: "
+                   "the shipped file)")
+    r.add_argument("--data", default=None, metavar="DIR", help="real-data root (real/, real2/)")
+    r.set_defaults(func=_reference)
+
+
+def _reference(args: argparse.Namespace) -> int:
+    from ptrmgeo.evaluate.reference import SHIPPED, write_shipped
+
+    print(f"reference -> {write_shipped(args.out or SHIPPED, data_root=args.data)}")
+    return 0
 
 
 def handler(args: argparse.Namespace) -> int:

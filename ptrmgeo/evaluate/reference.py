@@ -3,7 +3,7 @@
 ``catalog`` (the default) is the realism corpus's 40 real DEMs (``ptrmgeo/realism/
 corpus_real.csv``; their terrain types: glacial, fluvial, coastal, basin_range, plain,
 coast_ranges), whose rows ship in ``ptrmgeo/data/evaluate-reference.csv`` (built by
-:func:`build_reference`, ``python -m ptrmgeo.evaluate.reference``), for the model they were
+:func:`write_shipped`, ``ptrmgeo evaluate-reference``), for the model they were
 built with.  With another model the rows are rebuilt from the files that are there: the
 shared corpus (``../shared/data`` or ``$PTRMGEO_REAL_DATA``) or, without it, the corpus DEMs
 that ship in ``catalogs/dems``.  A folder of the user's DEMs can be the reference too
@@ -17,6 +17,7 @@ import csv
 import hashlib
 import logging
 import os
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +27,8 @@ from ptrmgeo.errors import InputError, OutOfScaleError
 
 log = logging.getLogger(__name__)
 
-SHIPPED = Path(__file__).resolve().parents[1] / "data" / "evaluate-reference.csv"
-BUNDLED = Path(__file__).resolve().parents[2] / "catalogs" / "dems"
+#: the shipped reference rows (package data)
+SHIPPED = Path(str(resources.files("ptrmgeo").joinpath("data", "evaluate-reference.csv")))
 
 
 def _cache_dir() -> Path:
@@ -38,6 +39,7 @@ def _cache_dir() -> Path:
 def corpus_items(data_root: str | Path | None = None) -> list[dict[str, Any]]:
     """The realism corpus's real DEMs that are readable here: from the shared corpus if
     present, else those of them that ship in ``catalogs/dems``."""
+    from ptrmgeo.realdata import bundled_dems
     from ptrmgeo.realdata import data_root as root_of
     from ptrmgeo.realism.corpus import real_entries
 
@@ -45,7 +47,7 @@ def corpus_items(data_root: str | Path | None = None) -> list[dict[str, Any]]:
     out = []
     for e in real_entries():
         shared = root / e.folder / e.file
-        path = shared if shared.is_file() else BUNDLED / e.file
+        path = shared if shared.is_file() else bundled_dems() / e.file
         if path.is_file():
             out.append({"id": e.dem, "terrain": e.terrain, "file": e.file,
                         "folder": e.folder, "path": str(path)})
@@ -130,22 +132,21 @@ def load_reference(source: str | Path = "catalog", *, model: Any = None,
 def dem_path(row: Any, data_root: str | Path | None = None) -> Path | None:
     """Where a reference row's DEM can be read here (shared corpus, catalogs/dems, or its
     folder), or None."""
+    from ptrmgeo.realdata import bundled_dems
     from ptrmgeo.realdata import data_root as root_of
 
     for p in (root_of(data_root) / str(row["folder"]) / str(row["file"]),
-              BUNDLED / str(row["file"]), Path(str(row["folder"])) / str(row["file"])):
+              bundled_dems() / str(row["file"]), Path(str(row["folder"])) / str(row["file"])):
         if p.is_file():
             return p
     return None
 
 
-def main() -> None:  # pragma: no cover - maintenance script
-    """Rebuild ``ptrmgeo/data/evaluate-reference.csv`` from the shared corpus."""
-    logging.basicConfig(level=logging.INFO)
-    ref = build_reference(corpus_items())
-    ref.to_csv(SHIPPED, index=False, float_format="%.6g")
-    print(f"{len(ref)} real DEMs -> {SHIPPED}")
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()
+def write_shipped(path: str | Path = SHIPPED, *, data_root: str | Path | None = None) -> Path:
+    """Rebuild the shipped reference rows from the shared corpus (``ptrmgeo
+    evaluate-reference``); returns the path written."""
+    ref = build_reference(corpus_items(data_root))
+    path = Path(path)
+    ref.to_csv(path, index=False, float_format="%.6g")
+    log.info("%d real DEMs -> %s", len(ref), path)
+    return path

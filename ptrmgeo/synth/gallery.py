@@ -26,7 +26,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError
-from ptrmgeo.realdata import data_root
+from ptrmgeo.realdata import bundled_dems, data_root
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +42,7 @@ GALLERY_REAL = (
 #: bundled stand-in for a real tile that does not ship: (file, label, sea)
 GALLERY_FALLBACK = ("srtm30m_bigtujunga_utm11.tif", "real: Big Tujunga (fluvial mountains)",
                     None)
-#: the bundled real DEMs (catalogs/dems of the repository)
-BUNDLED = Path(__file__).resolve().parents[2] / "catalogs" / "dems"
+
 #: real-corpus groups of the table, by words of MANIFEST.csv's terrain guess
 REAL_GROUPS = (
     ("alpine / glacial", ("glacial", "alpine", "himalaya")),
@@ -90,7 +89,7 @@ def real_tiles(real_root: str | Path | None = None) -> list[tuple[Path, str, flo
     root = data_root(real_root)
     out = []
     for folder, name, label, sea in GALLERY_REAL:
-        for path in (root / folder / name, BUNDLED / name):
+        for path in (root / folder / name, bundled_dems() / name):
             if path.is_file():
                 out.append((path, label, sea))
                 break
@@ -98,7 +97,7 @@ def real_tiles(real_root: str | Path | None = None) -> list[tuple[Path, str, flo
             fb, fb_label, fb_sea = GALLERY_FALLBACK
             log.warning("gallery: real tile %s is not in %s (the shared corpus) nor bundled; "
                         "showing %s instead", name, root / folder, fb_label)
-            out.append((BUNDLED / fb, fb_label, fb_sea))
+            out.append((bundled_dems() / fb, fb_label, fb_sea))
     return out
 
 
