@@ -351,13 +351,14 @@ def test_marked_ray_lists(share):
     """The step resolution's lists of marked rays (J_STEP_Z / J_STEP_N) per direction hold
     exactly the marked columns of [lc_lo, lc_hi), in column order, without the cells of
     the exact path (acc < 0), however dense the marks."""
-    from ptrmgeo.geomorphon import kernels as K
+    from ptrmgeo.geomorphon import constants as C
+    from ptrmgeo.geomorphon import steps as K
 
     rng = np.random.default_rng(int(share * 100))
     w, lo, hi = 203, 3, 197
-    jsel = rng.choice(np.array([2.0, K.J_SEARCH, K.J_ABSENT], dtype=np.float32), size=(8, w))
+    jsel = rng.choice(np.array([2.0, C.J_SEARCH, C.J_ABSENT], dtype=np.float32), size=(8, w))
     marked = rng.random((8, w)) < share
-    jsel[marked] = rng.choice(np.array([K.J_STEP_Z, K.J_STEP_N], dtype=np.float32),
+    jsel[marked] = rng.choice(np.array([C.J_STEP_Z, C.J_STEP_N], dtype=np.float32),
                               size=int(marked.sum()))
     acc = np.where(rng.random(w) < 0.05, -1, 7).astype(np.int32)
     mk = np.zeros(w, dtype=np.uint8)

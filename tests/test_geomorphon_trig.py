@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from ptrmgeo.geomorphon import kernels as K
+from ptrmgeo.geomorphon import constants as C
+from ptrmgeo.geomorphon import octagon as K
 from ptrmgeo.geomorphon import trig
 
 
@@ -42,7 +43,7 @@ def test_atan_vec_within_the_azimuth_margin_of_libm():
     err = np.abs(got - ref)
     # the module's bound, 1e-15 rad, is what AZIMUTH_MARGIN allows 35x over
     assert err.max() <= 1e-15
-    assert trig.AZIMUTH_MARGIN / K.DEG_PER_RAD >= 30 * 1e-15
+    assert trig.AZIMUTH_MARGIN / C.DEG_PER_RAD >= 30 * 1e-15
     assert np.isnan(trig.atan_vec(np.nan))
     assert trig.atan_vec(np.inf) == math.atan(np.inf)
     assert math.copysign(1.0, trig.atan_vec(-0.0)) == -1.0
@@ -80,21 +81,21 @@ def _octagons(rng: np.random.Generator, w: int, cell: float, s: float):
     jsel = steps.astype(np.float32)
     search = rng.random((8, w)) < 0.2
     dbuf[search] = s
-    jsel[search] = K.J_SEARCH
+    jsel[search] = C.J_SEARCH
     absent = rng.random((8, w)) < 0.05
     dbuf[absent] = 0.0
-    jsel[absent] = K.J_ABSENT
+    jsel[absent] = C.J_ABSENT
     q = w // 8
     dbuf[:, :q] = s  # a circle
-    jsel[:, :q] = K.J_SEARCH
+    jsel[:, :q] = C.J_SEARCH
     dbuf[:, q:2 * q] = 0.0  # a line: two opposite rays
     dbuf[[1, 5], q:2 * q] = rng.integers(1, 12, (2, q)) * cell
-    jsel[:, q:2 * q] = K.J_ABSENT
+    jsel[:, q:2 * q] = C.J_ABSENT
     jsel[[1, 5], q:2 * q] = 1.0
     return dbuf, jsel
 
 
-@pytest.mark.parametrize("trig_flags", [K.TRIG_ATAN, K.TRIG_ROTATE, K.TRIG_ATAN | K.TRIG_ROTATE])
+@pytest.mark.parametrize("trig_flags", [C.TRIG_ATAN, C.TRIG_ROTATE, C.TRIG_ATAN | C.TRIG_ROTATE])
 @pytest.mark.parametrize("cell", [30.0, 92.6, 1.0 / 1200])
 def test_octagon_outputs_equal_the_libm_cell_by_cell(trig_flags, cell):
     rng = np.random.default_rng(int(cell * 1000) + trig_flags)
@@ -109,17 +110,17 @@ def test_octagon_outputs_equal_the_libm_cell_by_cell(trig_flags, cell):
     ref = np.zeros((8, 1, w), np.float32)
     x, y = np.empty(8), np.empty(8)
     for c in range(w):
-        n = int((jsel[:, c] != K.J_ABSENT).sum())
+        n = int((jsel[:, c] != C.J_ABSENT).sum())
         K._octagon_outputs(dbuf[:, c].copy(), n, s, ref, 0, c, x, y)
-    slots = [K.F_EXTEND]
-    if trig_flags & K.TRIG_ATAN:
-        slots.append(K.F_AZIMUTH)
-    if trig_flags & K.TRIG_ROTATE:
-        slots += [K.F_ELONGATION, K.F_WIDTH]
+    slots = [C.F_EXTEND]
+    if trig_flags & C.TRIG_ATAN:
+        slots.append(C.F_AZIMUTH)
+    if trig_flags & C.TRIG_ROTATE:
+        slots += [C.F_ELONGATION, C.F_WIDTH]
     for k in slots:
         np.testing.assert_array_equal(fout[k], ref[k], err_msg=f"slot {k}")
     # slots not asked for are left as they were
-    for k in {K.F_AZIMUTH, K.F_ELONGATION, K.F_WIDTH} - set(slots):
+    for k in {C.F_AZIMUTH, C.F_ELONGATION, C.F_WIDTH} - set(slots):
         assert (fout[k] == -7.0).all()
     # both paths ran: the lines (a zero width) by libm, the other cells certified
     fell_back = bad != 0.0

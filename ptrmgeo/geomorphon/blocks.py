@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptrmgeo import outputs as registry
-from ptrmgeo.geomorphon import kernels
+from ptrmgeo.geomorphon import constants, geodesy, kernels
 from ptrmgeo.geomorphon.grid import Constants, Region, halo_depth
 
 INT_OUTPUTS = registry.PATTERN_NAMES
@@ -90,7 +90,7 @@ def _geometry(plan: Plan, origin: tuple[int, int], shape: tuple[int, int]
     east = np.asarray(region.easting(cols), dtype=np.float64)
     codes, de_vals, de_n = _easting_codes(east, jmax)
     boa = math.sqrt(1.0 - region.ellipsoid_e2)
-    beta = kernels.reduced_latitudes(north, boa) if region.latlon else np.zeros_like(north)
+    beta = geodesy.reduced_latitudes(north, boa) if region.latlon else np.zeros_like(north)
     return kernels.BlockGeometry(gr0, gc0, north, beta, codes, de_vals, de_n)
 
 
@@ -108,8 +108,8 @@ def run_params(plan: Plan) -> kernels.RunParams:
         fh=float(k.flat_height), comparison=k.comparison, extended=bool(k.extended),
         s2=float(k.ext_search_distance), want_ints=registry.wants(outs, "pattern"),
         want_e=registry.wants(outs, "height"), want_d=registry.wants(outs, "octagon"),
-        trig=((kernels.TRIG_ROTATE if {"elongation", "width"} & set(outs) else 0)
-              | (kernels.TRIG_ATAN if "azimuth" in outs else 0)),
+        trig=((constants.TRIG_ROTATE if {"elongation", "width"} & set(outs) else 0)
+              | (constants.TRIG_ATAN if "azimuth" in outs else 0)),
         exact=plan.exact,
     )
 

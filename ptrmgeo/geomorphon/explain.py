@@ -17,10 +17,11 @@ import xarray as xr
 
 from ptrmgeo.errors import ParameterError, source_name
 from ptrmgeo.forms import BY_CODE
-from ptrmgeo.geomorphon import kernels
+from ptrmgeo.geomorphon import constants, geodesy
 from ptrmgeo.geomorphon.api import _as_2d, region_of
 from ptrmgeo.geomorphon.blocks import _geometry, make_plan, run_block, run_params
 from ptrmgeo.geomorphon.grid import derive_constants
+from ptrmgeo.geomorphon.rays import _ternary_digit, explain_ray
 from ptrmgeo.params import GeomorphonParams
 
 DIRECTION_NAMES = ("NE", "N", "NW", "W", "SW", "S", "SE", "E")
@@ -128,16 +129,16 @@ def explain(
     dist_tab = np.empty((8, jmax + 1, max(1, geo.de_vals.shape[2])))
     lr, lc = row - r0, col - c0
     s = k.search_distance
-    kernels.row_distances(lr, geo.north, geo.beta, geo.de_vals, geo.de_n, region.latlon,
+    geodesy.row_distances(lr, geo.north, geo.beta, geo.de_vals, geo.de_n, region.latlon,
                           prm.mpu, prm.a, prm.f, prm.ff64, jl, s, dist_tab)
     codes = geo.codes
-    win_lo, win_hi = (int(v) for v in kernels.row_window(row, region.rows, k.row_radius))
+    win_lo, win_hi = (int(v) for v in geodesy.row_window(row, region.rows, k.row_radius))
     j0 = k.skip_cells + 1
     zc = float(z[lr, lc])
     rays: list[Ray] = []
     buf = np.empty((jmax + 2, 3))
     for i in range(8):
-        dr, dc = int(kernels.DR[i]), int(kernels.DC[i])
+        dr, dc = int(constants.DR[i]), int(constants.DC[i])
         ray = Ray(DIRECTION_NAMES[i], counted=False)
         rays.append(ray)
         tr0, tc0 = row + j0 * dr, col + j0 * dc
@@ -149,8 +150,8 @@ def explain(
             continue
         ray.counted = True
         codes_dc = codes[(dc + 1) // 2 if dc != 0 else 0]
-        m = kernels.explain_ray(z, lr, lc, dr, dc, j0, int(jl[i]), win_lo, win_hi, row, col,
-                                region.cols, s, dist_tab[i], codes_dc, buf)
+        m = explain_ray(z, lr, lc, dr, dc, j0, int(jl[i]), win_lo, win_hi, row, col,
+                        region.cols, s, dist_tab[i], codes_dc, buf)
         for q in range(m):
             d, h, a = (float(v) for v in buf[q])
             ray.steps.append((j0 + q, d, h, a))
@@ -167,7 +168,7 @@ def explain(
         has = ray.zenith_step is not None
         zh = ray.steps[ray.zenith_step - j0][2] if has else 0.0
         nh = ray.steps[ray.nadir_step - j0][2] if has else 0.0
-        ray.digit = int(kernels._ternary_digit(
+        ray.digit = int(_ternary_digit(
             k.comparison, has, zh, zd, zh / zd if has else 0.0, nh, nd, nh / nd if has else 0.0,
             fd, fh, thr, math.tan(thr))[0])
     return Explanation(

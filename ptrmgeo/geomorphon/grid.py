@@ -182,9 +182,9 @@ def geodesic_distance(lon1: float, lat1: float, lon2: float, lat2: float, a: flo
                       ) -> float:
     """G_geodesic_distance of GRASS 8.2.1 (P. D. Thomas 1970 series), metres.
 
-    The series itself is the kernel's (:func:`ptrmgeo.geomorphon.kernels.geodesic`), so the
+    The series itself is the kernel's (:func:`ptrmgeo.geomorphon.geodesy.geodesic`), so the
     search distance derived here and the ray distances in the kernel are one formula."""
-    from ptrmgeo.geomorphon.kernels import geodesic
+    from ptrmgeo.geomorphon.geodesy import geodesic
 
     boa = math.sqrt(1.0 - e2)
     f = 1.0 - boa

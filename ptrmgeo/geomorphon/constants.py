@@ -1,0 +1,107 @@
+"""The geomorphon kernel's shared constants: directions, tolerances, output slots, the
+lookup tables and the fast path's accumulator fields and ray markers (no code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ptrmgeo import outputs as _outputs
+from ptrmgeo.forms import FORM_TABLE
+
+PI2 = 2.0 * math.atan(1.0)
+DEG_PER_RAD = 180.0 / (4.0 * math.atan(1.0))
+
+#: direction i -> (dr, dc); i = 0 is NE, counter-clockwise (spec section 4.2)
+DR = np.array([-1, -1, -1, 0, 1, 1, 1, 0], dtype=np.int64)
+DC = np.array([1, 0, -1, -1, -1, 0, 1, 1], dtype=np.int64)
+SINS = np.array(
+    [0.7071067812, 0, -0.7071067812, -1, -0.7071067812, 0, 0.7071067812, 1], dtype=np.float64
+)
+COSS = np.array(
+    [0.7071067812, 1, 0.7071067812, 0, -0.7071067812, -1, -0.7071067812, 0], dtype=np.float64
+)
+
+# Stale stack slots GRASS 8.2.1 reads for rays without a sample (spec section 5.4).
+_STALE = np.array(
+    [0x0000000600000005, 0x0000000B00000007, 0x0000000B00000006, 0x0000000400000004],
+    dtype=np.uint64,
+).view(np.float64)
+STALE_ZH, STALE_ZD, STALE_NH, STALE_ND = (float(v) for v in _STALE)
+
+FL, PK, RI, SH, FS = 1, 2, 3, 4, 8
+
+#: output slots of the float stack (from the registry)
+F_INTENSITY, F_EXPOSITION, F_RANGE, F_VARIANCE, F_ELONGATION, F_AZIMUTH, F_EXTEND, F_WIDTH = (
+    _outputs.by_name(n).slot for n in ("intensity", "exposition", "range", "variance",
+                                      "elongation", "azimuth", "extend", "width"))
+#: per float slot, whether it holds a height output (else an octagon one)
+_FLOAT_GROUP_E = np.zeros(8, dtype=np.bool_)
+for _o in _outputs.OUTPUTS:
+    if _o.group == "height":
+        _FLOAT_GROUP_E[_o.slot] = True
+#: the octagon trigonometry a run needs (RunParams.trig, bit flags): none (extend), atan
+#: (azimuth), a rotation by it (elongation, width)
+TRIG_NONE, TRIG_ATAN, TRIG_ROTATE = 0, 1, 2
+#: output slots of the integer stack
+I_TERNARY, I_POSITIVE, I_NEGATIVE = (_outputs.by_name(n).slot
+                                     for n in ("ternary", "positive", "negative"))
+
+TOL = 1e-12
+#: relative error bound of a float32 slope (z - zc) * inv of the fast path: three roundings
+TOL32 = 3.0 * 2.0**-24
+#: columns per tile of the fast path (the plain walk's state stays in L1; the step walk's
+#: eight rows, 64 KB, do not, but on a 1201-column SRTM row one tile beats two of 1024 by
+#: 3-8 %, and two of 2048 beat four of 1024 on 3591 columns: AVX-512 EPYC, 1 thread)
+TILE = 2048
+#: entries of the atan2 memo of the exact ray resolution (a power of 2)
+MEMO_SIZE = 1 << 14
+
+
+def _ternary_table() -> np.ndarray:
+    """Canonical (rotation/mirror-minimal) ternary code for each of the 3^8 raw codes."""
+    table = np.empty(6561, dtype=np.uint16)
+    for value in range(6561):
+        digits = [(value // 3**i) % 3 for i in range(8)]
+        rev = digits[::-1]
+        best = 10**6
+        for seq in (digits, rev):
+            for j in range(8):
+                rot = seq[-j:] + seq[:-j] if j else seq
+                best = min(best, sum(d * 3**i for i, d in enumerate(rot)))
+        table[value] = best
+    return table
+
+
+def _rotate8_table() -> np.ndarray:
+    """Minimum over the 8 cyclic 8-bit left rotations (GRASS ``rotate``)."""
+    table = np.empty(256, dtype=np.uint16)
+    for b in range(256):
+        table[b] = min(((b << i) | (b >> (8 - i))) & 0xFF if i else b for i in range(8))
+    return table
+
+
+TERNARY_TABLE = _ternary_table()
+ROTATE8_TABLE = _rotate8_table()
+#: FORM_TABLE[minus, plus], padded to any two 4-bit counts (the fast path reads the counts
+#: straight from its bit fields, also for cells the exact path overwrites afterwards)
+FORM_LUT = np.zeros((16, 16), dtype=np.uint8)
+FORM_LUT[: FORM_TABLE.shape[0], : FORM_TABLE.shape[1]] = FORM_TABLE
+
+_U = np.uint64
+
+#: bit offsets of the fields of the fast path's per-cell accumulators (int32).  ``acc``:
+#: counts of +1 / -1 digits and 8-bit masks of the rays left undecided (bit i: direction
+#: i), for the first pass and ("2") the second pass of -e; ``acci``: the ternary code and
+#: the sums of direction indices for positive / negative.
+A_PLUS, A_MINUS, A_FLAG, A_PLUS2, A_MINUS2, A_FLAG2 = 0, 4, 8, 16, 20, 24
+A_CODE, A_POS, A_NEG = 0, 16, 24
+#: the ternary code of eight "absent" (ternary 0) directions, sum of 3**i
+CODE_ZERO = 3280
+#: ``jsel`` values: the ray's (e, d) is (0, S) / an anglev1 tie (0, 0) / absent (0, 0)
+J_SEARCH, J_TIE, J_ABSENT = -1.0, -2.0, -3.0
+#: ``jsel`` of a ray whose digit is certain but not its zenith (nadir) step:
+#: :func:`_resolve_steps` finds it
+J_STEP_Z, J_STEP_N = -4.0, -5.0
