@@ -110,28 +110,6 @@ def _digit_of(az, an, zo, no, uz, un, q, comparison):
     return pp, pm, unc
 
 
-@_jit
-def _classify(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
-              want_ints):
-    """Add the digits of direction i for columns [ca, cb) to the float32 accumulator
-    ``accf``: +1 digits count 1, -1 digits 16, an undecided ray adds 256 * 2**i (exact
-    integers in float32, so the loop runs 8 columns to a vector; numba widens integer
-    arithmetic to 64 bits).  ``zn``: the row of the immediate neighbours (NaN: the ray is
-    not counted); ``m1``/``n1``: largest / smallest slopes.
-
-    With ``want_ints``, from the same digits and in float32 too, the rays decided add
-    digit x ``pw`` to ``accc`` (the ternary code less CODE_ZERO) and the direction index
-    i to ``accp`` for ``positive`` and 32 i for ``negative`` (sums of at most 28 each);
-    :func:`_pattern_fields` packs them.  One loop of two, ``want_ints`` a constant in
-    each (LLVM does not unswitch on it)."""
-    if want_ints:
-        _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
-                       True)
-    else:
-        _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
-                       False)
-
-
 @_jit_inline
 def _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
                    want_ints):

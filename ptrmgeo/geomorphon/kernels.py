@@ -56,7 +56,8 @@ fields and ray markers), :mod:`.geodesy` (GRASS's distances per row, the row win
 :mod:`.octagon` (the float outputs per cell and the octagon ones per row), :mod:`.rays`
 (the exact paths, one ray at a time), :mod:`.classify` (the fast path's plain walk and
 digits), :mod:`.steps` (the step walk, the flat distance's list path, the steps left
-open), :mod:`.emission` (a row of outputs from the fast path), and this module: the block
+open), :mod:`.dispatch` (the flag-specialised calls of their loops, from one table),
+:mod:`.emission` (a row of outputs from the fast path), and this module: the block
 (:func:`geomorphon_block`) and its fast row (:func:`_fast_row`).  Numba settings:
 :mod:`.jit`.
 """
@@ -68,7 +69,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ptrmgeo.geomorphon.classify import _classify, _pattern_fields, _step_table, _walk
+from ptrmgeo.geomorphon.classify import _pattern_fields, _step_table, _walk
 from ptrmgeo.geomorphon.constants import (
     _U,
     CODE_ZERO,
@@ -82,6 +83,7 @@ from ptrmgeo.geomorphon.constants import (
     TILE,
     TOL32,
 )
+from ptrmgeo.geomorphon.dispatch import _classify, _classify_fd, _classify_steps
 from ptrmgeo.geomorphon.emission import _emit_floats, _emit_row, _flagged_columns, _null_cell
 from ptrmgeo.geomorphon.geodesy import (
     _inverse_table,
@@ -105,8 +107,6 @@ from ptrmgeo.geomorphon.steps import (
     O_N1,
     O_N2,
     SW,
-    _classify_fd,
-    _classify_steps,
     _flat_steps,
     _list_band,
     _resolve_steps,

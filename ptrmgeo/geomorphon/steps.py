@@ -243,42 +243,6 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 
 
 @_jit
-def _classify_steps(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i,
-                    pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel, sb):
-    """:func:`_classify_steps_cols` with ``use_fd``, ``want_ints`` and ``want_sel`` (the
-    float outputs need ``esel``/``jsel``; without them only the flat distance needs the
-    step walk) as constants: LLVM does not unswitch the loop on them, and the paths not
-    taken cost more than half its time.  Returns the count of rays :func:`_classify_fd`
-    would have listed (flat distance without ``want_sel``; else 0)."""
-    if not want_sel:
-        if want_ints:
-            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
-                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, True,
-                                        False, sb)
-        else:
-            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
-                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, False,
-                                        False, sb)
-    elif use_fd:
-        if want_ints:
-            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
-                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, True,
-                                        True, sb)
-        else:
-            return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
-                                        rt, comparison, i, pw, True, fh, wf, jflo, jfhi, s, False,
-                                        True, sb)
-    elif want_ints:
-        return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
-                                    rt, comparison, i, pw, False, fh, wf, jflo, jfhi, s, True,
-                                    True, sb)
-    else:
-        return _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q,
-                                    rt, comparison, i, pw, False, fh, wf, jflo, jfhi, s, False,
-                                    True, sb)
-
-
-@_jit
 def _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s):
     """The float32 constants of the step walk's digits: (tt, w, q, rt, fh, wf, jflo, jfhi,
     tlo); ``tlo``: a slope below it is below both thresholds wherever its step lies (fh / s
@@ -440,26 +404,6 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
 
 #: largest share of listed rays (previous row, same direction and tile) for the list path
 BAND_MAX = 0.08
-
-
-@_jit
-def _classify_fd(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i, pw, fh,
-                 wf, jflo, jfhi, s, want_ints):
-    """:func:`_classify_fd_cols` with ``want_ints`` and whether ``comparison`` is anglev1 (the
-    only test of it the digits make) constants."""
-    if comparison == 0:
-        if want_ints:
-            _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 0, i, pw,
-                              fh, wf, jflo, jfhi, s, True)
-        else:
-            _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 0, i, pw,
-                              fh, wf, jflo, jfhi, s, False)
-    elif want_ints:
-        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 1, i, pw, fh,
-                          wf, jflo, jfhi, s, True)
-    else:
-        _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, 1, i, pw, fh,
-                          wf, jflo, jfhi, s, False)
 
 
 @_jit_inline
