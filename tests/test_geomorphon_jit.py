@@ -1,6 +1,40 @@
-"""The kernel's compilation: the dispatch table."""
+"""The kernel's compilation: a numba cache entry goes stale when any module the kernels are
+built from changes; the dispatch table."""
 
 from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import ptrmgeo
+from ptrmgeo.geomorphon import jit, kernels
+
+PKG = Path(ptrmgeo.__file__).resolve().parent
+
+
+def _imports_jit(path: Path) -> bool:
+    tree = ast.parse(path.read_text())
+    return any(isinstance(n, ast.ImportFrom) and n.module == "ptrmgeo.geomorphon.jit"
+               for n in ast.walk(tree))
+
+
+def test_every_module_with_kernels_is_in_the_stamp():
+    """A new kernel module left out of KERNEL_FILES would keep stale code in its callers."""
+    with_kernels = {p for p in (PKG / "geomorphon").glob("*.py") if _imports_jit(p)}
+    assert with_kernels, "no module imports the jit settings"
+    assert with_kernels <= {Path(f) for f in jit.KERNEL_FILES}
+    assert all(Path(f).is_file() for f in jit.KERNEL_FILES)
+
+
+def test_a_kernel_cache_entry_is_stamped_with_every_kernel_file():
+    """The cache index of a kernel holds the stamp of all the files, so that an edit of one
+    (here: a later mtime of rays.py, whose code geomorphon_block calls) invalidates it."""
+    stamp = kernels.geomorphon_block._cache._cache_file._source_stamp  # what numba compares
+    assert stamp == jit.kernel_stamp()
+    names = [name for name, _, _ in stamp]
+    assert "rays.py" in names and "kernels.py" in names and "outputs.py" in names
+    # numba's own stamp would be that of kernels.py alone
+    assert len(stamp) == len(jit.KERNEL_FILES) > 1
 
 
 def test_the_dispatch_table_compiles_one_loop_copy_per_combination_that_occurs():
