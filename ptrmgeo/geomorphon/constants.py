@@ -1,10 +1,12 @@
 """The geomorphon kernel's shared constants: directions, tolerances, output slots, the
-lookup tables and the fast path's accumulator fields and ray markers (no code).
+lookup tables and the fast path's accumulator fields and ray markers; and the named
+tuples of a block's state that the row functions take (no code).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -105,3 +107,89 @@ J_SEARCH, J_TIE, J_ABSENT = -1.0, -2.0, -3.0
 #: ``jsel`` of a ray whose digit is certain but not its zenith (nadir) step:
 #: :func:`_resolve_steps` finds it
 J_STEP_Z, J_STEP_N = -4.0, -5.0
+
+
+# --- the kernel's state: named tuples of a block's arrays ----------------------------------
+#
+# Allocated once per block by :func:`.kernels.geomorphon_block` and passed whole instead of
+# array by array.  Numba passes a tuple as its members, so a call costs what it did with
+# the arrays one by one; each function takes the fields it uses once, at its start (a
+# field read in a loop would be a reference count per read where NRT is on).
+
+
+class RowTables(NamedTuple):
+    """A block row's ray tables, rewritten per row (pass 0: the search distance; 1: -e's
+    second pass); ``j``: steps 0 .. jmax, ``k``: the distinct easting differences."""
+
+    row_ok: np.ndarray  #: (8,) bool: direction i's step-j0 target lies in the row window
+    jrow: np.ndarray  #: (8,) int64: direction i's last step inside the row window
+    jany: np.ndarray  #: (2, 8) int64: its last step with a distance below the pass's s
+    jlast: np.ndarray  #: (2, 8) int64: min(jrow, jany), the last step the walks take
+    dist: np.ndarray  #: (8, j, k) float64: GRASS's distances
+    invs: np.ndarray  #: (2, 8, j, k) float64: 1 / dist below the pass's s, NaN beyond
+    kinds: np.ndarray  #: (2, 8, j) int8: the fast path's step kinds (``classify.K_*``)
+    invu: np.ndarray  #: (2, 8, j) float32: a uniform step's inverse distance
+    invs32: np.ndarray  #: (2, 8, j, k) float32: a coded step's inverse distances
+    codes: np.ndarray  #: ``BlockGeometry.codes``: each column's easting code per step
+
+
+class Lookup(NamedTuple):
+    """The output lookup tables, read as globals by :func:`.kernels.geomorphon_block` only
+    and passed on from there."""
+
+    ternary_table: np.ndarray  #: TERNARY_TABLE
+    rotate_table: np.ndarray  #: ROTATE8_TABLE
+    form_lut: np.ndarray  #: FORM_LUT
+
+
+class Outputs(NamedTuple):
+    """The block's core-sized outputs (slots of :mod:`ptrmgeo.outputs`)."""
+
+    forms: np.ndarray  #: (h, w) uint8
+    iout: np.ndarray  #: (3, h, w) uint16
+    fout: np.ndarray  #: (8, h, w) float32
+
+
+class Scratch(NamedTuple):
+    """The exact paths' scratch: the ``atan2`` memo (MEMO_SIZE entries), one ray's heights,
+    slopes and distances (jmax + 1), one cell's e, d and octagon vertices (8)."""
+
+    memo_h: np.ndarray
+    memo_d: np.ndarray
+    memo_v: np.ndarray
+    hb: np.ndarray
+    tb: np.ndarray
+    db: np.ndarray
+    e8: np.ndarray
+    d8: np.ndarray
+    x8: np.ndarray
+    y8: np.ndarray
+
+
+class FastRow(NamedTuple):
+    """The fast path's per-row buffers over the block's columns (size 1 where unused)."""
+
+    zc: np.ndarray  #: (w,) float32: the row's centres
+    m1: np.ndarray  #: (w,) float32: the plain walk's largest slopes (the list path's scratch)
+    n1: np.ndarray  #: (w,) float32: its smallest slopes
+    accf: np.ndarray  #: (4, w) float32: digits of the 2 passes, ternary code, pos / neg
+    acc: np.ndarray  #: (w,) int32: the fields A_PLUS .. A_FLAG2
+    acci: np.ndarray  #: (w,) int32: the fields A_CODE, A_POS, A_NEG
+    flagged: np.ndarray  #: (w,) int64: columns for the exact paths
+    st: np.ndarray  #: (8 SW,) float32: the step walk's state (``steps.O_*``)
+    esel: np.ndarray  #: (8, w) float32: each ray's float32 height (the step walk)
+    jsel: np.ndarray  #: (8, w) float32: its step or J_*
+    jflat: np.ndarray  #: (8, 2) float32: the flat distance's steps (``steps._flat_steps``)
+    bands: np.ndarray  #: (8, tiles) float64: the previous row's share of listed rays
+    bq: np.ndarray  #: (w + 1,) int64: the list path's columns
+    bf: np.ndarray  #: (w,) float32: its flags
+    li: np.ndarray  #: (w,) int32: its integer terms
+    rq: np.ndarray  #: (2, w) int64: ``steps._resolve_steps``'s columns and last steps
+    tq: np.ndarray  #: (5, w) float64: its per-ray values
+    gbuf: np.ndarray  #: (jmax + 1, w) float64: its slopes
+    mk: np.ndarray  #: (w,) uint8: ``steps._mark_lists``'s marks
+    ml: np.ndarray  #: (8, w) int64: its lists
+    mc: np.ndarray  #: (8,) int64: their lengths
+    dbuf: np.ndarray  #: (8, w) float64: the octagon rows' distances
+    bbuf: np.ndarray  #: (w,) float64: their slopes
+    bad: np.ndarray  #: (w,) float64: their cells not certified

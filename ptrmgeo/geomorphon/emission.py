@@ -91,12 +91,17 @@ def _null_floats(fout, orow, oc, want_e, want_d):
 
 
 @_jit
-def _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s, want_e, want_d,
-                 trig, dbuf, bbuf, bad, fout, orow, xs, ys):
-    """The float outputs of one row from the fast path's rays: the height outputs where
-    ``want_e``, the octagon outputs where ``want_d`` (with the trigonometry ``trig``); NULL
-    cells get NaN (cells of the
-    exact path are overwritten by :func:`_exact_cells` afterwards)."""
+def _emit_floats(lc_lo, lc_hi, gc0, k0, prm, rows, sc, fb, out, orow):
+    """The float outputs of one row from the fast path's rays (in ``fb``, a
+    :class:`.FastRow`): the height outputs where ``want_e``, the octagon outputs where
+    ``want_d`` (with the trigonometry ``trig``; of ``prm``, a ``kernels.RunParams``); NULL
+    cells get NaN (cells of the exact path are overwritten by :func:`_exact_cells`
+    afterwards)."""
+    ncols, s, want_e, want_d, trig = prm.ncols, prm.s, prm.want_e, prm.want_d, prm.trig
+    codes, dist = rows.codes, rows.dist
+    xs, ys = sc.x8, sc.y8
+    fout = out.fout
+    zc, esel, jsel, dbuf, bbuf, bad = fb.zc, fb.esel, fb.jsel, fb.dbuf, fb.bbuf, fb.bad
     if want_e:
         _heights_row(zc, esel, jsel, lc_lo, lc_hi, fout, orow)
     if want_d:
@@ -148,10 +153,13 @@ def _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged):
 
 
 @_jit
-def _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
-              ternary_table, rotate_table, forms, iout, orow):
-    """Forms (and integer outputs) of one row from the fast path's accumulators; cells
-    marked -1 were written by :func:`_exact_cells`."""
+def _emit_row(lc_lo, lc_hi, gc0, k0, prm, lut, fb, out, orow):
+    """Forms (and integer outputs) of one row from the fast path's accumulators (of ``fb``,
+    a :class:`.FastRow`); cells marked -1 were written by :func:`_exact_cells`."""
+    ncols, extended, want_ints = prm.ncols, prm.extended, prm.want_ints
+    ternary_table, rotate_table, form_lut = lut
+    forms, iout, _ = out
+    acc, acci, zc = fb.acc, fb.acci, fb.zc
     if not extended and not want_ints:
         # the common case, branch-free: the edge columns are NULL, cells marked -1 are
         # overwritten by the exact path afterwards

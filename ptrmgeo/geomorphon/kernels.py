@@ -52,14 +52,14 @@ constants, so chunked results equal unchunked ones bit for bit, whatever the thr
 
 The kernel's modules, by concern, each importing only those before it:
 :mod:`.constants` (directions, tolerances, output slots, lookup tables, the accumulator
-fields and ray markers), :mod:`.geodesy` (GRASS's distances per row, the row window),
-:mod:`.octagon` (the float outputs per cell and the octagon ones per row), :mod:`.rays`
-(the exact paths, one ray at a time), :mod:`.classify` (the fast path's plain walk and
-digits), :mod:`.steps` (the step walk, the flat distance's list path, the steps left
-open), :mod:`.dispatch` (the flag-specialised calls of their loops, from one table),
-:mod:`.emission` (a row of outputs from the fast path), and this module: the block
-(:func:`geomorphon_block`) and its fast row (:func:`_fast_row`).  Numba settings:
-:mod:`.jit`.
+fields and ray markers, the named tuples of a block's state), :mod:`.geodesy` (GRASS's
+distances per row, the row window), :mod:`.octagon` (the float outputs per cell and the
+octagon ones per row), :mod:`.rays` (the exact paths, one ray at a time),
+:mod:`.classify` (the fast path's plain walk and digits), :mod:`.steps` (the step walk,
+the flat distance's list path, the steps left open), :mod:`.dispatch` (the
+flag-specialised calls of their loops, from one table), :mod:`.emission` (a row of
+outputs from the fast path), and this module: the block (:func:`geomorphon_block`) and
+its fast row (:func:`_fast_row`).  Numba settings: :mod:`.jit`.
 """
 
 from __future__ import annotations
@@ -82,6 +82,11 @@ from ptrmgeo.geomorphon.constants import (
     TERNARY_TABLE,
     TILE,
     TOL32,
+    FastRow,
+    Lookup,
+    Outputs,
+    RowTables,
+    Scratch,
 )
 from ptrmgeo.geomorphon.dispatch import _classify, _classify_fd, _classify_steps
 from ptrmgeo.geomorphon.emission import _emit_floats, _emit_row, _flagged_columns, _null_cell
@@ -116,9 +121,7 @@ from ptrmgeo.geomorphon.steps import (
 
 
 @_jit_noref
-def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32, codes,
-              npass, tt, rt, comparison, want_ints, zc, m1, n1, accf, acci, tile,
-              step, use_fd, fh, s, jflat, st, esel, jsel, want_sel, bands, bq, bf, li):
+def _fast_row(z, lr, lc_lo, lc_hi, gc0, j0, npass, rt, tile, prm, rows, fb):
     """Fill the float32 accumulators ``accf`` (one row per pass, see :func:`_classify`)
     and ``acci`` (fields A_CODE, A_POS, A_NEG) over [lc_lo, lc_hi) for block row ``lr``,
     with relative slope tolerance ``rt``; ``zc`` gets the centres.  With ``step`` the first
@@ -128,7 +131,19 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, i
     distance and without ``want_sel``, a tile whose share of listed rays in ``bands``
     (direction, tile; from the previous row) is at most BAND_MAX takes the plain walk and
     the step walk over the rays it lists only (:func:`_walk_list`; ``bf`` their flags,
-    ``bq`` their columns, ``st``, ``m1`` and ``li`` its buffers)."""
+    ``bq`` their columns, ``st``, ``m1`` and ``li`` its buffers).  The arrays are those of
+    ``rows`` (a :class:`.RowTables`) and ``fb`` (a :class:`.FastRow`), the constants those
+    of ``prm`` (a :class:`RunParams`)."""
+    ncols, tt, comparison, want_ints = prm.ncols, prm.tan_thr, prm.comparison, prm.want_ints
+    fh, s = prm.fh, prm.s
+    want_sel = prm.want_e or prm.want_d
+    use_fd = prm.fd > 0
+    step = want_sel or use_fd
+    row_ok, jlast, kinds, invu, invs32, codes = (rows.row_ok, rows.jlast, rows.kinds, rows.invu,
+                                                 rows.invs32, rows.codes)
+    zc, m1, n1, accf, acci, st, esel, jsel = (fb.zc, fb.m1, fb.n1, fb.accf, fb.acci, fb.st,
+                                              fb.esel, fb.jsel)
+    jflat, bands, bq, bf, li = fb.jflat, fb.bands, fb.bq, fb.bf, fb.li
     zrow = z[lr]
     for c in range(lc_lo, lc_hi):
         zc[_U(c)] = zrow[_U(c)]
@@ -345,6 +360,12 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
     dbuf = np.empty((8, wd))
     bbuf = np.empty(wd)
     bad = np.empty(wd)
+    rows = RowTables(row_ok, jrow, jany, jlast, dist, invs, kinds, invu, invs32, codes)
+    lut = Lookup(ternary_table, rotate_table, form_lut)
+    sc = Scratch(memo_h, memo_d, memo_v, hb, tb, db, e8, d8, x8, y8)
+    fb = FastRow(zc, m1, n1, accf, acc, acci, flagged, st, esel, jsel, jflat, bands, bq, bf, li,
+                 rq, tq, gbuf, mk, ml, mc, dbuf, bbuf, bad)
+    out = Outputs(forms, iout, fout)
     n_exact = 0
     n_res = 0
     for gr in range(cr0, cr1):
@@ -388,22 +409,14 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
             rt = 4.0 * (TOL32 + 2.0**-24 + spread)
             if use_fd:
                 _flat_steps(dist, de_n, fd, j0, jlast, jflat)
-            _fast_row(z, lr, lc_lo, lc_hi, gc0, ncols, j0, row_ok, jlast, kinds, invu, invs32,
-                      codes, npass, tan_thr, rt, comparison, want_ints, zc, m1, n1, accf, acci,
-                      tile, step, use_fd, fh, s, jflat, st, esel, jsel, want_floats, bands, bq,
-                      bf, li)
+            _fast_row(z, lr, lc_lo, lc_hi, gc0, j0, npass, rt, tile, prm, rows, fb)
             nres = _flagged_columns(accf, acc, zc, lc_lo, lc_hi, gc0, ncols, k0, flagged)
             n_res += nres
-            nflag = _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass,
-                                 invs, dist, codes, thr, tan_thr, fd, fh, comparison, memo_h,
-                                 memo_d, memo_v, hb, tb, db, want_floats, esel, jsel)
-            _emit_row(acc, acci, zc, lc_lo, lc_hi, gc0, ncols, k0, extended, want_ints, form_lut,
-                      ternary_table, rotate_table, forms, iout, orow)
+            nflag = _resolve_row(flagged, nres, z, lr, gc0, j0, npass, prm, rows, sc, fb)
+            _emit_row(lc_lo, lc_hi, gc0, k0, prm, lut, fb, out, orow)
             if want_floats:
-                _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs,
-                               dist, codes, memo_h, memo_d, memo_v, rq, tq, gbuf, mk, ml, mc)
-                _emit_floats(zc, esel, jsel, lc_lo, lc_hi, gc0, ncols, k0, codes, dist, s,
-                             want_e, want_d, trig, dbuf, bbuf, bad, fout, orow, x8, y8)
+                _resolve_steps(z, lr, lc_lo, lc_hi, gc0, ncols, j0, rows, sc, fb)
+                _emit_floats(lc_lo, lc_hi, gc0, k0, prm, rows, sc, fb, out, orow)
         else:
             for c in range(lc_lo, lc_hi):
                 gc = gc0 + c
@@ -413,11 +426,7 @@ def geomorphon_block(z, core, geo, prm, forms, iout, fout):
                 flagged[nflag] = c
                 nflag += 1
         n_exact += nflag
-        _exact_cells(
-            flagged, nflag, lc_lo, z, lr, gc0, ncols, j0, npass, row_ok, jrow, jany, invs, dist,
-            codes, s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_e, want_d,
-            ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
-        )
+        _exact_cells(flagged, nflag, lc_lo, z, lr, gc0, j0, npass, prm, rows, lut, sc, out, orow)
     return n_res, n_exact
 
 

@@ -168,15 +168,21 @@ def _ternary_digit(comparison, has, hz, dz, tz, hn, dn, tn, fd, fh, thr, tan_thr
 
 
 @_jit
-def _exact_cells(
-    flagged, nflag, lc_lo, z, lr, gc0, ncols, j0, npass, row_ok, jrow, jany, invs, dist, codes,
-    s, thr, tan_thr, fd, fh, comparison, extended, want_ints, want_e, want_d,
-    ternary_table, rotate_table, form_lut, e8, d8, x8, y8, forms, iout, fout, orow,
-):
+def _exact_cells(flagged, nflag, lc_lo, z, lr, gc0, j0, npass, prm, rows, lut, sc, out, orow):
     """The cells ``flagged[:nflag]`` of block row ``lr``, every comparison exact: slopes
     decide only beyond the tolerance, libm ``atan2`` decides the rest (near ties,
     thresholds, degenerate rays and their stale slots).  One call per row: a call per
-    cell with these many arrays costs more than a cell."""
+    cell with these many arrays costs more than a cell.  ``prm``: ``kernels.RunParams``;
+    ``rows``, ``lut``, ``sc``, ``out``: :class:`.RowTables`, :class:`.Lookup`,
+    :class:`.Scratch`, :class:`.Outputs`."""
+    ncols, s, thr, tan_thr, fd, fh = prm.ncols, prm.s, prm.thr, prm.tan_thr, prm.fd, prm.fh
+    comparison, extended, want_ints = prm.comparison, prm.extended, prm.want_ints
+    want_e, want_d = prm.want_e, prm.want_d
+    row_ok, jrow, jany, invs, dist, codes = (rows.row_ok, rows.jrow, rows.jany, rows.invs,
+                                             rows.dist, rows.codes)
+    ternary_table, rotate_table, form_lut = lut
+    e8, d8, x8, y8 = sc.e8, sc.d8, sc.x8, sc.y8
+    forms, iout, fout = out
     wz = z.shape[1]
     for q in range(nflag):
         c = flagged[q]
@@ -419,20 +425,24 @@ def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo
 
 
 @_jit_noref
-def _resolve_row(flagged, nres, acc, acci, z, lr, gc0, ncols, j0, jlast, npass, invs, dist, codes,
-                 thr, tan_thr, fd, fh, comparison, memo_h, memo_d, memo_v, hb, tb, db, want_sel,
-                 esel, jsel):
+def _resolve_row(flagged, nres, z, lr, gc0, j0, npass, prm, rows, sc, fb):
     """Resolve the undecided rays of the columns ``flagged[:nres]`` exactly, updating
-    ``acc``/``acci`` and clearing their flags.  Columns with a ray that needs the stale
-    slots of :func:`_exact_cells` get ``acc = -1`` and are listed first in ``flagged``;
-    returns how many.  ``hb``/``tb``/``db``: scratch of one ray's heights, slopes and
-    distances.
+    ``acc``/``acci`` (of ``fb``, a :class:`.FastRow`) and clearing their flags.  Columns
+    with a ray that needs the stale slots of :func:`_exact_cells` get ``acc = -1`` and are
+    listed first in ``flagged``; returns how many.  ``hb``/``tb``/``db`` (of ``sc``, a
+    :class:`.Scratch`): scratch of one ray's heights, slopes and distances.
 
     Each ray is walked again in float64 by :func:`_ray_extremes` (``atan2`` results
     memoised: heights and distances repeat a lot on integer DEMs; the key is compared
     exactly); the digit follows from :func:`_ternary_digit` (flat distance ``fd`` in the
     first pass).  With ``want_sel`` (the float outputs) the ray's float32 height and step
     go to ``esel``/``jsel`` (as :func:`_classify_steps` writes them)."""
+    ncols, thr, tan_thr, fd, fh = prm.ncols, prm.thr, prm.tan_thr, prm.fd, prm.fh
+    comparison = prm.comparison
+    want_sel = prm.want_e or prm.want_d
+    jlast, invs, dist, codes = rows.jlast, rows.invs, rows.dist, rows.codes
+    memo_h, memo_d, memo_v, hb, tb, db = sc.memo_h, sc.memo_d, sc.memo_v, sc.hb, sc.tb, sc.db
+    acc, acci, esel, jsel = fb.acc, fb.acci, fb.esel, fb.jsel
     nflag = 0
     for q in range(nres):
         c = flagged[q]

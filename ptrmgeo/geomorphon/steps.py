@@ -539,8 +539,7 @@ def _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, code
 
 
 @_jit_noref
-def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, invs, dist,
-                   codes, memo_h, memo_d, memo_v, rq, tq, gbuf, mk, ml, mc):
+def _resolve_steps(z, lr, lc_lo, lc_hi, gc0, ncols, j0, rows, sc, fb):
     """The zenith (J_STEP_Z) or nadir (J_STEP_N) step of rays whose digit the fast path
     decided but whose extreme slope has a close runner-up, picked as :func:`_ray_extremes`
     picks it (the first step with the extreme float64 slope, or, where another slope is
@@ -553,7 +552,12 @@ def _resolve_steps(jsel, esel, acc, z, lr, lc_lo, lc_hi, gc0, ncols, j0, jlast, 
     is the same).  ``rq`` (int64, 2 x w), ``tq`` (float64, 5 x w): per marked ray its
     column and last step; its centre, sign, extreme, runner-up and first extreme step;
     ``gbuf`` (float64, steps x w): its signed slopes; ``mk``, ``ml``, ``mc``: the scratch
-    of :func:`_mark_lists`."""
+    of :func:`_mark_lists` (all of ``fb``, a :class:`.FastRow`; the memo of ``sc``, a
+    :class:`.Scratch`; the tables of ``rows``, a :class:`.RowTables`)."""
+    jlast, invs, dist, codes = rows.jlast, rows.invs, rows.dist, rows.codes
+    memo_h, memo_d, memo_v = sc.memo_h, sc.memo_d, sc.memo_v
+    jsel, esel, acc = fb.jsel, fb.esel, fb.acc
+    rq, tq, gbuf, mk, ml, mc = fb.rq, fb.tq, fb.gbuf, fb.mk, fb.ml, fb.mc
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
     ninf = -np.inf
