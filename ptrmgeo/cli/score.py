@@ -34,7 +34,8 @@ def add_model_options(p: argparse.ArgumentParser, *, default: str | None = None)
                         "model, score in [0, 1]; docs/realism.md); realism-v3, realism-v2, "
                         "realism-v1 (its predecessors); paper-eq1, paper-eq2 (the paper's "
                         "coefficients on this package's own min-max reference, not the "
-                        "paper's scale; docs/ptrm.md) or a model .json")
+                        "paper's scale; docs/ptrm.md); paper-eq1-raw (eq. 1 on raw fractions, "
+                        "rgeomorphon's convention) or a model .json")
     p.add_argument("--reference", default=None, metavar="REF.json",
                    help="with a paper preset: use this min-max reference instead of the "
                         "packaged one (see 'ptrmgeo reference')")

@@ -122,11 +122,13 @@ def geomorphon_params(model: PTRMModel, overrides: dict[str, Any]) -> dict[str, 
     return params
 
 
-def compute_forms(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
-    """Forms of a (prepared) DEM with :func:`ptrmgeo.geomorphons`."""
-    from ptrmgeo.geomorphon.api import geomorphons
+def compute_forms(dem: xr.DataArray, params: dict[str, Any], *,
+                  edges: str = "grass") -> xr.DataArray:
+    """Forms of a (prepared) DEM with :func:`ptrmgeo.geomorphons`; ``edges="pad"``
+    classifies the outer ring too (:func:`ptrmgeo.ptrm.edges.forms_with_edges`)."""
+    from ptrmgeo.ptrm.edges import forms_with_edges
 
-    return geomorphons(dem, outputs=("forms",), **params)
+    return forms_with_edges(dem, params, edges=edges)
 
 
 def ptrm(
@@ -137,6 +139,7 @@ def ptrm(
     target_res: float | None = None,
     sea_level: float | None = None,
     keep_sea: bool = False,
+    edges: str = "grass",
     **geomorphon_params_: Any,
 ) -> PTRMResult:
     """PTRM of one DEM or forms raster.
@@ -150,7 +153,10 @@ def ptrm(
     a note says so); ``sea_level=z`` masks the large edge regions at or below z instead,
     ``keep_sea=True`` masks nothing.  Forms are computed at the model's geomorphon
     parameters; keyword arguments (``search``, ``skip``, ``flat``, ``dist``, ...)
-    override them (with a logged warning).
+    override them (with a logged warning).  ``edges="pad"`` pads the DEM with nodata
+    before classifying, so the outer ring of cells is counted too (rgeomorphon's
+    convention; with ``model="paper-eq1-raw"`` its PTRM); the default ``"grass"`` keeps
+    r.geomorphon's NULL frame (:mod:`ptrmgeo.ptrm.edges`).
 
     Raises :class:`ptrmgeo.errors.OutOfScaleError` for a DEM whose cells are more than
     1.5x coarser than the model's resolution, or one (or its valid part) smaller than
@@ -195,6 +201,9 @@ def ptrm(
             if sea_level is not None or keep_sea:
                 raise ParameterError("sea_level/keep_sea apply to DEMs; forms rasters have "
                                      "no heights")
+            if edges != "grass":
+                raise ParameterError(f"{source}: edges={edges!r} applies to DEMs; a forms "
+                                     "raster's edges are already decided")
             forms = arr
             params["input"] = "forms"
             _check_forms_scale(forms, mdl, source)
@@ -217,11 +226,15 @@ def ptrm(
                              f"({'--keep-sea' if sea_level is None else '--sea-level'} "
                              "changes this)")
             gparams = geomorphon_params(mdl, geomorphon_params_)
-            forms = compute_forms(dem, gparams)
-            stacked = {lab: compute_forms(dem, {**gparams, **o})
+            forms = compute_forms(dem, gparams, edges=edges)
+            stacked = {lab: compute_forms(dem, {**gparams, **o}, edges=edges)
                        for lab, o in zip(mdl.labels[1:], mdl.stack, strict=True)}
             terrain = _terrain(dem, mdl, res, source)
             params.update({"input": "dem", **gparams})
+            if edges != "grass":
+                params["edges"] = edges
+                notes.append("DEM padded with nodata: the outer ring of cells is classified "
+                             "(rgeomorphon's edge convention, not r.geomorphon's)")
             params["target_res"] = res if resample else np.nan
             params["sea_level"] = np.nan if sea_level is None else float(sea_level)
             params["sea_fraction"] = sea_share

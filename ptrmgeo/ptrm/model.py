@@ -532,6 +532,8 @@ class PTRMModel:
             raise ParameterError(
                 f"unknown PTRM preset {name!r}; choose one of {list(PAPER_EQUATIONS)}"
             )
+        if spec.get("normalization") == "fraction":
+            return _raw_preset(cls, name, spec, reference)
         ref = load_reference(reference)
         norm = Normalization(
             kind="minmax",
@@ -680,3 +682,26 @@ PAPER_EQUATIONS: dict[str, dict[str, Any]] = {
         "note": _PAPER_NOTE,
     },
 }
+#: rgeomorphon 0.4's convention (``geomorphon_ptrm``): eq. 1 on the raw class fractions
+PAPER_EQUATIONS["paper-eq1-raw"] = {
+    **PAPER_EQUATIONS["paper-eq1"],
+    "normalization": "fraction",
+    "source": "Rajasekaran et al. 2019, eq. 1, on raw coverage fractions (no normalization), "
+              "as rgeomorphon 0.4 computes PTRM",
+    "note": ("Eq. 1 as printed with G = the plain coverage fraction of each class (sum 1), "
+             "rgeomorphon 0.4's convention: scores are negative for any distribution "
+             "(at most (-38.02 + 28.95) / 69.96 = -0.13, all slope); not the paper's scale "
+             "(see docs/ptrm.md). rgeomorphon also classifies the outer ring of cells: "
+             "ptrm(..., edges='pad')."),
+}
+
+
+def _raw_preset(cls: type[PTRMModel], name: str, spec: dict[str, Any],
+                reference: Any) -> PTRMModel:
+    """A paper equation on raw fractions (no reference: there is nothing to normalize by)."""
+    if reference is not None:
+        raise ParameterError(f"preset {name!r} uses raw fractions; it takes no reference")
+    return cls(name=name, normalization=Normalization(kind="fraction"),
+               intercept=spec["intercept"], coefficients=dict(spec["coefficients"]),
+               scale=spec["scale"], geomorphon=dict(DEFAULT_GEOMORPHON), resolution=200.0,
+               provenance={"source": spec["source"], "note": spec["note"]})
