@@ -199,6 +199,9 @@ def test_train_end_to_end_writes_model_and_report(tiny_corpus, tiny_spec, tmp_pa
     rep = write_report(res, tmp_path / "rep.md")
     text = rep.read_text()
     assert "leave-one-terrain-type-out" in text and "Failure cases" in text
+    # every placeholder is filled in (an f-prefix once went missing: issue 32)
+    assert "{" not in text and "}" not in text
+    assert f"{prov['windows']['fake']} fake from {len(tiny_spec.kinds)} kinds" in text
     for fig in ("rep_roc.png", "rep_calibration.png", "rep_categories.png"):
         assert (tmp_path / fig).stat().st_size > 1000
 

@@ -116,7 +116,7 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
              "scored too (what `ptrmgeo score` reports).",
              f"- Training windows: {prov['windows']['real']} real from "
              f"{len(prov['real_dems'])} DEMs in {len({d['region'] for d in prov['real_dems']})} "
-             "region groups, {prov['windows']['fake']} fake from {len(spec.kinds)} kinds x "
+             f"region groups, {prov['windows']['fake']} fake from {len(spec.kinds)} kinds x "
              f"{len(spec.seeds)} seeds.",
              "- Weights: real and fake half the total each; every terrain type (and fake "
              "kind) an equal share of its class; every DEM an equal share of its type. The "
