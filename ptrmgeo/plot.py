@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import xarray as xr
 
 from ptrmgeo.errors import InputError
 from ptrmgeo.forms import BY_CODE, FORMS, PAPER_ORDER
@@ -20,12 +21,16 @@ from ptrmgeo.forms import BY_CODE, FORMS, PAPER_ORDER
 log = logging.getLogger(__name__)
 
 
-def figure(figsize: tuple[float, float], dpi: int):
-    """A matplotlib Figure on its own Agg canvas (no pyplot state; safe in threads)."""
+def figure(figsize: tuple[float, float], dpi: int, *, layout: str | None = None):
+    """A matplotlib Figure on its own Agg canvas (no pyplot state; safe in threads).
+
+    ``layout="constrained"`` lets matplotlib place axes, labels, legends and colour bars
+    so that nothing is cut off (the pixel size stays ``figsize * dpi``).
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, dpi=dpi)
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -52,6 +57,73 @@ def _extent(arr: Any) -> list[float] | None:
     return None
 
 
+def _crs(arr: Any) -> Any:
+    """The raster's CRS (a rasterio CRS) or None."""
+    try:
+        return arr.rio.crs
+    except Exception:  # noqa: BLE001 - not a georeferenced DataArray
+        return None
+
+
+def crs_label(arr: Any) -> str:
+    """A short name of the raster's CRS: ``EPSG:32611 (WGS 84 / UTM zone 11N)``, or for
+    the projection a PTRM map chooses, ``azimuthal equidistant at 27.5000,88.5000``."""
+    attrs = getattr(arr, "attrs", {}) or {}
+    if attrs.get("projection"):
+        return str(attrs["projection"]).split(";")[0]
+    crs = _crs(arr)
+    if crs is None:
+        return "no CRS"
+    from pyproj import CRS
+
+    pc = CRS.from_wkt(crs.to_wkt())
+    epsg = pc.to_epsg()
+    name = pc.name if pc.name and pc.name != "unknown" else ""
+    if not name and pc.coordinate_operation is not None:
+        name = pc.coordinate_operation.method_name
+    return f"EPSG:{epsg} ({name})" if epsg else (name or "custom CRS")
+
+
+def map_axes(ax, arr: Any) -> tuple[list[float] | None, float | str]:
+    """Axis labels with units and CRS for a raster shown with ``imshow``.
+
+    Returns ``(extent, aspect)`` for ``imshow``: projected grids in km (metres for
+    extents under 20 km), lat-lon grids in degrees with the aspect of a degree at the
+    mid latitude, grids without coordinates in cells.
+    """
+    extent = _extent(arr)
+    crs = _crs(arr)
+    if extent is None:
+        ax.set_xlabel("column (cells)")
+        ax.set_ylabel("row (cells)")
+        return None, "equal"
+    label = crs_label(arr)
+    if crs is not None and crs.is_geographic:
+        ax.set_xlabel(f"longitude (°)  ·  {label}")
+        ax.set_ylabel("latitude (°)")
+        mid = np.radians((extent[2] + extent[3]) / 2)
+        return extent, float(1.0 / max(np.cos(mid), 1e-6))
+    span = max(abs(extent[1] - extent[0]), abs(extent[3] - extent[2]))
+    unit, scale = ("km", 1000.0) if span >= 20_000 else ("m", 1.0)
+    ax.set_xlabel(f"easting ({unit})  ·  {label}")
+    ax.set_ylabel(f"northing ({unit})")
+    return [v / scale for v in extent], "equal"
+
+
+def _source_name(arr: Any) -> str:
+    src = str((getattr(arr, "attrs", {}) or {}).get("source", "")).strip()
+    return Path(src.rstrip("/")).name if src and " " not in src else src
+
+
+def _map_figsize(shape: tuple[int, int], aspect: float | str, extra_width: float,
+                 height: float = 5.5) -> tuple[float, float]:
+    """A figure size whose map area has the map's shape (so little canvas stays empty)."""
+    a = 1.0 if aspect == "equal" else float(aspect)
+    ratio = shape[1] / max(shape[0] * a, 1e-9)  # width / height as drawn
+    width = float(np.clip((height - 1.2) * ratio, 3.0, 9.0))  # title and x label: 1.2 in
+    return (round(width + extra_width + 1.0, 2), height)  # y label and ticks: 1 in
+
+
 def forms_colormap():
     """(ListedColormap, BoundaryNorm) mapping codes 0..10 to GRASS colours (0 = white)."""
     from matplotlib.colors import BoundaryNorm, ListedColormap
@@ -66,22 +138,43 @@ def plot_forms(
     out: str | Path,
     *,
     title: str | None = None,
-    figsize: tuple[float, float] = (8.0, 6.0),
+    figsize: tuple[float, float] | None = None,
     dpi: int = 100,
 ) -> Path:
-    """Forms raster in GRASS colours with a legend of the ten classes."""
+    """Forms raster in GRASS colours with a legend of the ten classes.
+
+    The axes carry their units and the CRS (:func:`map_axes`); the title names the
+    source file and the grid (rows x cols). ``figsize`` (inches) defaults to one that
+    fits the map's shape.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr, tempfile, pathlib
+    >>> forms = xr.DataArray(np.full((20, 30), 6, np.uint8), dims=("y", "x"))
+    >>> out = plot_forms(forms, pathlib.Path(tempfile.mkdtemp()) / "f.png", dpi=40)
+    >>> out.suffix
+    '.png'
+    """
     from matplotlib.patches import Patch
 
     data = _values(forms)
     if data.ndim != 2:
         raise InputError(f"forms must be 2-D, got shape {data.shape}")
-    fig = figure(figsize, dpi)
-    ax = fig.add_axes((0.05, 0.08, 0.68, 0.84))
+    probe = figure((1, 1), dpi)
+    _, aspect = map_axes(probe.add_subplot(), forms)
+    fig = figure(figsize or _map_figsize(data.shape, aspect, 2.4), dpi, layout="constrained")
+    ax = fig.add_subplot()
+    extent, aspect = map_axes(ax, forms)
     cmap, norm = forms_colormap()
-    ax.imshow(data, cmap=cmap, norm=norm, interpolation="nearest", extent=_extent(forms))
-    ax.set_title(title or str(getattr(forms, "attrs", {}).get("source", "geomorphon forms")),
-                 fontsize=9)
-    ax.tick_params(labelsize=7)
+    ax.imshow(data, cmap=cmap, norm=norm, interpolation="nearest", extent=extent,
+              aspect=aspect)
+    name = _source_name(forms)
+    ax.set_title(title or (f"geomorphon forms{' of ' + name if name else ''}\n"
+                           f"{data.shape[0]} x {data.shape[1]} cells (rows x cols)"),
+                 fontsize=10)
+    ax.tick_params(labelsize=8)
+    ax.xaxis.label.set_size(9)
+    ax.yaxis.label.set_size(9)
     counts = np.bincount(data[(data >= 1) & (data <= 10)].astype(np.int64).ravel(), minlength=11)
     total = max(int(counts[1:].sum()), 1)
     handles = [
@@ -89,8 +182,8 @@ def plot_forms(
               label=f"{f.name} ({100 * counts[f.code] / total:.1f}%)")
         for f in FORMS
     ]
-    fig.legend(handles=handles, loc="center left", bbox_to_anchor=(0.75, 0.5), fontsize=8,
-               frameon=False, title="forms (GRASS)", title_fontsize=9)
+    ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8,
+              frameon=False, title="forms (GRASS)", title_fontsize=9)
     return save(fig, out)
 
 
@@ -144,6 +237,43 @@ def _code(paper_name: str) -> int:
     return BY_NAME[paper_name].code
 
 
+def hillshade_for(ptrm_map: Any, dem: Any, *, max_side: int = 800) -> xr.DataArray:
+    """Hillshade (0..1) of ``dem`` on the extent and CRS of ``ptrm_map``.
+
+    ``dem``: a DEM path or DataArray (:func:`ptrmgeo.open_dem`). It is decimated to about
+    ``max_side`` cells per side before it is reprojected (GDAL average), so that a large
+    mosaic costs a small read; the shading is matplotlib's ``LightSource`` (sun at 315°,
+    45° high) with the map grid's cell size in metres.
+    """
+    from matplotlib.colors import LightSource
+    from rasterio.enums import Resampling
+    from rasterio.transform import from_bounds
+
+    from ptrmgeo.io.dem import open_dem
+
+    crs = _crs(ptrm_map)
+    extent = _extent(ptrm_map)
+    if crs is None or extent is None:
+        raise InputError("a hillshade needs a PTRM map with coordinates and a CRS")
+    src = dem if isinstance(dem, xr.DataArray) else open_dem(dem)
+    step = max(1, int(np.ceil(max(src.sizes["y"], src.sizes["x"]) / (2 * max_side))))
+    src = src.isel(y=slice(None, None, step), x=slice(None, None, step))
+    if step > 1:
+        src = src.rio.write_transform(src.rio.transform(recalc=True))
+    w, e, s, n = extent
+    aspect = (n - s) / max(e - w, 1e-9)
+    nx = max_side if aspect <= 1 else max(2, int(round(max_side / aspect)))
+    ny = max(2, int(round(nx * aspect)))
+    shade = src.load().rio.reproject(crs, shape=(ny, nx), transform=from_bounds(w, s, e, n, nx, ny),
+                                     resampling=Resampling.average, nodata=np.nan)
+    z = np.asarray(shade.values, dtype=float)
+    if not np.isfinite(z).any():
+        raise InputError("the DEM does not cover the PTRM map")
+    filled = np.where(np.isfinite(z), z, np.nanmin(z))
+    hs = LightSource(azdeg=315, altdeg=45).hillshade(filled, dx=(e - w) / nx, dy=(n - s) / ny)
+    return shade.copy(data=np.where(np.isfinite(z), hs, np.nan))
+
+
 def plot_ptrm_map(
     ptrm_map: Any,
     out: str | Path,
@@ -151,23 +281,83 @@ def plot_ptrm_map(
     title: str | None = None,
     vmin: float | None = None,
     vmax: float | None = None,
-    figsize: tuple[float, float] = (7.0, 6.0),
+    stretch: bool = False,
+    hillshade: Any = None,
+    figsize: tuple[float, float] | None = None,
     dpi: int = 100,
 ) -> Path:
-    """PTRM map with a colour bar (NaN cells blank)."""
+    """PTRM map with a colour bar the height of the map (NaN cells blank).
+
+    The colour scale is PTRM's own, 0 (like synthetic terrain) to 1 (like real terrain),
+    so that maps compare with each other; ``stretch=True`` spreads it over the map's
+    values instead (``vmin``/``vmax`` set either end). Values outside the scale (the
+    paper presets are not bounded to 0..1) show in the end colours and the colour bar
+    gets arrows. ``hillshade``: a DEM (path or DataArray, see :func:`hillshade_for`)
+    whose hillshade is drawn in grey under the PTRM colours, for context.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr, tempfile, pathlib
+    >>> m = xr.DataArray(np.linspace(0.9, 1.0, 12).reshape(3, 4), dims=("y", "x"))
+    >>> out = plot_ptrm_map(m, pathlib.Path(tempfile.mkdtemp()) / "m.png", dpi=40)
+    >>> out.suffix
+    '.png'
+    """
     data = _values(ptrm_map).astype(float)
     if data.ndim != 2:
         raise InputError(f"PTRM map must be 2-D, got shape {data.shape}")
-    fig = figure(figsize, dpi)
-    ax = fig.add_axes((0.08, 0.08, 0.74, 0.84))
-    cax = fig.add_axes((0.85, 0.15, 0.03, 0.7))
-    im = ax.imshow(np.ma.masked_invalid(data), cmap="viridis", vmin=vmin, vmax=vmax,
-                   interpolation="nearest", extent=_extent(ptrm_map))
-    fig.colorbar(im, cax=cax, label="PTRM")
-    attrs = getattr(ptrm_map, "attrs", {})
-    ax.set_title(title or f"PTRM ({attrs.get('model', '')}, window {attrs.get('window', '?')})",
-                 fontsize=10)
-    ax.tick_params(labelsize=7)
+    finite = data[np.isfinite(data)]
+    if stretch and finite.size:
+        lo, hi = float(finite.min()), float(finite.max())
+    else:
+        lo, hi = 0.0, 1.0
+    lo = lo if vmin is None else float(vmin)
+    hi = hi if vmax is None else float(vmax)
+    if not hi > lo:
+        hi = lo + 1e-6
+    below = bool(finite.size and finite.min() < lo)
+    above = bool(finite.size and finite.max() > hi)
+    extend = {(False, False): "neither", (True, False): "min", (False, True): "max",
+              (True, True): "both"}[(below, above)]
+    probe = figure((1, 1), dpi)
+    _, aspect = map_axes(probe.add_subplot(), ptrm_map)
+    fig = figure(figsize or _map_figsize(data.shape, aspect, 1.3), dpi, layout="constrained")
+    ax = fig.add_subplot()
+    extent, aspect = map_axes(ax, ptrm_map)
+    alpha = 1.0
+    if hillshade is not None:
+        hs = hillshade_for(ptrm_map, hillshade)
+        ax.imshow(np.ma.masked_invalid(_values(hs)), cmap="gray", vmin=0, vmax=1,
+                  extent=extent, aspect=aspect, interpolation="bilinear")
+        alpha = 0.65
+    im = ax.imshow(np.ma.masked_invalid(data), cmap="viridis", vmin=lo, vmax=hi,
+                   interpolation="nearest", extent=extent, aspect=aspect, alpha=alpha)
+    # the colour bar in axes coordinates of the map: exactly its height, whatever its aspect
+    cax = ax.inset_axes((1.03, 0.0, 0.045, 1.0))
+    attrs = getattr(ptrm_map, "attrs", {}) or {}
+    model = str(attrs.get("model", ""))
+    bounded = not model.startswith("paper-")
+    label = ("PTRM (0 = like synthetic, 1 = like real terrain)" if bounded and not stretch
+             else "PTRM" + (" (stretched to the map's values)" if stretch else ""))
+    cb = fig.colorbar(im, cax=cax, extend=extend)
+    cb.solids.set_alpha(1.0)
+    cb.set_label(label, fontsize=9)
+    cb.ax.tick_params(labelsize=8)
+    window = attrs.get("window", "")
+    window_cells = attrs.get("window_cells", "")
+    if window and window_cells:
+        window = f"{window} ({window_cells} cells)"
+    what = ", ".join(p for p in (f"model {model}" if model else "",
+                                 f"window {window}" if window else "") if p)
+    name = _source_name(ptrm_map)
+    ax.set_title(title or f"PTRM{' of ' + name if name else ''}\n{what}".rstrip(), fontsize=10)
+    ax.tick_params(labelsize=8)
+    ax.xaxis.label.set_size(9)
+    ax.yaxis.label.set_size(9)
+    if below or above:
+        log.warning("PTRM map: %s of the values lie outside the colour scale %g..%g (shown "
+                    "in its end colours; stretch the scale to see them)",
+                    f"{np.mean((finite < lo) | (finite > hi)):.0%}", lo, hi)
     return save(fig, out)
 
 

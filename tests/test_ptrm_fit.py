@@ -84,6 +84,11 @@ def test_fit_errors():
     const["perceived"] = 0.5
     with pytest.raises(InputError, match="constant"):
         fit_ptrm(const, "perceived", normalization="fraction")
+    empty = _table()
+    empty["perceived"] = np.nan  # what 'ptrmgeo score' writes for a catalog without scores
+    with pytest.raises(InputError, match=r"scores.csv: target column 'perceived' has no "
+                                         r"values .* perception score"):
+        fit_ptrm(empty, "perceived", source="scores.csv")
     missing = _table().drop(columns=["frac_ridge"])
     with pytest.raises(InputError, match="ridge"):
         fit_ptrm(missing, "perceived")

@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from ptrmgeo import __version__
+from ptrmgeo.cli._parser import Parser
 from ptrmgeo.errors import PtrmgeoError
 
 log = logging.getLogger("ptrmgeo")
@@ -25,7 +26,7 @@ log = logging.getLogger("ptrmgeo")
 
 def build_parser() -> argparse.ArgumentParser:
     """The full parser, with every subcommand found in this package."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="ptrmgeo",
         description="GRASS-exact geomorphons at scale and the Perceived Terrain Realism Metric.",
     )

@@ -98,6 +98,9 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(parallel.dry_run(args))
         return 0
+    from ptrmgeo.geomorphon.jit import announce_compile
+
+    announce_compile()
     chunks = _parse_chunks(args.chunks)
     sources = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
     one_file = (len(args.inputs) == 1 and Path(args.inputs[0]).is_file()

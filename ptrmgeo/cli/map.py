@@ -75,7 +75,10 @@ def handler(args: argparse.Namespace) -> int:
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     if (code := parallel.dry_run(args)) is not None:
         return code
+    from ptrmgeo.geomorphon.jit import announce_compile
+
     model = load_model(args)
+    announce_compile()
     one = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
     forms_in = len(args.inputs) == 1 and is_forms_file(args.inputs[0])
     if forms_in and model.stack:

@@ -21,12 +21,23 @@ def register(subparsers: Any) -> None:
         return k
 
     kind("forms", _forms, "FORMS.tif", "forms raster in GRASS colours")
-    h = kind("histogram", _histogram, "FORMS.tif",
+    h = kind("histogram", _histogram, "FORMS.tif|FORMS.zarr|DEM",
              "10-class histogram of a forms raster (or of a DEM's forms)")
-    h.add_argument("--reference", metavar="FORMS2.tif", help="a second forms raster to compare")
+    h.add_argument("--reference", metavar="FORMS2.tif|DEM2",
+                   help="a second forms raster (or DEM) to compare")
+    from ptrmgeo.cli.geomorphons import add_geomorphon_arguments
+
+    add_geomorphon_arguments(h)
     m = kind("ptrm-map", _ptrm_map, "PTRM.tif|PTRM.zarr", "PTRM map (from 'ptrmgeo map')")
-    m.add_argument("--vmin", type=float, default=None)
-    m.add_argument("--vmax", type=float, default=None)
+    m.add_argument("--stretch", action="store_true",
+                   help="spread the colours over the map's values (default: PTRM's own "
+                        "0..1 scale, so that maps compare)")
+    m.add_argument("--vmin", type=float, default=None, help="low end of the colour scale")
+    m.add_argument("--vmax", type=float, default=None, help="high end of the colour scale")
+    m.add_argument("--hillshade", default="auto", metavar="DEM|auto|none",
+                   help="grey hillshade of this DEM under the colours; 'auto' (default): "
+                        "the map's own DEM when it was made from one file that is still "
+                        "there; 'none': no hillshade")
     sc = kind("scores", _scores, "SCORES.csv|.parquet",
               "a scores table's PTRM (or another column) per category")
     sc.add_argument("--column", default="ptrm", help="column to plot (default ptrm)")
@@ -45,16 +56,38 @@ def _histogram(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ptrmgeo.plot import plot_histogram
-    from ptrmgeo.ptrm.api import open_forms
     from ptrmgeo.ptrm.histogram import form_histogram
 
-    hist = form_histogram(open_forms(args.input))
-    ref = form_histogram(open_forms(args.reference)) if args.reference else None
+    hist = form_histogram(_forms_of(args.input, args))
+    ref = form_histogram(_forms_of(args.reference, args)) if args.reference else None
     out = plot_histogram(hist, args.output, reference=ref, label=Path(args.input).stem,
                          reference_label=Path(args.reference).stem if args.reference else "",
                          title=args.title, dpi=args.dpi)
     print(f"wrote {out}")
     return 0
+
+
+def _forms_of(path: str, args: argparse.Namespace) -> Any:
+    """A forms raster as it is; a DEM: its forms at the geomorphon options (GRASS's defaults)."""
+    import logging
+    from pathlib import Path
+
+    from ptrmgeo.cli.geomorphons import geomorphon_kwargs
+    from ptrmgeo.ptrm.api import is_forms_file, open_forms
+
+    p = Path(path)
+    if (p.is_dir() and (p / "zarr.json").is_file()) or is_forms_file(p):
+        return open_forms(p)
+    from ptrmgeo import geomorphons
+    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.io.dem import open_dem
+
+    kwargs = geomorphon_kwargs(args)
+    logging.getLogger(__name__).info(
+        "%s: a DEM, not a forms raster: computing its forms (%s)", path,
+        ", ".join(f"{k}={v}" for k, v in kwargs.items()))
+    announce_compile()
+    return geomorphons(open_dem(p), **kwargs)
 
 
 def _ptrm_map(args: argparse.Namespace) -> int:
@@ -76,9 +109,33 @@ def _ptrm_map(args: argparse.Namespace) -> int:
         data = rioxarray.open_rasterio(src, masked=True).squeeze("band", drop=True)
         data.attrs.setdefault("window", "")
     out = plot_ptrm_map(data, args.output, title=args.title, vmin=args.vmin, vmax=args.vmax,
+                        stretch=args.stretch, hillshade=_hillshade_dem(args.hillshade, data, src),
                         dpi=args.dpi)
     print(f"wrote {out}")
     return 0
+
+
+def _hillshade_dem(choice: str, data: Any, src: Any) -> Any:
+    """The DEM for ``--hillshade``: given, none, or (auto) the map's one source file."""
+    import logging
+    from pathlib import Path
+
+    from ptrmgeo.errors import InputError
+
+    if choice == "none":
+        return None
+    if choice != "auto":
+        if not Path(choice).exists():
+            raise InputError(f"{choice}: --hillshade DEM not found")
+        return choice
+    source = str(data.attrs.get("source", "")).strip()
+    for candidate in (Path(source), Path(src).parent / source) if source else ():
+        if " " not in source and candidate.is_file():
+            return candidate
+    logging.getLogger(__name__).info(
+        "no hillshade: the map's source %r is not one DEM file here (give --hillshade DEM)",
+        source)
+    return None
 
 
 def _scores(args: argparse.Namespace) -> int:

@@ -57,6 +57,9 @@ def train_handler(args: argparse.Namespace) -> int:
     if args.seeds < 2:
         raise ParameterError("--seeds must be at least 2 (grouped CV holds out one seed)")
     t0 = time.perf_counter()
+    from ptrmgeo.geomorphon.jit import announce_compile
+
+    announce_compile()
     spec = CorpusSpec(window=args.window, step=max(1, args.window // 2),
                       synth_step=args.window, min_side=max(16, args.window // 2),
                       synth_size=args.synth_size, seeds=tuple(range(args.seeds)),

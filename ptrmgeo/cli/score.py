@@ -133,6 +133,9 @@ def handler(args: argparse.Namespace) -> int:
 
     if (code := dry_run(args)) is not None:
         return code
+    from ptrmgeo.geomorphon.jit import announce_compile
+
+    announce_compile()
     summary = score_catalog(
         _inputs(args), args.out, model=load_model(args), resample=not args.no_resample,
         target_res=args.target_res, sea_level=args.sea_level, keep_sea=args.keep_sea,

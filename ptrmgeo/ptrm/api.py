@@ -338,7 +338,8 @@ def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None
 
 
 def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
-    """Read a forms GeoTIFF (integer codes 1..10; its nodata, if any, becomes 0 = NULL)."""
+    """Read a forms raster: a GeoTIFF of integer codes 1..10 (its nodata, if any, becomes
+    0 = NULL) or the ``forms`` output of a Zarr store of ``ptrmgeo geomorphons``."""
     import rasterio
     import rioxarray
 
@@ -350,6 +351,8 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
         path = Path(path)
         if not path.exists():
             raise InputError(f"{path}: file not found")
+        if path.is_dir() and (path / "zarr.json").is_file():
+            return _open_forms_zarr(path, chunks=chunks)
     try:
         raw = rioxarray.open_rasterio(storage.gdal_name(path), chunks=chunks, masked=False)
     except (rasterio.errors.RasterioIOError, OSError) as exc:
@@ -370,6 +373,21 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
     forms.name = "forms"
     forms.attrs = {"source": str(path)}
     return forms.rio.write_crs(raw.rio.crs) if raw.rio.crs else forms
+
+
+def _open_forms_zarr(path: Path, *, chunks: Any = None) -> xr.DataArray:
+    """The ``forms`` output of a Zarr store written by :func:`ptrmgeo.io.write_zarr`."""
+    from ptrmgeo.io.zarr_store import open_result
+
+    ds = open_result(path)
+    if "forms" not in ds.data_vars:
+        raise InputError(f"{path}: the store has no 'forms' output (it has "
+                         f"{', '.join(map(str, ds.data_vars)) or 'none'}); write it with "
+                         "'ptrmgeo geomorphons ... --outputs forms,...'")
+    forms = ds["forms"]
+    forms = forms.chunk(chunks) if chunks is not None else forms.load()
+    forms.attrs = {"source": str(path)}
+    return forms.astype(np.uint8)
 
 
 def is_forms_file(path: str | Path) -> bool:

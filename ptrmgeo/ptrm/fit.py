@@ -179,6 +179,14 @@ def fit_ptrm(
             notes.append(f"{bad} rows with status != ok left out")
         df = df[df["status"] == "ok"]
     y_all = pd.to_numeric(df[target], errors="coerce")
+    if not y_all.notna().any():
+        where = f"{source}: " if source else ""
+        raise InputError(
+            f"{where}target column {target!r} has no values in the {len(df)} usable rows: "
+            "fit needs a perception score per DEM (e.g. the 'score' of 'ptrmgeo study score', "
+            "merged by id onto the fractions of 'ptrmgeo score'; "
+            "examples/simulated_study.py writes such a table, fit_table.csv)"
+        )
     frac_all, _, _ = fractions_matrix(df)
     keep = y_all.notna().to_numpy() & np.isfinite(frac_all).all(axis=1)
     if (~keep).sum():
