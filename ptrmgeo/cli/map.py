@@ -167,5 +167,6 @@ def _summary(out: Any, attrs: dict[str, Any], info: dict[str, Any]) -> None:
     vals = values[np.isfinite(values)]
     summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"
     rate = parallel.throughput_summary(info["input_cells"], info["seconds"])
-    print(f"PTRM map {values.shape[1]}x{values.shape[0]} ({attrs['window_cells']} cell "
-          f"windows, step {attrs['step_cells']}): {summary}; {rate} of input -> {out}")
+    print(f"PTRM map {values.shape[0]} x {values.shape[1]} cells (rows x cols; windows of "
+          f"{attrs['window_cells']} cells, step {attrs['step_cells']}): {summary}; {rate} of "
+          f"input -> {out}")

@@ -15,8 +15,10 @@ def register(subparsers: Any) -> None:
         "train",
         help="rebuild the realism model from the real DEMs of corpus_real.csv and every fake",
         description=(
-            "Cut the 40 real DEMs of ptrmgeo/realism/corpus_real.csv (read from "
-            "../shared/data, sha256-checked; at 200 m, sea masked) and fakes of every "
+            "Needs the project's real corpus: cut the 40 real DEMs of "
+            "ptrmgeo/realism/corpus_real.csv (read from --data, $PTRMGEO_REAL_DATA or "
+            "../shared/data, folders real/ and real2/, sha256-checked; at 200 m, sea masked) "
+            "and fakes of every "
             "generator over its parameter ranges (seeded) into windows, compare feature "
             "sets by nested grouped cross-validation, fit the logistic model and write it "
             "(and optionally the validation report). Reruns give identical bytes."
@@ -56,6 +58,9 @@ def train_handler(args: argparse.Namespace) -> int:
         raise ParameterError(f"--searches must be integers like 3,10 ({exc})") from exc
     if args.seeds < 2:
         raise ParameterError("--seeds must be at least 2 (grouped CV holds out one seed)")
+    from ptrmgeo.realism.corpus import check_corpus
+
+    check_corpus(args.data)
     t0 = time.perf_counter()
     from ptrmgeo.geomorphon.jit import announce_compile
 

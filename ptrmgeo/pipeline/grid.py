@@ -193,7 +193,8 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
         transform, w, h = calculate_default_transform(src_crs, dst, nx, ny, left, bottom,
                                                       right, top, resolution=target_res)
         shape, resample = (int(h), int(w)), True
-    note = f"{why}; {shape[1]} x {shape[0]} cells of {target_res:g} m; worst scale error " \
+    note = f"{why}; {shape[0]} x {shape[1]} cells (rows x cols) of {target_res:g} m; " \
+           f"worst scale error " \
            f"over the extent {err:.3%}"
     src = dem.attrs.get("source", "DEM")
     log.info("%s: %s", src, note)

@@ -192,12 +192,12 @@ def prepare_dem(
         )
         steps.append(
             f"resampled {dx:.4g} x {dy:.4g} m -> {target_res:g} m ({method.name}), "
-            f"{nx}x{ny} -> {w}x{h} cells"
+            f"{ny} x {nx} -> {h} x {w} cells (rows x cols)"
         )
     h, w = out.shape
     if h < min_cells or w < min_cells:
         raise OutOfScaleError(
-            f"{src_name}: only {w} x {h} cells at {target_res:g} m (need at least "
+            f"{src_name}: only {h} x {w} cells (rows x cols) at {target_res:g} m (need at least "
             f"{min_cells} per side); PTRM is calibrated on {CALIBRATED_CELLS} x "
             f"{CALIBRATED_CELLS} cells of {CALIBRATED_RES_M:g} m"
         )
@@ -229,8 +229,8 @@ def extent_note(width: int, height: int, res: float = CALIBRATED_RES_M) -> str |
         return None
     area = width * height / CALIBRATED_CELLS**2
     return (
-        f"{width} x {height} cells at {res:g} m ({width * res / 1000:.1f} x "
-        f"{height * res / 1000:.1f} km) is far from the calibrated {CALIBRATED_CELLS} x "
+        f"{height} x {width} cells (rows x cols) at {res:g} m ({height * res / 1000:.1f} x "
+        f"{width * res / 1000:.1f} km) is far from the calibrated {CALIBRATED_CELLS} x "
         f"{CALIBRATED_CELLS} cells ({CALIBRATED_CELLS * CALIBRATED_RES_M / 1000:.1f} km square): "
         f"{area:.3g}x the calibrated area"
     )

@@ -336,6 +336,24 @@ def check_mappable(model: PTRMModel) -> None:
             "another model without them; score DEMs one by one with 'ptrmgeo score'")
 
 
+def _warn_window(src: str, window: int | str, win: tuple[int, int], model: PTRMModel) -> None:
+    """A ScaleWarning (and a log warning) for windows under the model's valid size."""
+    import warnings
+
+    from ptrmgeo.ptrm.prepare import ScaleWarning
+
+    side = model.min_side
+    if min(win) >= side:
+        return
+    msg = (f"{src}: the window ({window}: {win[0]} x {win[1]} cells, rows x cols) is smaller "
+           f"than model {model.name!r} is valid for ({side} x {side} cells, "
+           f"{side * model.resolution / 1000:g} km at {model.resolution:g} m, the smallest it "
+           f"was calibrated on; 'ptrmgeo score' calls such DEMs out_of_scale): its values are "
+           f"unvalidated; use --window {side * model.resolution / 1000:g}km or more")
+    log.warning("%s", msg)
+    warnings.warn(msg, ScaleWarning, stacklevel=3)
+
+
 def ptrm_map(
     dem_or_forms: xr.DataArray,
     *,
@@ -396,9 +414,10 @@ def ptrm_map(
     ny, nx = rasters[0].shape
     if win[0] > ny and win[1] > nx:
         raise ParameterError(
-            f"{src}: the window ({window}: {win[1]} x {win[0]} cells) is larger than the "
-            f"extent ({nx} x {ny} cells); every window would be the whole raster: use a "
-            "smaller --window, or 'ptrmgeo score' for one value")
+            f"{src}: the window ({window}: {win[0]} x {win[1]} cells, rows x cols) is larger "
+            f"than the extent ({ny} x {nx} cells); every window would be the whole raster: "
+            "use a smaller --window, or 'ptrmgeo score' for one value")
+    _warn_window(src, window, win, mdl)
     counts = [window_class_counts(f, window=window, step=step) for f in rasters]
     pairs = [window_pair_counts(rasters[i], window=window, step=step) for i in mdl.arrangement]
     out = window_scores(counts, mdl, min_valid=min_valid, pairs=pairs)

@@ -132,6 +132,28 @@ def check_entry(entry: RealEntry, root: str | Path | None = None) -> Path:
     return path
 
 
+def check_corpus(root: str | Path | None = None, table: str | Path = REAL_TABLE) -> Path:
+    """The data folder, after checking that it holds every used DEM of the corpus table.
+
+    Raises one :class:`InputError` saying how many DEMs are missing where, and where the
+    corpus is looked for (``root``, $PTRMGEO_REAL_DATA, ``../shared/data``); their bytes
+    are checked later, as each is read (:func:`check_entry`).
+    """
+    folder = data_root(root)
+    entries = real_entries(table)
+    missing = [e for e in entries if not e.path(root).is_file()]
+    if missing:
+        first = missing[0]
+        raise InputError(
+            f"training needs the real corpus of {Path(table).name} ({len(entries)} DEMs in "
+            f"real/ and real2/): {len(missing)} of them are not under {folder} (e.g. "
+            f"{first.folder}/{first.file}). It is read from --data DIR, else "
+            "$PTRMGEO_REAL_DATA, else ../shared/data of the working directory (the project's "
+            "shared data: run from the root of a checkout beside shared/). The DEMs bundled "
+            "in catalogs/dems are too few to train on; the shipped model needs no training.")
+    return folder
+
+
 @dataclass
 class CorpusSpec:
     """How the training windows are made (recorded in the model file, except the cache)."""
