@@ -93,7 +93,11 @@ def map_axes(ax, arr: Any) -> tuple[list[float] | None, float | str]:
     """
     extent = _extent(arr)
     crs = _crs(arr)
-    if extent is None:
+    if crs is None and extent is not None and not _index_coords(arr):
+        ax.set_xlabel("x (no CRS)")
+        ax.set_ylabel("y")
+        return extent, "equal"
+    if extent is None or crs is None:
         ax.set_xlabel("column (cells)")
         ax.set_ylabel("row (cells)")
         return None, "equal"
@@ -110,6 +114,13 @@ def map_axes(ax, arr: Any) -> tuple[list[float] | None, float | str]:
     return [v / scale for v in extent], "equal"
 
 
+def _index_coords(arr: Any) -> bool:
+    """True when the raster has no coordinates of its own (xarray's default 0..n-1)."""
+    coords = getattr(arr, "coords", {})
+    return all(d not in coords or np.array_equal(np.asarray(coords[d]), np.arange(arr.sizes[d]))
+               for d in ("x", "y"))
+
+
 def _source_name(arr: Any) -> str:
     src = str((getattr(arr, "attrs", {}) or {}).get("source", "")).strip()
     return Path(src.rstrip("/")).name if src and " " not in src else src
@@ -120,8 +131,8 @@ def _map_figsize(shape: tuple[int, int], aspect: float | str, extra_width: float
     """A figure size whose map area has the map's shape (so little canvas stays empty)."""
     a = 1.0 if aspect == "equal" else float(aspect)
     ratio = shape[1] / max(shape[0] * a, 1e-9)  # width / height as drawn
-    width = float(np.clip((height - 1.2) * ratio, 3.0, 9.0))  # title and x label: 1.2 in
-    return (round(width + extra_width + 1.0, 2), height)  # y label and ticks: 1 in
+    width = float(np.clip((height - 0.9) * ratio, 2.5, 9.0))  # title and x label: 0.9 in
+    return (round(width + extra_width + 0.75, 2), height)  # y label and ticks: 0.75 in
 
 
 def forms_colormap():
@@ -141,7 +152,7 @@ def plot_forms(
     figsize: tuple[float, float] | None = None,
     dpi: int = 100,
 ) -> Path:
-    """Forms raster in GRASS colours with a legend of the ten classes.
+    """Forms raster in GRASS colours with a legend of the ten classes, as a PNG.
 
     The axes carry their units and the CRS (:func:`map_axes`); the title names the
     source file and the grid (rows x cols). ``figsize`` (inches) defaults to one that
@@ -155,6 +166,12 @@ def plot_forms(
     >>> out.suffix
     '.png'
     """
+    return save(forms_figure(forms, title=title, figsize=figsize, dpi=dpi), out)
+
+
+def forms_figure(forms: Any, *, title: str | None = None,
+                 figsize: tuple[float, float] | None = None, dpi: int = 100):
+    """The Figure of :func:`plot_forms` (the map is ``fig.axes[0]``)."""
     from matplotlib.patches import Patch
 
     data = _values(forms)
@@ -162,7 +179,7 @@ def plot_forms(
         raise InputError(f"forms must be 2-D, got shape {data.shape}")
     probe = figure((1, 1), dpi)
     _, aspect = map_axes(probe.add_subplot(), forms)
-    fig = figure(figsize or _map_figsize(data.shape, aspect, 2.4), dpi, layout="constrained")
+    fig = figure(figsize or _map_figsize(data.shape, aspect, 1.9), dpi, layout="constrained")
     ax = fig.add_subplot()
     extent, aspect = map_axes(ax, forms)
     cmap, norm = forms_colormap()
@@ -184,7 +201,7 @@ def plot_forms(
     ]
     ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8,
               frameon=False, title="forms (GRASS)", title_fontsize=9)
-    return save(fig, out)
+    return fig
 
 
 def _fractions(hist: Any) -> pd.Series:
@@ -303,6 +320,15 @@ def plot_ptrm_map(
     >>> out.suffix
     '.png'
     """
+    return save(ptrm_map_figure(ptrm_map, title=title, vmin=vmin, vmax=vmax, stretch=stretch,
+                                hillshade=hillshade, figsize=figsize, dpi=dpi), out)
+
+
+def ptrm_map_figure(ptrm_map: Any, *, title: str | None = None, vmin: float | None = None,
+                    vmax: float | None = None, stretch: bool = False, hillshade: Any = None,
+                    figsize: tuple[float, float] | None = None, dpi: int = 100):
+    """The Figure of :func:`plot_ptrm_map` (the map is ``fig.axes[0]``, its colour bar
+    ``fig.axes[0].child_axes[0]``)."""
     data = _values(ptrm_map).astype(float)
     if data.ndim != 2:
         raise InputError(f"PTRM map must be 2-D, got shape {data.shape}")
@@ -358,7 +384,7 @@ def plot_ptrm_map(
         log.warning("PTRM map: %s of the values lie outside the colour scale %g..%g (shown "
                     "in its end colours; stretch the scale to see them)",
                     f"{np.mean((finite < lo) | (finite > hi)):.0%}", lo, hi)
-    return save(fig, out)
+    return fig
 
 
 def plot_observed_predicted(

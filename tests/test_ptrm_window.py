@@ -250,3 +250,35 @@ def test_clumping_separates_compact_patches_from_speckle():
     slope = PAPER_ORDER.index("slope")  # GRASS code 6
     assert shares[0][slope] > -0.05  # compact: a pair is slope-slope about as often as a cell
     assert shares[1][slope] == pytest.approx(np.log(0.25), abs=0.1)  # random: f**2 / f
+
+
+def test_map_warns_of_windows_under_the_models_valid_size(rng, tmp_path, caplog):
+    """A window under PTRMModel.min_side cells is mapped, with a warning naming the sizes."""
+    import warnings
+
+    from ptrmgeo.cli import main
+    from ptrmgeo.ptrm.model import PTRMModel
+    from ptrmgeo.ptrm.prepare import ScaleWarning
+
+    forms = _forms(rng.integers(1, 11, size=(60, 60)))
+    side = PTRMModel.load("paper-eq1").min_side  # 16 cells of 200 m
+    with pytest.warns(ScaleWarning, match=rf"the window \(2km: 10 x 10 cells, rows x cols\) is "
+                      rf"smaller than model 'paper-eq1' is valid for \({side} x {side} cells, "
+                      r"3.2 km .* use --window 3.2km or more"):
+        ptrm_map(forms, window="2km", step="1km", model="paper-eq1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ScaleWarning)
+        ptrm_map(forms, window=side, step=4, model="paper-eq1")  # at the valid size: silent
+    # the realism models: 64 cells (12.8 km), through the CLI on a DEM
+    dem = tmp_path / "dem.tif"
+    z = rng.normal(0, 1, (100, 100)).cumsum(0).cumsum(1).astype("float32")
+    xr.DataArray(z, dims=("y", "x"),
+                 coords={"y": 4000000.0 - 200.0 * (np.arange(100) + 0.5),
+                         "x": 300000.0 + 200.0 * (np.arange(100) + 0.5)},
+                 ).rio.write_crs("EPSG:32611").rio.to_raster(dem)
+    with pytest.warns(ScaleWarning):
+        assert main(["map", str(dem), str(tmp_path / "m.tif"), "--window", "5km", "--step",
+                     "5km", "--keep-sea"]) == 0
+    err = caplog.text
+    assert "(5km: 25 x 25 cells, rows x cols) is smaller than model 'realism-v2' is valid " \
+           "for (64 x 64 cells, 12.8 km" in err

@@ -58,11 +58,15 @@ def _histogram(args: argparse.Namespace) -> int:
     from ptrmgeo.plot import plot_histogram
     from ptrmgeo.ptrm.histogram import form_histogram
 
-    hist = form_histogram(_forms_of(args.input, args))
+    forms = _forms_of(args.input, args)
+    hist = form_histogram(forms)
     ref = form_histogram(_forms_of(args.reference, args)) if args.reference else None
+    title = args.title or (f"geomorphon classes of {Path(args.input).name}"
+                           + (f" ({forms.attrs['computed']})" if "computed" in forms.attrs
+                              else ""))
     out = plot_histogram(hist, args.output, reference=ref, label=Path(args.input).stem,
                          reference_label=Path(args.reference).stem if args.reference else "",
-                         title=args.title, dpi=args.dpi)
+                         title=title, dpi=args.dpi)
     print(f"wrote {out}")
     return 0
 
@@ -87,7 +91,10 @@ def _forms_of(path: str, args: argparse.Namespace) -> Any:
         "%s: a DEM, not a forms raster: computing its forms (%s)", path,
         ", ".join(f"{k}={v}" for k, v in kwargs.items()))
     announce_compile()
-    return geomorphons(open_dem(p), **kwargs)
+    forms = geomorphons(open_dem(p), **kwargs)
+    forms.attrs["computed"] = "forms at " + ", ".join(
+        f"{k} {v}" for k, v in kwargs.items() if k in ("search", "skip", "flat"))
+    return forms
 
 
 def _ptrm_map(args: argparse.Namespace) -> int:
@@ -115,12 +122,16 @@ def _ptrm_map(args: argparse.Namespace) -> int:
     return 0
 
 
+#: the largest DEM (cells) that --hillshade auto reads for the hillshade
+AUTO_HILLSHADE_CELLS = 50_000_000
+
+
 def _hillshade_dem(choice: str, data: Any, src: Any) -> Any:
     """The DEM for ``--hillshade``: given, none, or (auto) the map's one source file."""
     import logging
     from pathlib import Path
 
-    from ptrmgeo.errors import InputError
+    from ptrmgeo.errors import InputError, PtrmgeoError
 
     if choice == "none":
         return None
@@ -128,13 +139,26 @@ def _hillshade_dem(choice: str, data: Any, src: Any) -> Any:
         if not Path(choice).exists():
             raise InputError(f"{choice}: --hillshade DEM not found")
         return choice
+    log = logging.getLogger(__name__)
     source = str(data.attrs.get("source", "")).strip()
-    for candidate in (Path(source), Path(src).parent / source) if source else ():
-        if " " not in source and candidate.is_file():
-            return candidate
-    logging.getLogger(__name__).info(
-        "no hillshade: the map's source %r is not one DEM file here (give --hillshade DEM)",
-        source)
+    if not source or " " in source:
+        log.info("no hillshade: the map's source %r is not one DEM or mosaic (give "
+                 "--hillshade DEM)", source)
+        return None
+    from ptrmgeo.io.dem import open_dem
+
+    for candidate in (source, str(Path(src).parent / source)):
+        try:
+            dem = open_dem(candidate, chunks=4096)  # lazy: only its size is looked at here
+        except PtrmgeoError:
+            continue
+        if dem.size > AUTO_HILLSHADE_CELLS:
+            log.info("no hillshade: the map's DEM %s has %d cells, too many to read for "
+                     "one (give --hillshade with a coarser DEM)", candidate, dem.size)
+            return None
+        return dem
+    log.info("no hillshade: the map's source %r is not readable from here (give "
+             "--hillshade DEM)", source)
     return None
 
 

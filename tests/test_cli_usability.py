@@ -1,0 +1,58 @@
+"""The command line's own help to a newcomer: mistyped options, the first-run compile notice."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from ptrmgeo.cli import main
+
+
+def _error(argv, capsys) -> str:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_mistyped_option_names_the_subcommand_and_the_closest_options(capsys):
+    err = _error(["score", "a.csv", "--out", "s.csv", "--modle", "paper-eq1"], capsys)
+    assert "usage: ptrmgeo score" in err and "usage: ptrmgeo [-h]" not in err
+    assert "ptrmgeo score: error: unrecognized arguments: --modle paper-eq1" in err
+    assert "--modle: did you mean --model?" in err
+    # a required option typed wrong: the missing one is named, and what was meant
+    err = _error(["fit", "scores.csv", "--target", "score", "--otu", "m.json"], capsys)
+    assert "ptrmgeo fit: error: the following arguments are required: --out" in err
+    assert "--otu: did you mean --out" in err
+    # nested sub-commands: their own usage; --help is never the suggestion
+    err = _error(["plot", "forms", "a.tif", "b.png", "--titel", "x"], capsys)
+    assert "usage: ptrmgeo plot forms" in err and "--titel: did you mean --title?" in err
+    assert "--help" not in err.split("did you mean")[1]
+    err = _error(["study", "design", "cat.csv", "--out", "p.csv", "--veiwers", "3"], capsys)
+    assert "--veiwers: did you mean --viewers?" in err
+    # nothing close: says so; negative numbers are values, not options
+    err = _error(["score", "a.csv", "--out", "s.csv", "--sea-level", "-5", "--zzz"], capsys)
+    assert "--zzz: not an option of 'ptrmgeo score'" in err and "-5" not in err
+
+
+def test_first_run_says_once_that_the_kernels_compile(monkeypatch, caplog, dems, tmp_path):
+    from ptrmgeo.geomorphon import jit
+
+    assert jit.kernels_cached() in (True, False)
+    monkeypatch.setattr(jit, "kernels_cached", lambda: False)  # as in a fresh install
+    monkeypatch.setattr(jit, "_announced", False)
+    caplog.set_level(logging.INFO)
+    dem = str(dems / "srtm30m_bigtujunga_utm11.tif")
+    assert main(["geomorphons", dem, str(tmp_path / "a.tif")]) == 0
+    assert main(["geomorphons", dem, str(tmp_path / "b.tif")]) == 0
+    notices = [r for r in caplog.records if "compiling the geomorphon kernels" in r.message]
+    assert len(notices) == 1 and "first run only" in notices[0].message
+    assert "minutes" in notices[0].message
+    # said before the work starts: before the first record of the run's progress
+    first = caplog.records.index(notices[0])
+    assert not any("cells in" in r.getMessage() for r in caplog.records[:first])
+    # a warm cache: nothing said
+    monkeypatch.setattr(jit, "kernels_cached", lambda: True)
+    monkeypatch.setattr(jit, "_announced", False)
+    assert jit.announce_compile() is False
