@@ -117,7 +117,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     if store_chunks is not None and default_chunks(dem.sizes["x"], halo=halo) != chunks:
         chunks = default_chunks(dem.sizes["x"], halo=halo)  # very wide: shorter bands
         store_chunks = (chunks[0], DEFAULT_STORE_CHUNKS[1])
-        log.info("%d columns: chunks of %d x %d cells", dem.sizes["x"], *chunks)
+        log.info("%d columns: chunks of %d x %d cells (rows x cols)", dem.sizes["x"], *chunks)
         dem = open_dem(sources, chunks=chunks)
     for skipped in dem.attrs.get("skipped_tiles", []) or []:
         log.warning("skipped unreadable tile: %s", skipped)

@@ -94,6 +94,6 @@ def sea_overview(z: np.ndarray, *, shape: tuple[int, int], sea_level: float = 0.
     mask = ndimage.binary_dilation(low, iterations=1)
     out = SeaOverview(level=float(sea_level), mask=mask, shape=(ny, nx))
     log.info("%s: sea (<= %g m, connected to the edge) covers %.1f%% of the extent "
-             "(decided on a %d x %d overview)", source, sea_level, 100 * out.fraction,
-             z.shape[1], z.shape[0])
+             "(decided on a %d x %d cell overview, rows x cols)", source, sea_level,
+             100 * out.fraction, z.shape[0], z.shape[1])
     return out

@@ -530,8 +530,8 @@ def build_corpus(spec: CorpusSpec | None = None) -> pd.DataFrame:
                 "real": 1, "sha256": e.sha256,
                 "sea_fraction": float(dem.attrs.get("sea_fraction", 0.0))}
         got = _rows(dem, spec, spec.step, meta, f"{e.sha256[:16]}-{spec.target_res:g}")
-        log.info("real %d/%d %s (%s): %d x %d cells, %d windows", k, len(entries), e.dem,
-                 e.terrain, dem.shape[1], dem.shape[0], len(got) - 1)
+        log.info("real %d/%d %s (%s): %d x %d cells (rows x cols), %d windows", k,
+                 len(entries), e.dem, e.terrain, dem.shape[0], dem.shape[1], len(got) - 1)
         rows += got
     for kind in spec.kinds:
         for seed in spec.seeds:
