@@ -56,3 +56,26 @@ def test_first_run_says_once_that_the_kernels_compile(monkeypatch, caplog, dems,
     monkeypatch.setattr(jit, "kernels_cached", lambda: True)
     monkeypatch.setattr(jit, "_announced", False)
     assert jit.announce_compile() is False
+
+
+def test_map_logs_name_sizes_rows_by_cols(dems, tmp_path, caplog, capsys):
+    """One naming of a map's size in every log line and the summary (issue 32: "9x12" and
+    "12 x 9 cells" for the same map)."""
+    import re
+
+    from ptrmgeo.io.zarr_store import open_result
+
+    caplog.set_level(logging.INFO)
+    store = tmp_path / "m.zarr"
+    dem = dems / "srtm3_jacksboro_fault_tennessee.tif"  # not square once at 200 m
+    assert main(["map", str(dem), str(store), "--window", "64", "--step", "8"]) == 0
+    rows, cols = open_result(store)["ptrm"].shape
+    assert rows != cols
+    text = caplog.text + capsys.readouterr().out
+    assert f"PTRM map {rows} x {cols} cells (rows x cols" in text
+    assert f"{rows} x {cols} cells" in caplog.text  # the store's own log line
+    assert f"{cols} x {rows}" not in text and f"{cols}x{rows}" not in text
+    grid = re.search(r"(\d+) x (\d+) cells \(rows x cols\) of 200 m", caplog.text)
+    assert grid is not None
+    # the grid tiles into the map: ceil(rows / step) x ceil(cols / step)
+    assert (-(-int(grid[1]) // 8), -(-int(grid[2]) // 8)) == (rows, cols)
