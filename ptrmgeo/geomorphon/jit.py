@@ -20,8 +20,10 @@ jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="alw
 #: whose arrays their caller owns.
 jit_noref = numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)
 
-#: the measured first-run compile time of the kernels: 70-110 s on 2 cores (2026, numba 0.68)
-FIRST_COMPILE = "about 1-2 minutes on 2 cores"
+#: the first-run compile time of the kernels: about 100 s for 'ptrmgeo score' of the sample
+#: catalog on 2 idle cores (112.7 s cold vs 10.9 s warm; 438 s cold on 2 cores shared with a
+#: load of 8; numba 0.68)
+FIRST_COMPILE = "about 1-2 minutes on 2 idle cores, longer on a busy machine"
 _announced = False
 
 
