@@ -291,6 +291,16 @@ def hillshade_for(ptrm_map: Any, dem: Any, *, max_side: int = 800) -> xr.DataArr
     return shade.copy(data=np.where(np.isfinite(z), hs, np.nan))
 
 
+def _bounded(model: str) -> bool:
+    """Whether the model's score means 0 = like synthetic, 1 = like real (logistic models)."""
+    from ptrmgeo.ptrm.model import PTRMModel
+
+    try:
+        return bool(model) and PTRMModel.load(model).link == "logistic"
+    except Exception:  # noqa: BLE001 - a model file no longer there: claim nothing
+        return False
+
+
 def plot_ptrm_map(
     ptrm_map: Any,
     out: str | Path,
@@ -362,7 +372,7 @@ def ptrm_map_figure(ptrm_map: Any, *, title: str | None = None, vmin: float | No
     cax = ax.inset_axes((1.03, 0.0, 0.045, 1.0))
     attrs = getattr(ptrm_map, "attrs", {}) or {}
     model = str(attrs.get("model", ""))
-    bounded = not model.startswith("paper-")
+    bounded = _bounded(model)
     label = ("PTRM (0 = like synthetic, 1 = like real terrain)" if bounded and not stretch
              else "PTRM" + (" (stretched to the map's values)" if stretch else ""))
     cb = fig.colorbar(im, cax=cax, extend=extend)

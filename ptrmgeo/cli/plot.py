@@ -20,7 +20,7 @@ def register(subparsers: Any) -> None:
         k.set_defaults(func=func)
         return k
 
-    kind("forms", _forms, "FORMS.tif", "forms raster in GRASS colours")
+    kind("forms", _forms, "FORMS.tif|FORMS.zarr", "forms raster in GRASS colours")
     h = kind("histogram", _histogram, "FORMS.tif|FORMS.zarr|DEM",
              "10-class histogram of a forms raster (or of a DEM's forms)")
     h.add_argument("--reference", metavar="FORMS2.tif|DEM2",
@@ -36,8 +36,8 @@ def register(subparsers: Any) -> None:
     m.add_argument("--vmax", type=float, default=None, help="high end of the colour scale")
     m.add_argument("--hillshade", default="auto", metavar="DEM|auto|none",
                    help="grey hillshade of this DEM under the colours; 'auto' (default): "
-                        "the map's own DEM when it was made from one file that is still "
-                        "there; 'none': no hillshade")
+                        "the map's own DEM or mosaic when it is readable from here and at "
+                        "most 50 M cells; 'none': no hillshade")
     sc = kind("scores", _scores, "SCORES.csv|.parquet",
               "a scores table's PTRM (or another column) per category")
     sc.add_argument("--column", default="ptrm", help="column to plot (default ptrm)")
@@ -77,10 +77,10 @@ def _forms_of(path: str, args: argparse.Namespace) -> Any:
     from pathlib import Path
 
     from ptrmgeo.cli.geomorphons import geomorphon_kwargs
-    from ptrmgeo.ptrm.api import is_forms_file, open_forms
+    from ptrmgeo.ptrm.api import is_forms_file, is_zarr_store, open_forms
 
     p = Path(path)
-    if (p.is_dir() and (p / "zarr.json").is_file()) or is_forms_file(p):
+    if is_zarr_store(p) or is_forms_file(p):
         return open_forms(p)
     from ptrmgeo import geomorphons
     from ptrmgeo.geomorphon.jit import announce_compile
@@ -127,7 +127,7 @@ AUTO_HILLSHADE_CELLS = 50_000_000
 
 
 def _hillshade_dem(choice: str, data: Any, src: Any) -> Any:
-    """The DEM for ``--hillshade``: given, none, or (auto) the map's one source file."""
+    """The DEM for ``--hillshade``: given, none, or (auto) the map's own source."""
     import logging
     from pathlib import Path
 

@@ -351,7 +351,7 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
         path = Path(path)
         if not path.exists():
             raise InputError(f"{path}: file not found")
-        if path.is_dir() and (path / "zarr.json").is_file():
+        if is_zarr_store(path):
             return _open_forms_zarr(path, chunks=chunks)
     try:
         raw = rioxarray.open_rasterio(storage.gdal_name(path), chunks=chunks, masked=False)
@@ -373,6 +373,12 @@ def open_forms(path: str | Path, *, chunks: Any = None) -> xr.DataArray:
     forms.name = "forms"
     forms.attrs = {"source": str(path)}
     return forms.rio.write_crs(raw.rio.crs) if raw.rio.crs else forms
+
+
+def is_zarr_store(path: str | Path) -> bool:
+    """True for a Zarr v3 store (a folder with ``zarr.json``), as ``geomorphons`` writes."""
+    path = Path(path)
+    return path.is_dir() and (path / "zarr.json").is_file()
 
 
 def _open_forms_zarr(path: Path, *, chunks: Any = None) -> xr.DataArray:
