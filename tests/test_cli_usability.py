@@ -37,11 +37,11 @@ def test_mistyped_option_names_the_subcommand_and_the_closest_options(capsys):
 
 
 def test_first_run_says_once_that_the_kernels_compile(monkeypatch, caplog, dems, tmp_path):
-    from ptrmgeo.geomorphon import jit
+    from ptrmgeo.geomorphon import firstrun
 
-    assert jit.kernels_cached() in (True, False)
-    monkeypatch.setattr(jit, "kernels_cached", lambda: False)  # as in a fresh install
-    monkeypatch.setattr(jit, "_announced", False)
+    assert firstrun.kernels_cached() in (True, False)
+    monkeypatch.setattr(firstrun, "kernels_cached", lambda: False)  # as in a fresh install
+    monkeypatch.setattr(firstrun, "_announced", False)
     caplog.set_level(logging.INFO)
     dem = str(dems / "srtm30m_bigtujunga_utm11.tif")
     assert main(["geomorphons", dem, str(tmp_path / "a.tif")]) == 0
@@ -53,9 +53,9 @@ def test_first_run_says_once_that_the_kernels_compile(monkeypatch, caplog, dems,
     first = caplog.records.index(notices[0])
     assert not any("cells in" in r.getMessage() for r in caplog.records[:first])
     # a warm cache: nothing said
-    monkeypatch.setattr(jit, "kernels_cached", lambda: True)
-    monkeypatch.setattr(jit, "_announced", False)
-    assert jit.announce_compile() is False
+    monkeypatch.setattr(firstrun, "kernels_cached", lambda: True)
+    monkeypatch.setattr(firstrun, "_announced", False)
+    assert firstrun.announce_compile() is False
 
 
 def test_map_logs_name_sizes_rows_by_cols(dems, tmp_path, caplog, capsys):

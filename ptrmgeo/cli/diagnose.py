@@ -46,7 +46,7 @@ def handler(args: argparse.Namespace) -> int:
     if not 0.0 <= args.lo < args.hi <= 100.0:
         raise ParameterError(f"need 0 <= --lo < --hi <= 100, got {args.lo} and {args.hi}")
     model = PTRMModel.load(args.model)
-    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.geomorphon.firstrun import announce_compile
 
     announce_compile()
     res = ptrm(args.input, model=model, resample=not args.no_resample, sea_level=args.sea_level,

@@ -98,7 +98,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(parallel.dry_run(args))
         return 0
-    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.geomorphon.firstrun import announce_compile
 
     announce_compile()
     chunks = _parse_chunks(args.chunks)

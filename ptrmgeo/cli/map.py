@@ -75,7 +75,7 @@ def handler(args: argparse.Namespace) -> int:
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     if (code := parallel.dry_run(args)) is not None:
         return code
-    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.geomorphon.firstrun import announce_compile
 
     model = load_model(args)
     announce_compile()

@@ -83,7 +83,7 @@ def _forms_of(path: str, args: argparse.Namespace) -> Any:
     if is_zarr_store(p) or is_forms_file(p):
         return open_forms(p)
     from ptrmgeo import geomorphons
-    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.geomorphon.firstrun import announce_compile
     from ptrmgeo.io.dem import open_dem
 
     kwargs = geomorphon_kwargs(args)

@@ -62,7 +62,7 @@ def train_handler(args: argparse.Namespace) -> int:
 
     check_corpus(args.data)
     t0 = time.perf_counter()
-    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.geomorphon.firstrun import announce_compile
 
     announce_compile()
     spec = CorpusSpec(window=args.window, step=max(1, args.window // 2),

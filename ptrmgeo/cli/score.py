@@ -133,7 +133,7 @@ def handler(args: argparse.Namespace) -> int:
 
     if (code := dry_run(args)) is not None:
         return code
-    from ptrmgeo.geomorphon.jit import announce_compile
+    from ptrmgeo.geomorphon.firstrun import announce_compile
 
     announce_compile()
     summary = score_catalog(
