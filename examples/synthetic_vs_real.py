@@ -5,8 +5,8 @@
 
 Generates ``--per-category`` DEMs of each synthetic category (SP SR SM ST SF SC) with
 :func:`ptrmgeo.synth`, scores them and the real DEMs of ``catalogs/dems`` with
-:func:`ptrmgeo.ptrm.api.ptrm` (default: the validated model, realism-v2; real DEMs
-are resampled to 200 m by ptrm), and writes ``synthetic_vs_real.csv`` (PTRM and the ten
+:func:`ptrmgeo.ptrm.api.ptrm` (default: the package's validated default model; real
+DEMs are resampled to 200 m by ptrm), and writes ``synthetic_vs_real.csv`` (PTRM and the ten
 class shares per DEM) and ``synthetic_vs_real.png`` (PTRM per category, real vs
 synthetic; slope vs valley+ridge).
 Real categories come from MANIFEST.csv's terrain guess (glacial → RG, fluvial → RF,
@@ -17,9 +17,10 @@ Several bundled DEMs are far smaller or larger than the calibrated 512 x 512 cel
 200 m once resampled; ptrm() logs a note for each.
 
 The claim to compare against is the paper's: every real DEM scores above every synthetic
-category.  The last line says whether it holds here, in numbers.  With realism-v2 it
-should: the model learned real against these generators (in-sample for the kinds, not for
-these seeds; the held-out figures are in docs/realism/validation.md).  With
+category.  The last line says whether it holds here, in numbers.  With the default model
+(or realism-v2) it should: the realism models learned real against these generators
+(in-sample for the kinds, not for these seeds; the held-out figures are in
+docs/realism/validation.md).  With
 ``--model paper-eq1`` it does not: the paper's coefficients on this package's own min-max
 reference (its normalization is unpublished, docs/ptrm.md) put some bundled real DEMs
 below the best synthetic categories, which is what that preset shows, not a bug here.
