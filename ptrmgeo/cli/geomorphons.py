@@ -98,6 +98,9 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(parallel.dry_run(args))
         return 0
+    from ptrmgeo.geomorphon.firstrun import announce_compile
+
+    announce_compile()
     chunks = _parse_chunks(args.chunks)
     sources = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
     one_file = (len(args.inputs) == 1 and Path(args.inputs[0]).is_file()
@@ -114,7 +117,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     if store_chunks is not None and default_chunks(dem.sizes["x"], halo=halo) != chunks:
         chunks = default_chunks(dem.sizes["x"], halo=halo)  # very wide: shorter bands
         store_chunks = (chunks[0], DEFAULT_STORE_CHUNKS[1])
-        log.info("%d columns: chunks of %d x %d cells", dem.sizes["x"], *chunks)
+        log.info("%d columns: chunks of %d x %d cells (rows x cols)", dem.sizes["x"], *chunks)
         dem = open_dem(sources, chunks=chunks)
     for skipped in dem.attrs.get("skipped_tiles", []) or []:
         log.warning("skipped unreadable tile: %s", skipped)

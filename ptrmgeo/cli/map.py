@@ -75,7 +75,10 @@ def handler(args: argparse.Namespace) -> int:
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     if (code := parallel.dry_run(args)) is not None:
         return code
+    from ptrmgeo.geomorphon.firstrun import announce_compile
+
     model = load_model(args)
+    announce_compile()
     one = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
     forms_in = len(args.inputs) == 1 and is_forms_file(args.inputs[0])
     if forms_in and model.stack:
@@ -164,5 +167,6 @@ def _summary(out: Any, attrs: dict[str, Any], info: dict[str, Any]) -> None:
     vals = values[np.isfinite(values)]
     summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"
     rate = parallel.throughput_summary(info["input_cells"], info["seconds"])
-    print(f"PTRM map {values.shape[1]}x{values.shape[0]} ({attrs['window_cells']} cell "
-          f"windows, step {attrs['step_cells']}): {summary}; {rate} of input -> {out}")
+    print(f"PTRM map {values.shape[0]} x {values.shape[1]} cells (rows x cols; windows of "
+          f"{attrs['window_cells']} cells, step {attrs['step_cells']}): {summary}; {rate} of "
+          f"input -> {out}")
