@@ -50,6 +50,7 @@ class Readme:
         shutil.copy(dems / "srtmgl3_boulder_creek_colorado.tif", root / "other.tif")
         (root / "tiles").mkdir()
         shutil.copy(dems / "N42E001.hgt", root / "tiles" / "N42E001.hgt")
+        _generated(root)
         self.done: dict[str, tuple[int, str, str]] = {}
 
     def run(self, cmd: str, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch,
@@ -77,6 +78,25 @@ class Readme:
         out, err = capsys.readouterr()
         self.done[key] = (rc, out, err)
         return self.done[key]
+
+
+def _generated(root: Path) -> None:
+    """A generator's outputs as its author holds them: two versions of .npy height maps in
+    decimetres on 30 m cells (``out/v1``, ``out/v2``) and GeoTIFFs (``generated/``)."""
+    import numpy as np
+
+    from ptrmgeo.synth.api import synth
+
+    for version, kind in (("v1", "SP"), ("v2", "SF")):
+        folder = root / "out" / version
+        folder.mkdir(parents=True)
+        for seed in (1, 2):
+            z = synth(kind, size=448, cell=30.0, seed=seed, relief="hills").values
+            np.save(folder / f"{kind}{seed}.npy", np.round(z * 10.0).astype(np.uint16))
+    (root / "generated").mkdir()
+    for seed in (1, 2):
+        synth("SR", size=128, cell=200.0, seed=seed).rio.to_raster(
+            root / "generated" / f"SR{seed}.tif")
 
 
 @pytest.fixture(scope="session")
@@ -153,6 +173,19 @@ def _fit(res, root: Path) -> None:
     assert "R2=" in res[1]
 
 
+def _evaluate(sets: int, compared: bool) -> Callable[..., None]:
+    def check(res, root: Path) -> None:
+        _ok(res)
+        report = root / "report"
+        assert (report / "index.html").stat().st_size > 1000
+        assert len(pd.read_parquet(report / "sets.parquet")) == sets
+        dems = pd.read_parquet(report / "dems.parquet")
+        assert len(dems) == 2 * sets and dems["realism"].between(0, 1).all()
+        assert (report / "comparisons.parquet").exists() == compared
+
+    return check
+
+
 def _plot_png(name: str) -> Callable[..., None]:
     def check(res, root: Path) -> None:
         _ok(res)
@@ -187,14 +220,13 @@ CHECKS: dict[str, Callable[..., None]] = {
     "ptrmgeo plot forms mosaic.zarr mosaic.png": _plot_png("mosaic.png"),
     "ptrmgeo plot histogram DEM.tif histogram.png --search 10": _plot_png("histogram.png"),
     "ptrmgeo plot ptrm-map ptrm.zarr ptrm.png": _plot_png("ptrm.png"),
+    "ptrmgeo evaluate out/v1 out/v2 --out report/ --cell-size 30m --z-scale 0.1":
+        _evaluate(2, True),
+    "ptrmgeo evaluate generated/*.tif --out report/ --type fluvial": _evaluate(1, False),
 }
 #: commands checked by their own test below (they need what a test machine lacks)
 SPECIAL = {CMD_CLUSTER, CMD_TRAIN, "python -m pytest -q"}
-#: not yet run as written here: 'evaluate' (merged from issue 28) reads a real reference
-#: set; tests/test_evaluate.py runs the same command on small sets. TODO: run these on
-#: bundled DEMs as the others are.
-NOT_YET = {"ptrmgeo evaluate out/v1 out/v2 --out report/ --cell-size 30m --z-scale 0.1",
-           "ptrmgeo evaluate generated/*.tif --out report/ --type fluvial"}
+NOT_YET: set[str] = set()
 DEPENDS = {
     "ptrmgeo plot forms forms.tif forms.png": (CMD_FORMS,),
     "ptrmgeo plot forms mosaic.zarr mosaic.png": (CMD_MOSAIC,),

@@ -81,8 +81,8 @@ def handler(args: argparse.Namespace) -> int:
             pairs.append((parts[0], parts[1]))
     if args.renders < 0 or args.bootstrap < 10:
         raise ParameterError("--renders must be >= 0 and --bootstrap >= 10")
-    check_inputs(args.inputs)
-    ev = evaluate(args.inputs, reference=args.reference, terrain=args.terrain,
+    inputs = check_inputs(args.inputs)
+    ev = evaluate(inputs, reference=args.reference, terrain=args.terrain,
                   cell_size=cell, z_scale=args.z_scale, compare=pairs, model=args.model,
                   n_boot=args.bootstrap)
     page = write_report(ev, args.out, renders=args.renders, cell_size=cell,

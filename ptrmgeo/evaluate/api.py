@@ -230,8 +230,17 @@ def _comparisons(pairs: list[tuple[str, str]], sets: pd.DataFrame,
     return pd.DataFrame(rows)
 
 
-def check_inputs(inputs: list[str | Path]) -> None:
-    """InputError early for names that are neither files nor folders."""
-    missing = [str(p) for p in inputs if not Path(p).exists()]
-    if missing and len(missing) == len(inputs):
+def check_inputs(inputs: list[str | Path]) -> list[str]:
+    """The inputs with glob patterns expanded (``'generated/*.tif'``, as a shell would:
+    quoted, or on a shell that does not expand them); InputError early when no name is a
+    file or folder."""
+    import glob
+
+    expanded: list[str] = []
+    for p in inputs:
+        hits = [] if Path(p).exists() or not glob.has_magic(str(p)) else sorted(glob.glob(str(p)))
+        expanded += hits or [str(p)]
+    missing = [p for p in expanded if not Path(p).exists()]
+    if missing and len(missing) == len(expanded):
         raise InputError(f"no such files or folders: {', '.join(missing)}")
+    return expanded
