@@ -181,7 +181,9 @@ def _evaluate(sets: int, compared: bool) -> Callable[..., None]:
         assert len(pd.read_parquet(report / "sets.parquet")) == sets
         dems = pd.read_parquet(report / "dems.parquet")
         assert len(dems) == 2 * sets and dems["realism"].between(0, 1).all()
-        assert (report / "comparisons.parquet").exists() == compared
+        if compared:  # v2 against v1, with the verdict
+            comp = pd.read_parquet(report / "comparisons.parquet")
+            assert len(comp) == 1 and comp["verdict"].str.len().gt(10).all()
 
     return check
 
