@@ -15,6 +15,8 @@ Deployments (nothing here schedules tasks itself):
 - ``--scheduler ADDRESS``: a ``Client`` on a running scheduler (or a scheduler JSON file).
 - ``slurm`` / ``pbs``: dask-jobqueue's ``SLURMCluster`` / ``PBSCluster``, configured from
   the user's ``jobqueue`` dask config; only the options the user gave are passed on.
+- ``allocation``: inside a batch job, the scheduler in this process and one ``dask
+  worker`` per task of the allocation (``srun`` / ``pbsdsh``): :mod:`ptrmgeo.allocation`.
 
 This module imports only the standard library at import time, so CLI modules can call
 :func:`add_cluster_arguments` without making ``ptrmgeo --help`` slow.
@@ -39,7 +41,7 @@ from ptrmgeo.errors import InputError, ParameterError, PtrmgeoError
 log = logging.getLogger(__name__)
 
 #: values of ``--cluster``
-CLUSTER_KINDS: tuple[str, ...] = ("local", "none", "slurm", "pbs")
+CLUSTER_KINDS: tuple[str, ...] = ("local", "none", "slurm", "pbs", "allocation")
 #: cluster kinds served by dask-jobqueue, with the class that deploys them
 JOBQUEUE_CLASSES: dict[str, str] = {"slurm": "SLURMCluster", "pbs": "PBSCluster"}
 #: seconds to wait for an existing scheduler before giving up
@@ -175,7 +177,8 @@ def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--cluster", choices=CLUSTER_KINDS, default=None,
                    help="local: a LocalCluster of threads (default); none: dask's threaded "
                         "scheduler, no dashboard; slurm/pbs: batch jobs via dask-jobqueue "
-                        "using your jobqueue config")
+                        "using your jobqueue config; allocation: inside a batch job, "
+                        "workers on its tasks (srun / pbsdsh)")
     g.add_argument("--workers", type=int, metavar="N", default=None,
                    help="local: workers (default 1); slurm/pbs: jobs to submit (default 1)")
     g.add_argument("--threads-per-worker", type=int, metavar="N", default=None,
@@ -304,6 +307,10 @@ def describe(options: ClusterOptions | argparse.Namespace | Mapping[str, Any]) -
                 f"with this script\n{job_script(o)}")
     if o.kind == "scheduler":
         return f"would connect to the Dask scheduler at {o.scheduler}"
+    if o.kind == "allocation":
+        from ptrmgeo import allocation
+
+        return allocation.describe(o)
     if o.kind == "none":
         return "would compute with dask's threaded scheduler in this process (no cluster)"
     workers, threads = _local_sizes(o)
@@ -459,6 +466,10 @@ def _start(o: ClusterOptions, stack: contextlib.ExitStack) -> Any:
         log.info("connected to the Dask scheduler at %s (%d workers)", client.scheduler.address,
                  len(client.scheduler_info().get("workers", {})))
         return client
+    if o.kind == "allocation":
+        from ptrmgeo import allocation
+
+        return allocation.start(o, stack, _close)
     if o.kind in JOBQUEUE_CLASSES:
         cls = _jobqueue_class(o.kind)
         _check_submit_command(o, _make_job(o))

@@ -64,7 +64,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     # do not need it, and it would dominate the memory of a batch job
     os.environ.setdefault("GDAL_CACHEMAX", "256")
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    words = None
+    if "--" in argv and "jobscript" in argv[:argv.index("--")]:
+        # the command a job script runs, taken whole (argparse's subparsers mishandle "--")
+        cut = argv.index("--")
+        argv, words = argv[:cut], argv[cut + 1:]
     args = parser.parse_args(argv)
+    if words is not None:
+        args.words = words
     _setup_logging(args.verbose, args.quiet)
     if not getattr(args, "func", None):
         parser.print_help()

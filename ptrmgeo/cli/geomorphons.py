@@ -95,6 +95,8 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
     kwargs = geomorphon_kwargs(args)
     to_zarr = storage.suffix(out) == ".zarr"
+    if args.shard is not None and not to_zarr:
+        raise ParameterError(f"{out}: --shard writes shares of a Zarr store; give OUTPUT.zarr")
     if args.dry_run:
         print(parallel.dry_run(args))
         return 0
@@ -130,7 +132,8 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
 
             params = dict(kwargs, outputs=list(outputs), inputs=list(args.inputs))
             info = write_zarr(result, out, params=params, overwrite=args.overwrite,
-                              progress=not args.no_progress, store_chunks=store_chunks)
+                              progress=not args.no_progress, store_chunks=store_chunks,
+                              shard=args.shard)
             log.info("%s: %s regions written, %s already done", out, info.get("written"),
                      info.get("skipped"))
         else:
@@ -187,6 +190,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing output (a Zarr store made with other parameters "
                         "is refused without it)")
+    from ptrmgeo.shard import add_shard_argument
+
+    add_shard_argument(p, "regions of OUTPUT.zarr")
     add_cluster_arguments(p)
     p.set_defaults(func=_run_geomorphons)
 

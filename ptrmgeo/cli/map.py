@@ -59,6 +59,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace OUT (a Zarr store made with other parameters is refused "
                         "without it; one with the same parameters is resumed)")
+    from ptrmgeo.shard import add_shard_argument
+
+    add_shard_argument(p, "regions of OUT.zarr")
     add_geomorphon_options(p)
     add_cluster_arguments(p)
     p.set_defaults(func=handler)
@@ -73,6 +76,11 @@ def handler(args: argparse.Namespace) -> int:
     from ptrmgeo.ptrm.api import is_forms_file, open_forms
 
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
+    if args.shard is not None and storage.suffix(out) != ".zarr":
+        raise ParameterError(f"{out}: --shard writes shares of a Zarr store; give OUT.zarr")
+    if args.shard is not None and args.zones is not None:
+        raise ParameterError("--shard cannot go with --zones yet: run the zones' map "
+                             "without --shard")
     if (code := parallel.dry_run(args)) is not None:
         return code
     model = load_model(args)
@@ -106,8 +114,12 @@ def handler(args: argparse.Namespace) -> int:
         result.attrs["source"] = " ".join(args.inputs)
         info = write_map(result, out, params=params, overwrite=args.overwrite,
                          progress=parallel.ClusterOptions.from_any(args).progress,
-                         client=client, cog=args.cog)
-    _summary(out, result.attrs, info)
+                         client=client, cog=args.cog, shard=args.shard)
+    if info.get("complete", True):
+        _summary(out, result.attrs, info)
+    else:
+        print(f"PTRM map shard {args.shard}: {info['written']} region(s) written, "
+              f"{info['regions'] - info['done']} of {info['regions']} still to do -> {out}")
     return 0
 
 

@@ -115,6 +115,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--diagnose", action="store_true",
                    help="add a 'diagnosis' column: which classes fall outside the real "
                         "reference of the realism model, and in which direction")
+    from ptrmgeo.shard import add_shard_argument
+
+    add_shard_argument(p, "DEMs (split by file size)")
     add_geomorphon_options(p)
     from ptrmgeo.parallel import add_cluster_arguments
 
@@ -139,7 +142,8 @@ def handler(args: argparse.Namespace) -> int:
         geomorphon=geomorphon_overrides(args),
         realism=load_realism(args.realism_model, args.diagnose), diagnose=args.diagnose,
         rescore=args.rescore, jobs=args.jobs,
-        cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None)
+        cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None,
+        shard=args.shard)
     print(summary)
     # out_of_scale is a result (the row says why), not a failure of the run
     return 0 if summary.failed == 0 else 1

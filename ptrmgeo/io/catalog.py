@@ -410,7 +410,7 @@ class ResultsTable:
             self._last_write = time.monotonic()
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp = self.path.with_name(_hidden(self.path) + self.path.name + ".tmp")
         if self.kind == "csv":
             df.to_csv(tmp, index=False)
         else:
@@ -422,11 +422,24 @@ class ResultsTable:
         self._last_write = time.monotonic()
 
 
+def _hidden(path: Path) -> str:
+    """"." for a part of a Parquet dataset (a file in a ``*.parquet`` folder): readers of
+    the dataset (pyarrow) then skip its journal and temp files."""
+    return "." if path.parent.suffix.lower() == ".parquet" else ""
+
+
 def _journal(path: Any) -> Any:
     """The journal of a table: a file next to a local one, a prefix next to an object."""
     if storage.is_url(path):
         return f"{path}.journal"
-    return path.with_name(path.name + ".journal.jsonl")
+    return path.with_name(_hidden(path) + path.name + ".journal.jsonl")
+
+
+def dataset_parts(path: Path) -> list[Path]:
+    """The parts of a Parquet dataset folder (written or only journaled), in name order."""
+    names = {p.name for p in path.glob("*.parquet") if p.is_file()}
+    names |= {p.name[1:-len(".journal.jsonl")] for p in path.glob(".*.parquet.journal.jsonl")}
+    return [path / n for n in sorted(names)]
 
 
 def _json_default(value: Any) -> Any:
@@ -511,8 +524,14 @@ def _read_remote(url: str, kind: str) -> tuple[pd.DataFrame, list[str]]:
 
 
 def _read(path: Any) -> tuple[pd.DataFrame, list[str]]:
-    """The merged table at ``path`` and (remote) the journal objects it includes."""
+    """The merged table at ``path`` and (remote) the journal objects it includes. A local
+    ``.parquet`` folder is a dataset of parts (one per ``score --shard`` task): its parts
+    in name order, the last row of an id winning as in one file."""
     kind = _kind(path)
+    if kind == "parquet" and not storage.is_url(path) and Path(path).is_dir():
+        parts = [_read(p)[0] for p in dataset_parts(Path(path))]
+        parts = [p for p in parts if not p.empty]
+        return (_dedup(pd.concat(parts, ignore_index=True)) if parts else pd.DataFrame()), []
     try:
         if storage.is_url(path):
             df, parts = _read_remote(str(path), kind)

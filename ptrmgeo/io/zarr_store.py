@@ -47,6 +47,7 @@ import xarray as xr
 from ptrmgeo.errors import ParameterError, PtrmgeoError, in_file
 from ptrmgeo.io import storage
 from ptrmgeo.io.write import output_encoding
+from ptrmgeo.ordered import run_in_order
 
 log = logging.getLogger(__name__)
 
@@ -251,19 +252,74 @@ def _fsync_tree(paths: list[Path]) -> None:
             _fsync(root)
 
 
-def _remove_partials(store: Root) -> None:
+def _remove_partials(store: Root, *, names: list[str] | None = None,
+                     chunk_rows: list[int] | None = None,
+                     regions: list[int] | None = None) -> None:
     """Delete the temp files (``*.partial``) zarr leaves when a write is killed mid-file
-    (a local store only: an object PUT leaves nothing behind)."""
+    (a local store only: an object PUT leaves nothing behind).
+
+    With ``chunk_rows``/``regions`` (a shard), only under those chunk rows of ``names`` and
+    those regions' marker chunks: other tasks of the array may be writing elsewhere.
+    """
     if not isinstance(store, Path):
         return
+    if chunk_rows is None:
+        places = [store]
+    else:
+        places = [store / n / "c" / str(r) for n in names or [] for r in chunk_rows]
+        places.append(store / MARKER_GROUP / MARKER_ARRAY / "c")
+    mine = None if regions is None else {str(i) for i in regions}
     n = 0
-    for root, _, files in os.walk(store):
-        for name in files:
-            if name.endswith(".partial"):
+    for place in places:
+        for root, _, files in os.walk(place):
+            for name in files:
+                if not name.endswith(".partial"):
+                    continue
+                if mine is not None and Path(root).name == "c" and \
+                        Path(root).parent.name == MARKER_ARRAY and name.split(".")[0] not in mine:
+                    continue
                 Path(root, name).unlink(missing_ok=True)
                 n += 1
     if n:
         log.info("%s: removed %d temp file(s) left by an interrupted write", store, n)
+
+
+def _chunk_rows(index: int, rows: int, cy: int, height: int) -> list[int]:
+    """Zarr chunk rows of region ``index`` (``rows`` rows per region, ``cy`` per chunk)."""
+    r0, r1 = index * rows, min(height, (index + 1) * rows)
+    return list(range(r0 // cy, -(-r1 // cy)))
+
+
+def _open_existing(store: Root, wanted: dict[str, Any], layout: dict[str, Any],
+                   overwrite: bool) -> Any | None:
+    """The markers of an existing store made with these params and layout; None where
+    there is no store (or it is replaced); ParameterError where it differs."""
+    attrs = _root_attrs(store)
+    if attrs is None or overwrite:
+        return None
+    if PARAMS_ATTR not in attrs:
+        raise ParameterError(f"{store}: a Zarr store not written by ptrmgeo (no params); "
+                             "use overwrite=True to replace it")
+    keys = _diff(attrs.get(PARAMS_ATTR, {}), wanted)
+    if keys:
+        raise ParameterError(f"{store}: exists with different parameters "
+                             f"({', '.join(keys)}); use overwrite=True to replace it")
+    lkeys = _diff(attrs.get(LAYOUT_ATTR, {}), layout)
+    if lkeys:
+        raise ParameterError(f"{store}: exists with a different layout ({', '.join(lkeys)}) "
+                             "for the same parameters; use overwrite=True to replace it")
+    return _markers(store)
+
+
+def _consolidate(store: Root) -> None:
+    """Write consolidated metadata. zarr's local store writes each file to a temp name and
+    renames it, so two tasks of an array that both find the store complete write the same
+    file, one after the other, and a reader never sees half of it."""
+    import zarr
+
+    with warnings.catch_warnings():  # "not part of the v3 spec": the caller chose it
+        warnings.filterwarnings("ignore", message="Consolidated metadata")
+        zarr.consolidate_metadata(_zarr(store), zarr_format=3)
 
 
 def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
@@ -286,28 +342,56 @@ def _mark_done(store: str, names: list[str], chunk_rows: list[int], index: int,
 
 
 def _create_template(ds: xr.Dataset, enc: dict[str, Any], store: Root, n_regions: int,
-                     consolidated: bool) -> None:
+                     consolidated: bool, *, replace: bool = False) -> bool:
+    """Make the empty store (metadata, coordinates, markers); False where another task made
+    it meanwhile.
+
+    A local template is built in a folder beside the store and renamed into place: a
+    rename onto a folder that is not empty fails, so of the tasks of an array that start
+    at once one makes it and the others use it; a store is never seen half made.
+    """
     import zarr
 
-    if isinstance(store, Path):
-        if store.exists():
-            shutil.rmtree(store)
-    else:
+    def build(root: Root) -> None:
+        ds.to_zarr(_zarr(root), mode="w", compute=False, zarr_format=3, consolidated=False,
+                   encoding=enc, write_empty_chunks=False)
+        group = zarr.open_group(_zarr(root), path=MARKER_GROUP, mode="w", zarr_format=3)
+        group.attrs["description"] = ("ptrmgeo resume bookkeeping: regions_done[i] = 1 "
+                                      "when written")
+        group.create_array(MARKER_ARRAY, shape=(n_regions,), chunks=(1,), dtype="uint8",
+                           fill_value=0, config={"write_empty_chunks": False})
+
+    if not isinstance(store, Path):
         storage.delete_prefix(store)
-    ds.to_zarr(_zarr(store), mode="w", compute=False, zarr_format=3, consolidated=False,
-               encoding=enc, write_empty_chunks=False)
-    group = zarr.open_group(_zarr(store), path=MARKER_GROUP, mode="w", zarr_format=3)
-    group.attrs["description"] = "ptrmgeo resume bookkeeping: regions_done[i] = 1 when written"
-    group.create_array(MARKER_ARRAY, shape=(n_regions,), chunks=(1,), dtype="uint8",
-                       fill_value=0, config={"write_empty_chunks": False})
+        build(store)
+        return True
+    if store.exists() and (replace or _markers(store) is None):
+        shutil.rmtree(store)  # replaced, or a template cut short by a kill (old layout)
+    tmp = store.with_name(f".{store.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        build(tmp)
+        _fsync_tree([tmp])
+        try:
+            os.rename(tmp, store)
+        except OSError:
+            if not (store / "zarr.json").is_file():
+                raise
+            log.info("%s: made by another task meanwhile; using it", store)
+            return False
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    _fsync(str(store.parent))
     log.debug("created Zarr template %s (%d regions, consolidated=%s)", store, n_regions,
               consolidated)
+    return True
 
 
 def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
                params: dict[str, Any], overwrite: bool = False, progress: bool = True,
                consolidated: bool = True, region_rows: int | None = None,
-               store_chunks: tuple[int, int] | None = None) -> dict[str, Any]:
+               store_chunks: tuple[int, int] | None = None, shard: Any = None,
+               in_flight: int | None = None) -> dict[str, Any]:
     """Write ``ds`` (outputs on one y/x grid) to a resumable Zarr v3 store (a local folder,
     or an ``s3://bucket/prefix`` URL).
 
@@ -323,7 +407,17 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     the dask chunks (same rows; the width must divide every dask chunk's width): wide
     dask chunks cost less per cell, square store chunks serve windowed reads.
 
-    Returns ``{"store", "regions", "written", "skipped", "seconds"}``.
+    ``shard``: a :class:`ptrmgeo.shard.Shard`; write only its share of the regions (a
+    contiguous band, :func:`ptrmgeo.shard.split`). Tasks of an array may run at once on
+    one store: the template is made once (built beside the store and renamed into place;
+    a task that loses the race checks the winner's parameters), each task writes whole
+    chunk rows of its own regions and their own marker chunks, and the consolidated
+    metadata is written by one task only, the one that finds every region done.
+    ``in_flight``: regions computed at a time (default :func:`regions_in_flight`); they
+    are started in order, so a kill loses at most these.
+
+    Returns ``{"store", "regions", "written", "skipped", "seconds", "done", "complete",
+    "shard"}`` (``done``: regions marked done at the end, by any task).
     """
     store = _root(store)
     _check_target(store)
@@ -339,53 +433,50 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
 
     dsx.attrs[VERSION_ATTR] = __version__
 
-    attrs = _root_attrs(store)
-    markers = None
-    if attrs is not None:
-        if PARAMS_ATTR not in attrs and not overwrite:
-            raise ParameterError(f"{store}: a Zarr store not written by ptrmgeo (no params); "
-                                 "use overwrite=True to replace it")
-        keys = _diff(attrs.get(PARAMS_ATTR, {}), wanted)
-        if keys and not overwrite:
-            raise ParameterError(f"{store}: exists with different parameters "
-                                 f"({', '.join(keys)}); use overwrite=True to replace it")
-        lkeys = _diff(attrs.get(LAYOUT_ATTR, {}), layout)
-        if lkeys and not keys and not overwrite:
-            raise ParameterError(f"{store}: exists with a different layout ({', '.join(lkeys)}) "
-                                 "for the same parameters; use overwrite=True to replace it")
-        if not overwrite:
-            markers = _markers(store)
-
+    if shard is not None and not isinstance(store, Path):
+        raise ParameterError(f"{store}: --shard writes a local (or shared-filesystem) store "
+                             "for now; object-store outputs take one task")
+    if shard is not None and overwrite:
+        raise ParameterError(f"{store}: --overwrite cannot go with --shard (every task of the "
+                             "array would replace the others' work); remove the store before "
+                             "submitting the array")
+    markers = _open_existing(store, wanted, layout, overwrite)
     t0 = time.perf_counter()
     if markers is None:  # new store, overwrite, or a template cut short
-        _create_template(dsx, enc, store, n_regions, consolidated)
-        markers = _markers(store)
-        done: set[int] = set()
-    else:
-        done = _done_regions(markers, n_regions)
+        if not _create_template(dsx, enc, store, n_regions, consolidated, replace=overwrite):
+            # another task of the array made it first: it must be the same store
+            markers = _open_existing(store, wanted, layout, False)
+        if markers is None:
+            markers = _markers(store)
+    done = _done_regions(markers, n_regions)
+    mine = list(range(n_regions)) if shard is None else shard.select([1] * n_regions)
+    todo = [i for i in mine if i not in done]
+    if shard is None:
         _remove_partials(store)
-    todo = [i for i in range(n_regions) if i not in done]
+    else:
+        _remove_partials(store, names=[str(n) for n in dsx.data_vars], regions=todo,
+                         chunk_rows=[r for i in todo for r in _chunk_rows(i, rows, cy, height)])
     if done:
         log.info("%s: resuming, %d of %d regions already written", store, len(done), n_regions)
+    if shard is not None:
+        log.info("%s: shard %s: regions %s (%d to write)", store, shard,
+                 f"{mine[0]}..{mine[-1]}" if mine else "none", len(todo))
 
     names = [str(n) for n in dsx.data_vars]
     tasks = _region_tasks(dsx, names, store, todo, rows, cx)
-    if tasks:  # on the active distributed Client if dask would use one, else locally
-        from ptrmgeo.parallel import run_with_progress
-
-        run_with_progress(tasks, description=f"{store}: {len(tasks)} regions", show=progress)
-    if consolidated and len(_done_regions(markers, n_regions)) == n_regions:
-        import zarr
-
-        with warnings.catch_warnings():  # "not part of the v3 spec": the caller chose it
-            warnings.filterwarnings("ignore", message="Consolidated metadata")
-            zarr.consolidate_metadata(_zarr(store), zarr_format=3)
+    if tasks:
+        run_in_order(tasks, description=f"{store}: {len(tasks)} regions", show=progress,
+                     in_flight=in_flight)
+    finished = len(_done_regions(markers, n_regions))
+    if consolidated and finished == n_regions:
+        _consolidate(store)
     seconds = time.perf_counter() - t0
     log.info("%s: wrote %d region(s), skipped %d already written, %d x %d cells, %d output(s) "
              "(%s) in %.1f s", store, len(todo), len(done), height, dsx.sizes["x"], len(names),
              ", ".join(names), seconds)
     return {"store": str(store), "regions": n_regions, "written": len(todo),
-            "skipped": len(done), "seconds": seconds}
+            "skipped": len(done), "seconds": seconds, "done": finished,
+            "complete": finished == n_regions, "shard": None if shard is None else str(shard)}
 
 
 def _check_target(store: Root) -> None:
@@ -487,8 +578,7 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Root, todo: list[int]
     run = uuid.uuid4().hex
     marks = []
     for i in todo:
-        r0, r1 = i * rows, min(height, (i + 1) * rows)
-        chunk_rows = list(range(r0 // cy, -(-r1 // cy)))
+        chunk_rows = _chunk_rows(i, rows, cy, height)
         key = f"mark-region-{i}-{run}"
         graph[key] = (_mark_done, str(store), names, chunk_rows, i,
                       [k for ks in keys for r in chunk_rows for k in ks[r]])

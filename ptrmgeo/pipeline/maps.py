@@ -128,10 +128,13 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: 
 
 def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
               overwrite: bool = False, progress: bool = True, client: Any = None,
-              cog: bool = False) -> dict[str, Any]:
-    """Compute and write a map from :func:`map_dem`: ``.zarr`` region by region
-    (resumable: a rerun with the same ``params`` writes only what a killed run left),
-    ``.tif`` as a GeoTIFF (``cog``: Cloud-Optimized). Returns a summary dict."""
+              cog: bool = False, shard: Any = None,
+              in_flight: int | None = None) -> dict[str, Any]:
+    """Compute and write a map from :func:`map_dem`: ``.zarr`` region by region, in order
+    (resumable: a rerun with the same ``params`` writes only what a killed run left;
+    ``shard``: a :class:`ptrmgeo.shard.Shard`, only its share of the regions;
+    ``in_flight``: regions at a time, see :func:`ptrmgeo.ordered.run_in_order`), ``.tif``
+    as a GeoTIFF (``cog``: Cloud-Optimized). Returns a summary dict."""
     from ptrmgeo import parallel
     from ptrmgeo.io import storage
 
@@ -145,10 +148,14 @@ def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
             from ptrmgeo.io.zarr_store import write_zarr
 
             info = write_zarr(result.to_dataset(name="ptrm"), out, params=params,
-                              overwrite=overwrite, progress=progress)
+                              overwrite=overwrite, progress=progress, shard=shard,
+                              in_flight=in_flight)
         else:
             from ptrmgeo.io.write import write_geotiff
 
+            if shard is not None:
+                raise ParameterError(f"{out}: --shard writes shares of a Zarr store; give "
+                                     "OUT.zarr")
             if out.exists() and not overwrite:
                 raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
             result = parallel.run_with_progress(result, description="ptrm map", client=client,

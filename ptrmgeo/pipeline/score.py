@@ -80,7 +80,7 @@ def columns() -> list[str]:
         "ptrm", "typicality", "model", "realism", "realism_model", "diagnosis", "input",
         *GeomorphonParams.names(),
         "target_res", "sea_level", "rows", "cols", "n_valid", "valid_fraction",
-        "status", "error", "notes", "seconds",
+        "status", "error", "notes", "seconds", "settings",
     ]
 
 
@@ -210,6 +210,101 @@ def _cluster_rows(items: Iterator[Any], model: Any, options: dict[str, Any],
         fut.release()
 
 
+#: the part of a results dataset folder written by a run without --shard
+UNSHARDED_PART = "part-unsharded.parquet"
+
+
+def run_settings(model: Any, options: dict[str, Any]) -> str:
+    """The settings that make rows of one results table comparable, as sorted JSON.
+
+    Stored in every row (column ``settings``); a resume continues only these.
+    """
+    import json
+
+    rmodel = options.get("realism")
+    return json.dumps({
+        "model": model.name, "realism_model": None if rmodel is None else rmodel.name,
+        "resample": bool(options["resample"]), "target_res": options["target_res"],
+        "sea_level": options["sea_level"], "keep_sea": bool(options.get("keep_sea")),
+        "geomorphon": dict(sorted(options["geomorphon"].items())),
+        "diagnose": bool(options.get("diagnose")),
+    }, sort_keys=True, default=str)
+
+
+def check_settings(table: Any, settings: str, out: Any) -> None:
+    """ParameterError where rows of ``table`` were scored with settings other than
+    ``settings``, naming what differs (rows from before the column: by their model)."""
+    import json
+
+    from ptrmgeo.errors import ParameterError
+
+    if table.empty:
+        return
+    now = json.loads(settings)
+    stored = (table["settings"] if "settings" in table.columns
+              else table["id"].map(lambda _: "")).fillna("").astype(str)
+    differ: dict[str, tuple[Any, Any]] = {}
+    count = 0
+    for text, k in stored[stored != ""].value_counts().items():
+        if text != settings:
+            count += int(k)
+            for key, value in json.loads(text).items():
+                if now.get(key) != value:
+                    differ.setdefault(key, (value, now.get(key)))
+    if "model" in table.columns:  # rows written before the settings column
+        models = table.loc[stored == "", "model"].dropna().astype(str)
+        other = models[models != now["model"]]
+        if len(other):
+            count += len(other)
+            differ.setdefault("model", (", ".join(sorted(set(other))), now["model"]))
+    if differ:
+        what = "; ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in sorted(differ.items()))
+        raise ParameterError(
+            f"{out}: {count} row(s) there were scored with other settings ({what}); a "
+            "resume continues the same settings only. Pass --rescore to score every DEM "
+            "again into it (new rows replace the old), or give a new --out")
+
+
+def results_part(out: Path, shard: Any) -> Path:
+    """Where this run's rows go: ``out`` itself, or its part in the dataset folder."""
+    from ptrmgeo.errors import ParameterError
+
+    dataset = out.suffix.lower() in (".parquet", ".pq") and out.is_dir()
+    if shard is None:
+        return out / UNSHARDED_PART if dataset else out
+    if out.suffix.lower() not in (".parquet", ".pq"):
+        raise ParameterError(f"{out}: --shard writes one part of a Parquet dataset per task; "
+                             "give --out NAME.parquet")
+    if out.is_file():
+        raise ParameterError(f"{out}: is a one-file table; --shard writes a dataset folder "
+                             "of parts: give a new --out")
+    return out / f"part-{shard.tag}.parquet"
+
+
+def _exists(out: Path) -> bool:
+    from ptrmgeo.io.catalog import dataset_parts
+
+    if out.is_dir():
+        return bool(dataset_parts(out))
+    journal = out.with_name(out.name + ".journal.jsonl")
+    return (out.is_file() and out.stat().st_size > 0) or journal.exists()
+
+
+def _ok_ids(table: Any) -> set[str]:
+    if table.empty or "id" not in table.columns:
+        return set()
+    return set(table.loc[table["status"].astype(str) == "ok", "id"].astype(str))
+
+
+def _size(path: Any) -> float:
+    """Bytes of a local DEM file (1 when unknown: a URL, a folder): the shard weight."""
+    try:
+        size = Path(str(path)).stat().st_size
+    except (OSError, ValueError):
+        return 1.0
+    return float(max(1, size))
+
+
 def _items(inputs: Any) -> list[Any]:
     from ptrmgeo.io.catalog import CatalogItem, items_from_args
 
@@ -236,6 +331,7 @@ def score_catalog(
     rescore: bool = False,
     jobs: int | None = None,
     cluster: Any = None,
+    shard: Any = None,
 ) -> CatalogSummary:
     """Score every DEM of ``inputs`` into the results table ``out`` (.csv or .parquet).
 
@@ -258,6 +354,17 @@ def score_catalog(
     cluster
         :class:`ptrmgeo.parallel.ClusterOptions` (or CLI namespace / mapping) to run DEMs
         as Dask tasks instead.
+    shard
+        :class:`ptrmgeo.shard.Shard`: score only its share of the items (contiguous, split
+        by file size) into its own part ``out/part-shard-K-of-N.parquet`` of the Parquet
+        dataset folder ``out``. A run without ``shard`` into such a folder scores what no
+        part holds yet into ``out/part-unsharded.parquet``.
+
+    Raises
+    ------
+    ParameterError
+        ``out`` holds rows scored with other settings (another model, other parameters)
+        and ``rescore`` is not set: a resume continues the same settings only.
 
     Returns
     -------
@@ -271,7 +378,7 @@ def score_catalog(
     >>> s.ok  # doctest: +SKIP
     12
     """
-    from ptrmgeo.io.catalog import ResultsTable
+    from ptrmgeo.io.catalog import ResultsTable, read_results
     from ptrmgeo.parallel import _cpu_count, compute_context
     from ptrmgeo.ptrm.model import PTRMModel
 
@@ -279,16 +386,38 @@ def score_catalog(
     rmodel = None if realism is None or str(realism).lower() == "none" \
         else PTRMModel.load(realism)
     items = _items(inputs)
-    table = ResultsTable(out, columns())
-    done = set() if rescore else table.done
     n = len(items)
+    options = {"resample": resample, "target_res": target_res, "sea_level": sea_level,
+               "keep_sea": bool(keep_sea), "geomorphon": dict(geomorphon or {}), "realism": rmodel,
+               "diagnose": bool(diagnose)}
+    settings = run_settings(mdl, options)
+    from ptrmgeo.errors import InputError, ParameterError
+    from ptrmgeo.io import storage
+
+    if storage.is_url(out):  # an object: one table, no dataset folder of parts
+        if shard is not None:
+            raise ParameterError(f"{out}: --shard writes a dataset folder of parts on a local "
+                                 "or shared filesystem; object-store tables take one task")
+        part = out
+        try:
+            earlier = read_results(out)
+        except InputError:  # no table there yet
+            earlier = None
+    else:
+        part = results_part(Path(out), shard)
+        earlier = read_results(out) if _exists(Path(out)) else None
+    if earlier is not None and not rescore:
+        check_settings(earlier, settings, out)
+    table = ResultsTable(part, columns())
+    done = set() if rescore or earlier is None else _ok_ids(earlier)
+    if shard is not None:
+        mine = [items[i] for i in shard.select([_size(it.path) for it in items])]
+        log.info("shard %s: %d of %d DEMs", shard, len(mine), n)
+        items, n = mine, len(mine)
     todo = (it for it in items if it.id not in done)
     skipped = n - sum(1 for it in items if it.id not in done)
     if skipped:
         log.info("%d of %d already scored ok in %s: skipped", skipped, n, out)
-    options = {"resample": resample, "target_res": target_res, "sea_level": sea_level,
-               "keep_sea": bool(keep_sea), "geomorphon": dict(geomorphon or {}), "realism": rmodel,
-               "diagnose": bool(diagnose)}
     counts = {"ok": 0, "error": 0, "out_of_scale": 0}
     t0 = last = time.perf_counter()
     context = compute_context(cluster) if cluster is not None else contextlib.nullcontext()
@@ -300,6 +429,7 @@ def score_catalog(
                 jobs = _cpu_count() if n - skipped >= PARALLEL_FROM else 1
             rows = _local_rows(todo, mdl, options, jobs)
         for k, row in enumerate(rows, start=skipped + 1):
+            row["settings"] = settings
             table.append(row)
             status = row["status"]
             counts[status if status in counts else "error"] += 1
