@@ -278,12 +278,26 @@ def _eps_sensitivity(win, searches, arr, folds, w, C, eps) -> dict[str, float]:
     return out
 
 
+def corpus_provenance(spec: CorpusSpec, dem: pd.DataFrame) -> dict[str, Any]:
+    """What a model file records of its corpus: the recipe, every real DEM (file, region,
+    type, sha256) and every fake (recipe and the sha256 of its heights), from the corpus's
+    whole-DEM rows ``dem``."""
+    return {
+        "corpus": spec.to_dict(),
+        "real_dems": [{"dem": e.dem, "file": f"{e.folder}/{e.file}", "region": e.region,
+                       "terrain": e.terrain, "sha256": e.sha256} for e in spec.entries()],
+        "fakes": [{**synth_recipe(k, s), "sha256_heights": h} for k, s, h in
+                  dem.loc[dem.real == 0, ["category", "dem", "sha256"]].assign(
+                      dem=lambda d: d["dem"].str.rsplit("-", n=1).str[1].astype(int))
+                  .itertuples(index=False)],
+    }
+
+
 def _model(final, spec, name, searches, arr, results, best, C, losses, win, dem, extra,
            n_folds, eps) -> PTRMModel:
     real = win[win.real == 1]
     frac = np.hstack([fractions(real, searches), adjacency(real, arr)]) if arr \
         else fractions(real, searches)
-    entries = {e.dem: e for e in spec.entries()}
     provenance = {
         "source": "ptrmgeo.realism.train (ptrmgeo realism train)",
         "created": "no timestamp, so that reruns give identical bytes (see the git log)",
@@ -296,13 +310,7 @@ def _model(final, spec, name, searches, arr, results, best, C, losses, win, dem,
                     + ") with equal prior for real and fake terrain; 0 = like fake terrain, "
                     "1 = like real terrain; not a perceptual score"),
         "C": C, "C_grid_log_loss": {str(k): v for k, v in losses.items()},
-        "corpus": spec.to_dict(),
-        "real_dems": [{"dem": e.dem, "file": f"{e.folder}/{e.file}", "region": e.region,
-                       "terrain": e.terrain, "sha256": e.sha256} for e in entries.values()],
-        "fakes": [{**synth_recipe(k, s), "sha256_heights": h} for k, s, h in
-                  dem.loc[dem.real == 0, ["category", "dem", "sha256"]].assign(
-                      dem=lambda d: d["dem"].str.rsplit("-", n=1).str[1].astype(int))
-                  .itertuples(index=False)],
+        **corpus_provenance(spec, dem),
         "windows": {"real": int(len(real)), "fake": int((win.real == 0).sum()),
                     "real_by_terrain": real.groupby("terrain").size().to_dict(),
                     "real_groups": sorted(set(real["group"])),

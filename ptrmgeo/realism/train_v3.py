@@ -43,9 +43,8 @@ from ptrmgeo.realism.corpus import (
     build_corpus,
     fractions,
     label,
-    synth_recipe,
 )
-from ptrmgeo.realism.train import _fold_order, features
+from ptrmgeo.realism.train import _fold_order, corpus_provenance, features
 
 log = logging.getLogger(__name__)
 
@@ -189,7 +188,6 @@ def _model(final, typ, stacker, spec, name, terr, results, best, C, win, dem, ex
     real = win[win.real == 1]
     frac = np.hstack([fractions(real, SEARCHES), adjacency(real, ARRANGEMENT),
                       real[[terrain_col(t) for t in terr]].to_numpy(dtype=float)])
-    entries = {e.dem: e for e in spec.entries()}
     provenance = {
         "source": "ptrmgeo.realism.train_v3 (ptrmgeo realism train)",
         "created": "no timestamp, so that reruns give identical bytes (see the git log)",
@@ -205,13 +203,7 @@ def _model(final, typ, stacker, spec, name, terr, results, best, C, win, dem, ex
                     + ", and how typical of real terrain it is) with equal prior for real "
                     "and fake terrain; 0 = like fake terrain, 1 = like real terrain"),
         "C": C,
-        "corpus": spec.to_dict(),
-        "real_dems": [{"dem": e.dem, "file": f"{e.folder}/{e.file}", "region": e.region,
-                       "terrain": e.terrain, "sha256": e.sha256} for e in entries.values()],
-        "fakes": [{**synth_recipe(k, s), "sha256_heights": h} for k, s, h in
-                  dem.loc[dem.real == 0, ["category", "dem", "sha256"]].assign(
-                      dem=lambda d: d["dem"].str.rsplit("-", n=1).str[1].astype(int))
-                  .itertuples(index=False)],
+        **corpus_provenance(spec, dem),
         "windows": {"real": int(len(real)), "fake": int((win.real == 0).sum()),
                     "real_by_terrain": real.groupby("terrain").size().to_dict(),
                     "fake_by_family": win[win.real == 0].groupby("category").size().to_dict()},
