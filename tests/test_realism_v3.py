@@ -92,8 +92,6 @@ def test_stacker_pulls_atypical_terrain_down():
 
 @pytest.mark.parametrize("kind", sorted(constructions.FAMILIES))
 def test_every_family_is_deterministic_and_finite(kind):
-    if kind == "YL":
-        pytest.skip("landscape evolution is covered by the corpus build (slow)")
     a = constructions.make(kind, 64, CELL, 3)
     b = constructions.make(kind, 64, CELL, 3)
     assert a.shape == (64, 64) and a.dtype == np.float32
