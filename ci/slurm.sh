@@ -25,7 +25,9 @@ install() {
 write_conf() {
     local host cpus mem
     host="$(hostname -s)"
-    cpus="$(nproc)"
+    # the machine's processors, not nproc's OMP_NUM_THREADS-limited count (a test process
+    # that sets OMP_NUM_THREADS=1 would declare a 1-CPU node, and a 2-task job would wait)
+    cpus="$(getconf _NPROCESSORS_ONLN)"
     mem="$(awk '/MemTotal/ {printf "%d", $2 / 1024 * 0.9}' /proc/meminfo)"
     mkdir -p "$DIR"/{spool/ctld,spool/d,log,run,munge}
     cat >"$CONF" <<CONF
