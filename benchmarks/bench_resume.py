@@ -66,7 +66,8 @@ def _run(cmd: list[str], env: dict, kill_after: float | None = None) -> float:
 
 
 def measure(name: str, cmd: list[str], store: Path, env: dict) -> dict:
-    """A full run, then for each fraction: a fresh run killed there and its rerun."""
+    """A full run, then for each fraction x: a fresh run killed after its start-up plus x of
+    its work (a full run's time beyond a run with nothing to do), and its rerun."""
     import shutil
 
     shutil.rmtree(store, ignore_errors=True)
@@ -77,7 +78,7 @@ def measure(name: str, cmd: list[str], store: Path, env: dict) -> dict:
     rows = []
     for x in FRACTIONS:
         shutil.rmtree(store, ignore_errors=True)
-        _run(cmd, env, kill_after=x * full)
+        _run(cmd, env, kill_after=overhead + x * (full - overhead))
         marked = _marked(store)
         rerun = _run(cmd, env)
         work = (rerun - overhead) / max(1e-9, full - overhead)
@@ -95,12 +96,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="main", help="earlier commit to compare with")
     ap.add_argument("--out", type=Path, default=None, help="results .md (and .json beside)")
+    ap.add_argument("--map-rows", type=int, default=20,
+                    help="tile rows of the map's mosaic (5 columns; 20: 144 M cells)")
+    ap.add_argument("--forms-rows", type=int, default=12,
+                    help="tile rows of the geomorphons mosaic (2 columns; 12: 35 M cells)")
     args = ap.parse_args(argv)
     results = {"fractions": FRACTIONS, "cores": os.cpu_count(), "runs": []}
     with tempfile.TemporaryDirectory() as tmp, base_worktree(args.base) as base:
         tmp = Path(tmp)
-        big, big_cells = mosaic_vrt(20, tmp, cols=5)
-        small, small_cells = mosaic_vrt(12, tmp, cols=2)
+        big, big_cells = mosaic_vrt(args.map_rows, tmp, cols=5)
+        small, small_cells = mosaic_vrt(args.forms_rows, tmp, cols=2)
         commands = {
             "map": (["map", str(big), "{store}", "--window", "40km", "--step", "10km",
                      "--no-progress"], big_cells),
@@ -121,8 +126,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         args.out.with_suffix(".json").write_text(json.dumps(results, indent=2) + "\n")
         lines = ["# Resume after a kill: rerun time over a full run", "",
-                 "`python benchmarks/bench_resume.py` (2 shared cores; each command its own "
-                 "process; SIGKILL at the given fraction of the full run's time).", "",
+                 f"`python benchmarks/bench_resume.py --map-rows {args.map_rows} --forms-rows "
+                 f"{args.forms_rows}` ({os.cpu_count()} cores; each command its own process; "
+                 "SIGKILL after the start-up plus the given fraction of the full run's work).",
+                 "",
                  "*nothing to do* is a rerun of a finished store (start-up, imports, graph); "
                  "*work* is a run's time beyond it.", "",
                  "| command | code | full run | nothing to do | killed at | regions marked | "
