@@ -26,7 +26,7 @@ import os
 import tempfile
 import warnings
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -126,19 +126,26 @@ def _gdal_url(url: str) -> str:
     name = storage.gdal_name(url)
     lower = url.lower()
     if lower.endswith(".zip"):
-        try:
-            with contextlib.closing(storage.open_reader(url)) as fh, zipfile.ZipFile(fh) as zf:
-                members = [m for m in zf.namelist() if m.lower().endswith(".hgt")]
-                sizes = {m: zf.getinfo(m).file_size for m in members}
-        except (zipfile.BadZipFile, OSError) as exc:
-            raise in_file(url, f"not a readable zip archive ({exc})") from None
-        if len(members) != 1:
-            raise in_file(url, f"expected one .hgt file in the zip, found {len(members)}")
-        _check_hgt_size(url, sizes[members[0]])
-        return f"/vsizip/{name}/{members[0]}"
+        member = _hgt_in_zip(url, lambda: contextlib.closing(storage.open_reader(url)))
+        return f"/vsizip/{name}/{member}"
     if lower.endswith(".hgt"):
         _check_hgt_size(url, size)
     return name
+
+
+def _hgt_in_zip(path: str, source: Callable[[], Any]) -> str:
+    """The one ``.hgt`` member of the zip at ``path`` (its size checked); ``source()`` gives a
+    context manager yielding what :class:`zipfile.ZipFile` opens (the path, or a reader)."""
+    try:
+        with source() as fh, zipfile.ZipFile(fh) as zf:
+            members = [m for m in zf.namelist() if m.lower().endswith(".hgt")]
+            sizes = {m: zf.getinfo(m).file_size for m in members}
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise in_file(path, f"not a readable zip archive ({exc})") from None
+    if len(members) != 1:
+        raise in_file(path, f"expected one .hgt file in the zip, found {len(members)}")
+    _check_hgt_size(path, sizes[members[0]])
+    return members[0]
 
 
 def _gdal_path(path: str) -> str:
@@ -152,16 +159,8 @@ def _gdal_path(path: str) -> str:
         raise in_file(path, "is a directory, not a DEM file")
     lower = path.lower()
     if lower.endswith(".zip"):
-        try:
-            with zipfile.ZipFile(path) as zf:
-                members = [m for m in zf.namelist() if m.lower().endswith(".hgt")]
-                sizes = {m: zf.getinfo(m).file_size for m in members}
-        except (zipfile.BadZipFile, OSError) as exc:
-            raise in_file(path, f"not a readable zip archive ({exc})") from None
-        if len(members) != 1:
-            raise in_file(path, f"expected one .hgt file in the zip, found {len(members)}")
-        _check_hgt_size(path, sizes[members[0]])
-        return f"/vsizip/{os.path.abspath(path)}/{members[0]}"
+        member = _hgt_in_zip(path, lambda: contextlib.nullcontext(path))
+        return f"/vsizip/{os.path.abspath(path)}/{member}"
     if lower.endswith(".hgt"):
         _check_hgt_size(path, os.path.getsize(path))
     return path
