@@ -13,7 +13,6 @@ import runpy
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ pytest.importorskip("moto.server", reason="moto[server] (the dev extra) is not i
 pytest.importorskip("obstore", reason="obstore is not installed")
 
 from tests import s3server  # noqa: E402
+from tests.test_io_zarr import WRITER  # noqa: E402  (the local kill test's job, reused)
 
 REPO = Path(__file__).resolve().parents[1]
 DEMS = REPO / "catalogs" / "dems"
@@ -266,28 +266,6 @@ def test_map_and_geomorphons_into_the_bucket_equal_local(s3, tmp_path):
                  *common]) == 2
 
 
-WRITER = textwrap.dedent("""
-    import json, sys, time
-    import dask, dask.array as da, numpy as np, xarray as xr
-    from ptrmgeo.io.dem import dem_from_array
-    from ptrmgeo.io.zarr_store import write_zarr
-
-    store, slow = sys.argv[1], float(sys.argv[2])
-    vals = (np.arange(240 * 60, dtype=np.float32).reshape(240, 60) % 997) * 1.5
-    vals[100:140, :] = np.nan
-
-    def slow_block(b):
-        time.sleep(slow)
-        return b
-
-    arr = da.from_array(vals, chunks=(20, 60)).map_blocks(slow_block, dtype=np.float32)
-    dem = dem_from_array(arr, transform=(500000, 4000000, 30), crs="EPSG:32633")
-    forms = ((dem.fillna(0) % 10) + 1).where(dem.notnull(), 0).astype("uint8")
-    ds = xr.Dataset({"forms": forms.rename("forms"), "elev": dem.rename("elev")})
-    with dask.config.set(scheduler="threads", num_workers=2):
-        summary = write_zarr(ds, store, params={"run": "kill-test"}, progress=False)
-    print(json.dumps(summary))
-""")
 
 
 def _markers(s3, store: str) -> list[str]:
