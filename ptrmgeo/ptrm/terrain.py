@@ -33,8 +33,6 @@ A window whose features cannot be computed (all flat, all void, fewer than
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 from scipy import ndimage
 
@@ -170,8 +168,3 @@ def terrain_features(z: np.ndarray, cell: float, *, source: str = "window"
             f"{source}: terrain features {bad} cannot be computed (too few draining cells or "
             "too little relief for a slope-area fit)")
     return out
-
-
-def feature_vector(values: Mapping[str, float], names: tuple[str, ...] = NAMES) -> np.ndarray:
-    """The features of ``names`` as an array, in that order."""
-    return np.array([float(values[k]) for k in names])

@@ -127,7 +127,8 @@ class Typicality:
 STACK_INPUTS = ("eta", "log_t")
 
 
-def _sigmoid(x: np.ndarray) -> np.ndarray:
+def sigmoid(x: np.ndarray) -> np.ndarray:
+    """1 / (1 + exp(-x)), without overflow warnings."""
     with np.errstate(over="ignore"):
         return 1.0 / (1.0 + np.exp(-np.asarray(x, dtype=float)))
 
@@ -168,7 +169,7 @@ class Stacker:
         w = np.asarray(w, float) / np.sum(w)
 
         def nll(th: np.ndarray) -> float:
-            p = np.clip(_sigmoid(th[0] + th[1] * e) * _sigmoid(th[2] + th[3] * lt),
+            p = np.clip(sigmoid(th[0] + th[1] * e) * sigmoid(th[2] + th[3] * lt),
                         1e-12, 1 - 1e-12)
             return -float(np.sum(w * (y * np.log(p) + (1 - y) * np.log(1 - p))))
 
@@ -180,7 +181,7 @@ class Stacker:
     def __call__(self, eta: np.ndarray, log_t: np.ndarray) -> np.ndarray:
         """P(real)."""
         e = np.clip(np.asarray(eta, float), -30, 30)
-        return _sigmoid(self.a0 + self.a1 * e) * _sigmoid(self.b0 + self.b1 * np.asarray(log_t))
+        return sigmoid(self.a0 + self.a1 * e) * sigmoid(self.b0 + self.b1 * np.asarray(log_t))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able record."""

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ptrmgeo.ptrm.typicality import Stacker, Typicality
+from ptrmgeo.ptrm.typicality import Stacker, Typicality, sigmoid
 from ptrmgeo.realism import fit as rfit
 
 log = logging.getLogger(__name__)
@@ -105,11 +105,6 @@ def held_out(win: pd.DataFrame, dem: pd.DataFrame, g: np.ndarray, gd: np.ndarray
         p[sel] = st(eta[sel], logt[sel])
         pdm[dsel] = st(eta_d[dsel], logt_d[dsel])
     return HeldOut(eta=eta, log_t=logt, p=p, eta_dem=eta_d, log_t_dem=logt_d, p_dem=pdm)
-
-
-def sigmoid(x: np.ndarray) -> np.ndarray:
-    """1 / (1 + exp(-x))."""
-    return 1.0 / (1.0 + np.exp(-np.asarray(x, dtype=float)))
 
 
 def metrics(win: pd.DataFrame, dem: pd.DataFrame, ho: HeldOut) -> dict[str, Any]:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ptrmgeo.ptrm.typicality import sigmoid
 from ptrmgeo.realism.report import _f, _md, _save
 from ptrmgeo.realism.train_v3 import GROUP_MARGIN, TrainResultV3
 
@@ -37,7 +38,7 @@ def _figures(res: TrainResultV3, outdir: Path, stem: str) -> dict[str, str]:
 
     win = res.windows
     y, p = win["real"].to_numpy(), win["p_oof"].to_numpy()
-    disc = 1.0 / (1.0 + np.exp(-win["eta_oof"].to_numpy()))
+    disc = sigmoid(win["eta_oof"].to_numpy())
     figs: dict[str, str] = {}
     chosen = res.model.provenance["cv"]["chosen"]
     c = res.candidates[chosen]
@@ -173,7 +174,7 @@ def write_report_v3(res: TrainResultV3, path: str | Path) -> Path:
         "Every real DEM, whole, region held out (lowest first):",
         "",
         *_md([[r.dem, r.terrain, _f(r.p_oof), _f(float(np.exp(r.log_t_oof))),
-               _f(1 / (1 + np.exp(-r.eta_oof)))]
+               _f(float(sigmoid(r.eta_oof)))]
               for r in real_dem.sort_values("p_oof").itertuples()],
              ["DEM", "terrain", "P(real)", "typicality", "discriminator alone"]),
         "",

@@ -30,7 +30,7 @@ from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON, PTRMModel
 from ptrmgeo.ptrm.terrain import NAMES as TERRAIN_NAMES
 from ptrmgeo.ptrm.terrain import col as terrain_col
-from ptrmgeo.ptrm.typicality import Typicality
+from ptrmgeo.ptrm.typicality import Typicality, sigmoid
 from ptrmgeo.realism import fit as rfit
 from ptrmgeo.realism import open_set
 from ptrmgeo.realism.corpus import (
@@ -147,7 +147,7 @@ def train_v3(spec: CorpusSpec | None = None, *, corpus: pd.DataFrame | None = No
     extra = {"lotto": _lotto(win, dem, lotto),
              "calibration": open_set.calibration(y, ho.p, w),
              "calibration_discriminator_only": open_set.calibration(
-                 y, open_set.sigmoid(ho.eta), w),
+                 y, sigmoid(ho.eta), w),
              "dropped_rows": dropped.astype(str).to_dict(orient="records")}
     model = _model(final, typ, stacker, spec, name, terr, results, best, C, win, dem, extra,
                    n_folds)
