@@ -182,21 +182,15 @@ class _Routing:
 
 
 def _route(z: np.ndarray, c: float) -> _Routing:
-    from ptrmgeo.synth.drainage import _graph, _routable
+    from ptrmgeo.synth.drainage import route
 
-    zr, land = _routable(z)
-    grid, fg = _graph(zr.shape, ~land, c, "route")
-    fg.update_routes(zr)
-    area = np.asarray(fg.accumulate(1.0), dtype=np.float64).ravel()
-    impl = fg.impl()
-    rec = np.asarray(impl.receivers[:, 0], dtype=np.int64)
-    dist = np.asarray(impl.receivers_distance[:, 0], dtype=np.float64)
-    del grid
-    zf = zr.ravel()
+    r = route(z, c)
+    rec, dist, area, land = r.receivers, r.distance, r.area, r.land
+    zf = r.heights
     outlet = rec == np.arange(rec.size)
     with np.errstate(divide="ignore", invalid="ignore"):
         slope = np.where(outlet, 0.0, (zf - zf[rec]) / np.where(outlet, 1.0, dist))
-    return _Routing(area, slope, dist, outlet, land.ravel())
+    return _Routing(area, slope, dist, outlet, land)
 
 
 def concavity(dem: xr.DataArray | np.ndarray, *, cell: float | None = None,

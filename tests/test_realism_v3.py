@@ -8,7 +8,14 @@ import pytest
 
 from ptrmgeo.errors import InputError
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
-from ptrmgeo.ptrm.terrain import NAMES, TerrainFeatureError, col, terrain_features
+from ptrmgeo.ptrm.terrain import (
+    NAMES,
+    TerrainFeatureError,
+    TerrainSample,
+    col,
+    dem_terrain_features,
+    terrain_features,
+)
 from ptrmgeo.ptrm.typicality import Stacker, Typicality
 from ptrmgeo.synth import constructions
 
@@ -106,6 +113,62 @@ def test_transforms_of_real_terrain_keep_voids():
         for seed in range(4):
             out = fn(z, seed)
             assert np.isnan(out[:10]).all() and np.isfinite(out[10:]).all(), (kind, seed)
+
+
+# -- a whole DEM's terrain features: windows of the training size -------------------------
+
+def test_a_large_dem_takes_its_terrain_features_from_spread_training_size_windows():
+    z = _fbm(400, 5)
+    z[:, :150] = np.nan  # a third of it sea: windows mostly at sea are not candidates
+    sample = TerrainSample(window=128, windows=4)
+    boxes = list(sample.boxes(np.isfinite(z)))
+    assert all(wy == wx == 128 for _, _, wy, wx in boxes)
+    assert all(np.isfinite(z[r:r + 128, c:c + 128]).mean() >= 0.5 for r, c, _, _ in boxes)
+    assert len({(r, c) for r, c, _, _ in boxes}) == len(boxes) >= 4
+    got = dem_terrain_features(z, CELL, sample=sample)
+    per = [terrain_features(z[r:r + 128, c:c + 128], CELL) for r, c, _, _ in boxes[:4]]
+    assert got == {k: float(np.median([f[k] for f in per])) for k in NAMES}
+    # the first windows are spread out: the first two do not share a side
+    (r0, c0, _, _), (r1, c1, _, _) = boxes[:2]
+    assert np.hypot(r0 - r1, c0 - c1) > 128
+
+
+def test_a_dem_no_larger_than_a_window_is_its_own_window():
+    z = _fbm(128, 6)[:100, :120]
+    assert dem_terrain_features(z, CELL, sample=TerrainSample()) == terrain_features(z, CELL)
+
+
+def test_a_window_that_cannot_be_measured_is_replaced_and_a_flat_dem_still_says_why():
+    z = _fbm(256, 7)
+    z[:128, :128] = 500.0  # one flat quadrant: no relief there
+    f = dem_terrain_features(z, CELL, sample=TerrainSample(windows=4))
+    assert all(np.isfinite(list(f.values())))
+    with pytest.raises(TerrainFeatureError, match="no relief"):
+        dem_terrain_features(np.full((300, 300), 5.0), CELL, sample=TerrainSample())
+
+
+def test_v3_scores_a_dem_with_the_sample_it_was_trained_with(dems):
+    import ptrmgeo
+    from ptrmgeo.ptrm.prepare import prepare_dem
+
+    m = PTRMModel.load("realism-v3")
+    assert m.sample == TerrainSample(window=m.provenance["corpus"]["window"],
+                                     windows=m.provenance["corpus"]["terrain_windows"],
+                                     min_valid=m.provenance["corpus"]["min_valid"])
+    path = dems / "srtm3_N27E088_kangchenjunga.tif"
+    res = ptrmgeo.ptrm(path)
+    from ptrmgeo.io.dem import open_dem
+
+    z = prepare_dem(open_dem(str(path)).load()).values
+    want = dem_terrain_features(z, m.resolution, sample=m.sample)
+    assert res.terrain.to_dict() == {col(k): want[k] for k in m.terrain}
+
+
+def test_packaged_models_are_read_once_but_each_load_is_its_own_model():
+    a, b = PTRMModel.load("realism-v3"), PTRMModel.load("realism-v3")
+    a.coefficients["tf_pits"] = 99.0
+    assert b.coefficients["tf_pits"] != 99.0
+    assert PTRMModel.load("realism-v3").coefficients == b.coefficients
 
 
 # -- the shipped model ------------------------------------------------------------------------

@@ -294,9 +294,10 @@ def _terrain(dem: xr.DataArray, mdl: PTRMModel, cell: float, source: str) -> pd.
     """The model's terrain features of a prepared DEM (empty for models without)."""
     if not mdl.terrain:
         return pd.Series(dtype=float)
-    from ptrmgeo.ptrm.terrain import col, terrain_features
+    from ptrmgeo.ptrm.terrain import col, dem_terrain_features
 
-    tf = terrain_features(np.asarray(dem.values, dtype=np.float64), float(cell), source=source)
+    tf = dem_terrain_features(np.asarray(dem.values, dtype=np.float64), float(cell),
+                              sample=mdl.sample, source=source)
     return pd.Series({col(k): tf[k] for k in mdl.terrain}, dtype=float)
 
 

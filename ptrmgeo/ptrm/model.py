@@ -30,6 +30,7 @@ Normalization kinds:
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -49,6 +50,7 @@ from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import ADJACENCY_PREFIX, CLUMP_PREFIX, clumping
 from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported: one definition)
 from ptrmgeo.ptrm.terrain import NAMES as TERRAIN_NAMES
+from ptrmgeo.ptrm.terrain import TerrainSample
 from ptrmgeo.ptrm.terrain import col as terrain_col
 from ptrmgeo.ptrm.typicality import Stacker, Typicality
 
@@ -242,6 +244,9 @@ class PTRMModel:
     #: height-based terrain features (names of :data:`ptrmgeo.ptrm.terrain.NAMES`), inputs
     #: and features ``tf_<name>`` after the geomorphon ones (they need the DEM's heights)
     terrain: list[str] = field(default_factory=list)
+    #: how a whole DEM's terrain features come from windows of the training size
+    #: (:class:`ptrmgeo.ptrm.terrain.TerrainSample` as a dict); empty: from the whole DEM
+    terrain_sample: dict[str, Any] = field(default_factory=dict)
     #: open-set part (realism-v3): ``{"typicality": ..., "stacker": ...}``
     #: (:mod:`ptrmgeo.ptrm.typicality`); the score is then the stacker's P(real)
     open_set: dict[str, Any] = field(default_factory=dict)
@@ -266,6 +271,12 @@ class PTRMModel:
         if bad or len(set(self.terrain)) != len(self.terrain):
             raise ParameterError(f"model {self.name!r}: terrain features {self.terrain} must "
                                  f"be distinct names among {list(TERRAIN_NAMES)}")
+        try:
+            self._sample = (TerrainSample.from_dict(self.terrain_sample)
+                            if self.terrain_sample else None)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ParameterError(f"model {self.name!r}: terrain_sample {self.terrain_sample!r} "
+                                 f"needs window, windows and min_valid ({exc})") from exc
         self._typicality = None
         self._stacker = None
         if self.open_set:
@@ -295,6 +306,11 @@ class PTRMModel:
         self.provenance.setdefault("created", datetime.now(UTC).isoformat(timespec="seconds"))
 
     # -- settings -------------------------------------------------------------------
+    @property
+    def sample(self) -> TerrainSample | None:
+        """How a whole DEM's terrain features are taken (None: from the whole DEM)."""
+        return self._sample
+
     @property
     def labels(self) -> list[str]:
         """Suffix of each geomorphon setting: "" for the primary, then the stacked ones."""
@@ -465,7 +481,7 @@ class PTRMModel:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (with a format tag)."""
         d = asdict(self)
-        for k in ("terrain", "open_set"):  # older models' files stay byte for byte
+        for k in ("terrain", "terrain_sample", "open_set"):  # older files stay byte for byte
             if not d[k]:
                 del d[k]
         return {"format": FORMAT, "format_version": FORMAT_VERSION, **d}
@@ -490,6 +506,7 @@ class PTRMModel:
                 stack=d.get("stack", []),
                 arrangement=d.get("arrangement", []),
                 terrain=d.get("terrain", []),
+                terrain_sample=d.get("terrain_sample", {}),
                 open_set=d.get("open_set", {}),
             )
         except (KeyError, TypeError) as exc:
@@ -581,17 +598,31 @@ class PTRMModel:
         if name not in REALISM_PRESETS:
             raise ParameterError(f"unknown packaged model {name!r}; choose one of "
                                  f"{list(REALISM_PRESETS)}")
-        src = f"package data {name}.json"
-        try:
-            text = resources.files("ptrmgeo").joinpath("data", f"{name}.json").read_text()
-        except (FileNotFoundError, ModuleNotFoundError) as exc:
-            raise InputError(f"{src} is missing; rebuild it with 'ptrmgeo realism train "
-                             f"--out ptrmgeo/data/{name}.json'") from exc
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{src}: cannot read model JSON ({exc})") from exc
-        return cls.from_dict(d, source=src)
+        return cls.from_dict(_packaged_dict(name), source=f"package data {name}.json")
+
+
+@functools.cache
+def _parsed(name: str) -> dict[str, Any]:
+    """A packaged model's JSON, read and parsed once per process (a realism-v3 file is 2 MB
+    and parsing it cost more than scoring a DEM; ``score`` loads the model per DEM)."""
+    src = f"package data {name}.json"
+    try:
+        text = resources.files("ptrmgeo").joinpath("data", f"{name}.json").read_text()
+    except (FileNotFoundError, ModuleNotFoundError) as exc:
+        raise InputError(f"{src} is missing; rebuild it with 'ptrmgeo realism train "
+                         f"--out ptrmgeo/data/{name}.json'") from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{src}: cannot read model JSON ({exc})") from exc
+
+
+def _packaged_dict(name: str) -> dict[str, Any]:
+    """A packaged model's dict: parsed once; the large read-only parts (provenance, the
+    open-set reference) are shared between the models made from it, the rest copied."""
+    d = _parsed(name)
+    return {**d, "coefficients": dict(d["coefficients"]),
+            "provenance": dict(d.get("provenance", {}))}
 
 
 def fitted_model(*, name: str, link: str, normalization: Normalization, intercept: float,

@@ -22,16 +22,28 @@ metres, square cells of ``cell`` metres, NaN = void or masked sea):
     hypsometric integral ``(mean - p1) / (p99 - p1)`` of the heights.
 ``pits``, ``theta``, ``hack``
     drainage organisation (:func:`ptrmgeo.synth.drainage.drainage_metrics`: fastscapelib's
-    routing, priority-flood filling, outlets on the edge and beside voids): ``logit`` of the
-    closed-depression share (clipped to [0.001, 0.999]), the slope-area concavity θ
-    (``S ~ A^-θ``) and Hack's exponent (``L ~ A^h``) of the channel cells; θ and h are 0
-    where fewer than 30 cells drain 2 km² (no organised drainage to scale).
+    routing across closed depressions, which it fills to their spill points, outlets on the
+    edge and beside voids): ``logit`` of the closed-depression share (clipped to [0.001,
+    0.999]), the slope-area concavity θ (``S ~ A^-θ``) and Hack's exponent (``L ~ A^h``) of
+    the channel cells; θ and h are 0 where fewer than 30 cells drain 2 km² (no organised
+    drainage to scale).
 
 A window whose features cannot be computed (all flat, all void, fewer than
 :data:`MIN_CELLS` valid cells) raises :class:`TerrainFeatureError` with the reason.
+
+A model is trained on windows of one size; a whole DEM larger than that gets its features
+from a few such windows spread over it (:class:`TerrainSample`,
+:func:`dem_terrain_features`): the per-feature median over them.  Its features then mean
+what they meant in training (Hack's exponent and the hypsometric integral depend on the
+extent), and the cost per DEM is bounded whatever its size (routing a whole 1° tile at
+200 m costs more than everything else ``score`` does).
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -168,3 +180,99 @@ def terrain_features(z: np.ndarray, cell: float, *, source: str = "window"
             f"{source}: terrain features {bad} cannot be computed (too few draining cells or "
             "too little relief for a slope-area fit)")
     return out
+
+
+@dataclass(frozen=True)
+class TerrainSample:
+    """How a whole DEM gets its terrain features from windows of the training size.
+
+    Each axis of ``n`` cells is cut into ``max(1, n // window)`` windows of ``min(n,
+    window)`` cells, centred (the remainder split between both ends); the windows with at
+    least ``min_valid`` valid cells are candidates, in row-major order.  ``windows`` of them,
+    spread over the DEM (:meth:`boxes`), are used; one whose features cannot be computed is
+    replaced by the next candidate.  A DEM no larger than one window is its own
+    one window.
+    """
+
+    window: int = 128  #: window side in cells (the training windows')
+    windows: int = 4  #: windows whose median gives the DEM's features
+    min_valid: float = 0.5  #: least valid share of a candidate window's cells
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (model files)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TerrainSample:
+        """Inverse of :meth:`to_dict`."""
+        return cls(window=int(d["window"]), windows=int(d["windows"]),
+                   min_valid=float(d["min_valid"]))
+
+    def boxes(self, valid: np.ndarray) -> Iterator[tuple[int, int, int, int]]:
+        """``(row0, col0, rows, cols)`` of the candidate windows, in the order they are tried:
+        the one nearest the DEM's centre first, then each time the one farthest from those
+        already given (ties: row-major order), so that any first few are spread out.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> list(TerrainSample(window=128).boxes(np.ones((300, 520), bool)))[:4]
+        [(22, 132, 128, 128), (150, 388, 128, 128), (150, 4, 128, 128), (22, 4, 128, 128)]
+        >>> list(TerrainSample(window=128).boxes(np.ones((90, 100), bool)))   # itself
+        [(0, 0, 90, 100)]
+        """
+        def cuts(n: int) -> list[tuple[int, int]]:
+            size = min(n, self.window)
+            k = max(1, n // self.window)
+            off = (n - k * size) // 2
+            return [(off + i * size, size) for i in range(k)]
+
+        cand = [(r, c, wy, wx) for r, wy in cuts(valid.shape[0]) for c, wx in cuts(valid.shape[1])
+                if valid[r:r + wy, c:c + wx].mean() >= self.min_valid]
+        if not cand:
+            return
+        centre = np.array([[r + wy / 2, c + wx / 2] for r, c, wy, wx in cand])
+        dist = np.hypot(*(centre - np.array(valid.shape) / 2).T)
+        left = np.ones(len(cand), bool)
+        nearest = np.full(len(cand), np.inf)
+        i = int(np.argmin(dist))
+        while True:
+            yield cand[i]
+            left[i] = False
+            if not left.any():
+                return
+            nearest = np.minimum(nearest, np.hypot(*(centre - centre[i]).T))
+            i = int(np.argmax(np.where(left, nearest, -1.0)))
+
+
+def dem_terrain_features(z: np.ndarray, cell: float, *, sample: TerrainSample | None = None,
+                         source: str = "DEM") -> dict[str, float]:
+    """The terrain features of a whole DEM: the median over the windows ``sample`` picks.
+
+    ``sample=None``, or no window with enough valid cells: the features of the whole DEM
+    (:func:`terrain_features`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> z = rng.normal(0, 5, (300, 300))
+    >>> f = dem_terrain_features(z, 200.0, sample=TerrainSample())
+    >>> abs(round(f["hurst_s"], 1))   # white noise everywhere: no scale dependence
+    0.0
+    """
+    z = np.asarray(z, dtype=np.float64)
+    if sample is None:
+        return terrain_features(z, cell, source=source)
+    got: list[dict[str, float]] = []
+    for r, c, wy, wx in sample.boxes(np.isfinite(z)):
+        if len(got) == sample.windows:
+            break
+        try:
+            got.append(terrain_features(z[r:r + wy, c:c + wx], cell,
+                                        source=f"{source} window {r},{c}"))
+        except TerrainFeatureError:
+            continue
+    if not got:
+        return terrain_features(z, cell, source=source)
+    return {k: float(np.median([g[k] for g in got])) for k in NAMES}

@@ -45,6 +45,7 @@ import xarray as xr
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.ptrm.terrain import TerrainSample
 from ptrmgeo.realdata import data_root
 
 log = logging.getLogger(__name__)
@@ -172,8 +173,11 @@ class CorpusSpec:
     table: str = str(REAL_TABLE)
     data_root: str | None = None  #: None: $PTRMGEO_REAL_DATA or ../shared/data
     cache_dir: str | None = field(default=None, compare=False)  #: forms cache (development)
-    #: also compute the height-based terrain features (:mod:`ptrmgeo.realism.terrain`)
+    #: also compute the height-based terrain features (:mod:`ptrmgeo.ptrm.terrain`)
     terrain: bool = False
+    #: a whole DEM's terrain features: the median over this many windows of it
+    #: (:class:`ptrmgeo.ptrm.terrain.TerrainSample`; 0: from the whole DEM)
+    terrain_windows: int = 4
 
     def entries(self) -> list[RealEntry]:
         """The real DEMs of this corpus."""
@@ -186,10 +190,19 @@ class CorpusSpec:
             entries = [e for e in entries if e.dem in self.dems]
         return entries
 
+    def terrain_sample(self) -> TerrainSample | None:
+        """How the whole-DEM rows (and the model's scores of whole DEMs) take their terrain
+        features: windows of the training size."""
+        if not self.terrain_windows:
+            return None
+        return TerrainSample(window=self.window, windows=self.terrain_windows,
+                             min_valid=self.min_valid)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able record (paths relative to the repository; no machine-specific paths)."""
         d = {k: getattr(self, k) for k in self.__dataclass_fields__
-             if k not in ("cache_dir", "data_root") and not (k == "terrain" and not self.terrain)}
+             if k not in ("cache_dir", "data_root")
+             and not (k in ("terrain", "terrain_windows") and not self.terrain)}
         for k in ("seeds", "kinds", "searches"):
             d[k] = list(d[k])
         d["dems"] = None if self.dems is None else list(self.dems)
@@ -485,20 +498,22 @@ def _rows(dem: xr.DataArray, spec: CorpusSpec, step: int, meta: dict[str, Any],
             row[f"pairs@{label(s)}"] = b["pairs"]
         if ok and spec.terrain:
             row.update(_terrain_row(dem, r, c, wy, wx, spec.target_res,
-                                    f"{meta['dem']} {scope} {r},{c}"))
+                                    f"{meta['dem']} {scope} {r},{c}",
+                                    spec.terrain_sample() if scope == "dem" else None))
         if ok:
             rows.append(row)
     return rows
 
 
 def _terrain_row(dem: xr.DataArray, r: int, c: int, wy: int, wx: int, cell: float,
-                 source: str) -> dict[str, Any]:
+                 source: str, sample: TerrainSample | None) -> dict[str, Any]:
     """The terrain features of one box (NaN, with the reason logged, where undefined)."""
-    from ptrmgeo.ptrm.terrain import NAMES, TerrainFeatureError, col, terrain_features
+    from ptrmgeo.ptrm.terrain import NAMES, TerrainFeatureError, col, dem_terrain_features
 
     z = np.asarray(dem.values[r:r + wy, c:c + wx], dtype=np.float64)
     try:
-        return {col(k): v for k, v in terrain_features(z, cell, source=source).items()}
+        return {col(k): v for k, v in
+                dem_terrain_features(z, cell, sample=sample, source=source).items()}
     except TerrainFeatureError as exc:
         log.info("%s", exc)
         return {col(k): float("nan") for k in NAMES}

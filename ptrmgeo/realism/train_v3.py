@@ -232,6 +232,9 @@ def _model(final, typ, stacker, spec, name, terr, results, best, C, win, dem, ex
                           resolution=spec.target_res, provenance=provenance,
                           stack=[{"search": int(s)} for s in SEARCHES[1:]],
                           arrangement=[SEARCHES.index(s) for s in ARRANGEMENT], terrain=terr)
-    return PTRMModel.from_dict({**model.to_dict(), "open_set": {
-        "typicality": typ.to_dict(), "stacker": stacker.to_dict()}}, source=name)
+    sample = spec.terrain_sample() if terr else None
+    return PTRMModel.from_dict({**model.to_dict(),
+                                "terrain_sample": sample.to_dict() if sample else {},
+                                "open_set": {"typicality": typ.to_dict(),
+                                             "stacker": stacker.to_dict()}}, source=name)
 

@@ -5,7 +5,7 @@ graph.  Border cells and NaN cells (sea, nodata) are base level: water leaving t
 there is gone.  Three numbers tell a drainage-organised (fluvial) surface from noise:
 
 - **closed-depression share**: share of land cells raised by more than ``fill_tol`` (0.5 m)
-  when every closed depression is filled to its spill point (priority flood).  Real tiles
+  when every closed depression is filled to its spill point.  Real tiles
   at 200 m: 0.005–0.11 (fluvial ones 0.01–0.04); noise terrains 0.2–0.4.
 - **concavity θ**: least-squares slope of log S against log A, S ~ A^-θ, over land cells
   draining more than ``min_area`` (2 km²); S is the drop to the D8 receiver over its
@@ -56,7 +56,7 @@ class DrainageMetrics:
         return asdict(self)
 
 
-def _graph(shape: tuple[int, int], sea: np.ndarray, cell: float, resolver: str):
+def _graph(shape: tuple[int, int], sea: np.ndarray, cell: float):
     import fastscapelib as fs
 
     status = {}
@@ -67,9 +67,11 @@ def _graph(shape: tuple[int, int], sea: np.ndarray, cell: float, resolver: str):
         ring = sea & ndimage.binary_dilation(~sea, structure=np.ones((3, 3), bool))
         status = {(int(i), int(j)): fs.NodeStatus.FIXED_VALUE for i, j in np.argwhere(ring)}
     grid = fs.RasterGrid(list(shape), [cell, cell], fs.NodeStatus.FIXED_VALUE, status)
-    sink = fs.PFloodSinkResolver() if resolver == "fill" else fs.MSTSinkResolver()
-    # the caller keeps the grid alive as long as the graph (the graph does not own it)
-    return grid, fs.FlowGraph(grid, [fs.SingleFlowRouter(), sink])
+    # fastscapelib's MST sink resolver routes across closed depressions and returns the
+    # heights with every depression filled to its spill point: the same surface as its
+    # priority-flood resolver (to 1e-11 m), so one graph gives the filled surface and the
+    # routes.  The caller keeps the grid alive as long as the graph (it does not own it).
+    return grid, fs.FlowGraph(grid, [fs.SingleFlowRouter(), fs.MSTSinkResolver()])
 
 
 def _routable(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,13 +84,42 @@ def _routable(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out, land
 
 
+@dataclass(frozen=True)
+class Routes:
+    """D8 routes of a DEM (flattened, row-major), from one fastscapelib flow graph."""
+
+    heights: np.ndarray  #: routable heights (m; NaN cells lowered to base level)
+    filled: np.ndarray  #: heights with every closed depression filled to its spill point
+    land: np.ndarray  #: finite cells of the input
+    area: np.ndarray  #: drainage area (m²)
+    receivers: np.ndarray  #: index of each node's receiver (itself at outlets)
+    distance: np.ndarray  #: distance to the receiver (m)
+    bottomup: np.ndarray  #: node indices, receivers before their donors
+
+    def closed_depression_share(self, fill_tol: float = FILL_TOL_M) -> float:
+        """Share of land cells raised by more than ``fill_tol`` m by the filling."""
+        return float(((self.filled - self.heights) > fill_tol)[self.land].mean())
+
+
+def route(z: np.ndarray, cell: float) -> Routes:
+    """Route heights ``z`` (m; NaN = sea / nodata, base level) on square cells of ``cell`` m:
+    single-flow (D8) routing across closed depressions (module docstring)."""
+    zr, land = _routable(z)
+    grid, fg = _graph(zr.shape, ~land, cell)
+    filled = np.asarray(fg.update_routes(zr), dtype=np.float64).ravel()
+    area = np.asarray(fg.accumulate(1.0), dtype=np.float64).ravel()
+    impl = fg.impl()
+    out = Routes(heights=zr.ravel(), filled=filled, land=land.ravel(), area=area,
+                 receivers=np.asarray(impl.receivers[:, 0], dtype=np.int64),
+                 distance=np.asarray(impl.receivers_distance[:, 0], dtype=np.float64),
+                 bottomup=np.asarray(impl.nodes_indices_bottomup, dtype=np.int64))
+    del grid
+    return out
+
+
 def closed_depression_share(z: np.ndarray, cell: float, *, fill_tol: float = FILL_TOL_M) -> float:
     """Share of land (finite) cells raised by more than ``fill_tol`` m by depression filling."""
-    zr, land = _routable(z)
-    grid, fg = _graph(zr.shape, ~land, cell, "fill")
-    filled = fg.update_routes(zr)
-    del grid
-    return float(((filled - zr) > fill_tol)[land].mean())
+    return route(z, cell).closed_depression_share(fill_tol)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -121,20 +152,13 @@ def drainage_metrics(
     -------
     DrainageMetrics
     """
-    zr, land = _routable(z)
-    share = closed_depression_share(z, cell, fill_tol=fill_tol)
-    grid, fg = _graph(zr.shape, ~land, cell, "route")
-    fg.update_routes(zr)  # MST resolver: routes across depressions
-    area = fg.accumulate(1.0).ravel()
-    impl = fg.impl()
-    rec = np.asarray(impl.receivers[:, 0], dtype=np.int64)
-    dist = np.asarray(impl.receivers_distance[:, 0], dtype=np.float64)
-    zf = zr.ravel()
+    r = route(z, cell)
+    share = r.closed_depression_share(fill_tol)
+    rec, dist, area, land = r.receivers, r.distance, r.area, r.land
     with np.errstate(divide="ignore", invalid="ignore"):
-        slope = (zf - zf[rec]) / dist
-    length = _longest_upstream(rec, dist, np.asarray(impl.nodes_indices_bottomup, dtype=np.int64))
-    del grid
-    sel = land.ravel() & (area > min_area) & (rec != np.arange(rec.size)) & (slope > 0)
+        slope = (r.heights - r.heights[rec]) / dist
+    length = _longest_upstream(rec, dist, r.bottomup)
+    sel = land & (area > min_area) & (rec != np.arange(rec.size)) & (slope > 0)
     n = int(sel.sum())
     theta = hack = float("nan")
     if n >= 30:
