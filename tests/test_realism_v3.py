@@ -95,6 +95,30 @@ def test_stacker_pulls_atypical_terrain_down():
     assert st(np.array([8.0]), np.array([-0.5]))[0] > 0.99
 
 
+def test_the_tempered_stacker_trusts_the_discriminator_less_on_atypical_terrain():
+    st = Stacker(a0=0.5, a1=1.5, b0=12.0, b1=3.0, c=0.4)
+    eta = np.linspace(-30, 30, 121)
+    for lt in (0.0, -1.0, -3.0, -8.0):  # P grows with eta at every typicality
+        assert np.all(np.diff(st(eta, np.full_like(eta, lt))) >= 0)
+    typical, atypical = st(np.array([-4.0, -4.0]), np.log([1.0, 0.05]))
+    assert typical < atypical < 1 / (1 + np.exp(-0.5))  # shrunk towards the prior
+    again = Stacker.from_dict(st.to_dict())
+    assert again == st and again.form == "tempered"
+    old = {k: v for k, v in Stacker(0.1, 0.8, 12.0, 3.0).to_dict().items()}
+    assert "c" not in old and Stacker.from_dict(old).form == "gate"
+
+
+def test_the_stacker_fit_recovers_a_tempered_gate():
+    rng = np.random.default_rng(3)
+    truth = Stacker(a0=0.5, a1=1.2, b0=10.0, b1=2.5, c=0.5)
+    eta = rng.normal(0, 3, 6000)
+    lt = -rng.exponential(1.5, 6000)
+    y = (rng.random(6000) < truth(eta, lt)).astype(float)
+    fit = Stacker.fit(eta, lt, y, np.ones(6000), form="tempered")
+    assert fit.c == pytest.approx(0.5, abs=0.2) and fit.a1 == pytest.approx(1.2, abs=0.3)
+    assert Stacker.fit(eta, lt, y, np.ones(6000)).c == 0.0  # the plain gate by default
+
+
 # -- fake families --------------------------------------------------------------------------
 
 @pytest.mark.parametrize("kind", sorted(constructions.FAMILIES))

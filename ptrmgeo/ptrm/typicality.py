@@ -133,16 +133,25 @@ def sigmoid(x: np.ndarray) -> np.ndarray:
         return 1.0 / (1.0 + np.exp(-np.asarray(x, dtype=float)))
 
 
+#: the stacker's forms: ``gate`` (c = 0) and ``tempered`` (c fitted)
+STACK_FORMS = ("gate", "tempered")
+
+
 @dataclass
 class Stacker:
     """How a discriminator's linear predictor ``eta`` and the typicality ``t`` combine::
 
-        P(real) = sigmoid(a0 + a1 * eta) * sigmoid(b0 + b1 * log t)
+        P(real) = sigmoid(a0 + a1 * t**c * eta) * sigmoid(b0 + b1 * log t)
 
     a *gate*: terrain unlike every real window (``log t`` very low) is fake whatever the
-    discriminator says, and where the terrain is typical the (tempered, ``a1 < 1``)
-    discriminator decides.  Fitted by weighted maximum likelihood on *held-out* values
-    (:mod:`ptrmgeo.realism.open_set`); ``eta`` is clipped to [-30, 30].
+    discriminator says, and where the terrain is typical the discriminator decides.  With
+    ``c > 0`` (the *tempered* form) the discriminator's evidence is weighed by how typical
+    the terrain is: on terrain as typical as real windows (``t`` near 1) it counts fully,
+    on terrain less typical it is shrunk towards the prior ``sigmoid(a0)`` (the
+    discriminator was not trained on anything like it), and the gate decides the rest.
+    ``P`` increases with ``eta`` for every ``t``.  ``c = 0`` is the plain gate.  Fitted by
+    weighted maximum likelihood on *held-out* values (:mod:`ptrmgeo.realism.open_set`);
+    ``eta`` is clipped to [-30, 30].
 
     Examples
     --------
@@ -150,47 +159,68 @@ class Stacker:
     >>> p = st(np.array([6.0, 6.0, -6.0]), np.array([-0.5, -12.0, -0.5]))
     >>> [round(float(v), 3) for v in p]
     [0.997, 0.0, 0.002]
+    >>> tempered = Stacker(a0=0.0, a1=1.0, b0=10.0, b1=2.0, c=1.0)
+    >>> [round(float(v), 3) for v in tempered(np.array([-6.0, -6.0]), np.log([1.0, 0.05]))]
+    [0.002, 0.418]
     """
 
     a0: float
     a1: float
     b0: float
     b1: float
+    c: float = 0.0
 
     @classmethod
-    def fit(cls, eta: np.ndarray, log_t: np.ndarray, y: np.ndarray, w: np.ndarray
-            ) -> Stacker:
-        """Weighted maximum likelihood of ``y`` (1 real, 0 fake), deterministic."""
+    def fit(cls, eta: np.ndarray, log_t: np.ndarray, y: np.ndarray, w: np.ndarray, *,
+            form: str = "gate") -> Stacker:
+        """Weighted maximum likelihood of ``y`` (1 real, 0 fake), deterministic; ``form``
+        one of :data:`STACK_FORMS` (``c`` fitted, at least 0, or fixed at 0)."""
         from scipy.optimize import minimize
 
+        if form not in STACK_FORMS:
+            raise ParameterError(f"stacker form must be one of {STACK_FORMS}, got {form!r}")
         e = np.clip(np.asarray(eta, float), -30, 30)
         lt = np.asarray(log_t, float)
         y = np.asarray(y, float)
         w = np.asarray(w, float) / np.sum(w)
 
         def nll(th: np.ndarray) -> float:
-            p = np.clip(sigmoid(th[0] + th[1] * e) * sigmoid(th[2] + th[3] * lt),
-                        1e-12, 1 - 1e-12)
+            c = abs(th[4]) if len(th) > 4 else 0.0
+            p = np.clip(sigmoid(th[0] + th[1] * np.exp(c * lt) * e)
+                        * sigmoid(th[2] + th[3] * lt), 1e-12, 1 - 1e-12)
             return -float(np.sum(w * (y * np.log(p) + (1 - y) * np.log(1 - p))))
 
-        r = minimize(nll, np.array([0.0, 1.0, 3.0, 1.0]), method="Nelder-Mead",
-                     options={"maxiter": 8000, "xatol": 1e-7, "fatol": 1e-10})
-        a0, a1, b0, b1 = (float(v) for v in r.x)
-        return cls(a0=a0, a1=a1, b0=b0, b1=b1)
+        x0 = [0.0, 1.0, 3.0, 1.0] + ([0.0] if form == "tempered" else [])
+        r = minimize(nll, np.array(x0), method="Nelder-Mead",
+                     options={"maxiter": 8000 * (len(x0) - 3), "xatol": 1e-7, "fatol": 1e-10})
+        a0, a1, b0, b1 = (float(v) for v in r.x[:4])
+        return cls(a0=a0, a1=a1, b0=b0, b1=b1, c=abs(float(r.x[4])) if form == "tempered"
+                   else 0.0)
+
+    @property
+    def form(self) -> str:
+        """``gate`` (c = 0) or ``tempered``."""
+        return "tempered" if self.c else "gate"
 
     def __call__(self, eta: np.ndarray, log_t: np.ndarray) -> np.ndarray:
         """P(real)."""
         e = np.clip(np.asarray(eta, float), -30, 30)
-        return sigmoid(self.a0 + self.a1 * e) * sigmoid(self.b0 + self.b1 * np.asarray(log_t))
+        lt = np.asarray(log_t, float)
+        return (sigmoid(self.a0 + self.a1 * np.exp(self.c * lt) * e)
+                * sigmoid(self.b0 + self.b1 * lt))
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able record."""
-        return {"a0": round(self.a0, 6), "a1": round(self.a1, 6), "b0": round(self.b0, 6),
-                "b1": round(self.b1, 6), "inputs": list(STACK_INPUTS),
-                "form": "sigmoid(a0 + a1 * eta) * sigmoid(b0 + b1 * log t)"}
+        """JSON-able record (a plain gate's record has no ``c``, as before)."""
+        d = {"a0": round(self.a0, 6), "a1": round(self.a1, 6), "b0": round(self.b0, 6),
+             "b1": round(self.b1, 6), "inputs": list(STACK_INPUTS),
+             "form": "sigmoid(a0 + a1 * eta) * sigmoid(b0 + b1 * log t)"}
+        if self.c:
+            d["c"] = round(self.c, 6)
+            d["form"] = "sigmoid(a0 + a1 * t**c * eta) * sigmoid(b0 + b1 * log t)"
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Stacker:
         """Inverse of :meth:`to_dict`."""
         return cls(a0=float(d["a0"]), a1=float(d["a1"]), b0=float(d["b0"]),
-                   b1=float(d["b1"]))
+                   b1=float(d["b1"]), c=float(d.get("c", 0.0)))

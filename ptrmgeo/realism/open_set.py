@@ -47,28 +47,32 @@ class HeldOut:
     p_dem: np.ndarray
 
 
+def _units(win: pd.DataFrame, dem: pd.DataFrame, by: str) -> tuple[np.ndarray, np.ndarray]:
+    """What a real row is held out by: its region fold (``by="region"``) or terrain type."""
+    key = "fold" if by == "region" else "terrain"
+    return win[key].to_numpy(), dem[key].to_numpy()
+
+
 def _fit_d(g, y, w, train, C) -> rfit.LogitFit:
     return rfit.fit_logit(g[train], y[train], C=C, weight=w[train])
 
 
 def held_out(win: pd.DataFrame, dem: pd.DataFrame, g: np.ndarray, gd: np.ndarray, *,
-             C: float, by: str = "region", k: int = 5) -> HeldOut:
+             C: float, by: str = "region", k: int = 5, form: str = "gate") -> HeldOut:
     """Held-out eta, log t and P(real) of every window and whole DEM.
 
     ``by="region"``: real rows are held out by their CV fold (``win["fold"]``, region
     groups); ``by="terrain"``: by their terrain type.  Fake rows are always held out by
     their family (``category``): the discriminator, the typicality's calibration and the
-    stacker that score them never saw that family.
+    stacker that score them never saw that family.  ``form``: the stacker's
+    (:data:`ptrmgeo.ptrm.typicality.STACK_FORMS`).
     """
     y = win["real"].to_numpy()
     w = win["weight"].to_numpy()
     cat = win["category"].to_numpy()
     dy = dem["real"].to_numpy()
     dcat = dem["category"].to_numpy()
-    if by == "region":
-        unit, dunit = win["fold"].to_numpy(), dem["fold"].to_numpy()
-    else:
-        unit, dunit = win["terrain"].to_numpy(), dem["terrain"].to_numpy()
+    unit, dunit = _units(win, dem, by)
     eta, logt = np.full(len(win), np.nan), np.full(len(win), np.nan)
     eta_d, logt_d = np.full(len(dem), np.nan), np.full(len(dem), np.nan)
     real_units = sorted(set(unit[y == 1].tolist()))
@@ -90,17 +94,32 @@ def held_out(win: pd.DataFrame, dem: pd.DataFrame, g: np.ndarray, gd: np.ndarray
         eta[sel], logt[sel] = m.decision(g[sel]), typ_all.log_p(g[sel])
         if dsel.any():
             eta_d[dsel], logt_d[dsel] = m.decision(gd[dsel]), typ_all.log_p(gd[dsel])
-    # the stacker, itself held out: without the row's unit (real) or family (fake)
+    ho = HeldOut(eta=eta, log_t=logt, p=np.full(len(win), np.nan), eta_dem=eta_d,
+                 log_t_dem=logt_d, p_dem=np.full(len(dem), np.nan))
+    return restack(win, dem, ho, by=by, form=form)
+
+
+def restack(win: pd.DataFrame, dem: pd.DataFrame, ho: HeldOut, *, by: str = "region",
+            form: str = "gate") -> HeldOut:
+    """``ho`` with its P(real) from held-out stackers of ``form``: each fitted without the
+    row's unit (real rows, as in :func:`held_out`) or family (fake rows)."""
+    y = win["real"].to_numpy()
+    w = win["weight"].to_numpy()
+    cat = win["category"].to_numpy()
+    dy = dem["real"].to_numpy()
+    dcat = dem["category"].to_numpy()
+    unit, dunit = _units(win, dem, by)
+    eta, logt, eta_d, logt_d = ho.eta, ho.log_t, ho.eta_dem, ho.log_t_dem
     p, pdm = np.full(len(win), np.nan), np.full(len(dem), np.nan)
-    for u in real_units:
+    for u in sorted(set(unit[y == 1].tolist())):
         train = ~((y == 1) & (unit == u))
-        st = Stacker.fit(eta[train], logt[train], y[train], w[train])
+        st = Stacker.fit(eta[train], logt[train], y[train], w[train], form=form)
         sel, dsel = (y == 1) & (unit == u), (dy == 1) & (dunit == u)
         p[sel] = st(eta[sel], logt[sel])
         pdm[dsel] = st(eta_d[dsel], logt_d[dsel])
     for f in sorted(set(cat[y == 0].tolist())):
         train = cat != f
-        st = Stacker.fit(eta[train], logt[train], y[train], w[train])
+        st = Stacker.fit(eta[train], logt[train], y[train], w[train], form=form)
         sel, dsel = cat == f, (dy == 0) & (dcat == f)
         p[sel] = st(eta[sel], logt[sel])
         pdm[dsel] = st(eta_d[dsel], logt_d[dsel])

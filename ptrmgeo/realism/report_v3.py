@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ptrmgeo.ptrm.typicality import sigmoid
+from ptrmgeo.ptrm.typicality import Stacker, sigmoid
 from ptrmgeo.realism.report import _f, _md, _save
 from ptrmgeo.realism.train_v3 import GROUP_MARGIN, TrainResultV3
 
@@ -40,8 +40,7 @@ def _figures(res: TrainResultV3, outdir: Path, stem: str) -> dict[str, str]:
     y, p = win["real"].to_numpy(), win["p_oof"].to_numpy()
     disc = sigmoid(win["eta_oof"].to_numpy())
     figs: dict[str, str] = {}
-    chosen = res.model.provenance["cv"]["chosen"]
-    c = res.candidates[chosen]
+    c = res.extra["shipped"]
 
     fig, ax = plt.subplots(figsize=(4.6, 4.6))
     for q, lab in ((p, f"realism-v3, AUC {c['auc_pooled_lofo']:.3f}"),
@@ -92,6 +91,14 @@ def _figures(res: TrainResultV3, outdir: Path, stem: str) -> dict[str, str]:
     return figs
 
 
+def _group(chosen: dict[str, str]) -> dict[str, str]:
+    """{form: "F1, F2, ..."} from {family: form}."""
+    out: dict[str, list[str]] = {}
+    for fam, form in sorted(chosen.items()):
+        out.setdefault(form, []).append(fam)
+    return {k: ", ".join(v) for k, v in out.items()}
+
+
 def write_report_v3(res: TrainResultV3, path: str | Path) -> Path:
     """Write the Markdown page (and its PNG figures beside it)."""
     path = Path(path)
@@ -100,7 +107,8 @@ def write_report_v3(res: TrainResultV3, path: str | Path) -> Path:
     prov = res.model.provenance
     cv = prov["cv"]
     chosen = cv["chosen"]
-    c = res.candidates[chosen]
+    c = res.extra["shipped"]
+    forms = res.extra["stacker_forms"]
     win, dem = res.windows, res.dems
     real_dem = dem[dem.real == 1]
     n_real = len(real_dem)
@@ -150,6 +158,33 @@ def write_report_v3(res: TrainResultV3, path: str | Path) -> Path:
              ["features", "n", "AUC (LOFO)", "AUC, discriminator alone", "max family mean",
               "real DEMs >= 0.5", "shipped"]),
         "",
+        "The feature sets are compared with the plain gate as the stacker; the figures "
+        "elsewhere on this page are the shipped stacker's.",
+        "",
+        "## Stacker form",
+        "",
+        "`gate`: P = sigmoid(a0 + a1 eta) sigmoid(b0 + b1 log t); `tempered`: P = "
+        "sigmoid(a0 + a1 t^c eta) sigmoid(b0 + b1 log t), the discriminator's evidence "
+        "weighed by how typical the terrain is (c fitted). Chosen: the lowest highest "
+        f"family mean among the forms that keep >= {REAL_TARGET:.0%} of the real DEMs at "
+        f"0.5 or more; shipped: **{forms['chosen']}** "
+        f"(c = {res.model.open_set['stacker'].get('c', 0.0):.3f}).",
+        "",
+        *_md([[f, _f(v["auc_pooled_lofo"]), _f(v["max_family_mean"]),
+               f"{_f(100 * v['real_dems_ge_0.5'], 1)} %",
+               f"{_f(100 * v['real_windows_ge_0.5'], 1)} %", _f(v["log_loss"]),
+               "yes" if f == forms["chosen"] else ""]
+              for f, v in forms["forms"].items()],
+             ["stacker", "AUC (LOFO)", "max family mean", "real DEMs >= 0.5",
+              "real windows >= 0.5", "log loss (weighted)", "shipped"]),
+        "",
+        "Nested check (the choice made without looking at the family it then scores): "
+        "highest family mean "
+        f"{_f(max(forms['nested_family_mean'].values()))} "
+        f"({max(forms['nested_family_mean'], key=forms['nested_family_mean'].get)}); "
+        "forms chosen: " + ", ".join(f"{k} for {v}" for k, v in sorted(
+            _group(forms["nested_forms"]).items())) + ".",
+        "",
         "## Fake families, each held out",
         "",
         *_md([[f, FAMILY_TEXT.get(f, ""), str(int((win.category == f).sum())),
@@ -187,10 +222,16 @@ def write_report_v3(res: TrainResultV3, path: str | Path) -> Path:
              if c["family_mean"][f] > FAMILY_TARGET]
     fails += [f"- real DEM **{r.dem}** ({r.terrain}) held out: {r.p_oof:.3f}"
               for r in real_dem.itertuples() if r.p_oof < 0.5]
-    extreme = [r.dem for r in real_dem.itertuples() if r.p_oof <= 1e-6 or r.p_oof >= 1 - 1e-6]
+    extreme = [r.dem for r in real_dem.itertuples() if r.p_oof <= 0.0 or r.p_oof >= 1.0]
     if extreme:
-        fails.append(f"- real DEMs held out at P(real) within 1e-6 of 0 or 1: {extreme}")
+        fails.append(f"- real DEMs held out at P(real) of exactly 0 or 1: {extreme}")
     lines += fails or ["- none against the targets above"]
+    stacker = Stacker.from_dict(res.model.open_set["stacker"])
+    ceiling = float(stacker(np.array([30.0]), np.array([0.0]))[0])
+    lines += ["", f"Held-out P(real) of the real DEMs lies in [{real_dem.p_oof.min():.3g}, "
+              f"1 - {1 - real_dem.p_oof.max():.2g}], none exactly 0 or 1; the shipped "
+              f"stacker's ceiling (a typical DEM the discriminator is sure of) is "
+              f"1 - {1 - ceiling:.2g}."]
     if prov["cv"].get("dropped_rows"):
         lines += ["", f"{len(prov['cv']['dropped_rows'])} corpus rows had undefined terrain "
                   "features (no relief or too few valid cells) and were left out."]

@@ -13,7 +13,12 @@
    is shipped.
 3. For the shipped set: leave-one-terrain-type-out, calibration (reliability, ECE), per
    family / type / DEM tables.
-4. The final parts on everything: discriminator (C by grouped CV), typicality on every
+4. The stacker's form (:data:`ptrmgeo.ptrm.typicality.STACK_FORMS`: the plain gate, or the
+   gate with the discriminator tempered by typicality) for the shipped feature set: the one
+   with the lowest highest held-out family mean among those that keep at least
+   :data:`REAL_DEM_FLOOR` of the real DEMs at 0.5 or more (ties: the plain gate).  Checked
+   nested: each family's mean under the form chosen without looking at that family.
+5. The final parts on everything: discriminator (C by grouped CV), typicality on every
    real window, the stacker on the held-out (eta, log t) of step 2.
 """
 
@@ -30,7 +35,7 @@ from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.ptrm.model import DEFAULT_GEOMORPHON, PTRMModel
 from ptrmgeo.ptrm.terrain import NAMES as TERRAIN_NAMES
 from ptrmgeo.ptrm.terrain import col as terrain_col
-from ptrmgeo.ptrm.typicality import Typicality, sigmoid
+from ptrmgeo.ptrm.typicality import STACK_FORMS, Typicality, sigmoid
 from ptrmgeo.realism import fit as rfit
 from ptrmgeo.realism import open_set
 from ptrmgeo.realism.corpus import (
@@ -66,6 +71,8 @@ CANDIDATES: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 #: a terrain group must raise the pooled leave-one-family-out AUC by this much
 GROUP_MARGIN = 0.005
+#: a stacker form must keep this share of the real DEMs (region held out) at P >= 0.5
+REAL_DEM_FLOOR = 0.95
 
 
 def v3_spec(**kw: Any) -> CorpusSpec:
@@ -135,16 +142,23 @@ def train_v3(spec: CorpusSpec | None = None, *, corpus: pd.DataFrame | None = No
     terr = tuple(results[best]["terrain"])
     g, gd = design(win, terr), design(dem, terr)
     C = results[best]["C"]
-    ho = held[best]
+    stacked = {f: open_set.restack(win, dem, held[best], form=f) for f in STACK_FORMS}
+    by_form = {f: open_set.metrics(win, dem, h) for f, h in stacked.items()}
+    form = choose_form(by_form)
+    ho = stacked[form]
+    log.info("stacker: %s (highest family mean %s)", form,
+             {f: round(m["max_family_mean"], 3) for f, m in by_form.items()})
     final = rfit.fit_logit(g, y, C=C, weight=w)
     typ = Typicality.fit(g[y == 1], win.loc[y == 1, "group"].to_numpy())
-    stacker = open_set.Stacker.fit(ho.eta, ho.log_t, y, w)
+    stacker = open_set.Stacker.fit(ho.eta, ho.log_t, y, w, form=form)
     win = win.assign(eta_oof=ho.eta, log_t_oof=ho.log_t, p_oof=ho.p,
                      p_fit=stacker(final.decision(g), typ.log_p(g)))
     dem = dem.assign(eta_oof=ho.eta_dem, log_t_oof=ho.log_t_dem, p_oof=ho.p_dem,
                      p_fit=stacker(final.decision(gd), typ.log_p(gd)))
-    lotto = open_set.held_out(win, dem, g, gd, C=C, by="terrain")
+    lotto = open_set.held_out(win, dem, g, gd, C=C, by="terrain", form=form)
     extra = {"lotto": _lotto(win, dem, lotto),
+             "stacker_forms": _forms_record(by_form, form),
+             "shipped": by_form[form],
              "calibration": open_set.calibration(y, ho.p, w),
              "calibration_discriminator_only": open_set.calibration(
                  y, sigmoid(ho.eta), w),
@@ -165,6 +179,29 @@ def choose(results: dict[str, dict[str, Any]]) -> str:
         results[k]["beats_geomorphons"] = k in kept and bool(results[k]["terrain"])
     return max(kept, key=lambda k: (round(results[k]["auc_pooled_lofo"], 3),
                                     -results[k]["n_features"]))
+
+
+def choose_form(by_form: dict[str, dict[str, Any]], *, without: str | None = None) -> str:
+    """The stacker form (module docstring, step 4); ``without``: judged without that
+    family's figures (the nested check)."""
+    def worst(m: dict[str, Any]) -> float:
+        return max(v for f, v in m["family_mean"].items() if f != without)
+
+    ok = [f for f in STACK_FORMS if by_form[f]["real_dems_ge_0.5"] >= REAL_DEM_FLOOR]
+    return min(ok or ["gate"], key=lambda f: (round(worst(by_form[f]), 3),
+                                              STACK_FORMS.index(f)))
+
+
+def _forms_record(by_form: dict[str, dict[str, Any]], chosen: str) -> dict[str, Any]:
+    """Every form's headline figures, the choice, and the nested check."""
+    keys = ("auc_pooled_lofo", "max_family_mean", "real_dems_ge_0.5", "real_windows_ge_0.5",
+            "log_loss")
+    fams = sorted(by_form[chosen]["family_mean"])
+    nested = {f: by_form[choose_form(by_form, without=f)]["family_mean"][f] for f in fams}
+    return {"chosen": chosen,
+            "forms": {f: {k: m[k] for k in keys} for f, m in by_form.items()},
+            "nested_family_mean": nested,
+            "nested_forms": {f: choose_form(by_form, without=f) for f in fams}}
 
 
 def _lotto(win: pd.DataFrame, dem: pd.DataFrame, ho: open_set.HeldOut) -> dict[str, Any]:
