@@ -90,6 +90,11 @@ def train_handler(args: argparse.Namespace) -> int:
                   f"highest family mean {v['max_family_mean']:.3f}, "
                   f"real DEMs >= 0.5: {v['real_dems_ge_0.5']:.0%}"
                   f"{'  (shipped)' if v['shipped'] else ''}")
+    if args.version == 3:
+        sh, form = res.extra["shipped"], res.extra["stacker_forms"]["chosen"]
+        print(f"shipped with the {form} stacker: held-out AUC {sh['auc_pooled_lofo']:.3f}, "
+              f"highest family mean {sh['max_family_mean']:.3f}, "
+              f"real DEMs >= 0.5: {sh['real_dems_ge_0.5']:.0%}")
     if args.report:
         if args.version == 2:
             from ptrmgeo.realism.report import write_report

@@ -47,10 +47,28 @@ class HeldOut:
     p_dem: np.ndarray
 
 
-def _units(win: pd.DataFrame, dem: pd.DataFrame, by: str) -> tuple[np.ndarray, np.ndarray]:
-    """What a real row is held out by: its region fold (``by="region"``) or terrain type."""
+@dataclass(frozen=True)
+class _Split:
+    """One held-out unit: fit on ``train``, score the windows ``sel`` and whole DEMs ``dsel``."""
+
+    train: np.ndarray
+    sel: np.ndarray
+    dsel: np.ndarray
+    real: bool  #: a real unit (region fold or terrain type) rather than a fake family
+
+
+def _splits(win: pd.DataFrame, dem: pd.DataFrame, by: str) -> list[_Split]:
+    """Real rows by their region fold (``by="region"``) or terrain type, then fake rows by
+    their family (module docstring)."""
+    y, cat = win["real"].to_numpy(), win["category"].to_numpy()
+    dy, dcat = dem["real"].to_numpy(), dem["category"].to_numpy()
     key = "fold" if by == "region" else "terrain"
-    return win[key].to_numpy(), dem[key].to_numpy()
+    unit, dunit = win[key].to_numpy(), dem[key].to_numpy()
+    out = [_Split(~((y == 1) & (unit == u)), (y == 1) & (unit == u), (dy == 1) & (dunit == u),
+                  True) for u in sorted(set(unit[y == 1].tolist()))]
+    out += [_Split(cat != f, cat == f, (dy == 0) & (dcat == f), False)
+            for f in sorted(set(cat[y == 0].tolist()))]
+    return out
 
 
 def _fit_d(g, y, w, train, C) -> rfit.LogitFit:
@@ -69,31 +87,20 @@ def held_out(win: pd.DataFrame, dem: pd.DataFrame, g: np.ndarray, gd: np.ndarray
     """
     y = win["real"].to_numpy()
     w = win["weight"].to_numpy()
-    cat = win["category"].to_numpy()
-    dy = dem["real"].to_numpy()
-    dcat = dem["category"].to_numpy()
-    unit, dunit = _units(win, dem, by)
     eta, logt = np.full(len(win), np.nan), np.full(len(win), np.nan)
     eta_d, logt_d = np.full(len(dem), np.nan), np.full(len(dem), np.nan)
-    real_units = sorted(set(unit[y == 1].tolist()))
     groups = win["group"].to_numpy()
     typ_all = Typicality.fit(g[y == 1], groups[y == 1], k=k)
-    for u in real_units:  # real rows: parts without their unit
-        train = ~((y == 1) & (unit == u))
-        m = _fit_d(g, y, w, train, C)
-        ref = (y == 1) & (unit != u)
-        typ = Typicality.fit(g[ref], groups[ref], k=k)
-        sel, dsel = (y == 1) & (unit == u), (dy == 1) & (dunit == u)
-        eta[sel], logt[sel] = m.decision(g[sel]), typ.log_p(g[sel])
-        if dsel.any():
-            eta_d[dsel], logt_d[dsel] = m.decision(gd[dsel]), typ.log_p(gd[dsel])
-    for f in sorted(set(cat[y == 0].tolist())):  # fake rows: parts without their family
-        train = cat != f
-        m = _fit_d(g, y, w, train, C)
-        sel, dsel = cat == f, (dy == 0) & (dcat == f)
-        eta[sel], logt[sel] = m.decision(g[sel]), typ_all.log_p(g[sel])
-        if dsel.any():
-            eta_d[dsel], logt_d[dsel] = m.decision(gd[dsel]), typ_all.log_p(gd[dsel])
+    for sp in _splits(win, dem, by):
+        m = _fit_d(g, y, w, sp.train, C)
+        if sp.real:  # typicality against the real windows of the other units
+            ref = (y == 1) & sp.train
+            typ = Typicality.fit(g[ref], groups[ref], k=k)
+        else:  # a fake family: every real window is the reference
+            typ = typ_all
+        eta[sp.sel], logt[sp.sel] = m.decision(g[sp.sel]), typ.log_p(g[sp.sel])
+        if sp.dsel.any():
+            eta_d[sp.dsel], logt_d[sp.dsel] = m.decision(gd[sp.dsel]), typ.log_p(gd[sp.dsel])
     ho = HeldOut(eta=eta, log_t=logt, p=np.full(len(win), np.nan), eta_dem=eta_d,
                  log_t_dem=logt_d, p_dem=np.full(len(dem), np.nan))
     return restack(win, dem, ho, by=by, form=form)
@@ -105,24 +112,13 @@ def restack(win: pd.DataFrame, dem: pd.DataFrame, ho: HeldOut, *, by: str = "reg
     row's unit (real rows, as in :func:`held_out`) or family (fake rows)."""
     y = win["real"].to_numpy()
     w = win["weight"].to_numpy()
-    cat = win["category"].to_numpy()
-    dy = dem["real"].to_numpy()
-    dcat = dem["category"].to_numpy()
-    unit, dunit = _units(win, dem, by)
     eta, logt, eta_d, logt_d = ho.eta, ho.log_t, ho.eta_dem, ho.log_t_dem
     p, pdm = np.full(len(win), np.nan), np.full(len(dem), np.nan)
-    for u in sorted(set(unit[y == 1].tolist())):
-        train = ~((y == 1) & (unit == u))
-        st = Stacker.fit(eta[train], logt[train], y[train], w[train], form=form)
-        sel, dsel = (y == 1) & (unit == u), (dy == 1) & (dunit == u)
-        p[sel] = st(eta[sel], logt[sel])
-        pdm[dsel] = st(eta_d[dsel], logt_d[dsel])
-    for f in sorted(set(cat[y == 0].tolist())):
-        train = cat != f
-        st = Stacker.fit(eta[train], logt[train], y[train], w[train], form=form)
-        sel, dsel = cat == f, (dy == 0) & (dcat == f)
-        p[sel] = st(eta[sel], logt[sel])
-        pdm[dsel] = st(eta_d[dsel], logt_d[dsel])
+    for sp in _splits(win, dem, by):
+        t = sp.train
+        st = Stacker.fit(eta[t], logt[t], y[t], w[t], form=form)
+        p[sp.sel] = st(eta[sp.sel], logt[sp.sel])
+        pdm[sp.dsel] = st(eta_d[sp.dsel], logt_d[sp.dsel])
     return HeldOut(eta=eta, log_t=logt, p=p, eta_dem=eta_d, log_t_dem=logt_d, p_dem=pdm)
 
 
