@@ -285,3 +285,39 @@ def test_a_plain_with_rivers_is_told_from_a_plain_of_speckle(dems):
     assert noise.score < 0.01 < 0.3 < rivers.score
     assert noise.typicality < 0.01 and any("outside what the model knows" in n
                                            for n in noise.notes)
+
+
+def _as_dem(z: np.ndarray):
+    from ptrmgeo.synth.grid import to_dataarray
+
+    z = np.asarray(z, np.float32)
+    return to_dataarray(z, CELL, kind="X", seed=0, params={},
+                        relief=(float(np.nanmin(z)), float(np.nanmax(z))))
+
+
+def test_v3_keeps_real_terrain_real_when_it_is_turned_or_mirrored(dems):
+    import ptrmgeo
+    from ptrmgeo.io.dem import open_dem
+    from ptrmgeo.ptrm.prepare import prepare_dem
+
+    z = prepare_dem(open_dem(str(dems / "srtm3_jacksboro_fault_tennessee.tif")).load()).values
+    base = ptrmgeo.ptrm(_as_dem(z)).score
+    for turned in (z[:, ::-1], z[::-1, :], np.rot90(z)):
+        s = ptrmgeo.ptrm(_as_dem(turned)).score
+        assert s >= 0.5 and abs(s - base) < 0.05
+
+
+def test_v3_calls_constructions_of_no_training_family_fake():
+    import ptrmgeo
+
+    n = 256
+    yy, xx = np.mgrid[0:n, 0:n] * 1.0
+    rng = np.random.default_rng(11)
+    eggbox = 300 * np.sin(xx / 40) * np.sin(yy / 55) + 1000 + rng.normal(0, 3, (n, n))
+    hills = np.full((n, n), 500.0)
+    for _ in range(80):
+        cy, cx = rng.uniform(0, n, 2)
+        s, h = rng.uniform(5, 30), rng.uniform(50, 400)
+        hills += h * np.exp(-((yy - cy) ** 2 + (xx - cx) ** 2) / (2 * s * s))
+    for z in (eggbox, hills):
+        assert ptrmgeo.ptrm(_as_dem(z)).score < 0.05
