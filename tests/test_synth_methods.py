@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from ptrmgeo.errors import InputError
 from ptrmgeo.synth import diagnostics as dg
 from ptrmgeo.synth.api import synth
 from ptrmgeo.synth.hydraulic import hydraulic_erode
@@ -124,6 +125,31 @@ def test_diagnostics_on_known_surfaces():
     acc = dg.flow_accumulation(plane)
     assert np.allclose(acc[:, 0], 32) and np.allclose(acc[:, -1], 1)
     assert dg.gini(np.ones(10)) == 0.0 and dg.gini(np.r_[np.zeros(99), 1.0]) > 0.9
+
+
+def test_flow_accumulation_ties_flats_border_and_nan():
+    """Equally steep neighbours: the first in row-major order; flats, pits and NaN stop
+    flow; nothing drains across the border (border cells drain inwards)."""
+    z = np.array([
+        [5.0, 4.0, 5.0, 9.0],
+        [4.0, 9.0, 4.0, 9.0],
+        [5.0, 3.0, 5.0, 9.0],
+        [7.0, 7.0, np.nan, 1.0],
+    ])
+    acc = dg.flow_accumulation(z)
+    # (0, 0) and (0, 2) drop 1 m to two neighbours each: the one in their row wins, so
+    # (0, 1) collects 4; the border pit (0, 1) and the pit (2, 1) keep their water; the
+    # NaN cell takes none and sends none, so (2, 2) and (2, 3) pass it by to (3, 3)
+    expect = np.array([
+        [1.0, 4.0, 2.0, 1.0],
+        [1.0, 1.0, 2.0, 1.0],
+        [1.0, 8.0, 1.0, 1.0],
+        [1.0, 1.0, 1.0, 3.0],
+    ])
+    np.testing.assert_array_equal(acc, expect)
+    np.testing.assert_array_equal(dg.flow_accumulation(np.zeros((5, 6))), np.ones((5, 6)))
+    with pytest.raises(InputError, match="2 x 2"):
+        dg.flow_accumulation(np.arange(5.0)[None, :])
 
 
 def test_fluvial_erosion_adds_valleys_and_footslopes():

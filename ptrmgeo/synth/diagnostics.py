@@ -5,8 +5,10 @@ All take plain numpy arrays of heights in metres (row 0 = north) and a cell size
 
 from __future__ import annotations
 
+import fastscapelib as fs
 import numpy as np
 
+from ptrmgeo.errors import InputError
 from ptrmgeo.synth import erosion_kernels
 
 
@@ -16,11 +18,38 @@ def slope_tan(z: np.ndarray, cell: float) -> np.ndarray:
 
 
 def flow_accumulation(z: np.ndarray) -> np.ndarray:
-    """D8 flow accumulation (cells draining through each cell, itself included); pits stop flow."""
-    z = np.asarray(z, dtype=np.float64)
-    rec = erosion_kernels.d8_receivers(z)
-    order = np.argsort(-z.ravel(), kind="stable")
-    return erosion_kernels.accumulate(rec, order).reshape(z.shape)
+    """D8 flow accumulation (cells draining through each cell, itself included); pits stop flow.
+
+    Each cell drains to its steepest-descent neighbour of the 8 (slope = drop / distance,
+    diagonal distance √2; the first of equally steep neighbours in row-major order); a cell
+    with no lower neighbour, a flat or a NaN cell drains nowhere, and no flow leaves across
+    the border.  fastscapelib's single-flow router on a grid whose nodes are all core nodes
+    (no base level) does exactly this.
+
+    Parameters
+    ----------
+    z : 2-D array of heights (any unit; row 0 = north), at least 2 × 2 cells.
+
+    Returns
+    -------
+    float64 array of the shape of ``z``: number of cells (≥ 1).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> flow_accumulation(np.array([[3.0, 2.0, 1.0], [3.0, 2.0, 1.0]]))[0]
+    array([1., 2., 3.])
+    """
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    if z.ndim != 2 or min(z.shape) < 2:
+        raise InputError(f"flow accumulation: needs a 2-D grid of at least 2 x 2 cells, "
+                         f"got shape {z.shape}")
+    grid = fs.RasterGrid(list(z.shape), [1.0, 1.0], fs.NodeStatus.CORE, {})
+    graph = fs.FlowGraph(grid, [fs.SingleFlowRouter()])
+    graph.update_routes(z)
+    acc = np.array(graph.accumulate(1.0), dtype=np.float64).reshape(z.shape)
+    del graph, grid  # the graph does not own the grid: drop both together
+    return acc
 
 
 def gini(values: np.ndarray) -> float:

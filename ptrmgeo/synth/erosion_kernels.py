@@ -264,37 +264,6 @@ def droplets(
 
 
 @numba.njit(nogil=True, cache=True)
-def d8_receivers(z: np.ndarray) -> np.ndarray:
-    """Flat index of each cell's steepest-descent D8 neighbour, or -1 (pit or edge-less)."""
-    ny, nx = z.shape
-    rec = np.full(ny * nx, -1, dtype=np.int64)
-    for i in range(ny):
-        for j in range(nx):
-            best = 0.0
-            for k in range(8):
-                ii = i + _DI[k]
-                jj = j + _DJ[k]
-                if 0 <= ii < ny and 0 <= jj < nx:
-                    s = (z[i, j] - z[ii, jj]) / _DD[k]
-                    if s > best:
-                        best = s
-                        rec[i * nx + j] = ii * nx + jj
-    return rec
-
-
-@numba.njit(nogil=True, cache=True)
-def accumulate(rec: np.ndarray, order: np.ndarray) -> np.ndarray:
-    """Number of cells draining through each cell (itself included), given ``order``
-    (flat indices sorted from highest to lowest)."""
-    acc = np.ones(rec.shape[0])
-    for idx in order:
-        r = rec[idx]
-        if r >= 0:
-            acc[r] += acc[idx]
-    return acc
-
-
-@numba.njit(nogil=True, cache=True)
 def max_slope(z: np.ndarray, cell: float) -> np.ndarray:
     """Steepest drop to any of the 8 neighbours, as tan(angle) (0 where none is lower)."""
     ny, nx = z.shape
