@@ -36,18 +36,10 @@ __all__ = ["GRASS", "SAND", "STONE", "RenderSettings", "parse_size", "render", "
 
 
 def _block_mean(z: np.ndarray, factor: int) -> np.ndarray:
-    """NaN-aware block average by an integer factor (partial edge blocks kept)."""
-    rows, cols = z.shape
-    pr, pc = (-rows) % factor, (-cols) % factor
-    zp = np.pad(z, ((0, pr), (0, pc)), constant_values=np.nan)
-    blocks = zp.reshape(zp.shape[0] // factor, factor, zp.shape[1] // factor, factor)
-    valid = np.isfinite(blocks)
-    count = valid.sum(axis=(1, 3))
-    total = np.where(valid, blocks, 0.0).sum(axis=(1, 3))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = total / count
-    out[count == 0] = np.nan
-    return out
+    """NaN-aware block average by an integer factor (partial edge blocks kept; a block
+    with no valid cell is NaN)."""
+    blocks = xr.DataArray(z, dims=("y", "x")).coarsen(y=factor, x=factor, boundary="pad")
+    return blocks.mean().values
 
 
 def heightfield(dem: xr.DataArray, max_cells: int) -> tuple[np.ndarray, float, float]:
@@ -191,7 +183,7 @@ def render(dem: xr.DataArray, settings: RenderSettings | None = None, *,
         np.ascontiguousarray(sx), np.ascontiguousarray(sy), np.ascontiguousarray(inv_w),
         np.ascontiguousarray(colour), valid, W, H, _background(H),
     )
-    img = img.reshape(s.height, ss, s.width, ss, 3).mean(axis=(1, 3))
+    img = xr.DataArray(img, dims=("y", "x", "band")).coarsen(y=ss, x=ss).mean().values
     srgb = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
     log.debug("rendered %s: grid %s, cell %.1f x %.1f m", src, z.shape, cx, cy)
     return srgb
