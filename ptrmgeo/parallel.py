@@ -729,7 +729,7 @@ def run_with_progress(obj: Any, *, description: str, client: Any = None, show: b
     ``obj`` is one collection (dask array, DataArray, Dataset, delayed ...) or a list /
     tuple of them; the result has the same shape (a list for a list). Non-dask objects
     pass through. The bar goes to ``stream`` (default stderr): ``distributed.progress``
-    when a distributed client runs the work, ``dask.diagnostics.ProgressBar`` otherwise.
+    when a distributed client runs the work, tqdm's dask callback otherwise.
     ``cells`` (grid cells processed, for Mcells/s) defaults to y x x of a single
     DataArray/Dataset (last two dims of a plain array). Returns the computed (or
     persisted) object(s).
@@ -749,7 +749,8 @@ def run_with_progress(obj: Any, *, description: str, client: Any = None, show: b
             if client is not None:
                 done = _run_distributed(client, todo, persist=persist, show=show, out=out)
             else:
-                done = _run_local(todo, persist=persist, show=show, out=out)
+                done = _run_local(todo, persist=persist, show=show, out=out,
+                                  description=description)
             for i, value in zip(lazy, done, strict=True):
                 objs[i] = value
     verb = "persisted" if persist else "computed"
@@ -802,11 +803,16 @@ class _LogLines(io.TextIOBase):
         return True
 
 
-def _run_local(todo: list[Any], *, persist: bool, show: bool, out: IO[str]) -> list[Any]:
+def _run_local(todo: list[Any], *, persist: bool, show: bool, out: IO[str],
+               description: str) -> list[Any]:
     import dask
-    from dask.diagnostics import ProgressBar
+    from tqdm.dask import TqdmCallback
+    from tqdm.std import tqdm
 
-    bar = ProgressBar(out=_bar_stream(out), minimum=PROGRESS_MINIMUM_S) if show \
+    # tqdm's dask callback: tasks done of the graph, rate and time left, named by the
+    # description; nothing is shown for work under PROGRESS_MINIMUM_S (``delay``)
+    bar = TqdmCallback(tqdm_class=tqdm, desc=description, file=_bar_stream(out),
+                       delay=PROGRESS_MINIMUM_S, unit="task") if show \
         else contextlib.nullcontext()
     with bar:
         return list(dask.persist(*todo) if persist else dask.compute(*todo))

@@ -432,7 +432,7 @@ def test_cluster_none_uses_dasks_threaded_scheduler(caplog, monkeypatch):
             doubled = parallel.run_with_progress(x * 2, description="local", stream=out)
         assert parallel.warm_workers(None, lambda: 7) == {"local": 7}
     assert isinstance(doubled, np.ndarray) and float(doubled.sum()) == 20_000
-    assert "100% Completed" in out.getvalue()
+    assert "local: 100%|" in out.getvalue()  # tqdm's bar, named by the description
     assert any("local: computed 10,000 cells" in r.getMessage() for r in caplog.records)
 
 
@@ -445,7 +445,7 @@ def test_progress_into_a_log_file_is_a_few_whole_lines(monkeypatch, tmp_path):
     lines = log_path.read_text().splitlines()
     assert 1 <= len(lines) <= 3, lines  # not one redraw per 0.1 s
     assert "\r" not in log_path.read_text()
-    assert "100% Completed" in lines[-1]
+    assert lines[-1].startswith("slow: 100%|") and "1/1" in lines[-1]
 
 
 def test_non_dask_input_passes_through():
