@@ -51,6 +51,20 @@ def test_fit_recovers_known_coefficients():
     assert res.correlations["depression"] == pytest.approx(expected_r)
 
 
+def test_cv_splits_are_the_seeds_permutations_and_hold_out_disjoint_rows():
+    """A seed's splits stay those it always gave (numpy default_rng(seed) permutations,
+    first 20 % held out), each test set disjoint from its training rows."""
+    t = _table(n=60)
+    res = fit_ptrm(t, "perceived", normalization="fraction", splits=3, seed=11)
+    rng = np.random.default_rng(11)
+    for s in range(3):
+        held = res.cv_pred.loc[res.cv_pred["split"] == s, "row"].to_numpy()
+        np.testing.assert_array_equal(held, rng.permutation(60)[:12])
+    again = fit_ptrm(t, "perceived", normalization="fraction", splits=3, seed=11)
+    pd.testing.assert_frame_equal(res.cv, again.cv)
+    assert (res.cv["n_train"] + res.cv["n_test"] == 60).all()
+
+
 def test_dropping_another_class_gives_the_same_predictions():
     t = _table()
     a = fit_ptrm(t, "perceived", normalization="fraction", splits=0)

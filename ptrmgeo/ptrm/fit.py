@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from sklearn.metrics import r2_score
+from sklearn.model_selection import ShuffleSplit
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
@@ -145,8 +147,10 @@ def _ols(y: np.ndarray, g: np.ndarray, how: tuple[str, Any]):
 
 
 def _r2(y: np.ndarray, pred: np.ndarray) -> float:
-    sst = float(((y - y.mean()) ** 2).sum())
-    return 1.0 - float(((y - pred) ** 2).sum()) / sst if sst > 0 else math.nan
+    """scikit-learn's R² of ``pred`` for ``y``; NaN where ``y`` is constant (no variance)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r2 = float(r2_score(y, pred, force_finite=False))
+    return r2 if math.isfinite(r2) else math.nan
 
 
 def fit_ptrm(
@@ -350,11 +354,13 @@ def _cross_validate(y, g, names, norm, how, splits, seed, test_fraction, name, t
     empty = pd.DataFrame(columns=["split", "n_train", "n_test", "r2_test", "rmse_test"])
     if splits <= 0 or n_test < 2 or n - n_test < p + 1:
         return empty, pd.DataFrame(columns=["split", "row", "observed", "predicted"]), None
-    rng = np.random.default_rng(seed)
+    # scikit-learn's ShuffleSplit takes no numpy Generator; a RandomState over the PCG64
+    # bit generator of default_rng(seed) draws the same permutations, so a seed gives the
+    # splits it gave before ShuffleSplit was used
+    shuffle = ShuffleSplit(n_splits=splits, test_size=n_test,
+                           random_state=np.random.RandomState(np.random.PCG64(seed)))
     rows, preds, params_all = [], [], []
-    for s in range(splits):
-        perm = rng.permutation(n)
-        test, train = perm[:n_test], perm[n_test:]
+    for s, (train, test) in enumerate(shuffle.split(g)):
         _, prm = _ols(y[train], g[train], how)
         pred = prm[0] + g[test] @ prm[1:]
         rows.append({
