@@ -111,12 +111,11 @@ def _digit_of(az, an, zo, no, uz, un, q, comparison):
 
 
 @_jit_inline
-def _classify_cols(zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw,
-                   want_ints):
-    """The loop of :func:`_classify`."""
-    tt = np.float32(tt)
-    w = np.float32(w)
-    q = np.float32(q)
+def _classify_cols(ray, dg, m1, n1, accf, accc, accp, ca, cb, comparison, want_ints):
+    """The loop of :func:`_classify` (``ray`` a :class:`.Ray`, ``dg`` a :class:`.Digits`)."""
+    zn = ray.z[ray.lr + ray.dr]
+    dc, i, pw = ray.dc, ray.i, ray.pw
+    tt, w, q = dg.tt, dg.w, dg.q
     one = np.float32(1.0)
     sixteen = np.float32(16.0)
     zero = np.float32(0.0)
@@ -173,12 +172,15 @@ def _walk1(zr, off, inv, ca, cb, zc, m1, n1):
 
 
 @_jit_noref
-def _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, m1, n1):
-    """Running largest / smallest float32 slope over the steps j0..jl of direction (dr, dc)
-    for the counted columns [oa, ob): ``m1``/``n1`` start at -inf / +inf.
+def _walk(ray, oa, ob, m1, n1):
+    """Running largest / smallest float32 slope over the steps j0..jl of ``ray`` (a
+    :class:`.Ray`) for the counted columns [oa, ob): ``m1``/``n1`` start at -inf / +inf.
 
     Runs of four uniform steps share one pass over the columns (the running extremes stay
     in registers); the order of the samples does not change the extremes."""
+    z, lr, dr, dc, gc0, ncols = ray.z, ray.lr, ray.dr, ray.dc, ray.gc0, ray.ncols
+    j0, jl, kinds, invu, invs32, codes, zc = (ray.j0, ray.jl, ray.kinds, ray.invu, ray.invs32,
+                                              ray.codes, ray.zc)
     wz = z.shape[1]
     j = j0
     while j <= jl:

@@ -193,3 +193,41 @@ class FastRow(NamedTuple):
     dbuf: np.ndarray  #: (8, w) float64: the octagon rows' distances
     bbuf: np.ndarray  #: (w,) float64: their slopes
     bad: np.ndarray  #: (w,) float64: their cells not certified
+
+
+class Ray(NamedTuple):
+    """Direction i's walk over block row ``lr`` in one pass: what the per-direction loops
+    (``classify._walk``, the dispatchers of :mod:`.dispatch`, ``steps._walk_steps``,
+    ``steps._walk_list``) read; built per row and direction by ``kernels._fast_row`` from
+    the block and its :class:`RowTables` (``kinds``, ``invu``, ``invs32`` at the pass and
+    direction, ``codes`` at the direction's easting sign)."""
+
+    i: int  #: direction (0 = NE, counter-clockwise)
+    pw: int  #: 3 ** i: its weight in the ternary code
+    dr: int  #: row step
+    dc: int  #: column step
+    z: np.ndarray  #: (h, w) float32: the block, halo included
+    lr: int  #: the block row
+    gc0: int  #: global column of block column 0
+    ncols: int  #: columns of the raster
+    j0: int  #: first step (skip + 1)
+    jl: int  #: last step (``RowTables.jlast`` of the pass)
+    kinds: np.ndarray  #: (j,) int8: each step's kind (``classify.K_*``)
+    invu: np.ndarray  #: (j,) float32: a uniform step's inverse distance
+    invs32: np.ndarray  #: (j, k) float32: a coded step's inverse distances
+    codes: np.ndarray  #: (j, w) int8: each column's easting code per step
+    zc: np.ndarray  #: (w,) float32: the row's centres
+
+
+class Digits(NamedTuple):
+    """The float32 constants of a direction's digit rules (``steps._fd_consts``)."""
+
+    tt: np.float32  #: tan(flatness threshold)
+    w: np.float32  #: a slope more than w from tt is surely on its side (2.5 rt tt)
+    q: np.float32  #: two slopes surely differ when one exceeds the other times q (1 + 2 rt)
+    rt: np.float32  #: relative slope tolerance
+    fh: np.float32  #: flat height (flat distance)
+    wf: np.float32  #: a height more than wf from fh is surely on its side (2.5 rt fh)
+    jflo: np.float32  #: ``steps._flat_steps``: steps <= jflo are within the flat distance
+    jfhi: np.float32  #: steps > jfhi are beyond it
+    tlo: np.float32  #: a slope below it is below both thresholds wherever its step lies

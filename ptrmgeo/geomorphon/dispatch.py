@@ -58,8 +58,9 @@ DOC_CLASSIFY = """\
 Add the digits of direction i for columns [ca, cb) to the float32 accumulator
 ``accf``: +1 digits count 1, -1 digits 16, an undecided ray adds 256 * 2**i (exact
 integers in float32, so the loop runs 8 columns to a vector; numba widens integer
-arithmetic to 64 bits).  ``zn``: the row of the immediate neighbours (NaN: the ray is
-not counted); ``m1``/``n1``: largest / smallest slopes.
+arithmetic to 64 bits).  ``ray``: a :class:`.Ray` (its row of the immediate
+neighbours, NaN: the ray is not counted); ``dg``: a :class:`.Digits`; ``m1``/``n1``:
+largest / smallest slopes.
 
 With ``want_ints``, from the same digits and in float32 too, the rays decided add
 digit x ``pw`` to ``accc`` (the ternary code less CODE_ZERO) and the direction index
@@ -81,13 +82,13 @@ only test of it the digits make) constants."""
 TABLE = (
     Specialised(
         "_classify", _classify_cols,
-        "zn, m1, n1, accf, accc, accp, ca, cb, dc, tt, w, q, comparison, i, pw, want_ints",
+        "ray, dg, m1, n1, accf, accc, accp, ca, cb, comparison, want_ints",
         (_bool("want_ints"),), lambda c: False,
         DOC_CLASSIFY),
     Specialised(
         "_classify_steps", _classify_steps_cols,
-        "zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison, i, pw, use_fd, "
-        "fh, wf, jflo, jfhi, s, want_ints, want_sel, sb",
+        "ray, dg, st, accf, acci, esel, jsel, ca, cb, comparison, use_fd, want_ints, want_sel, "
+        "sb",
         (Flag("want_sel", (("not want_sel", "False"), ("", "True"))), _bool("use_fd"),
          _bool("want_ints")),
         # the step walk runs without the float outputs only for the flat distance
@@ -95,8 +96,7 @@ TABLE = (
         DOC_CLASSIFY_STEPS),
     Specialised(
         "_classify_fd", _classify_fd_cols,
-        "zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i, pw, fh, wf, "
-        "jflo, jfhi, s, want_ints",
+        "ray, dg, m1, n1, accf, acci, bf, ca, cb, comparison, want_ints",
         # the digits test the comparison only for anglev1 (0)
         (Flag("comparison", (("comparison == 0", "0"), ("", "1"))), _bool("want_ints")),
         lambda c: False,

@@ -85,6 +85,7 @@ from ptrmgeo.geomorphon.constants import (
     FastRow,
     Lookup,
     Outputs,
+    Ray,
     RowTables,
     Scratch,
 )
@@ -112,6 +113,7 @@ from ptrmgeo.geomorphon.steps import (
     O_N1,
     O_N2,
     SW,
+    _fd_consts,
     _flat_steps,
     _list_band,
     _resolve_steps,
@@ -168,6 +170,12 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, j0, npass, rt, tile, prm, rows, fb):
         dc = DC[i]
         sg = (dc + 1) // 2 if dc != 0 else 0
         if row_ok[i]:
+            # the direction's walk in each pass and its digits' constants
+            ray0 = Ray(i, pw, dr, dc, z, lr, gc0, ncols, j0, jlast[0, i], kinds[0, i], invu[0, i],
+                       invs32[0, i], codes[sg], zc)
+            ray1 = Ray(i, pw, dr, dc, z, lr, gc0, ncols, j0, jlast[1, i], kinds[1, i], invu[1, i],
+                       invs32[1, i], codes[sg], zc)
+            dg = _fd_consts(tt, w, q, rt, fh, wf, jflat[i, 0], jflat[i, 1], s)
             for a0 in range(lc_lo, lc_hi, tile):
                 b0 = min(a0 + tile, lc_hi)
                 # counted columns: the step-j0 target is inside the raster
@@ -181,16 +189,12 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, j0, npass, rt, tile, prm, rows, fb):
                         for c in range(oa, ob):
                             m1[_U(c)] = np.float32(-np.inf)
                             n1[_U(c)] = np.float32(np.inf)
-                        _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i], kinds[0, i],
-                              invu[0, i], invs32[0, i], codes[sg], zc, m1, n1)
-                        _classify_fd(z[lr + dr], m1, n1, accf[0], acci, bf, oa, ob, dc, tt, w, q,
-                                     rt, comparison, i, pw, fh, wf, jflat[i, 0], jflat[i, 1], s,
+                        _walk(ray0, oa, ob, m1, n1)
+                        _classify_fd(ray0, dg, m1, n1, accf[0], acci, bf, oa, ob, comparison,
                                      want_ints)
                         nb = _list_band(bf, oa, ob, bq)
-                        _walk_list(z, lr, dr, dc, gc0, ncols, j0, jlast[0, i], kinds[0, i],
-                                   invu[0, i], invs32[0, i], codes[sg], zc, bq, nb, accf[0], acci,
-                                   st, m1, li, tt, w, q, rt, comparison, i, pw, fh, wf,
-                                   jflat[i, 0], jflat[i, 1], s, want_ints)
+                        _walk_list(ray0, dg, bq, nb, accf[0], acci, st, m1, li, comparison,
+                                   want_ints)
                         bands[i, ti] = nb / (ob - oa)
                         continue
                     if step and ps == 0:
@@ -204,22 +208,18 @@ def _fast_row(z, lr, lc_lo, lc_hi, gc0, j0, npass, rt, tile, prm, rows, fb):
                             st[O_JN + v] = np.float32(-1.0)
                             st[O_HZ + v] = np.float32(0.0)
                             st[O_HN + v] = np.float32(0.0)
-                        _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[0, i],
-                                    kinds[0, i], invu[0, i], invs32[0, i], codes[sg], zc, st,
-                                    a0)
-                        nb = _classify_steps(z[lr + dr], st, accf[0], acci, esel[i], jsel[i],
-                                             oa, ob, dc, tt, w, q, rt, comparison, i, pw, use_fd,
-                                             fh, wf, jflat[i, 0], jflat[i, 1], s, want_ints,
-                                             want_sel, a0)
+                        _walk_steps(ray0, oa, ob, st, a0)
+                        nb = _classify_steps(ray0, dg, st, accf[0], acci, esel[i], jsel[i], oa,
+                                             ob, comparison, use_fd, want_ints, want_sel, a0)
                         bands[i, ti] = nb / (ob - oa)
                         continue
                     for c in range(oa, ob):
                         m1[_U(c)] = np.float32(-np.inf)
                         n1[_U(c)] = np.float32(np.inf)
-                    _walk(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jlast[ps, i], kinds[ps, i],
-                          invu[ps, i], invs32[ps, i], codes[sg], zc, m1, n1)
-                    _classify(z[lr + dr], m1, n1, accf[ps], accf[2], accf[3], oa, ob, dc, tt,
-                              w, q, comparison, i, pw, want_ints and ps == 0)
+                    ray = ray0 if ps == 0 else ray1
+                    _walk(ray, oa, ob, m1, n1)
+                    _classify(ray, dg, m1, n1, accf[ps], accf[2], accf[3], oa, ob, comparison,
+                              want_ints and ps == 0)
         pw *= 3
     if want_ints and not step:
         _pattern_fields(accf[2], accf[3], acci, lc_lo, lc_hi)

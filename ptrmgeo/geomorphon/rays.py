@@ -359,13 +359,15 @@ def _memo_atan2(h, d, memo_h, memo_d, memo_v, mask):
 
 
 @_jit_inline
-def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist, codes, memo_h, memo_d,
-                  memo_v, hb, tb, db):
+def _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, rows, sc):
     """Walk ray i of block column ``c`` in float64 as :func:`_exact_cells` walks it and
     return (both extremes finite, zenith step, nadir step): the step with the extreme
     slope, or, where other samples come within the tolerance, the first with the largest
-    (smallest) libm ``atan2``, as GRASS compares them (memoised).  ``hb``/``tb``/``db``
+    (smallest) libm ``atan2``, as GRASS compares them (memoised).  The tables are those of
+    ``rows`` (a :class:`.RowTables`); ``hb``/``tb``/``db`` (of ``sc``, a :class:`.Scratch`)
     get the ray's heights, slopes and distances."""
+    jlast, invs, dist, codes = rows.jlast, rows.invs, rows.dist, rows.codes
+    memo_h, memo_d, memo_v, hb, tb, db = sc.memo_h, sc.memo_d, sc.memo_v, sc.hb, sc.tb, sc.db
     wz = z.shape[1]
     mask = memo_h.shape[0] - 1
     zc = np.float64(z[lr, c])
@@ -440,8 +442,7 @@ def _resolve_row(flagged, nres, z, lr, gc0, j0, npass, prm, rows, sc, fb):
     ncols, thr, tan_thr, fd, fh = prm.ncols, prm.thr, prm.tan_thr, prm.fd, prm.fh
     comparison = prm.comparison
     want_sel = prm.want_e or prm.want_d
-    jlast, invs, dist, codes = rows.jlast, rows.invs, rows.dist, rows.codes
-    memo_h, memo_d, memo_v, hb, tb, db = sc.memo_h, sc.memo_d, sc.memo_v, sc.hb, sc.tb, sc.db
+    hb, tb, db = sc.hb, sc.tb, sc.db
     acc, acci, esel, jsel = fb.acc, fb.acci, fb.esel, fb.jsel
     nflag = 0
     for q in range(nres):
@@ -457,8 +458,7 @@ def _resolve_row(flagged, nres, z, lr, gc0, j0, npass, prm, rows, sc, fb):
                 if exact or not rays & (1 << i):
                     pw *= 3
                     continue
-                ok, jz, jn = _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, jlast, invs, dist,
-                                           codes, memo_h, memo_d, memo_v, hb, tb, db)
+                ok, jz, jn = _ray_extremes(z, lr, c, gc, ncols, ps, i, j0, rows, sc)
                 if not ok:
                     exact = True  # no finite sample: stale slots
                     continue

@@ -21,6 +21,7 @@ from ptrmgeo.geomorphon.constants import (
     J_STEP_Z,
     TILE,
     TOL,
+    Digits,
 )
 from ptrmgeo.geomorphon.jit import jit as _jit
 from ptrmgeo.geomorphon.jit import jit_inline as _jit_inline
@@ -101,12 +102,14 @@ def _walk1_steps(zr, off, inv, jf, ca, cb, zc, st, sb):
 
 
 @_jit_noref
-def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, st,
-                sb):
-    """:func:`_walk` keeping the step walk's state ``st`` (flat, rows O_*, columns from the
-    tile's first ``sb``), steps in increasing order for every column (the first of equal
-    slopes holds the extreme); runs of four (else two) uniform steps share one pass over
-    the columns (:func:`_walk_run_steps`)."""
+def _walk_steps(ray, oa, ob, st, sb):
+    """:func:`_walk` of ``ray`` (a :class:`.Ray`) keeping the step walk's state ``st``
+    (flat, rows O_*, columns from the tile's first ``sb``), steps in increasing order for
+    every column (the first of equal slopes holds the extreme); runs of four (else two)
+    uniform steps share one pass over the columns (:func:`_walk_run_steps`)."""
+    z, lr, dr, dc, gc0, ncols = ray.z, ray.lr, ray.dr, ray.dc, ray.gc0, ray.ncols
+    j0, jl, kinds, invu, invs32, codes, zc = (ray.j0, ray.jl, ray.kinds, ray.invu, ray.invs32,
+                                              ray.codes, ray.zc)
     wz = z.shape[1]
     j = j0
     while j <= jl:
@@ -118,9 +121,9 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
             nq = 4 if (j + 3 <= jl and kinds[j + 2] == K_UNIFORM
                        and kinds[j + 3] == K_UNIFORM) else 2
             if nq == 4:
-                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, True, invu, zc, st, sb)
+                _walk_run_steps(ray, oa, ob, j, True, st, sb)
             else:
-                _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, False, invu, zc, st, sb)
+                _walk_run_steps(ray, oa, ob, j, False, st, sb)
             j += nq
             continue
         off = j * dc
@@ -143,12 +146,14 @@ def _walk_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j0, jl, kinds, invu, invs32, 
 
 
 @_jit_inline
-def _walk_run_steps(z, lr, dr, dc, oa, ob, gc0, ncols, j, four, invu, zc, st, sb):
-    """Uniform steps j .. j + nq - 1 (``nq`` 4 where ``four``, else 2) of the step walk in one
-    pass over the columns they share (the state stays in registers), then each step's other
-    columns, in step order per column.  Inlined with ``four`` a constant: LLVM does not
-    unswitch the column loop on it (a test per column, and masked loads of the rows of
-    steps 3 and 4)."""
+def _walk_run_steps(ray, oa, ob, j, four, st, sb):
+    """Uniform steps j .. j + nq - 1 (``nq`` 4 where ``four``, else 2) of the step walk of
+    ``ray`` (a :class:`.Ray`) in one pass over the columns they share (the state stays in
+    registers), then each step's other columns, in step order per column.  Inlined with
+    ``four`` a constant: LLVM does not unswitch the column loop on it (a test per column,
+    and masked loads of the rows of steps 3 and 4)."""
+    z, lr, dr, dc, gc0, ncols = ray.z, ray.lr, ray.dr, ray.dc, ray.gc0, ray.ncols
+    invu, zc = ray.invu, ray.zc
     wz = z.shape[1]
     nq = 4 if four else 2
     o0 = j * dc
@@ -244,12 +249,12 @@ def _flat_steps(dist, de_n, fd, j0, jlast, jflat):
 
 @_jit
 def _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s):
-    """The float32 constants of the step walk's digits: (tt, w, q, rt, fh, wf, jflo, jfhi,
-    tlo); ``tlo``: a slope below it is below both thresholds wherever its step lies (fh / s
-    with a relative margin of 1e-3, far above the slopes' rounding error)."""
-    return (np.float32(tt), np.float32(w), np.float32(q), np.float32(rt), np.float32(fh),
-            np.float32(wf), np.float32(jflo), np.float32(jfhi),
-            np.float32(0.999 * np.float32(fh) / s))
+    """The float32 constants of the digits, a :class:`.Digits` (tt, w, q, rt, fh, wf, jflo,
+    jfhi, tlo); ``tlo``: a slope below it is below both thresholds wherever its step lies
+    (fh / s with a relative margin of 1e-3, far above the slopes' rounding error)."""
+    return Digits(np.float32(tt), np.float32(w), np.float32(q), np.float32(rt), np.float32(fh),
+                  np.float32(wf), np.float32(jflo), np.float32(jfhi),
+                  np.float32(0.999 * np.float32(fh) / s))
 
 
 @_jit
@@ -304,11 +309,11 @@ def _int_add(pp, pm, sure, zo, no, a, b, pw, i):
 
 
 @_jit_inline
-def _step_ray(a, a2, jz, hz, b, b2, jn, hn, tt, w, q, rt, fh, wf, jflo, jfhi, tlo, comparison,
-              use_fd):
+def _step_ray(a, a2, jz, hz, b, b2, jn, hn, dg, comparison, use_fd):
     """(+1 digit, -1 digit, undecided, zenith above, nadir above, zenith step certain,
-    nadir step certain) of a ray from the step walk's state (float32 constants from
-    :func:`_fd_consts`); see :func:`_classify_steps_cols`."""
+    nadir step certain) of a ray from the step walk's state (``dg``: the :class:`.Digits`
+    of :func:`_fd_consts`); see :func:`_classify_steps_cols`."""
+    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = dg
     ninf = np.float32(-np.inf)
     pinf = np.float32(np.inf)
     zero = np.float32(0.0)
@@ -341,9 +346,10 @@ def _step_ray(a, a2, jz, hz, b, b2, jn, hn, tt, w, q, rt, fh, wf, jflo, jfhi, tl
 
 
 @_jit_inline
-def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, rt, comparison,
-                         i, pw, use_fd, fh, wf, jflo, jfhi, s, want_ints, want_sel, sb):
-    """:func:`_classify` (with its integer outputs) for the step walk's state ``st``, with
+def _classify_steps_cols(ray, dg, st, accf, acci, esel, jsel, ca, cb, comparison, use_fd,
+                         want_ints, want_sel, sb):
+    """:func:`_classify` (with its integer outputs) of ``ray`` (a :class:`.Ray`; the digits'
+    constants ``dg``, a :class:`.Digits`) for the step walk's state ``st``, with
     the flat distance's thresholds where ``use_fd`` (beyond it a ray's zenith is above the
     threshold when its height exceeds ``fh``; ``jflo``/``jfhi`` from :func:`_flat_steps`);
     also writes the ray's float32 height ``esel`` and step ``jsel`` (or J_*).  The step its
@@ -353,7 +359,9 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
     between ``fh / s`` and tan(threshold) (search distance ``s``), and the step is left to
     :func:`_resolve_steps` (J_STEP_Z / J_STEP_N).  ``sb``: the tile's first column (the
     state's column 0)."""
-    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
+    zn = ray.z[ray.lr + ray.dr]
+    dc, i, pw = ray.dc, ray.i, ray.pw
+    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = dg
     zero = np.float32(0.0)
     fw = np.float32(256 * 2**i)
     nband = 0
@@ -368,8 +376,7 @@ def _classify_steps_cols(zn, st, accf, acci, esel, jsel, ca, cb, dc, tt, w, q, r
         hz = st[O_HZ + v]
         hn = st[O_HN + v]
         pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[O_M2 + v], jz, hz, b, st[O_N2 + v], jn, hn,
-                                                tt, w, q, rt, fh, wf, jflo, jfhi, tlo,
-                                                comparison, use_fd)
+                                                dg, comparison, use_fd)
         if use_fd and not want_sel:  # the rays :func:`_classify_fd` would list
             nband += np.int64(okv & _fd_digit(abs(a), abs(b), tt, w, tlo, q, comparison,
                                               not want_ints)[3])
@@ -407,13 +414,14 @@ BAND_MAX = 0.08
 
 
 @_jit_inline
-def _classify_fd_cols(zn, m1, n1, accf, acci, bf, ca, cb, dc, tt, w, q, rt, comparison, i, pw,
-                      fh, wf, jflo, jfhi, s, want_ints):
-    """:func:`_classify_steps_cols` (flat distance, no float outputs) from the plain walk's
-    largest / smallest slopes ``m1``/``n1``, for the rays whose digit does not depend on
-    the step (:func:`_fd_digit`): the same digits, the same terms.  ``bf`` gets 1 for the
-    other counted rays (they add nothing here)."""
-    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
+def _classify_fd_cols(ray, dg, m1, n1, accf, acci, bf, ca, cb, comparison, want_ints):
+    """:func:`_classify_steps_cols` (flat distance, no float outputs) of ``ray`` from the
+    plain walk's largest / smallest slopes ``m1``/``n1``, for the rays whose digit does not
+    depend on the step (:func:`_fd_digit`): the same digits, the same terms.  ``bf`` gets 1
+    for the other counted rays (they add nothing here)."""
+    zn = ray.z[ray.lr + ray.dr]
+    dc, i, pw = ray.dc, ray.i, ray.pw
+    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = dg
     zero = np.float32(0.0)
     fw = np.float32(256 * 2**i)
     for c in range(ca, cb):
@@ -446,34 +454,32 @@ def _list_band(bf, ca, cb, bq):
 
 
 @_jit_noref
-def _walk_list(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq, nb, accf,
-               acci, st, lf, li, tt, w, q, rt, comparison, i, pw, fh, wf, jflo, jfhi, s,
-               want_ints):
+def _walk_list(ray, dg, bq, nb, accf, acci, st, lf, li, comparison, want_ints):
     """The step walk and :func:`_classify_steps_cols` (flat distance, no float outputs) for
-    the rays of direction (dr, dc) listed by :func:`_classify_fd` (counted) at columns
+    the rays of ``ray`` (a :class:`.Ray`; ``dg`` the :class:`.Digits`) listed by
+    :func:`_classify_fd` (counted) at columns
     ``bq[:nb]``, one ray at a time with its state in registers: per ray the steps of
     :func:`_walk_steps` in the same order and the same float32 operations (the steps
     whose target is inside the block and the raster), then its terms added to
     ``accf``/``acci``.  Steps all uniform (the common case) take a loop without the
     per-step kind."""
-    k9 = _fd_consts(tt, w, q, rt, fh, wf, jflo, jfhi, s)
+    kinds = ray.kinds
     uniform = True
-    for j in range(j0, jl + 1):
+    for j in range(ray.j0, ray.jl + 1):
         uniform = uniform and kinds[j] == K_UNIFORM
     if uniform:
-        _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq,
-                        nb, accf, acci, st, lf, li, k9, comparison, i, pw, want_ints, True)
+        _walk_list_rays(ray, dg, bq, nb, accf, acci, st, lf, li, comparison, want_ints, True)
     else:
-        _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq,
-                        nb, accf, acci, st, lf, li, k9, comparison, i, pw, want_ints, False)
+        _walk_list_rays(ray, dg, bq, nb, accf, acci, st, lf, li, comparison, want_ints, False)
 
 
 @_jit_inline
-def _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, codes, zc, bq, nb,
-                    accf, acci, st, lf, li, k9, comparison, i, pw, want_ints, uniform):
-    """The loop of :func:`_walk_list` (``k9`` from :func:`_fd_consts`), ``uniform`` a
-    constant."""
-    tt, w, q, rt, fh, wf, jflo, jfhi, tlo = k9
+def _walk_list_rays(ray, dg, bq, nb, accf, acci, st, lf, li, comparison, want_ints, uniform):
+    """The loop of :func:`_walk_list`, ``uniform`` a constant."""
+    z, lr, dr, dc, gc0, ncols = ray.z, ray.lr, ray.dr, ray.dc, ray.gc0, ray.ncols
+    j0, jl, kinds, invu, invs32, codes, zc = (ray.j0, ray.jl, ray.kinds, ray.invu, ray.invs32,
+                                              ray.codes, ray.zc)
+    i, pw = ray.i, ray.pw
     fw = np.float32(256 * 2**i)
     wz = z.shape[1]
     t_lo = max(0, -gc0)  # the targets' columns: [t_lo, t_hi)
@@ -523,8 +529,8 @@ def _walk_list_rays(z, lr, dr, dc, gc0, ncols, j0, jl, kinds, invu, invs32, code
         a = st[O_M1 + v]
         b = st[O_N1 + v]
         pp, pm, unc, zo, no, sz, sn = _step_ray(a, st[O_M2 + v], st[O_JZ + v], st[O_HZ + v], b,
-                                                st[O_N2 + v], st[O_JN + v], st[O_HN + v], tt, w,
-                                                q, rt, fh, wf, jflo, jfhi, tlo, comparison, True)
+                                                st[O_N2 + v], st[O_JN + v], st[O_HN + v], dg,
+                                                comparison, True)
         sure = unc ^ True
         lf[v] = _count_add(pp, pm, sure, unc, fw)
         if want_ints:
