@@ -28,7 +28,9 @@ from _worktree import base_worktree, short_rev, tree_is_dirty
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 RESULTS = HERE / "results"
-REAL = ROOT.parent / "shared" / "data" / "real"
+#: the real tiles (``PTRMGEO_REAL_DIR`` where the checkout has no ``../shared``, e.g. a
+#: git worktree elsewhere)
+REAL = Path(os.environ.get("PTRMGEO_REAL_DIR", ROOT.parent / "shared" / "data" / "real"))
 TILES = ("srtm30m_bigtujunga_utm11.tif", "N42E001.hgt", "srtm3_N27E088_kangchenjunga.tif")
 ALL12 = ("forms", "ternary", "positive", "negative", "intensity", "exposition", "range",
          "variance", "elongation", "azimuth", "extend", "width")
@@ -89,10 +91,13 @@ def main() -> int:
     head_rev = short_rev("HEAD")
     dirty = tree_is_dirty()
     best: dict[str, dict] = {"base": {}, "now": {}}
+    per_round: list[dict[str, dict]] = []
     with base_worktree(base_rev) as wt:
         for r in range(args.rounds):
+            per_round.append({})
             for key, tree in (("base", wt), ("now", ROOT)):
                 res = run_tree(tree, tiles, args.repeats)
+                per_round[-1][key] = res
                 for tile, cases in res.items():
                     for label, t in cases.items():
                         cur = best[key].setdefault(tile, {})
@@ -104,7 +109,7 @@ def main() -> int:
     run = {"date": datetime.now(UTC).isoformat(timespec="seconds"), "base": base_rev,
            "now": head_rev + (" + uncommitted changes" if dirty else ""), "cpu": cpu_info(),
            "rounds": args.rounds, "repeats": args.repeats, "load_note": args.load_note,
-           "best_s": best}
+           "best_s": best, "rounds_s": per_round}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "kernel_ab.json").write_text(json.dumps(run, indent=1))
     write_markdown(run)
@@ -122,16 +127,24 @@ def write_markdown(run: dict) -> None:
         f"{'' if cpu['avx512'] else '; no AVX-512'}). {run['load_note']} "
         "Written by `benchmarks/bench_kernel_ab.py`.",
         "",
-        "| DEM | case | before ms | now ms | speed-up | before / forms | now / forms |",
-        "|---|---|---|---|---|---|---|",
+        "The speed-up is that of the best times over all rounds; its range is that of the "
+        "rounds' own speed-ups (each round's best of the repeats, the two trees run one after "
+        "the other), a measure of the noise.",
+        "",
+        "| DEM | case | before ms | now ms | speed-up | range over rounds | before / forms "
+        "| now / forms |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    rounds = run.get("rounds_s", [])
     for tile, cases in run["best_s"]["now"].items():
         base = run["best_s"]["base"][tile]
         for label, t in cases.items():
             b = base[label]
+            each = [r["base"][tile][label] / r["now"][tile][label] for r in rounds]
+            spread = f"{min(each):.2f}-{max(each):.2f}x" if each else "-"
             lines.append(
                 f"| {Path(tile).name} | {label} | {b * 1e3:.1f} | {t * 1e3:.1f} | {b / t:.2f}x "
-                f"| {b / base['forms']:.2f}x | {t / cases['forms']:.2f}x |")
+                f"| {spread} | {b / base['forms']:.2f}x | {t / cases['forms']:.2f}x |")
     (RESULTS / "kernel_ab.md").write_text("\n".join(lines) + "\n")
 
 
