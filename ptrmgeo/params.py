@@ -28,6 +28,8 @@ import argparse
 import dataclasses
 import json
 import math
+import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -89,13 +91,13 @@ class GeomorphonParams:
 
     def __post_init__(self) -> None:
         def whole(name: str, value: Any) -> int:
-            if isinstance(value, bool) or not isinstance(value, int | float) \
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
                     or not math.isfinite(value) or int(value) != value:
                 raise ParameterError(f"{name} must be an integer, not {value!r}")
             return int(value)
 
         def real(name: str, value: Any) -> float:
-            if isinstance(value, bool) or not isinstance(value, int | float):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ParameterError(f"{name} must be a number, not {value!r}")
             return float(value)
 
@@ -122,6 +124,49 @@ class GeomorphonParams:
         for name, value in (("search", search), ("skip", skip), ("flat", flat),
                             ("dist", dist), ("units", units)):
             object.__setattr__(self, name, value)
+
+    # --- the one way in -----------------------------------------------------------------
+    @classmethod
+    def of(cls, params: GeomorphonParams | Mapping[str, Any] | None = None,
+           **overrides: Any) -> GeomorphonParams:
+        """Parameters from a value, a mapping of some of the names, or nothing (GRASS's
+        defaults), with the keyword ``overrides`` that are not None on top: what every
+        function taking geomorphon parameters accepts.
+
+        Examples
+        --------
+        >>> GeomorphonParams.of(search=10).search
+        10
+        >>> GeomorphonParams.of(GeomorphonParams(search=10), flat=2, skip=None).flat
+        2.0
+        >>> GeomorphonParams.of({"search": 5}) == GeomorphonParams(search=5)
+        True
+        """
+        if params is None:
+            base = cls()
+        elif isinstance(params, cls):
+            base = params
+        elif isinstance(params, Mapping):
+            base = cls.from_dict(dict(params))
+        else:
+            raise ParameterError("geomorphon parameters must be a GeomorphonParams or a "
+                                 f"mapping of their names, not {type(params).__name__}")
+        given = {k: v for k, v in overrides.items() if v is not None}
+        return base.replace(**given) if given else base
+
+    def changes(self, base: GeomorphonParams) -> dict[str, Any]:
+        """The values that differ from ``base``'s, by name in GRASS's order.
+
+        >>> GeomorphonParams(search=10).changes(GeomorphonParams())
+        {'search': 10}
+        """
+        return {n: getattr(self, n) for n in self.names() if getattr(self, n) != getattr(base, n)}
+
+    def __getitem__(self, name: str) -> Any:
+        """``params["search"]``: read access by name (as model files spell them)."""
+        if name not in self.names():
+            raise KeyError(name)
+        return getattr(self, name)
 
     # --- plain values -----------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

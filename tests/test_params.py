@@ -20,8 +20,11 @@ def test_defaults_are_grass_and_the_geomorphons_signature():
     p = GeomorphonParams()
     assert p.to_dict() == {"search": 3, "skip": 0, "flat": 1.0, "dist": 0.0,
                            "comparison": "anglev1", "units": "cells", "extended": False}
+    # geomorphons() takes the value or its keywords; the defaults live in GeomorphonParams
     sig = inspect.signature(geomorphons).parameters
-    assert {n: sig[n].default for n in GeomorphonParams.names()} == p.to_dict()
+    assert sig["params"].default is None
+    assert {n: sig[n].default for n in GeomorphonParams.names()} == dict.fromkeys(p.names())
+    assert all(sig[n].kind is inspect.Parameter.KEYWORD_ONLY for n in p.names())
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.search = 5  # type: ignore[misc]
 
@@ -94,3 +97,17 @@ def test_unset_options_overlay_on_a_base():
     assert GeomorphonParams.from_args(ap.parse_args([]), base=base) == base
     got = GeomorphonParams.from_args(ap.parse_args(["--skip", "3"]), base=base)
     assert got == base.replace(skip=3)
+
+
+def test_of_takes_a_value_a_mapping_or_keywords_and_checks_them_once():
+    p = GeomorphonParams(search=10, flat=2)
+    assert GeomorphonParams.of() == GeomorphonParams()
+    assert GeomorphonParams.of(p) is p
+    assert GeomorphonParams.of({"search": 10, "flat": 2}) == p
+    assert GeomorphonParams.of(p, skip=None, dist=1) == p.replace(dist=1)
+    assert p.changes(GeomorphonParams()) == {"search": 10, "flat": 2.0}
+    assert p["search"] == 10
+    with pytest.raises(ParameterError, match="unknown geomorphon parameter.*radius"):
+        GeomorphonParams.of({"radius": 3})
+    with pytest.raises(ParameterError, match="must be a GeomorphonParams or a mapping"):
+        GeomorphonParams.of(3)  # type: ignore[arg-type]

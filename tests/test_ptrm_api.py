@@ -72,3 +72,30 @@ def test_ptrm_of_a_real_dem_end_to_end():
     np.testing.assert_allclose(res.fractions.to_numpy(),
                                pd.Series(member["fractions"])[list(PAPER_ORDER)].to_numpy(),
                                atol=1e-12)
+
+
+def test_one_geomorphon_value_from_the_cli_options_to_the_rows(tmp_path, caplog):
+    """A GeomorphonParams, a mapping of overrides and keywords give the same forms; a
+    results table stores the difference from the model's setting (``{}`` at its own)."""
+    import json
+
+    from ptrmgeo.params import GeomorphonParams
+    from ptrmgeo.pipeline.score import score_catalog
+
+    dem = DEMS / "srtm3_jacksboro_fault_tennessee.tif"
+    p = GeomorphonParams(search=10, flat=2)
+    one = ptrm(dem, model="paper-eq1", geomorphon=p)
+    assert one.geomorphon == p and one.parameters["search"] == 10
+    for other in (ptrm(dem, model="paper-eq1", search=10, flat=2),
+                  ptrm(dem, model="paper-eq1", geomorphon={"search": 10, "flat": 2})):
+        assert other.geomorphon == p
+        pd.testing.assert_series_equal(other.fractions, one.fractions)
+    with pytest.raises(ParameterError, match="unknown geomorphon parameter.*radius"):
+        ptrm(dem, model="paper-eq1", radius=3)
+    own = PTRMModel.load("paper-eq1").geomorphon
+    for geomorphon, stored in ((p, {"search": 10, "flat": 2.0}), (None, {}), (own, {})):
+        out = tmp_path / f"s{len(stored)}.csv"
+        score_catalog([dem], out, model="paper-eq1", realism=None, geomorphon=geomorphon)
+        row = pd.read_csv(out).iloc[0]
+        assert json.loads(row["settings"])["geomorphon"] == stored
+        assert row["search"] == (10 if stored else 3) and row["status"] == "ok"

@@ -6,6 +6,10 @@ import argparse
 import contextlib
 import logging
 import time
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # (imported lazily: --help stays fast)
+    from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
 
@@ -28,14 +32,16 @@ def add_geomorphon_arguments(p: argparse.ArgumentParser) -> None:
     GeomorphonParams.add_arguments(g)
 
 
-def geomorphon_kwargs(args: argparse.Namespace) -> dict:
-    """The keyword arguments of :func:`ptrmgeo.geomorphons` the options give.
-
-    Left unchecked here: geomorphons()/explain() check them, naming the DEM.
-    """
+def geomorphon_setting(args: argparse.Namespace, *inputs: str) -> GeomorphonParams:
+    """The :class:`~ptrmgeo.params.GeomorphonParams` the options give (GRASS's defaults
+    for those not given); a value r.geomorphon refuses names the ``inputs``."""
+    from ptrmgeo.errors import ParameterError
     from ptrmgeo.params import GeomorphonParams
 
-    return {**GeomorphonParams().to_dict(), **GeomorphonParams.given(args)}
+    try:
+        return GeomorphonParams.from_args(args)
+    except ParameterError as exc:
+        raise ParameterError(f"{' '.join(inputs)}: {exc}" if inputs else str(exc)) from None
 
 
 #: dask chunks (rows, cols) for mosaics and Zarr output unless --chunks says otherwise:
@@ -93,7 +99,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
 
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
-    kwargs = geomorphon_kwargs(args)
+    setting = geomorphon_setting(args, *args.inputs)
     to_zarr = storage.suffix(out) == ".zarr"
     if args.shard is not None and not to_zarr:
         raise ParameterError(f"{out}: --shard writes shares of a Zarr store; give OUTPUT.zarr")
@@ -115,7 +121,7 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
         store_chunks = DEFAULT_STORE_CHUNKS
     t0 = time.perf_counter()
     dem = open_dem(sources, chunks=chunks)
-    halo = kwargs.get("search") if str(kwargs.get("units", "cells")) == "cells" else None
+    halo = setting.search if setting.units == "cells" else None
     if store_chunks is not None and default_chunks(dem.sizes["x"], halo=halo) != chunks:
         chunks = default_chunks(dem.sizes["x"], halo=halo)  # very wide: shorter bands
         store_chunks = (chunks[0], DEFAULT_STORE_CHUNKS[1])
@@ -128,12 +134,12 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
     context = (parallel.compute_context(args) if lazy or args.scheduler
                or args.cluster not in (None, "local", "none") else contextlib.nullcontext())
     with context as client:
-        result = geomorphons(dem, outputs=outputs, **kwargs)
+        result = geomorphons(dem, setting, outputs=outputs)
         cells = int(dem.shape[0] * dem.shape[1])
         if to_zarr:
             from ptrmgeo.io.zarr_store import write_zarr
 
-            params = dict(kwargs, outputs=list(outputs), inputs=list(args.inputs))
+            params = dict(setting.to_dict(), outputs=list(outputs), inputs=list(args.inputs))
             info = write_zarr(result, out, params=params, overwrite=args.overwrite,
                               progress=not args.no_progress, store_chunks=store_chunks,
                               shard=args.shard)
@@ -161,7 +167,7 @@ def _run_explain(args: argparse.Namespace) -> int:
     from ptrmgeo.io.dem import open_dem
 
     dem = open_dem(args.input)
-    report = explain(dem, args.row, args.col, **geomorphon_kwargs(args))
+    report = explain(dem, args.row, args.col, geomorphon_setting(args, args.input))
     print(report.to_text())
     return 0
 

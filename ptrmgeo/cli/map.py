@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +72,7 @@ def register(subparsers: Any) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     from ptrmgeo import __version__, parallel
-    from ptrmgeo.cli.score import _cluster_requested, geomorphon_overrides, load_model
+    from ptrmgeo.cli.score import _cluster_requested, load_model, model_setting
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.io import storage
     from ptrmgeo.pipeline.maps import map_dem, write_map
@@ -86,6 +89,7 @@ def handler(args: argparse.Namespace) -> int:
     from ptrmgeo.geomorphon.firstrun import announce_compile
 
     model = load_model(args)
+    setting = model_setting(args, model)
     announce_compile()
     one = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
     forms_in = len(args.inputs) == 1 and is_forms_file(args.inputs[0])
@@ -96,7 +100,8 @@ def handler(args: argparse.Namespace) -> int:
               "step": str(args.step), "min_valid": float(args.min_valid),
               "target_res": args.target_res, "resample": not args.no_resample,
               "sea_level": None if args.keep_sea else float(args.sea_level),
-              "crs": args.crs, "warp": args.warp, "geomorphon": geomorphon_overrides(args),
+              "crs": args.crs, "warp": args.warp,
+              "geomorphon": setting.changes(model.geomorphon),
               "version": __version__}
     # no compute options: dask's threaded scheduler (measured 2x faster than a LocalCluster
     # of threads on a 23 M-cell mosaic, 2 cores); any option: that Dask deployment
@@ -107,13 +112,13 @@ def handler(args: argparse.Namespace) -> int:
             if forms_in:
                 raise ParameterError("--zones reprojects the DEM; give it the DEM, not a "
                                      "forms raster")
-            return _zoned(args, one, model, params, out, client)
+            return _zoned(args, one, model, setting, params, out, client)
         source = open_forms(args.inputs[0], chunks=args.chunks or 1024) if forms_in else one
         result = map_dem(source, model=model, window=args.window, step=args.step,
                          min_valid=args.min_valid, target_res=args.target_res,
                          resample=not args.no_resample, sea_level=args.sea_level,
                          keep_sea=args.keep_sea, crs=args.crs, warp=args.warp,
-                         geomorphon=geomorphon_overrides(args) or None)
+                         geomorphon=setting)
         result.attrs["source"] = " ".join(args.inputs)
         info = write_map(result, out, params=params, overwrite=args.overwrite,
                          progress=parallel.ClusterOptions.from_any(args).progress,
@@ -126,11 +131,10 @@ def handler(args: argparse.Namespace) -> int:
     return 0
 
 
-def _zoned(args: argparse.Namespace, source: Any, model: Any, params: dict[str, Any],
-           out: Any, client: Any) -> int:
+def _zoned(args: argparse.Namespace, source: Any, model: Any, setting: GeomorphonParams,
+           params: dict[str, Any], out: Any, client: Any) -> int:
     """``--zones``: each zone's map to OUT.zones/zoneK.zarr (resumable), merged to OUT."""
     from ptrmgeo import parallel
-    from ptrmgeo.cli.score import geomorphon_overrides
     from ptrmgeo.io import storage
     from ptrmgeo.io.zarr_store import open_result
     from ptrmgeo.pipeline.maps import write_map
@@ -143,7 +147,7 @@ def _zoned(args: argparse.Namespace, source: Any, model: Any, params: dict[str, 
                             step=args.step, min_valid=args.min_valid,
                             target_res=args.target_res, sea_level=args.sea_level,
                             keep_sea=args.keep_sea, warp=args.warp, crs=args.crs,
-                            geomorphon=geomorphon_overrides(args) or None)
+                            geomorphon=setting)
     done, seconds = [], 0.0
     for k, m in enumerate(maps):
         store = storage.join(f"{out}.zones", f"zone{k}.zarr")
@@ -166,7 +170,9 @@ def _summary(out: Any, attrs: dict[str, Any], info: dict[str, Any]) -> None:
 
     from ptrmgeo import parallel
     from ptrmgeo.io import storage
+    from ptrmgeo.ptrm.lattice import Lattice
 
+    lattice = Lattice.from_attrs(attrs)
     if storage.suffix(out) == ".zarr":
         from ptrmgeo.io.zarr_store import open_result
 
@@ -180,5 +186,6 @@ def _summary(out: Any, attrs: dict[str, Any], info: dict[str, Any]) -> None:
     summary = f"{vals.min():.3f}..{vals.max():.3f}" if vals.size else "no valid windows"
     rate = parallel.throughput_summary(info["input_cells"], info["seconds"])
     print(f"PTRM map {values.shape[0]} x {values.shape[1]} cells (rows x cols; windows of "
-          f"{attrs['window_cells']} cells, step {attrs['step_cells']}): {summary}; {rate} of "
+          f"{lattice.window[0]} x {lattice.window[1]} cells, step {lattice.step[0]} x "
+          f"{lattice.step[1]}): {summary}; {rate} of "
           f"input -> {out}")

@@ -76,7 +76,7 @@ def _forms_of(path: str, args: argparse.Namespace) -> Any:
     import logging
     from pathlib import Path
 
-    from ptrmgeo.cli.geomorphons import geomorphon_kwargs
+    from ptrmgeo.cli.geomorphons import geomorphon_setting
     from ptrmgeo.ptrm.api import is_forms_file, is_zarr_store, open_forms
 
     p = Path(path)
@@ -86,12 +86,13 @@ def _forms_of(path: str, args: argparse.Namespace) -> Any:
     from ptrmgeo.geomorphon.firstrun import announce_compile
     from ptrmgeo.io.dem import open_dem
 
-    kwargs = geomorphon_kwargs(args)
+    setting = geomorphon_setting(args, str(path))
+    kwargs = setting.to_dict()
     logging.getLogger(__name__).info(
         "%s: a DEM, not a forms raster: computing its forms (%s)", path,
         ", ".join(f"{k}={v}" for k, v in kwargs.items()))
     announce_compile()
-    forms = geomorphons(open_dem(p), **kwargs)
+    forms = geomorphons(open_dem(p), setting)
     forms.attrs["computed"] = "forms at " + ", ".join(
         f"{k} {v}" for k, v in kwargs.items() if k in ("search", "skip", "flat"))
     return forms

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import logging
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # (imported lazily: --help stays fast)
+    from ptrmgeo.params import GeomorphonParams
 
 log = logging.getLogger("ptrmgeo.score")
 
@@ -17,11 +20,12 @@ def add_geomorphon_options(p: argparse.ArgumentParser) -> None:
     GeomorphonParams.add_arguments(g, unset=True)
 
 
-def geomorphon_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The geomorphon options the user gave."""
+def model_setting(args: argparse.Namespace, model: Any) -> GeomorphonParams:
+    """The :class:`~ptrmgeo.params.GeomorphonParams` to run ``model`` at: its own, with
+    the geomorphon options given (:func:`add_geomorphon_options`) on top, checked here."""
     from ptrmgeo.params import GeomorphonParams
 
-    return GeomorphonParams.given(args)
+    return GeomorphonParams.from_args(args, base=model.geomorphon)
 
 
 def add_model_options(p: argparse.ArgumentParser, *, default: str | None = None) -> None:
@@ -140,10 +144,11 @@ def handler(args: argparse.Namespace) -> int:
     from ptrmgeo.geomorphon.firstrun import announce_compile
 
     announce_compile()
+    model = load_model(args)
     summary = score_catalog(
-        _inputs(args), args.out, model=load_model(args), resample=not args.no_resample,
+        _inputs(args), args.out, model=model, resample=not args.no_resample,
         target_res=args.target_res, sea_level=args.sea_level, keep_sea=args.keep_sea,
-        geomorphon=geomorphon_overrides(args),
+        geomorphon=model_setting(args, model),
         realism=load_realism(args.realism_model, args.diagnose), diagnose=args.diagnose,
         rescore=args.rescore, jobs=args.jobs,
         cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None,

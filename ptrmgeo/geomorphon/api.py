@@ -209,7 +209,7 @@ def _dask_outputs(data, plan: Plan, src: str) -> dict[str, object]:
     return {name: stack[q].astype(registry.by_name(name).dtype) for q, name in enumerate(outs)}
 
 
-def _attrs(name: str, params: dict) -> dict:
+def _attrs(name: str, params: GeomorphonParams) -> dict:
     o = registry.by_name(name)
     attrs: dict = {"long_name": o.long_name}
     if o.group == "forms":
@@ -220,31 +220,34 @@ def _attrs(name: str, params: dict) -> dict:
         if o.dtype.kind == "u":
             attrs["_FillValue"] = o.dtype.type(o.nodata)
     attrs["grass_module"] = "r.geomorphon (GRASS GIS 8.2.1 semantics)"
-    attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
+    attrs["ptrmgeo_params"] = json.dumps(params.to_dict(), sort_keys=True)
     return attrs
 
 
 def geomorphons(
     dem: xr.DataArray,
+    params: GeomorphonParams | None = None,
     *,
-    search: int = 3,
-    skip: int = 0,
-    flat: float = 1.0,
-    dist: float = 0.0,
-    comparison: str = "anglev1",
-    units: str = "cells",
-    extended: bool = False,
+    search: int | None = None,
+    skip: int | None = None,
+    flat: float | None = None,
+    dist: float | None = None,
+    comparison: str | None = None,
+    units: str | None = None,
+    extended: bool | None = None,
     outputs: str | Iterable[str] = ("forms",),
     threads: int | None = None,
 ) -> xr.DataArray | xr.Dataset:
     """Geomorphons of a DEM, cell for cell as GRASS GIS 8.2.1 ``r.geomorphon``.
 
-    Parameters follow r.geomorphon: ``search`` outer radius and ``skip`` inner radius
-    (cells, or metres with ``units="meters"``), ``flat`` flatness threshold (degrees),
-    ``dist`` flatness distance (cells or metres, 0 = off), ``comparison`` one of
-    ``anglev1``/``anglev2``/``anglev2_distance``, ``extended`` the ``-e`` correction.
-    ``outputs``: any of forms, ternary, positive, negative, intensity, exposition, range,
-    variance, elongation, azimuth, extend, width.
+    ``params`` is a :class:`~ptrmgeo.params.GeomorphonParams` (default: GRASS's defaults);
+    the keywords, where given, replace its values.  They follow r.geomorphon: ``search``
+    outer radius (default 3) and ``skip`` inner radius (default 0) (cells, or metres with
+    ``units="meters"``), ``flat`` flatness threshold (degrees, default 1), ``dist``
+    flatness distance (cells or metres, default 0 = off), ``comparison`` one of
+    ``anglev1`` (default)/``anglev2``/``anglev2_distance``, ``extended`` the ``-e``
+    correction.  ``outputs``: any of forms, ternary, positive, negative, intensity,
+    exposition, range, variance, elongation, azimuth, extend, width.
 
     Returns a DataArray for one output, a Dataset for several, on the DEM's grid with its
     CRS.  ``forms`` is uint8 1..10 with 0 = NULL (``ptrmgeo.forms``); ternary/positive/
@@ -271,13 +274,19 @@ def geomorphons(
     (['forms', 'intensity'], 'm')
     >>> bool((ds["forms"].values == forms.values).all())
     True
+
+    The same setting as one value (what a model's settings are):
+
+    >>> p = ptrmgeo.GeomorphonParams(search=10)
+    >>> bool((ptrmgeo.geomorphons(dem, p).values == forms.values).all())
+    True
     """
     outs = registry.normalise(outputs)
     dem = _as_2d(dem)
     src = source_name(dem)
     try:
-        gp = GeomorphonParams(search=search, skip=skip, flat=flat, dist=dist,
-                              comparison=comparison, units=units, extended=extended)
+        gp = GeomorphonParams.of(params, search=search, skip=skip, flat=flat, dist=dist,
+                                 comparison=comparison, units=units, extended=extended)
     except ParameterError as exc:
         raise ParameterError(f"{src}: {exc}") from None
     region = region_of(dem, units=gp.units)
@@ -288,15 +297,14 @@ def geomorphons(
     need = min_rows(constants)
     if region.rows < need:
         raise InputError(
-            f"{src}: {region.rows} rows is too small for search={search}"
-            f"{' m' if units != 'cells' else ''}: r.geomorphon needs at least {need} rows"
+            f"{src}: {region.rows} rows is too small for search={gp.search}"
+            f"{' m' if gp.units != 'cells' else ''}: r.geomorphon needs at least {need} rows"
         )
     if region.cols < 2 * (constants.skip_cells + 1) + 1:
         raise InputError(f"{src}: {region.cols} columns is too small: every cell would be NULL")
-    if extended and not constants.extended:
+    if gp.extended and not constants.extended:
         log.info("%s: -e correction inactive: search distance %.3f m is not above 10 cells",
                  src, constants.search_distance)
-    params = gp.to_dict()
     plan = make_plan(region, constants, outs)
     data = dem.data
     is_dask = hasattr(data, "dask")
@@ -317,7 +325,7 @@ def geomorphons(
     # (12 DataArrays merged into one cost ~5 ms of coordinate alignment)
     own_grid_mapping = (crs is not None and "spatial_ref" in coords
                         and dem.rio.grid_mapping == "spatial_ref")
-    variables = {name: xr.Variable(dem.dims, results[name], attrs=_attrs(name, params))
+    variables = {name: xr.Variable(dem.dims, results[name], attrs=_attrs(name, gp))
                  for name in outs}
     if own_grid_mapping:
         for var in variables.values():
@@ -328,7 +336,7 @@ def geomorphons(
         out.encoding.update(variables[outs[0]].encoding)
     else:
         out = xr.Dataset(variables, coords=coords)
-        out.attrs["ptrmgeo_params"] = json.dumps(params, sort_keys=True)
+        out.attrs["ptrmgeo_params"] = json.dumps(gp.to_dict(), sort_keys=True)
         out.attrs["source"] = src
     if crs is not None and not own_grid_mapping:
         out = out.rio.write_crs(crs)

@@ -95,18 +95,19 @@ def explain(
     dem: xr.DataArray,
     row: int,
     col: int,
+    geomorphon: GeomorphonParams | None = None,
     **params: Any,
 ) -> Explanation:
     """Explain the geomorphon of cell (``row``, ``col``) (0-based, from the north-west).
 
-    ``params``: the keyword arguments of :func:`ptrmgeo.geomorphons` (search, skip, flat,
-    dist, comparison, units, extended; :class:`ptrmgeo.params.GeomorphonParams`, whose
-    defaults are GRASS's).
+    ``geomorphon`` (a :class:`ptrmgeo.params.GeomorphonParams`, whose defaults are
+    GRASS's) and/or ``params``, the keyword arguments of :func:`ptrmgeo.geomorphons`
+    (search, skip, flat, dist, comparison, units, extended) on top of it.
     """
     dem = _as_2d(dem)
     src = source_name(dem)
     try:
-        gp = GeomorphonParams.from_dict(params)
+        gp = GeomorphonParams.of(geomorphon, **params)
     except ParameterError as exc:
         raise ParameterError(f"{src}: {exc}") from None
     region = region_of(dem, units=gp.units)

@@ -57,6 +57,23 @@ class TargetGrid:
     note: str  #: one line saying what was done
     resample: bool  #: False when the DEM's own grid is used as is
 
+    def coords(self) -> dict[str, np.ndarray]:
+        """Cell-centre ``y`` and ``x`` coordinates of the grid."""
+        h, w = self.shape
+        t = self.transform
+        return {"y": t.f + t.e * (np.arange(h) + 0.5), "x": t.c + t.a * (np.arange(w) + 0.5)}
+
+    def template(self) -> xr.DataArray:
+        """A DataArray on the grid (coordinates, CRS, transform; no data of its own): what
+        lengths in metres are resolved on before the DEM is warped to it."""
+        import rioxarray  # noqa: F401 - registers the .rio accessor
+
+        out = xr.DataArray(np.broadcast_to(np.float32(np.nan), tuple(self.shape)),
+                           dims=("y", "x"), coords=self.coords())
+        if self.crs is not None:
+            out = out.rio.write_crs(self.crs)
+        return out.rio.write_transform(self.transform)
+
     def attrs(self) -> dict[str, Any]:
         """Metadata stored with the map."""
         return {"projection": self.note, "scale_error_max": float(self.scale_error),

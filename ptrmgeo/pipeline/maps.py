@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.pipeline.warp import Warp
 from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.model import PTRMModel
@@ -39,7 +40,7 @@ def _block_size(step_cells: int) -> int:
 def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: int | str = "100km",
             step: int | str = "10km", min_valid: float = 0.5, target_res: float | None = None,
             resample: bool = True, sea_level: float = 0.0, keep_sea: bool = False,
-            crs: Any = None, geomorphon: dict[str, Any] | None = None,
+            crs: Any = None, geomorphon: GeomorphonParams | dict[str, Any] | None = None,
             warp: Warp = "box") -> xr.DataArray:
     """Lazy sliding-window PTRM map of a DEM or mosaic (paths, glob, VRT, or a DataArray).
 
@@ -83,7 +84,7 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: 
     from ptrmgeo.pipeline.grid import target_grid
     from ptrmgeo.pipeline.sea import overview_shape, sea_overview
     from ptrmgeo.pipeline.warp import overview, warp_to_grid
-    from ptrmgeo.ptrm.window import parse_length, ptrm_map, to_cells
+    from ptrmgeo.ptrm.window import Lattice, ptrm_map
 
     mdl = PTRMModel.load(model)
     res = float(target_res if target_res is not None else mdl.resolution)
@@ -100,12 +101,9 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: 
 
         grid = TargetGrid(dem.rio.crs, dem.rio.transform(), dem.shape, 0.0,
                           "the DEM's own grid (not resampled)", False)
-    if resample:  # the grid's cells are res metres
-        number, unit = parse_length(step)
-        step_cells = max(1, int(round(number / res))) if unit == "m" else int(number)
-    else:
-        step_cells = to_cells(step, dem, "step")[0]
-    chunk = _block_size(step_cells)
+    # the windows on the map's grid, once: the blocks are whole steps
+    lattice = Lattice.resolve(window, step, like=grid.template() if resample else dem)
+    chunk = _block_size(lattice.step[0])
     sea = None
     if not keep_sea:
         if not np.isfinite(float(sea_level)):
@@ -115,7 +113,7 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: 
         sea = sea_overview(z, shape=grid.shape, sea_level=float(sea_level),
                            source=str(dem.attrs.get("source", "DEM")))
     dem200 = warp_to_grid(dem, grid, target_res=res, chunk=chunk, sea=sea, warp=warp)
-    result = ptrm_map(dem200, window=window, step=step, model=mdl, min_valid=min_valid,
+    result = ptrm_map(dem200, lattice=lattice, model=mdl, min_valid=min_valid,
                       geomorphon=geomorphon)
     result.attrs.update(grid.attrs())
     result.attrs["sea"] = ("kept" if keep_sea else

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
 
 log = logging.getLogger(__name__)
@@ -71,7 +72,6 @@ class CatalogSummary:
 def columns() -> list[str]:
     """Column order of a results table."""
     from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.params import GeomorphonParams
     from ptrmgeo.ptrm.model import feat_col, frac_col
 
     return [
@@ -88,7 +88,8 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
     """One results row for one catalog item; failures become rows with the reason.
 
     ``options``: resample, target_res, sea_level (default for items without their own),
-    geomorphon overrides, realism model, diagnose.  Runs in this process or on a worker.
+    geomorphon (the :class:`~ptrmgeo.params.GeomorphonParams` to run ``model`` at),
+    realism model, diagnose.  Runs in this process or on a worker.
     """
     from ptrmgeo.errors import OutOfScaleError, PtrmgeoError
     from ptrmgeo.ptrm.api import ptrm
@@ -100,7 +101,7 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
     try:
         res = ptrm(item.path, model=model, resample=options["resample"],
                    target_res=options["target_res"], sea_level=sea,
-                   keep_sea=options.get("keep_sea", False), **options["geomorphon"])
+                   keep_sea=options.get("keep_sea", False), geomorphon=options["geomorphon"])
         row = {**base, **res.to_row(), "status": "ok", "error": ""}
         row.pop("source", None)
         row.pop("prepare", None)
@@ -127,13 +128,15 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
     """``realism``/``realism_model``/``diagnosis`` of one DEM (empty without a realism model).
 
     The realism model is evaluated at its own geomorphon parameters and resolution; when
-    they match the main model's run (and no override was given) its fractions are reused.
+    they match the main model's run (and the main model runs at its own) its fractions
+    are reused.
     """
     rmodel = options.get("realism")
     if rmodel is None:
         return {}
-    from ptrmgeo.ptrm.api import GEOMORPHON_KEYS, ptrm
+    from ptrmgeo.ptrm.api import ptrm
 
+    overridden = bool(options.get("overridden"))
     if res.parameters.get("input") == "forms":
         if rmodel.stack or rmodel.terrain:  # needs several settings or the heights
             return {"realism": float("nan"), "realism_model": rmodel.name}
@@ -141,12 +144,11 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
     else:
         same_res = (not options["resample"]
                     or res.parameters.get("target_res") == rmodel.resolution)
-        same = (not rmodel.stack and not options["geomorphon"] and same_res
-                and all(res.parameters.get(k) == rmodel.geomorphon.get(k)
-                        for k in GEOMORPHON_KEYS))
+        same = (not rmodel.stack and not overridden and same_res
+                and res.geomorphon == rmodel.geomorphon)
     # the main run counted adjacent pairs only at its own model's arrangement settings
     same = same and all(rmodel.labels[i] in res.adjacency for i in rmodel.arrangement)
-    if rmodel.name == res.model and not options["geomorphon"]:  # the main model itself
+    if rmodel.name == res.model and not overridden:  # the main model itself
         fractions, realism = res.model_inputs(), res.score
     elif same:
         fractions = res.model_inputs()
@@ -217,7 +219,9 @@ UNSHARDED_PART = "part-unsharded.parquet"
 def run_settings(model: Any, options: dict[str, Any]) -> str:
     """The settings that make rows of one results table comparable, as sorted JSON.
 
-    Stored in every row (column ``settings``); a resume continues only these.
+    Stored in every row (column ``settings``); a resume continues only these.  The
+    geomorphon parameters are stored as their differences from the model's (``{}`` when
+    it runs at its own, as tables have always stored it).
     """
     import json
 
@@ -226,7 +230,7 @@ def run_settings(model: Any, options: dict[str, Any]) -> str:
         "model": model.name, "realism_model": None if rmodel is None else rmodel.name,
         "resample": bool(options["resample"]), "target_res": options["target_res"],
         "sea_level": options["sea_level"], "keep_sea": bool(options.get("keep_sea")),
-        "geomorphon": dict(sorted(options["geomorphon"].items())),
+        "geomorphon": dict(sorted(options["geomorphon"].changes(model.geomorphon).items())),
         "diagnose": bool(options.get("diagnose")),
     }, sort_keys=True, default=str)
 
@@ -325,7 +329,7 @@ def score_catalog(
     target_res: float | None = None,
     sea_level: float | None = None,
     keep_sea: bool = False,
-    geomorphon: dict[str, Any] | None = None,
+    geomorphon: GeomorphonParams | dict[str, Any] | None = None,
     realism: Any = DEFAULT_MODEL,
     diagnose: bool = False,
     rescore: bool = False,
@@ -344,8 +348,12 @@ def score_catalog(
     model
         :class:`~ptrmgeo.ptrm.model.PTRMModel` or its name (default
         :data:`ptrmgeo.ptrm.model.DEFAULT_MODEL`).
-    resample, target_res, sea_level, keep_sea, geomorphon
+    resample, target_res, sea_level, keep_sea
         As :func:`ptrmgeo.ptrm` (a catalog's ``sea_level`` column overrides ``sea_level``).
+    geomorphon
+        The :class:`~ptrmgeo.params.GeomorphonParams` to run ``model`` at, or a mapping of
+        names overriding the model's (default: the model's own); the realism column is
+        computed at the realism model's own.
     realism, diagnose
         Model of the ``realism`` column (None: left empty) and the diagnosis column.
     jobs
@@ -380,15 +388,18 @@ def score_catalog(
     """
     from ptrmgeo.io.catalog import ResultsTable, read_results
     from ptrmgeo.parallel import _cpu_count, compute_context
+    from ptrmgeo.ptrm.api import geomorphon_params
     from ptrmgeo.ptrm.model import PTRMModel
 
     mdl = PTRMModel.load(model if model is not None else DEFAULT_MODEL)
+    gparams = geomorphon_params(mdl, geomorphon)
     rmodel = None if realism is None or str(realism).lower() == "none" \
         else PTRMModel.load(realism)
     items = _items(inputs)
     n = len(items)
     options = {"resample": resample, "target_res": target_res, "sea_level": sea_level,
-               "keep_sea": bool(keep_sea), "geomorphon": dict(geomorphon or {}), "realism": rmodel,
+               "keep_sea": bool(keep_sea), "geomorphon": gparams,
+               "overridden": gparams != mdl.geomorphon, "realism": rmodel,
                "diagnose": bool(diagnose)}
     settings = run_settings(mdl, options)
     from ptrmgeo.errors import InputError, ParameterError

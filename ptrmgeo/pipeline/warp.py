@@ -279,9 +279,7 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
                 line.append(da.from_delayed(block, shape, dtype=np.float32,
                                             meta=np.empty((0, 0), np.float32)))
             blocks.append(line)
-        ys = grid.transform.f + grid.transform.e * (np.arange(h) + 0.5)
-        xs = grid.transform.c + grid.transform.a * (np.arange(w) + 0.5)
-        out = xr.DataArray(da.block(blocks), dims=("y", "x"), coords={"y": ys, "x": xs},
+        out = xr.DataArray(da.block(blocks), dims=("y", "x"), coords=grid.coords(),
                            name="elevation", attrs={k: v for k, v in dem.attrs.items()
                                                     if k not in ("_FillValue", "scale_factor")})
         if grid.crs is not None:

@@ -33,6 +33,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.ptrm.lattice import ATTR as LATTICE_ATTR
 
 log = logging.getLogger(__name__)
 
@@ -185,7 +186,8 @@ def merge_zones(maps: list[xr.DataArray], cores: list[tuple[float, float]], *,
     first = maps[0].attrs
     merged.attrs.update({k: v for k, v in first.items()
                          if k in ("long_name", "model", "window", "step", "min_valid",
-                                  "settings", "window_cells", "step_cells", "warp")})
+                                  "settings", "window_cells", "step_cells", LATTICE_ATTR,
+                                  "warp")})
     merged.attrs["zones"] = "; ".join(
         f"zone {k}: lon {a:.4f}..{b:.4f}, {m.attrs['projection']}"
         for k, ((a, b), m) in enumerate(zip(cores, maps, strict=True)))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,8 @@ class PTRMResult:
     #: open-set models: how typical of real terrain the DEM is, in (0, 1]
     #: (:mod:`ptrmgeo.ptrm.typicality`); None for other models
     typicality: float | None = None
+    #: the primary geomorphon setting the forms were computed at (None for forms input)
+    geomorphon: GeomorphonParams | None = None
 
     def all_fractions(self) -> pd.Series:
         """Fractions of every setting: ``<class>`` then ``<class>@<label>`` (stacked models)."""
@@ -104,25 +107,41 @@ def _open(dem_or_forms: Any) -> xr.DataArray:
 _WARNED: set[tuple] = set()
 
 
-def geomorphon_params(model: PTRMModel, overrides: dict[str, Any]) -> dict[str, Any]:
-    """The model's calibrated geomorphon parameters with user overrides (logged)."""
-    unknown = sorted(set(overrides) - set(GEOMORPHON_KEYS))
-    if unknown:
-        raise ParameterError(f"unknown geomorphon parameters {unknown}; known: {GEOMORPHON_KEYS}")
-    params = {k: model.geomorphon[k] for k in GEOMORPHON_KEYS if k in model.geomorphon}
-    changed = {k: v for k, v in overrides.items() if v is not None and params.get(k) != v}
+def geomorphon_params(model: PTRMModel,
+                      geomorphon: GeomorphonParams | Mapping[str, Any] | None = None,
+                      **overrides: Any) -> GeomorphonParams:
+    """The primary geomorphon setting to run ``model`` at; a difference from the one it is
+    calibrated at is logged (once per model and setting).
+
+    ``geomorphon``: a :class:`~ptrmgeo.params.GeomorphonParams` (the setting itself), a
+    mapping of some of the names (overrides of the model's), or None (the model's);
+    keyword ``overrides`` not None go on top.
+
+    Examples
+    --------
+    >>> m = PTRMModel.load("paper-eq1")
+    >>> geomorphon_params(m) == m.geomorphon
+    True
+    >>> geomorphon_params(m, {"search": 10}) == geomorphon_params(m, search=10)
+    True
+    """
+    if isinstance(geomorphon, GeomorphonParams):
+        params = GeomorphonParams.of(geomorphon, **overrides)
+    else:
+        given = {k: v for k, v in {**(geomorphon or {}), **overrides}.items() if v is not None}
+        params = GeomorphonParams.of(model.geomorphon, **given)
+    changed = params.changes(model.geomorphon)
     key = (model.name, tuple(sorted(changed.items())))
     if changed and key not in _WARNED:  # once per model and setting, not once per DEM
         _WARNED.add(key)
         log.warning(
             "geomorphon parameters %s differ from those model %r is calibrated at (%s)",
-            changed, model.name, {k: params.get(k) for k in changed},
+            changed, model.name, {k: model.geomorphon[k] for k in changed},
         )
-    params.update({k: v for k, v in overrides.items() if v is not None})
     return params
 
 
-def compute_forms(dem: xr.DataArray, params: dict[str, Any], *,
+def compute_forms(dem: xr.DataArray, params: GeomorphonParams, *,
                   edges: str = "grass") -> xr.DataArray:
     """Forms of a (prepared) DEM with :func:`ptrmgeo.geomorphons`; ``edges="pad"``
     classifies the outer ring too (:func:`ptrmgeo.ptrm.edges.forms_with_edges`)."""
@@ -140,7 +159,8 @@ def ptrm(
     sea_level: float | None = None,
     keep_sea: bool = False,
     edges: str = "grass",
-    **geomorphon_params_: Any,
+    geomorphon: GeomorphonParams | Mapping[str, Any] | None = None,
+    **geomorphon_overrides: Any,
 ) -> PTRMResult:
     """PTRM of one DEM or forms raster.
 
@@ -152,8 +172,10 @@ def ptrm(
     :func:`ptrmgeo.ptrm.sea.sea_mask`; its share is ``parameters["sea_fraction"]`` and
     a note says so); ``sea_level=z`` masks the large edge regions at or below z instead,
     ``keep_sea=True`` masks nothing.  Forms are computed at the model's geomorphon
-    parameters; keyword arguments (``search``, ``skip``, ``flat``, ``dist``, ...)
-    override them (with a logged warning).  ``edges="pad"`` pads the DEM with nodata
+    parameters, or at ``geomorphon`` (a :class:`~ptrmgeo.params.GeomorphonParams`, or a
+    mapping of names overriding the model's); keyword arguments (``search``, ``skip``,
+    ``flat``, ``dist``, ...) override them (a difference from the model's is logged, see
+    :func:`geomorphon_params`).  ``edges="pad"`` pads the DEM with nodata
     before classifying, so the outer ring of cells is counted too (rgeomorphon's
     convention; with ``model="paper-eq1-raw"`` its PTRM); the default ``"grass"`` keeps
     r.geomorphon's NULL frame (:mod:`ptrmgeo.ptrm.edges`).
@@ -189,6 +211,7 @@ def ptrm(
     source = str(arr.attrs.get("source", getattr(dem_or_forms, "name", None) or "array"))
     notes: list[str] = []
     params: dict[str, Any] = {"source": source}
+    gparams: GeomorphonParams | None = None
     terrain = pd.Series(dtype=float)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScaleWarning)
@@ -225,12 +248,13 @@ def ptrm(
                 notes.append(f"sea masked: {sea_share:.1%} of the DEM "
                              f"({'--keep-sea' if sea_level is None else '--sea-level'} "
                              "changes this)")
-            gparams = geomorphon_params(mdl, geomorphon_params_)
-            forms = compute_forms(dem, gparams, edges=edges)
-            stacked = {lab: compute_forms(dem, {**gparams, **o}, edges=edges)
-                       for lab, o in zip(mdl.labels[1:], mdl.stack, strict=True)}
+            gparams = geomorphon_params(mdl, geomorphon, **geomorphon_overrides)
+            primary, *others = mdl.settings_at(gparams)
+            forms = compute_forms(dem, primary, edges=edges)
+            stacked = {lab: compute_forms(dem, o, edges=edges)
+                       for lab, o in zip(mdl.labels[1:], others, strict=True)}
             terrain = _terrain(dem, mdl, res, source)
-            params.update({"input": "dem", **gparams})
+            params.update({"input": "dem", **gparams.to_dict()})
             if edges != "grass":
                 params["edges"] = edges
                 notes.append("DEM padded with nodata: the outer ring of cells is classified "
@@ -269,7 +293,7 @@ def ptrm(
                         counts=hist["count"].rename("count"), features=pd.Series(dtype=float),
                         model=mdl.name, parameters=params, notes=notes,
                         stack_fractions=stack_fractions, adjacency=adjacency,
-                        terrain=terrain)
+                        terrain=terrain, geomorphon=gparams)
     inputs = result.model_inputs()
     if mdl.arrangement and not np.isfinite(mdl.fractions_matrix(inputs)[0]).all():
         raise OutOfScaleError(f"{source}: no two adjacent valid cells; model {mdl.name!r} "

@@ -11,18 +11,21 @@ GRASS's).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.params import GeomorphonParams
 
 #: edge conventions of :func:`forms_with_edges`
 EDGES = ("grass", "pad")
 
 
-def pad_width(dem: xr.DataArray, params: dict[str, Any]) -> tuple[int, int]:
+def pad_width(dem: xr.DataArray,
+              params: GeomorphonParams | Mapping[str, Any]) -> tuple[int, int]:
     """Rows and columns of nodata that put every edge cell out of reach of GRASS's edge
     rules: the halo a chunk of ``dem`` needs at ``params`` (the rays' reach and the row
     window), in cells.
@@ -37,9 +40,8 @@ def pad_width(dem: xr.DataArray, params: dict[str, Any]) -> tuple[int, int]:
     """
     from ptrmgeo.geomorphon.api import region_of
     from ptrmgeo.geomorphon.grid import derive_constants, halo_depth
-    from ptrmgeo.params import GeomorphonParams
 
-    gp = GeomorphonParams.from_dict(params)
+    gp = GeomorphonParams.of(params)
     region = region_of(dem, units=gp.units)
     return halo_depth(region, derive_constants(region, gp))
 
@@ -83,9 +85,10 @@ def _grown(chunks: tuple[int, ...], n: int) -> tuple[int, ...]:
     return (chunks[0] + n, *chunks[1:-1], chunks[-1] + n)
 
 
-def forms_with_edges(dem: xr.DataArray, params: dict[str, Any], *,
+def forms_with_edges(dem: xr.DataArray, params: GeomorphonParams | Mapping[str, Any], *,
                      edges: str = "grass") -> xr.DataArray:
-    """Forms of ``dem`` at geomorphon ``params`` with an edge convention.
+    """Forms of ``dem`` at geomorphon ``params`` (a :class:`~ptrmgeo.params.GeomorphonParams`
+    or a mapping of some of its names) with an edge convention.
 
     ``edges="grass"``: :func:`ptrmgeo.geomorphons` as it is (identical to GRASS
     ``r.geomorphon``: a NULL frame of ``skip + 1`` cells).  ``edges="pad"``: the DEM is
@@ -109,10 +112,11 @@ def forms_with_edges(dem: xr.DataArray, params: dict[str, Any], *,
 
     if edges not in EDGES:
         raise ParameterError(f"edges must be one of {EDGES}, got {edges!r}")
+    params = GeomorphonParams.of(params)
     if edges == "grass":
-        return geomorphons(dem, outputs=("forms",), **params)
+        return geomorphons(dem, params, outputs=("forms",))
     rows, cols = pad_width(dem, params)
-    forms = geomorphons(pad_nodata(dem, rows, cols), outputs=("forms",), **params)
+    forms = geomorphons(pad_nodata(dem, rows, cols), params, outputs=("forms",))
     ydim, xdim = forms.dims[-2], forms.dims[-1]
     out = forms.isel({ydim: slice(rows, rows + dem.sizes[dem.dims[-2]]),
                       xdim: slice(cols, cols + dem.sizes[dem.dims[-1]])})

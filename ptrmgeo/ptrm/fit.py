@@ -233,7 +233,7 @@ def fit_ptrm(
     gparams, res_m = _calibration(df[keep], notes)
     for m in (model, cv_model):
         if m is not None:
-            m.geomorphon.update(gparams)
+            m.geomorphon = m.geomorphon.replace(**gparams)
             m.resolution = res_m
     with np.errstate(invalid="ignore", divide="ignore"):
         r = [float(np.corrcoef(frac[:, i], y)[0, 1]) if np.ptp(frac[:, i]) > 0 else math.nan

@@ -233,7 +233,9 @@ class PTRMModel:
     intercept: float
     coefficients: dict[str, float]  #: per paper class name; a class left out has weight 0
     scale: float = 1.0  #: denominator
-    geomorphon: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_GEOMORPHON))
+    #: geomorphon parameters of the primary setting (a mapping of some of the names is
+    #: accepted and completed with GRASS's defaults)
+    geomorphon: GeomorphonParams = field(default_factory=GeomorphonParams)
     resolution: float = 200.0  #: metres per cell the model is calibrated at
     provenance: dict[str, Any] = field(default_factory=dict)
     link: str = "identity"  #: "identity" (linear score) or "logistic" (sigmoid, in [0, 1])
@@ -255,12 +257,16 @@ class PTRMModel:
         if self.link not in LINK_FUNCTIONS:
             raise ParameterError(f"model {self.name!r}: link must be one of "
                                  f"{tuple(LINK_FUNCTIONS)}, got {self.link!r}")
-        self.stack = [dict(o) for o in self.stack]
-        for o in self.stack:
-            bad = sorted(set(o) - set(DEFAULT_GEOMORPHON))
-            if bad or not o:
-                raise ParameterError(f"model {self.name!r}: stacked setting {o!r} must override "
-                                     f"some of {sorted(DEFAULT_GEOMORPHON)}")
+        try:
+            self.geomorphon = GeomorphonParams.of(self.geomorphon)
+            self.stack = [dict(o) for o in self.stack]
+            for o in self.stack:
+                if not o:
+                    raise ParameterError(f"stacked setting {o!r} must override some of "
+                                         f"{', '.join(GeomorphonParams.names())}")
+                self.geomorphon.replace(**o)  # checks the names and values
+        except ParameterError as exc:
+            raise ParameterError(f"model {self.name!r}: {exc}") from None
         try:
             self.arrangement = [int(i) for i in self.arrangement]
         except (TypeError, ValueError) as exc:
@@ -301,7 +307,6 @@ class PTRMModel:
         if not (math.isfinite(self.scale) and self.scale != 0):
             raise ParameterError(f"model {self.name!r}: scale must be finite and non-zero")
         self.coefficients = {k: float(v) for k, v in self.coefficients.items()}
-        self.geomorphon = {**DEFAULT_GEOMORPHON, **self.geomorphon}
         self.intercept = float(self.intercept)
         self.provenance.setdefault("created", datetime.now(UTC).isoformat(timespec="seconds"))
 
@@ -317,9 +322,14 @@ class PTRMModel:
         return ["", *(setting_label(o) for o in self.stack)]
 
     @property
-    def settings(self) -> list[dict[str, Any]]:
+    def settings(self) -> list[GeomorphonParams]:
         """Full geomorphon parameters of every setting (primary first)."""
-        return [dict(self.geomorphon), *({**self.geomorphon, **o} for o in self.stack)]
+        return self.settings_at(self.geomorphon)
+
+    def settings_at(self, primary: GeomorphonParams) -> list[GeomorphonParams]:
+        """Every setting with ``primary`` in place of the model's primary one (the stacked
+        settings override it as they override the model's)."""
+        return [primary, *(primary.replace(**o) for o in self.stack)]
 
     @property
     def min_side(self) -> int:
@@ -499,7 +509,7 @@ class PTRMModel:
                 intercept=d["intercept"],
                 coefficients=d["coefficients"],
                 scale=d.get("scale", 1.0),
-                geomorphon={**DEFAULT_GEOMORPHON, **d.get("geomorphon", {})},
+                geomorphon=d.get("geomorphon", {}),
                 resolution=float(d.get("resolution", 200.0)),
                 provenance=d.get("provenance", {}),
                 link=d.get("link", "identity"),
@@ -565,7 +575,7 @@ class PTRMModel:
             intercept=spec["intercept"],
             coefficients=dict(spec["coefficients"]),
             scale=spec["scale"],
-            geomorphon={**DEFAULT_GEOMORPHON, **ref.get("recipe", {}).get("geomorphon", {})},
+            geomorphon=ref.get("recipe", {}).get("geomorphon", {}),
             resolution=float(ref.get("recipe", {}).get("target_res", 200.0)),
             provenance={
                 "source": spec["source"],
@@ -627,7 +637,8 @@ def _packaged_dict(name: str) -> dict[str, Any]:
 
 def fitted_model(*, name: str, link: str, normalization: Normalization, intercept: float,
                  coef: Sequence[float], provenance: dict[str, Any],
-                 geomorphon: dict[str, Any] | None = None, resolution: float = 200.0,
+                 geomorphon: GeomorphonParams | dict[str, Any] | None = None,
+                 resolution: float = 200.0,
                  stack: Sequence[dict[str, Any]] = (), arrangement: Sequence[int] = (),
                  names: Sequence[str] | None = None, terrain: Sequence[str] = ()
                  ) -> PTRMModel:
@@ -641,7 +652,7 @@ def fitted_model(*, name: str, link: str, normalization: Normalization, intercep
     """
     model = PTRMModel(name=name, normalization=normalization, intercept=float(intercept),
                       coefficients={}, scale=1.0,
-                      geomorphon=dict(geomorphon or DEFAULT_GEOMORPHON),
+                      geomorphon=geomorphon or {},
                       resolution=float(resolution), provenance=provenance, link=link,
                       stack=list(stack), arrangement=list(arrangement),
                       terrain=list(terrain))
@@ -734,5 +745,5 @@ def _raw_preset(cls: type[PTRMModel], name: str, spec: dict[str, Any],
         raise ParameterError(f"preset {name!r} uses raw fractions; it takes no reference")
     return cls(name=name, normalization=Normalization(kind="fraction"),
                intercept=spec["intercept"], coefficients=dict(spec["coefficients"]),
-               scale=spec["scale"], geomorphon=dict(DEFAULT_GEOMORPHON), resolution=200.0,
+               scale=spec["scale"], geomorphon={}, resolution=200.0,
                provenance={"source": spec["source"], "note": spec["note"]})

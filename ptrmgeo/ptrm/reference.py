@@ -171,18 +171,18 @@ def synth_sea_level(dem: xr.DataArray) -> float | None:
     return None if level is None else float(level)
 
 
-def _forms_ptrmgeo(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
+def _forms_ptrmgeo(dem: xr.DataArray, params: GeomorphonParams) -> xr.DataArray:
     from ptrmgeo.geomorphon.api import geomorphons
 
-    return geomorphons(dem, outputs=("forms",), **params)
+    return geomorphons(dem, params, outputs=("forms",))
 
 
-def grass_forms(oracle: str | Path) -> Callable[[xr.DataArray, dict[str, Any]], xr.DataArray]:
+def grass_forms(oracle: str | Path) -> Callable[[xr.DataArray, GeomorphonParams], xr.DataArray]:
     """A forms function running real GRASS r.geomorphon through the oracle script."""
     import rasterio
 
-    def run(dem: xr.DataArray, params: dict[str, Any]) -> xr.DataArray:
-        opts = GeomorphonParams.from_dict(params).grass_options()
+    def run(dem: xr.DataArray, params: GeomorphonParams) -> xr.DataArray:
+        opts = params.grass_options()
         with tempfile.TemporaryDirectory() as tmp:
             src, dst = Path(tmp) / "dem.tif", Path(tmp) / "forms.tif"
             dem.rio.to_raster(src, dtype="float32", nodata=np.nan)
@@ -202,7 +202,7 @@ def build_reference(
     *,
     target_res: float = 200.0,
     geomorphon: GeomorphonParams | dict[str, Any] | None = None,
-    forms_fn: Callable[[xr.DataArray, dict[str, Any]], xr.DataArray] | None = None,
+    forms_fn: Callable[[xr.DataArray, GeomorphonParams], xr.DataArray] | None = None,
     engine: str = "ptrmgeo.geomorphons",
     name: str = "ptrmgeo-reference-v1",
     root: str | Path = ".",
@@ -221,8 +221,7 @@ def build_reference(
     from ptrmgeo.ptrm.histogram import form_histogram
     from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
 
-    if not isinstance(geomorphon, GeomorphonParams):
-        geomorphon = GeomorphonParams.from_dict(geomorphon or {})
+    geomorphon = GeomorphonParams.of(geomorphon)
     params = geomorphon.to_dict()
     fn = forms_fn or _forms_ptrmgeo
     rows = []
@@ -233,7 +232,7 @@ def build_reference(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ScaleWarning)
             prepared = prepare_dem(dem, target_res=target_res, sea_level=m.sea_level)
-        forms = fn(prepared, params)
+        forms = fn(prepared, geomorphon)
         hist = form_histogram(forms)
         frac = {n: float(hist.loc[n, "fraction"]) for n in PAPER_ORDER}
         record = {k2: v for k2, v in asdict(m).items() if v is not None}

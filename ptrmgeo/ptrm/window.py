@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import logging
 import math
-import re
+from collections.abc import Mapping
 from functools import partial
 from typing import Any
 
@@ -35,56 +35,17 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
+from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS, adjacency_shares
 from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
+from ptrmgeo.ptrm.lattice import Lattice, parse_length, to_cells
 from ptrmgeo.ptrm.model import PTRMModel
 
+__all__ = ["Lattice", "check_mappable", "parse_length", "ptrm_map", "to_cells",
+           "window_class_counts", "window_pair_counts", "window_scores"]
+
 log = logging.getLogger(__name__)
-
-_LENGTH = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(km|m|cells?)?\s*$")
-
-
-def parse_length(value: int | float | str) -> tuple[float, str]:
-    """``"100km"`` -> (100000.0, "m"); ``"5000m"`` -> (5000.0, "m"); ``25``/``"25"`` -> cells."""
-    if isinstance(value, bool):
-        raise ParameterError(f"bad length {value!r}")
-    if isinstance(value, int | np.integer):
-        return float(value), "cells"
-    if isinstance(value, float):
-        if not value.is_integer():
-            raise ParameterError(f"a length in cells must be a whole number, got {value!r}")
-        return value, "cells"
-    m = _LENGTH.match(str(value))
-    if not m:
-        raise ParameterError(
-            f"bad length {value!r}: use cells (25) or metres/kilometres ('5000m', '100km')"
-        )
-    number, unit = float(m.group(1)), (m.group(2) or "cells")
-    if unit == "km":
-        return number * 1000.0, "m"
-    if unit == "m":
-        return number, "m"
-    if not number.is_integer():
-        raise ParameterError(f"a length in cells must be a whole number, got {value!r}")
-    return number, "cells"
-
-
-def to_cells(value: int | float | str, forms: xr.DataArray, what: str) -> tuple[int, int]:
-    """A length (cells or metres) as whole cells per axis (y, x), at least 1.
-
-    Metres use the ground cell size at the raster's centre (lat-lon grids included).
-    """
-    number, unit = parse_length(value)
-    if number <= 0:
-        raise ParameterError(f"{what} must be positive, got {value!r}")
-    if unit == "cells":
-        return int(number), int(number)
-    from ptrmgeo.geo import cell_size_m
-
-    size = cell_size_m(forms)
-    return tuple(max(1, int(round(number / c))) for c in (size.y, size.x))  # type: ignore[return-value]
-
 
 def _block_counts(
     block: np.ndarray,
@@ -109,17 +70,20 @@ def _block_counts(
     )
 
 
-def _window_layers(forms: xr.DataArray, window: int | str, step: int | str, *, kernel: Any,
-                   layers: int, dim: str, labels: np.ndarray, name: str) -> xr.DataArray:
+def _window_layers(forms: xr.DataArray, window: int | str | None, step: int | str | None,
+                   lat: Lattice | None, *, kernel: Any, layers: int, dim: str,
+                   labels: np.ndarray, name: str) -> xr.DataArray:
     """Per-window sums of ``kernel``'s layers on the step grid (lazy for dask forms)."""
     if forms.ndim != 2 or tuple(forms.dims) != ("y", "x"):
         raise InputError(f"forms must be a 2-D (y, x) DataArray, got dims {forms.dims}")
     if not np.issubdtype(forms.dtype, np.integer):
         raise InputError(f"forms must be an integer raster (0 = NULL), got dtype {forms.dtype}")
-    win = to_cells(window, forms, "window")
-    stp = to_cells(step, forms, "step")
-    ny, nx = forms.shape
-    n_out = (-(-ny // stp[0]), -(-nx // stp[1]))
+    if lat is None:
+        if window is None or step is None:
+            raise ParameterError("give window and step, or a lattice")
+        lat = Lattice.resolve(window, step, like=forms)
+    win, stp = lat.window, lat.step
+    n_out = lat.out_shape(forms.shape)
     data = forms.data
     if hasattr(data, "dask"):
         counts = _dask_counts(data, win, stp, n_out, kernel, layers)
@@ -131,12 +95,7 @@ def _window_layers(forms: xr.DataArray, window: int | str, step: int | str, *, k
         dims=(dim, "y", "x"),
         coords={dim: labels, **coords},
         name=name,
-        attrs={
-            "window_cells": f"{win[0]} x {win[1]}",
-            "step_cells": f"{stp[0]} x {stp[1]}",
-            "window": str(window),
-            "step": str(step),
-        },
+        attrs=lat.attrs(),
     )
     return _georef(out, forms, stp)
 
@@ -144,29 +103,34 @@ def _window_layers(forms: xr.DataArray, window: int | str, step: int | str, *, k
 def window_class_counts(
     forms: xr.DataArray,
     *,
-    window: int | str,
-    step: int | str,
+    window: int | str | None = None,
+    step: int | str | None = None,
+    lattice: Lattice | None = None,
 ) -> xr.DataArray:
     """Counts of the ten forms per window: int32 DataArray (form, y, x) on the step grid.
 
-    ``form`` holds GRASS codes 1..10.  Lazy when ``forms`` is dask-backed.
+    ``form`` holds GRASS codes 1..10.  Lazy when ``forms`` is dask-backed.  The windows:
+    ``window`` and ``step`` (cells or metres), or a :class:`~ptrmgeo.ptrm.lattice.Lattice`
+    already resolved on the grid of ``forms``.
     """
-    return _window_layers(forms, window, step, kernel=window_counts, layers=N_FORMS,
+    return _window_layers(forms, window, step, lattice, kernel=window_counts, layers=N_FORMS,
                           dim="form", labels=np.arange(1, N_FORMS + 1), name="counts")
 
 
 def window_pair_counts(
     forms: xr.DataArray,
     *,
-    window: int | str,
-    step: int | str,
+    window: int | str | None = None,
+    step: int | str | None = None,
+    lattice: Lattice | None = None,
 ) -> xr.DataArray:
     """Adjacent-pair counts per window: int32 DataArray (pair, y, x) on the step grid.
 
     ``pair`` 1..10: pairs (a cell and its right or lower neighbour, both in the window and
     valid) whose two cells are that GRASS code; ``pair`` 0 (last): every valid pair.
     Lazy when ``forms`` is dask-backed; equal to
-    :func:`ptrmgeo.ptrm.adjacency.pair_counts` of each window's cells.
+    :func:`ptrmgeo.ptrm.adjacency.pair_counts` of each window's cells.  The windows as
+    :func:`window_class_counts`.
 
     Examples
     --------
@@ -176,7 +140,8 @@ def window_pair_counts(
     >>> int(p.sel(pair=6)[0, 0]), int(p.sel(pair=0)[0, 0])  # 2 * 4 * 3 pairs, all slope
     (24, 24)
     """
-    return _window_layers(forms, window, step, kernel=partial(window_counts, what="pairs"),
+    return _window_layers(forms, window, step, lattice,
+                          kernel=partial(window_counts, what="pairs"),
                           layers=N_PAIR_LAYERS,
                           dim="pair", labels=np.r_[np.arange(1, N_FORMS + 1), 0],
                           name="pair_counts")
@@ -292,8 +257,8 @@ def window_scores(counts: list[xr.DataArray], model: PTRMModel, *,
     if len(pairs) != len(model.arrangement):
         raise ParameterError(f"model {model.name!r} needs the window pair counts of "
                              f"{len(model.arrangement)} setting(s), got {len(pairs)}")
-    wy, wx = (int(v) for v in counts[0].attrs["window_cells"].split(" x "))
-    kwargs = {"model": model, "min_valid": float(min_valid), "area": wy * wx}
+    kwargs = {"model": model, "min_valid": float(min_valid),
+              "area": Lattice.from_attrs(counts[0].attrs).area}
     datas = [c.data for c in [*counts, *pairs]]
     if any(hasattr(d, "dask") for d in datas):
         import dask.array as da
@@ -336,12 +301,13 @@ def check_mappable(model: PTRMModel) -> None:
             "another model without them; score DEMs one by one with 'ptrmgeo score'")
 
 
-def _warn_window(src: str, window: int | str, win: tuple[int, int], model: PTRMModel) -> None:
+def _warn_window(src: str, lat: Lattice, model: PTRMModel) -> None:
     """A ScaleWarning (and a log warning) for windows under the model's valid size."""
     import warnings
 
     from ptrmgeo.ptrm.prepare import ScaleWarning
 
+    window, win = lat.window_length, lat.window
     side = model.min_side
     if min(win) >= side:
         return
@@ -361,7 +327,8 @@ def ptrm_map(
     step: int | str = "10km",
     model: PTRMModel | str = DEFAULT_MAP_MODEL,
     min_valid: float = 0.5,
-    geomorphon: dict[str, Any] | None = None,
+    geomorphon: GeomorphonParams | Mapping[str, Any] | None = None,
+    lattice: Lattice | None = None,
 ) -> xr.DataArray:
     """Sliding-window PTRM on the step grid (float32, NaN where too little is valid).
 
@@ -374,7 +341,8 @@ def ptrm_map(
         for whole mosaics): forms are then computed at each of the model's settings.
         Dask input stays lazy.
     window, step
-        Cells (``25``) or metres (``"5000m"``, ``"100km"``).
+        Cells (``25``) or metres (``"5000m"``, ``"100km"``), resolved on the grid of
+        ``dem_or_forms`` (:class:`~ptrmgeo.ptrm.lattice.Lattice`).
     model
         A :class:`PTRMModel` or its name (default
         :data:`ptrmgeo.ptrm.defaults.DEFAULT_MAP_MODEL`); models with height-based terrain
@@ -382,7 +350,12 @@ def ptrm_map(
     min_valid
         Least share of the window area (0..1) that must be valid cells (every setting).
     geomorphon
-        DEM input: parameters overriding the model's primary setting.
+        DEM input: the primary setting (a :class:`~ptrmgeo.params.GeomorphonParams`, or a
+        mapping of names overriding the model's; default the model's own), see
+        :func:`ptrmgeo.ptrm.api.geomorphon_params`.
+    lattice
+        The windows already resolved on the grid of ``dem_or_forms`` (instead of
+        ``window`` and ``step``).
 
     Examples
     --------
@@ -397,29 +370,30 @@ def ptrm_map(
     mdl = PTRMModel.load(model)
     src = dem_or_forms.attrs.get("source", "raster")
     check_mappable(mdl)
+    from ptrmgeo.ptrm.api import compute_forms, geomorphon_params
+
     if np.issubdtype(dem_or_forms.dtype, np.integer):
         if mdl.stack:
             raise ParameterError(f"{src}: model {mdl.name!r} stacks geomorphons at several "
                                  "settings; give it the DEM, not a forms raster")
-        if geomorphon:
+        if geomorphon is not None and geomorphon_params(mdl, geomorphon) != mdl.geomorphon:
             raise ParameterError(f"{src}: geomorphon parameters apply to a DEM, not to forms")
         rasters = [dem_or_forms]
     else:
-        from ptrmgeo.ptrm.api import compute_forms, geomorphon_params
-
-        primary = geomorphon_params(mdl, geomorphon or {})
-        rasters = [compute_forms(dem_or_forms, {**primary, **o}) for o in [{}, *mdl.stack]]
+        rasters = [compute_forms(dem_or_forms, p)
+                   for p in mdl.settings_at(geomorphon_params(mdl, geomorphon))]
     _warn_scale(rasters[0], mdl)
-    win = to_cells(window, rasters[0], "window")
+    lat = lattice if lattice is not None else Lattice.resolve(window, step, like=rasters[0])
+    win = lat.window
     ny, nx = rasters[0].shape
     if win[0] > ny and win[1] > nx:
         raise ParameterError(
-            f"{src}: the window ({window}: {win[0]} x {win[1]} cells, rows x cols) is larger "
-            f"than the extent ({ny} x {nx} cells); every window would be the whole raster: "
-            "use a smaller --window, or 'ptrmgeo score' for one value")
-    _warn_window(src, window, win, mdl)
-    counts = [window_class_counts(f, window=window, step=step) for f in rasters]
-    pairs = [window_pair_counts(rasters[i], window=window, step=step) for i in mdl.arrangement]
+            f"{src}: the window ({lat.window_length}: {win[0]} x {win[1]} cells, rows x "
+            f"cols) is larger than the extent ({ny} x {nx} cells); every window would be the "
+            "whole raster: use a smaller --window, or 'ptrmgeo score' for one value")
+    _warn_window(src, lat, mdl)
+    counts = [window_class_counts(f, lattice=lat) for f in rasters]
+    pairs = [window_pair_counts(rasters[i], lattice=lat) for i in mdl.arrangement]
     out = window_scores(counts, mdl, min_valid=min_valid, pairs=pairs)
     out.attrs.update({
         "long_name": "Perceived Terrain Realism Metric (sliding window)",
@@ -428,6 +402,5 @@ def ptrm_map(
     })
     if mdl.stack:
         out.attrs["settings"] = ", ".join(mdl.labels[1:])
-    stp = tuple(int(v) for v in counts[0].attrs["step_cells"].split(" x "))
-    out = _georef(out, rasters[0], stp)
+    out = _georef(out, rasters[0], lat.step)
     return out.rio.write_nodata(np.nan, encoded=False)

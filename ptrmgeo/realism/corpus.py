@@ -284,8 +284,8 @@ def window_fractions(forms: np.ndarray, window: int, step: int, *, min_valid: fl
 def _forms(dem: xr.DataArray, search: int) -> np.ndarray:
     from ptrmgeo.geomorphon.api import geomorphons
 
-    params = GeomorphonParams(search=int(search)).to_dict()
-    return np.asarray(geomorphons(dem, outputs=("forms",), **params).values, dtype=np.uint8)
+    params = GeomorphonParams(search=int(search))
+    return np.asarray(geomorphons(dem, params, outputs=("forms",)).values, dtype=np.uint8)
 
 
 def _cached_forms(dem: xr.DataArray, search: int, key: str, cache: str | None) -> np.ndarray:

@@ -98,7 +98,7 @@ def setting_names(model: PTRMModel) -> list[str]:
     """Readable name of every geomorphon setting of a model ("search 3", "search 10")."""
     names = []
     for params, lab in zip(model.settings, model.labels, strict=True):
-        names.append(f"search {params['search']}" if not lab or lab.startswith("search")
+        names.append(f"search {params.search}" if not lab or lab.startswith("search")
                      and lab[6:].isdigit() else lab)
     return names
 

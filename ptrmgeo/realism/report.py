@@ -105,11 +105,11 @@ def write_report(res: TrainResult, path: str | Path) -> Path:
              "(sum-to-one removed)"
              + ("; and per class how clumped it is, ln((share of adjacent same-class pairs "
                 f"+ {m.normalization.eps:g}) / (share of cells + {m.normalization.eps:g})), at "
-                + ", ".join(f"search {m.settings[i]['search']}" for i in m.arrangement)
+                + ", ".join(f"search {m.settings[i].search}" for i in m.arrangement)
                 if m.arrangement else "") + ".",
-             f"- Geomorphons: skip {m.geomorphon['skip']}, flat {m.geomorphon['flat']}°, "
+             f"- Geomorphons: skip {m.geomorphon.skip}, flat {m.geomorphon.flat}°, "
              f"at {m.resolution:g} m per cell; settings: "
-             + ", ".join(f"search {p['search']}" for p in m.settings) + ".",
+             + ", ".join(f"search {p.search}" for p in m.settings) + ".",
              f"- Windows of {spec.window} x {spec.window} cells "
              f"({spec.window * spec.target_res / 1000:g} km), real step {spec.step}, fake step "
              f"{spec.synth_step}; at least {spec.min_valid:.0%} valid cells. Whole DEMs are "
