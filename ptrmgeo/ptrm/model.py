@@ -264,7 +264,10 @@ class PTRMModel:
                 if not o:
                     raise ParameterError(f"stacked setting {o!r} must override some of "
                                          f"{', '.join(GeomorphonParams.names())}")
-                self.geomorphon.replace(**o)  # checks the names and values
+                try:
+                    self.geomorphon.replace(**o)  # checks the names and values
+                except ParameterError as exc:
+                    raise ParameterError(f"stacked setting {o!r}: {exc}") from None
         except ParameterError as exc:
             raise ParameterError(f"model {self.name!r}: {exc}") from None
         try:
