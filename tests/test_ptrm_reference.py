@@ -66,6 +66,8 @@ def test_packaged_reference_matches_the_default_corpus():
         if spec.path:
             digest = hashlib.sha256(open(spec.path, "rb").read()).hexdigest()
             assert member["sha256"] == digest, member["id"]
+        else:  # the recipe the member was generated with (LEM parameters given, issue 28)
+            assert member["synth"] == spec.synth, member["id"]
         fr = np.array([member["fractions"][n] for n in PAPER_ORDER])
         assert fr.sum() == pytest.approx(1.0)
         assert all(ref["lo"][n] <= member["fractions"][n] <= ref["hi"][n] for n in PAPER_ORDER)

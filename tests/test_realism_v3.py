@@ -197,6 +197,30 @@ def test_packaged_models_are_read_once_but_each_load_is_its_own_model():
 
 # -- the shipped model ------------------------------------------------------------------------
 
+@pytest.mark.parametrize("name", ["realism-v2", "realism-v3"])
+def test_shipped_models_record_the_corpus_recipe_of_every_fake(name):
+    """The recipe of every fake in the model file is what the corpus builds today, and the
+    landscape-evolution fakes give every generator parameter: a new generator default
+    (issue 28) cannot change the training fakes."""
+    from ptrmgeo.realism.corpus import synth_recipe
+    from ptrmgeo.synth.api import KINDS
+
+    for fake in PTRMModel.load(name).provenance["fakes"]:
+        rec = synth_recipe(fake["kind"], fake["seed"])
+        assert {k: v for k, v in fake.items() if k != "sha256_heights"} == rec
+        if fake["kind"] in ("ST", "SF", "SC"):
+            assert set(rec["params"]) == {p.name for p in KINDS[fake["kind"]].params}
+
+
+def test_a_landscape_evolution_fake_regenerates_to_its_recorded_heights():
+    """SF seed 1 of the corpus (512² cells) hashes as recorded in realism-v3 (about 10 s)."""
+    from ptrmgeo.realism.corpus import CorpusSpec, _hash, prepared_synth
+
+    fake = next(f for f in PTRMModel.load("realism-v3").provenance["fakes"]
+                if (f["kind"], f["seed"]) == ("SF", 1))
+    assert _hash(prepared_synth(CorpusSpec(), "SF", 1)) == fake["sha256_heights"]
+
+
 def test_v3_is_the_default_and_carries_its_parts():
     m = PTRMModel.load(DEFAULT_MODEL)
     assert DEFAULT_MODEL == "realism-v3" and m.open_set and m.link == "logistic"

@@ -44,6 +44,7 @@ import numpy as np
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.synth.lem import LEGACY_LEM_PARAMS
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -71,6 +72,9 @@ REAL_MEMBERS: dict[str, tuple[str, float | None]] = {
 #: synthetic categories and seeds in the default corpus (512 x 512 cells of 200 m)
 SYNTH_KINDS: tuple[str, ...] = ("SP", "SR", "SM", "ST", "SF", "SC")
 SYNTH_SEEDS: tuple[int, ...] = (0, 1, 2)
+#: landscape-evolution categories: their members give the LEM parameters they were made with
+#: (:data:`ptrmgeo.synth.lem.LEGACY_LEM_PARAMS`), not today's defaults
+LEM_KINDS: tuple[str, ...] = ("ST", "SF", "SC")
 
 
 @dataclass
@@ -112,7 +116,8 @@ def default_corpus(dems: str | Path = BUNDLED_DEMS, *, seeds: int = len(SYNTH_SE
                for name, (cat, sea) in REAL_MEMBERS.items()]
     if synthetic:
         members += [CorpusMember(id=f"{kind}-{seed}", group="synthetic", category=kind,
-                                 synth={"kind": kind, "size": 512, "cell": 200.0, "seed": seed})
+                                 synth={"kind": kind, "size": 512, "cell": 200.0, "seed": seed,
+                                        **(LEGACY_LEM_PARAMS if kind in LEM_KINDS else {})})
                     for kind in SYNTH_KINDS for seed in range(seeds)]
     return members
 
@@ -263,7 +268,8 @@ def build_reference(
             "geomorphon": params,
             "engine": engine,
             "prepare": "ptrmgeo.ptrm.prepare.prepare_dem (AEQD for lat-lon, average/bilinear)",
-            "synth": "ptrmgeo.synth.api.synth(kind, size=512, cell=200, seed=s), defaults, "
+            "synth": "ptrmgeo.synth.api.synth(kind, size=512, cell=200, seed=s), defaults "
+            "(ST, SF, SC: the landscape-evolution parameters in each member's synth), "
             "sea masked at the generator's recorded sea_level_m (SC); "
             "a member's sha256 hashes its generated float32 heights (generators may change)",
         },

@@ -69,6 +69,16 @@ LEM_PARAMS: tuple[Param, ...] = (
 )
 
 
+#: the LEM defaults before issue 28 changed them.  The shipped realism models' fakes
+#: (:mod:`ptrmgeo.realism.corpus`: k, m, diffusivity and the uplift field drawn, the others
+#: these) and the PTRM reference's synthetic members (:mod:`ptrmgeo.ptrm.reference`) were
+#: made with them and give them explicitly, so that they do not change with the defaults
+LEGACY_LEM_PARAMS: dict[str, float | int] = {
+    "uplift": 1e-3, "uplift_contrast": 0.9, "uplift_wavelength": 51200.0, "k": 1e-4,
+    "m": 0.45, "n": 1.0, "diffusivity": 0.5, "duration": 4e6, "steps": 30,
+    "init_relief": 50.0}
+
+
 def _uplift_field(shape: tuple[int, int], cell: float, seed: int, wavelength: float) -> np.ndarray:
     """Low-frequency fBm field in [0, 1] (3 octaves, persistence 0.5)."""
     w = noise.perlin_fbm(shape, cell, derive_seed(seed, _STREAM_UPLIFT),
