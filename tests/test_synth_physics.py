@@ -34,9 +34,11 @@ def test_coast_has_sea_as_nodata_and_drained_land():
     assert np.nanmin(z) > 0.0  # land is above sea level
     m = drainage_metrics(z, 200.0)
     assert m.closed_depression_share <= 0.06 and 0.25 <= m.concavity <= 0.7
-    # the coast is not a straight line: it has embayments (far longer than the box side)
+    # the coast is not a straight line: it has embayments (far longer than the box side;
+    # 409 cells here, 646 with the D8 routing before issue 28, whose coast was serrated
+    # cell by cell by its rills)
     coast = sea & ~np.all([np.roll(sea, s, a) for s in (1, -1) for a in (0, 1)], axis=0)
-    assert coast[1:-1, 1:-1].sum() > 4 * 128
+    assert coast[1:-1, 1:-1].sum() > 3 * 128
 
 
 def test_coast_exact_range_puts_sea_level_at_lo():
@@ -112,3 +114,34 @@ def test_bad_physics_parameters_rejected_with_one_message(kind, kwargs, words):
     assert "\n" not in str(err.value)
     for w in words:
         assert w in str(err.value)
+
+
+
+@pytest.fixture(scope="module")
+def real_fluvial_valley_share():
+    """Largest valley share of the real fluvial DEMs of ``ptrmgeo evaluate``'s shipped
+    reference (8 DEMs at 200 m: 0.128-0.197)."""
+    import pandas as pd
+
+    from ptrmgeo.evaluate.reference import SHIPPED
+
+    ref = pd.read_csv(SHIPPED)
+    fluvial = ref.loc[ref["terrain"] == "fluvial", "valley_share"]
+    assert len(fluvial) == 8
+    return float(fluvial.max())
+
+
+@pytest.mark.parametrize(("kind", "size"), [("SF", 128), ("ST", 128), ("SC", 256)])
+def test_landscape_evolution_defaults_lie_in_real_fluvial_ranges(kind, size,
+                                                                 real_fluvial_valley_share):
+    """Issue 28: at their defaults (seed 1; SC on 256² so that its land, 65 % of the tile,
+    has rivers long enough for θ) the landscape-evolution kinds have a valley share inside
+    the real 2-20 % (before: 0.31-0.34, valleys a cell or two apart), closed depressions
+    <= 6 % and a slope-area concavity θ >= 0.25, measured by the code of ``ptrmgeo
+    evaluate``."""
+    from ptrmgeo.measures import terrain_measures
+
+    m = terrain_measures(synth(kind, size=size, seed=1)).values
+    assert 0.02 <= m["valley_share"] <= real_fluvial_valley_share, m
+    assert m["closed_depression_share"] <= 0.06, m
+    assert m["concavity"] >= 0.25, m

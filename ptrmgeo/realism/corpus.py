@@ -70,7 +70,8 @@ RELIEF_PRESETS: tuple[float, ...] = (150.0, 600.0, 1500.0, 3000.0)
 #: models' fakes were made with (the generator defaults before issue 28 moved them): given
 #: explicitly, so that a new generator default does not change the training fakes
 TRAINING_LEM: dict[str, float | int] = {
-    k: LEGACY_LEM_PARAMS[k] for k in ("uplift", "n", "duration", "steps", "init_relief")}
+    k: LEGACY_LEM_PARAMS[k]
+    for k in ("uplift", "n", "flow_exponent", "duration", "steps", "init_relief")}
 #: ST's share of the excess drop moved per thermal iteration in the shipped models' fakes
 TRAINING_TALUS_RATE = 0.5
 

@@ -212,7 +212,10 @@ _S_NOISE = 3.0e-8  # per cell and octave
 _S_RIDGED = 6.0e-8  # per cell and octave
 _S_THERMAL = 2.5e-8  # per cell and iteration
 _S_DROP = 1.0e-8  # per droplet step and brush cell
-_S_LEM = 8.0e-7  # per cell and time step (CPU: 2048² + margin, 30 steps = 104 s)
+_S_LEM = 8.0e-7  # per cell and time step, D8 (CPU: 2048² + margin, 30 steps = 104 s)
+#: per cell and time step with multiple flow directions (flow_exponent > 0; CPU, loaded
+#: 2-core machine: 512² + margin, 120 steps = 40 s, where D8 took 18 s)
+_S_LEM_MFD = 1.2e-6
 
 
 def _cost_sp(n: int, p: dict) -> float:
@@ -229,7 +232,8 @@ def _cost_drop(n: int, p: dict) -> float:
 
 
 def _cost_lem(n: int, p: dict) -> float:
-    return _cost_sp(n, p) + _S_LEM * n * p["steps"]
+    per_step = _S_LEM_MFD if p["flow_exponent"] > 0 else _S_LEM
+    return _cost_sp(n, p) + per_step * n * p["steps"]
 
 
 KINDS: dict[str, Kind] = {

@@ -4,18 +4,30 @@ Built on fastscapelib (Bovy, Braun et al.; C++ core): per time step
 
 1. rock uplift ``U(x, y)·dt`` of every land node (base-level nodes stay at 0 m);
 2. linear hillslope diffusion ``dh/dt = D ∇²h`` (``DiffusionADIEroder``, implicit ADI);
-3. D8 flow routing (``SingleFlowRouter``) with closed depressions resolved by the
+3. flow routing: D8 (``SingleFlowRouter``) with closed depressions resolved by the
    minimum-spanning-tree resolver of Cordonnier et al. (2019), which also **fills them**
    (nearly flat, draining surfaces): depressions are taken to fill with lake sediment
-   within one step, so the model keeps no closed basins;
+   within one step, so the model keeps no closed basins; then, with ``flow_exponent``
+   p > 0 (default 1.1), the flow of every node is shared among all its downslope
+   neighbours in proportion to slope^p (``MultiFlowRouter``, multiple flow directions,
+   Quinn et al. 1991, Freeman 1991) — water spreads over hillslopes instead of running
+   down the steepest of 8 directions, so the incision does not cut grid-parallel rills
+   a cell apart (p = 0: D8 only, the routing before issue 28, about 2.3x faster per step);
 4. detachment-limited stream-power incision ``dh/dt = −K A^m S^n`` (``SPLEroder``,
-   implicit, Braun & Willett 2013), last, because the implicit scheme never lowers a node
-   below its receiver: the surface it returns has no closed depression (diffusion, which
-   can dam a channel within a step, comes before the routing that fills such dams).
+   implicit, Braun & Willett 2013; n = 1 with multiple flow directions), last, because
+   the implicit scheme never lowers a node below its receiver: the surface it returns has
+   no closed depression (diffusion, which can dam a channel within a step, comes before
+   the routing that fills such dams).
 
 The run starts from a low Perlin-fBm surface (``init_relief`` m; the SP noise parameters
 shape it) and runs ``duration`` years in ``steps`` implicit steps, long enough for the
-default parameters to come close to steady state (uplift balanced by erosion).  Uplift
+default parameters to come close to steady state (uplift balanced by erosion).  The
+operator-split implicit steps are not small enough to be free of the step size: longer
+steps smooth the surface like a stronger diffusion (SF 256², seeds 1-2, multiple flow
+directions, diffusivity 0.5: valley share 0.056 at 30 steps, 0.081 at 60, 0.10 at 120,
+0.11 at 240).  The defaults, 60 steps of 67 kyr with diffusivity 0.05 m²/yr, give what
+120 steps with 0.1 m²/yr give (valley share 0.13, slope at 700 m relief 14.9-15.5°) at
+half the run time.  Uplift
 varies in space: ``U = uplift · (1 − contrast + contrast · w)`` with ``w`` ∈ [0, 1] a
 low-frequency fBm field (``uplift_wavelength``), which gives massifs and lower
 valleys/basins instead of one dome.
@@ -38,6 +50,7 @@ import logging
 
 import numpy as np
 
+from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth import noise
 from ptrmgeo.synth.params import Param
 from ptrmgeo.synth.rng import derive_seed
@@ -62,9 +75,13 @@ LEM_PARAMS: tuple[Param, ...] = (
     Param("k", 1e-4, 0.0, 1.0, "m^(1-2m)/yr", "stream-power erodibility K", lo_open=True),
     Param("m", 0.45, 0.1, 1.0, "", "drainage-area exponent m of the stream-power law"),
     Param("n", 1.0, 0.5, 2.0, "", "slope exponent n of the stream-power law"),
-    Param("diffusivity", 0.5, 0.0, 10.0, "m²/yr", "hillslope diffusivity D"),
+    Param("diffusivity", 0.05, 0.0, 10.0, "m²/yr", "hillslope diffusivity D"),
+    Param("flow_exponent", 1.1, 0.0, 10.0, "",
+          "flow routing: 0 = all flow to the steepest of the 8 neighbours (D8); > 0 = "
+          "shared among the downslope neighbours in proportion to slope**flow_exponent "
+          "(multiple flow directions; needs n = 1)"),
     Param("duration", 4e6, 1e3, 1e9, "yr", "model run time"),
-    Param("steps", 30, 5, 2000, "", "implicit time steps", integer=True),
+    Param("steps", 60, 5, 2000, "", "implicit time steps", integer=True),
     Param("init_relief", 50.0, 0.01, 5000.0, "m", "relief of the initial noise surface"),
 )
 
@@ -75,8 +92,8 @@ LEM_PARAMS: tuple[Param, ...] = (
 #: made with them and give them explicitly, so that they do not change with the defaults
 LEGACY_LEM_PARAMS: dict[str, float | int] = {
     "uplift": 1e-3, "uplift_contrast": 0.9, "uplift_wavelength": 51200.0, "k": 1e-4,
-    "m": 0.45, "n": 1.0, "diffusivity": 0.5, "duration": 4e6, "steps": 30,
-    "init_relief": 50.0}
+    "m": 0.45, "n": 1.0, "diffusivity": 0.5, "flow_exponent": 0.0, "duration": 4e6,
+    "steps": 30, "init_relief": 50.0}
 
 
 def _uplift_field(shape: tuple[int, int], cell: float, seed: int, wavelength: float) -> np.ndarray:
@@ -129,8 +146,12 @@ def evolve(
         w = np.clip((w - level) / max(1e-12, 1.0 - level), 0.0, 1.0)
         from scipy import ndimage
 
+        # base level: the sea's nodes next to land (all of them with multiple flow
+        # directions, which cannot share flow over the flat sea floor)
         ring = sea & ndimage.binary_dilation(~sea, structure=np.ones((3, 3), bool))
-        status = {(int(i), int(j)): fs.NodeStatus.FIXED_VALUE for i, j in np.argwhere(ring)}
+        outlets = sea if p["flow_exponent"] > 0 else ring
+        status = {(int(i), int(j)): fs.NodeStatus.FIXED_VALUE
+                  for i, j in np.argwhere(outlets)}
     uplift = p["uplift"] * (1.0 - c + c * w)
     uplift[sea] = 0.0
     border = np.zeros(shape, dtype=bool)
@@ -139,7 +160,14 @@ def evolve(
     uplift[border] = 0.0
 
     grid = fs.RasterGrid(list(shape), [cell, cell], fs.NodeStatus.FIXED_VALUE, status)
-    graph = fs.FlowGraph(grid, [fs.SingleFlowRouter(), fs.MSTSinkResolver()])
+    routing = [fs.SingleFlowRouter(), fs.MSTSinkResolver()]
+    if p["flow_exponent"] > 0:  # shares the flow once the depressions are resolved
+        if p["n"] != 1.0:
+            raise ParameterError(f"LEM: flow_exponent = {p['flow_exponent']:g} (multiple flow "
+                                 f"directions) needs n = 1, got n = {p['n']:g}; give "
+                                 "flow_exponent=0 (D8) for another n")
+        routing.append(fs.MultiFlowRouter(p["flow_exponent"]))
+    graph = fs.FlowGraph(grid, routing)
     spl = fs.SPLEroder(graph, p["k"], p["m"], p["n"])
     # diffusion on a grid with fixed borders only (the ADI solver does not honour inner
     # fixed nodes: with the sea's nodes it oscillates); the sea is reset to 0 m after it
