@@ -44,7 +44,6 @@ import numpy as np
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
-from ptrmgeo.synth.lem import LEGACY_LEM_PARAMS
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -110,6 +109,8 @@ def default_corpus(dems: str | Path = BUNDLED_DEMS, *, seeds: int = len(SYNTH_SE
     >>> len(corpus), corpus[0].path, corpus[-1].id
     (26, 'catalogs/dems/N42E001.hgt', 'SC-2')
     """
+    from ptrmgeo.synth.lem import LEGACY_LEM_PARAMS
+
     dems = Path(dems)
     members = [CorpusMember(id=name.split(".")[0], group="real", category=cat,
                             path=str(dems / name), sea_level=sea)

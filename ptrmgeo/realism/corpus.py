@@ -47,7 +47,6 @@ from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.terrain import TerrainSample
 from ptrmgeo.realdata import data_root
-from ptrmgeo.synth.lem import LEGACY_LEM_PARAMS
 
 log = logging.getLogger(__name__)
 
@@ -66,12 +65,12 @@ NOISE_BASED: tuple[str, ...] = ("SP", "SR", "SM", "XN", "XB")
 ERODED: tuple[str, ...] = ("ST", "SF", "SC")
 #: relief presets (m, top minus bottom) the fakes cycle through by seed
 RELIEF_PRESETS: tuple[float, ...] = (150.0, 600.0, 1500.0, 3000.0)
-#: the landscape-evolution parameters the recipe does not draw, at the values the shipped
-#: models' fakes were made with (the generator defaults before issue 28 moved them): given
-#: explicitly, so that a new generator default does not change the training fakes
-TRAINING_LEM: dict[str, float | int] = {
-    k: LEGACY_LEM_PARAMS[k]
-    for k in ("uplift", "n", "flow_exponent", "duration", "steps", "init_relief")}
+#: the landscape-evolution parameters the recipe does not draw: given explicitly at the
+#: values the shipped models' fakes were made with (:data:`ptrmgeo.synth.lem.
+#: LEGACY_LEM_PARAMS`, the defaults before issue 28), so that a new generator default does
+#: not change the training fakes
+TRAINING_LEM_FIXED: tuple[str, ...] = ("uplift", "n", "flow_exponent", "duration", "steps",
+                                       "init_relief")
 #: ST's share of the excess drop moved per thermal iteration in the shipped models' fakes
 TRAINING_TALUS_RATE = 0.5
 
@@ -345,7 +344,7 @@ def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
     ``mountains``, ``alpine``; metres 150/600/1500/3000 with generators that have no
     presets); the generator parameters are drawn (seeded) from ranges inside the allowed
     ones, wide enough to span smooth to rough terrain; the landscape-evolution parameters
-    that are not drawn are fixed (:data:`TRAINING_LEM`, ST's :data:`TRAINING_TALUS_RATE`),
+    that are not drawn are fixed (:data:`TRAINING_LEM_FIXED`, ST's :data:`TRAINING_TALUS_RATE`),
     so every parameter of ST, SF and SC is given and their generator defaults never apply;
     parameters a generator does not have are left out.
     """
@@ -395,7 +394,9 @@ def synth_recipe(kind: str, seed: int) -> dict[str, Any]:
         p.update({"k": k, "m": u(0.35, 0.6), "diffusivity": u(0.1, 2.0),
                   "uplift_contrast": u(0.5, 1.0), "uplift_wavelength": logu(25600.0, 102400.0),
                   "sea_rise": u(0.0, 0.3)})
-        p.update(TRAINING_LEM)  # fixed, not drawn: the draws above stay the same
+        from ptrmgeo.synth.lem import LEGACY_LEM_PARAMS  # not at import: keeps it light
+
+        p.update({k: LEGACY_LEM_PARAMS[k] for k in TRAINING_LEM_FIXED})  # fixed, not drawn
         if kind == "ST":
             p["rate"] = TRAINING_TALUS_RATE
     if kind in NOISE_KINDS:
