@@ -12,7 +12,8 @@ Built on fastscapelib (Bovy, Braun et al.; C++ core): per time step
    neighbours in proportion to slope^p (``MultiFlowRouter``, multiple flow directions,
    Quinn et al. 1991, Freeman 1991) — water spreads over hillslopes instead of running
    down the steepest of 8 directions, so the incision does not cut grid-parallel rills
-   a cell apart (p = 0: D8 only, the routing before issue 28, about 2.3x faster per step);
+   a cell apart (p = 0, or a slope exponent n ≠ 1: D8 only, the routing before issue 28,
+   about 2.3x faster per step; ``params["flow_routing"]`` says which);
 4. detachment-limited stream-power incision ``dh/dt = −K A^m S^n`` (``SPLEroder``,
    implicit, Braun & Willett 2013; n = 1 with multiple flow directions), last, because
    the implicit scheme never lowers a node below its receiver: the surface it returns has
@@ -50,7 +51,6 @@ import logging
 
 import numpy as np
 
-from ptrmgeo.errors import ParameterError
 from ptrmgeo.synth import noise
 from ptrmgeo.synth.params import Param
 from ptrmgeo.synth.rng import derive_seed
@@ -79,7 +79,8 @@ LEM_PARAMS: tuple[Param, ...] = (
     Param("flow_exponent", 1.1, 0.0, 10.0, "",
           "flow routing: 0 = all flow to the steepest of the 8 neighbours (D8); > 0 = "
           "shared among the downslope neighbours in proportion to slope**flow_exponent "
-          "(multiple flow directions; needs n = 1)"),
+          "(multiple flow directions; n = 1 only: with another n the routing is D8, "
+          "recorded as flow_routing)"),
     Param("duration", 4e6, 1e3, 1e9, "yr", "model run time"),
     Param("steps", 60, 5, 2000, "", "implicit time steps", integer=True),
     Param("init_relief", 50.0, 0.01, 5000.0, "m", "relief of the initial noise surface"),
@@ -149,7 +150,7 @@ def evolve(
         # base level: the sea's nodes next to land (all of them with multiple flow
         # directions, which cannot share flow over the flat sea floor)
         ring = sea & ndimage.binary_dilation(~sea, structure=np.ones((3, 3), bool))
-        outlets = sea if p["flow_exponent"] > 0 else ring
+        outlets = sea if p["flow_exponent"] > 0 and p["n"] == 1.0 else ring
         status = {(int(i), int(j)): fs.NodeStatus.FIXED_VALUE
                   for i, j in np.argwhere(outlets)}
     uplift = p["uplift"] * (1.0 - c + c * w)
@@ -161,11 +162,11 @@ def evolve(
 
     grid = fs.RasterGrid(list(shape), [cell, cell], fs.NodeStatus.FIXED_VALUE, status)
     routing = [fs.SingleFlowRouter(), fs.MSTSinkResolver()]
-    if p["flow_exponent"] > 0:  # shares the flow once the depressions are resolved
-        if p["n"] != 1.0:
-            raise ParameterError(f"LEM: flow_exponent = {p['flow_exponent']:g} (multiple flow "
-                                 f"directions) needs n = 1, got n = {p['n']:g}; give "
-                                 "flow_exponent=0 (D8) for another n")
+    # shares the flow once the depressions are resolved; fastscapelib's implicit stream
+    # power takes multiple flow directions for n = 1 only, so another n routes by D8
+    multiple = p["flow_exponent"] > 0 and p["n"] == 1.0
+    p["flow_routing"] = "multiple" if multiple else "D8"
+    if multiple:
         routing.append(fs.MultiFlowRouter(p["flow_exponent"]))
     graph = fs.FlowGraph(grid, routing)
     spl = fs.SPLEroder(graph, p["k"], p["m"], p["n"])
