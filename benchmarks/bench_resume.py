@@ -1,17 +1,25 @@
 """A resume keeps the work done: ``ptrmgeo map`` / ``geomorphons`` to Zarr killed (SIGKILL)
-at measured fractions of a full run, then rerun; the rerun's time over the full run's.
+at fractions of a full run, then rerun; what the rerun recomputes, beside a full run.
 
 Regions are started in order, a few at a time (``ptrmgeo.ordered``), so a kill at x % of
-the run should leave about x % of the regions marked and the rerun should take about
-(1 - x) of a full run plus the start-up (imports, the template check). The same is
-measured, side by side in one run, for an earlier commit (``--base``, default ``main``
-before this change: every region in one graph), checked out beside the working tree.
+the run should leave about x % of the regions marked and the rerun should recompute about
+(1 - x) of the regions, plus the few that were in flight. The same is measured, side by
+side in one run, for an earlier commit (``--base``, default the commit before
+``ptrmgeo/ordered.py`` landed: every region in one graph), checked out beside the working
+tree, on dask's threaded scheduler (``--cluster none``) and on a LocalCluster of threads
+(``--cluster local``, the default deployment).
 
-Sized to run in a few minutes on 2 shared cores: the map of a VRT of the bundled
-Kangchenjunga SRTM 3" tile repeated 20 rows x 5 columns (24 001 x 6 001 = 144 M cells;
-its 200 m grid is ~11 regions of 1050 rows), 40 km windows, 10 km steps; the forms of a
-12 x 2 mosaic (14 401 x 2 401 = 35 M cells, 1024-row regions: 15) at search 5. Every
-command runs in its own process, as a user's would.
+The kills land on CPU time, not wall time: after the process has used its start-up's CPU
+seconds (a run with nothing to do) plus x of the CPU seconds of the full run's work. On a
+machine shared with other work, wall time stretches with the load and CPU time much less,
+so the kill lands at about the same point of the work however loaded the machine is.
+What the rerun recomputed is counted in the store, not timed: the region markers and
+output chunk files it wrote (their mtimes are after its start). Times (wall and CPU) are
+a second column. Every rerun's chunk files are compared with the full run's, byte for
+byte.
+
+Every command runs in its own process, as a user's would; each tree is run once on a
+small input first (numba compiles into a fresh worktree's ``__pycache__``).
 
     python benchmarks/bench_resume.py --out benchmarks/results/resume.md
 """
@@ -19,8 +27,10 @@ command runs in its own process, as a user's would.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -33,76 +43,197 @@ from _worktree import ROOT, base_worktree, short_rev, tree_is_dirty  # noqa: E40
 from bench_continental import mosaic_vrt  # noqa: E402
 
 FRACTIONS = (0.3, 0.55, 0.85)
+SCHEDULERS = {"threaded": ["--cluster", "none"], "LocalCluster": ["--cluster", "local"]}
+MARKERS = Path("_ptrmgeo") / "regions_done" / "c"
+COORDS = ("x", "y", "spatial_ref")  #: written with the template, never by a region
+KANG = ROOT / "catalogs" / "dems" / "srtm3_N27E088_kangchenjunga.tif"
 
 
-def _marked(store: Path) -> int:
-    folder = store / "_ptrmgeo" / "regions_done" / "c"
-    return sum(1 for p in folder.iterdir() if p.is_file() and p.name.isdigit()) \
-        if folder.is_dir() else 0
+def before_ordered() -> str:
+    """The commit before ``ptrmgeo/ordered.py`` was added."""
+    first = subprocess.run(["git", "log", "--diff-filter=A", "--format=%H", "--",
+                            "ptrmgeo/ordered.py"], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()[-1]
+    return f"{first}~1"
+
+
+def _files(store: Path, since_ns: int = 0) -> dict[str, Path]:
+    """Chunk files of the outputs and region markers (relative path -> path), those
+    modified at or after ``since_ns`` only when given."""
+    out = {}
+    for root, _, names in os.walk(store):
+        rel = Path(root).relative_to(store).parts
+        if "c" not in rel or rel[0] in COORDS:
+            continue
+        for n in names:
+            p = Path(root, n)
+            if not n.endswith(".partial") and p.stat().st_mtime_ns >= since_ns:
+                out[p.relative_to(store).as_posix()] = p
+    return out
+
+
+def _split(files: dict[str, Path]) -> tuple[int, int]:
+    """(region markers, output chunk files) among ``files``."""
+    marks = sum(1 for k in files if k.startswith(MARKERS.as_posix()))
+    return marks, len(files) - marks
+
+
+def _digests(store: Path) -> dict[str, str]:
+    return {k: hashlib.sha1(p.read_bytes()).hexdigest() for k, p in _files(store).items()}
 
 
 def _total(store: Path) -> int:
-    meta = json.loads((store / "_ptrmgeo" / "regions_done" / "zarr.json").read_text())
+    """Regions of the store (the length of its marker array)."""
+    meta = json.loads((store / MARKERS.parent / "zarr.json").read_text())
     return int(meta["shape"][0])
 
 
-def _run(cmd: list[str], env: dict, kill_after: float | None = None) -> float:
-    """Seconds ``cmd`` ran (to its end, or to the SIGKILL after ``kill_after`` s)."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    if kill_after is None:
-        _, err = proc.communicate()
-        if proc.returncode:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{err[-2000:]}")
-        return time.perf_counter() - t0
-    try:
-        proc.wait(kill_after)
-        raise RuntimeError(f"{' '.join(cmd)} ended before the kill at {kill_after:.1f} s")
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    return time.perf_counter() - t0
+def _run(cmd: list[str], env: dict, store: Path | None = None,
+         kill_after_cpu: float | None = None) -> dict:
+    """Run ``cmd``: wall and CPU seconds, and, watching ``store``, the CPU seconds used when
+    its template appeared (the start of the compute phase: ``write_zarr`` makes it just
+    before computing) and when its markers were all set. With
+    ``kill_after_cpu``: SIGKILL once the process has used that many CPU seconds beyond
+    the template's appearance (the start-up, however long, is not counted)."""
+    import psutil
+
+    with tempfile.TemporaryFile("w+") as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, text=True)
+        ps = psutil.Process(proc.pid)
+        at_template = at_last = None
+        regions = 0
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        while pid == 0:
+            c = ps.cpu_times()  # a zombie's too, until it is reaped
+            cpu = c.user + c.system
+            if store is not None and at_template is None and (store / "zarr.json").exists():
+                at_template = cpu
+                regions = _total(store)
+            if regions and at_last is None and _split(_files(store))[0] >= regions:
+                at_last = cpu
+            if kill_after_cpu is not None and at_template is not None \
+                    and cpu >= at_template + kill_after_cpu:
+                proc.send_signal(signal.SIGKILL)
+            time.sleep(0.02)
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        wall = time.perf_counter() - t0
+        proc.returncode = code = os.waitstatus_to_exitcode(status)
+        if kill_after_cpu is not None and code != -signal.SIGKILL:
+            print(f"  ended ({code}) before the kill", flush=True)
+        elif kill_after_cpu is None and code:
+            err.seek(0)
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{err.read()[-2000:]}")
+    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "at_template": at_template,
+            "at_last": at_last}
 
 
-def measure(name: str, cmd: list[str], store: Path, env: dict) -> dict:
-    """A full run, then for each fraction x: a fresh run killed after its start-up plus x of
-    its work (a full run's time beyond a run with nothing to do), and its rerun."""
-    import shutil
+def _load() -> str:
+    return "/".join(f"{v:.1f}" for v in os.getloadavg())
 
+
+def measure(name: str, cmd: list[str], store: Path, env: dict,
+            fractions: tuple[float, ...] = FRACTIONS) -> dict:
+    """A full run (watched: the CPU seconds of its compute phase, from the template's
+    appearance to the last region's marker) and a run with nothing to do; then for each
+    fraction x, a fresh run killed once it has used x of that compute phase's CPU
+    seconds beyond its own template's appearance, and its rerun."""
+    load = _load()
     shutil.rmtree(store, ignore_errors=True)
-    full = _run(cmd, env)
-    total = _total(store)
+    full = _run(cmd, env, store)
+    reference = _digests(store)
+    regions, chunks = _split(_files(store))
+    work = full["at_last"] - full["at_template"]
     # the fixed cost of a run: start-up, imports, graph, finding every region done
-    overhead = _run(cmd, env)
+    idle = _run(cmd, env)
     rows = []
-    for x in FRACTIONS:
+    for x in fractions:
         shutil.rmtree(store, ignore_errors=True)
-        _run(cmd, env, kill_after=overhead + x * (full - overhead))
-        marked = _marked(store)
+        _run(cmd, env, store, kill_after_cpu=x * work)
+        marked, written = _split(_files(store))
+        start = time.time_ns()
         rerun = _run(cmd, env)
-        work = (rerun - overhead) / max(1e-9, full - overhead)
-        rows.append({"killed_at": x, "regions_marked": marked, "regions": total,
-                     "rerun_s": round(rerun, 2), "rerun_over_full": round(rerun / full, 3),
-                     "work_over_full": round(work, 3)})
-        print(f"{name}: killed at {x:.0%}: {marked}/{total} regions marked, rerun "
-              f"{rerun:.1f} s = {rerun / full:.0%} of {full:.1f} s (beyond the {overhead:.1f} s "
-              f"of a run with nothing to do: {work:.0%})", flush=True)
-    return {"name": name, "full_s": round(full, 2), "overhead_s": round(overhead, 2),
-            "kills": rows}
+        redone, rechunks = _split(_files(store, start))
+        same = _digests(store) == reference
+        rows.append({
+            "killed_at": x, "regions_marked": marked, "chunks_at_kill": written,
+            "regions_rerun": redone, "chunks_rerun": rechunks, "identical": same,
+            "rerun_s": round(rerun["wall"], 2), "rerun_cpu_s": round(rerun["cpu"], 2),
+            "rerun_over_full": round(rerun["wall"] / full["wall"], 3),
+            "cpu_over_full": round(rerun["cpu"] / full["cpu"], 3),
+            "cpu_work_over_full": round((rerun["cpu"] - idle["cpu"]) / work, 3)})
+        print(f"{name}: killed at {x:.0%} of the compute: {marked}/{regions} regions marked "
+              f"({written}/{chunks} chunk files); the rerun recomputed {redone}/{regions} "
+              f"regions ({rechunks} chunk files), {rerun['wall']:.1f} s = "
+              f"{rows[-1]['rerun_over_full']:.0%} of {full['wall']:.1f} s, CPU "
+              f"{rows[-1]['cpu_over_full']:.0%} (beyond a run with nothing to do: "
+              f"{rows[-1]['cpu_work_over_full']:.0%} of the compute); identical: {same}",
+              flush=True)
+    return {"name": name, "full_s": round(full["wall"], 2), "full_cpu_s": round(full["cpu"], 2),
+            "compute_cpu_s": round(work, 2),
+            "idle_s": round(idle["wall"], 2), "idle_cpu_s": round(idle["cpu"], 2),
+            "regions": regions, "chunks": chunks, "load": load, "kills": rows}
+
+
+def _warm(tree: Path, tmp: Path) -> None:
+    """Compile the numba kernels into ``tree`` (a small map and geomorphons)."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    base = [sys.executable, "-m", "ptrmgeo", "-q"]
+    _run([*base, "geomorphons", str(KANG), str(tmp / "warm.tif"), "--search", "5",
+          "--overwrite"], env)
+    _run([*base, "map", str(KANG), str(tmp / "warm_map.tif"), "--window", "40km", "--step",
+          "10km", "--overwrite"], env)
+
+
+def _table(results: dict, args: argparse.Namespace) -> list[str]:
+    lines = ["# Resume after a kill: what the rerun recomputes", "",
+             f"`python benchmarks/bench_resume.py --map-rows {args.map_rows} --forms-rows "
+             f"{args.forms_rows}` ({os.cpu_count()} cores; each command its own process; "
+             "SIGKILL once the process has used the given fraction of the full run's compute "
+             "CPU seconds beyond the moment its store's template appeared).", "",
+             "*compute*: the full run's CPU seconds from its template's appearance to its last "
+             "region's marker. *regions rerun*: regions whose markers the rerun set, counted "
+             "in the store (the ideal: the regions not marked at the kill, i.e. about (1 - x) "
+             "plus those in flight). *rerun CPU*: the rerun's CPU seconds over the full "
+             "run's; *beyond idle*: its CPU seconds beyond a run with nothing to do, over "
+             "the compute's. *identical*: the rerun's chunk files equal the full run's byte "
+             "for byte. *load*: 1/5/15-minute load averages before the row's full run.", "",
+             "| command | scheduler | code | full run wall (CPU; compute) | nothing to do "
+             "wall (CPU) | load | killed at | regions marked | regions rerun | chunk files "
+             "rerun | rerun CPU / full | beyond idle / compute | rerun wall / full | "
+             "identical |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+             "| --- |"]
+    for r in results["runs"]:
+        for k in r["kills"]:
+            lines.append(
+                f"| {r['command']} ({r['cells'] / 1e6:.0f} M cells) | {r['scheduler']} | "
+                f"{r['code']} | {r['full_s']:.0f} s ({r['full_cpu_s']:.0f} s; "
+                f"{r['compute_cpu_s']:.0f} s) | {r['idle_s']:.0f} s ({r['idle_cpu_s']:.0f} s) "
+                f"| {r['load']} | {k['killed_at']:.0%} | {k['regions_marked']}/{r['regions']} "
+                f"| {k['regions_rerun']}/{r['regions']} | {k['chunks_rerun']}/{r['chunks']} | "
+                f"{k['cpu_over_full']:.0%} | {k['cpu_work_over_full']:.0%} | "
+                f"{k['rerun_over_full']:.0%} | {'yes' if k['identical'] else 'NO'} |")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--base", default="main", help="earlier commit to compare with")
+    ap.add_argument("--base", default=None, help="earlier commit to compare with (default: "
+                    "the one before ptrmgeo/ordered.py)")
     ap.add_argument("--out", type=Path, default=None, help="results .md (and .json beside)")
-    ap.add_argument("--map-rows", type=int, default=20,
-                    help="tile rows of the map's mosaic (5 columns; 20: 144 M cells)")
-    ap.add_argument("--forms-rows", type=int, default=12,
-                    help="tile rows of the geomorphons mosaic (2 columns; 12: 35 M cells)")
+    ap.add_argument("--map-rows", type=int, default=45,
+                    help="tile rows of the map's mosaic (5 columns; 45: 324 M cells)")
+    ap.add_argument("--forms-rows", type=int, default=36,
+                    help="tile rows of the geomorphons mosaic (2 columns; 36: 104 M cells)")
+    ap.add_argument("--commands", default="map,geomorphons")
+    ap.add_argument("--schedulers", default=",".join(SCHEDULERS))
+    ap.add_argument("--fractions", default=",".join(str(f) for f in FRACTIONS))
     args = ap.parse_args(argv)
-    results = {"fractions": FRACTIONS, "cores": os.cpu_count(), "runs": []}
-    with tempfile.TemporaryDirectory() as tmp, base_worktree(args.base) as base:
+    base_rev = args.base or before_ordered()
+    fractions = tuple(float(f) for f in args.fractions.split(","))
+    results = {"fractions": fractions, "cores": os.cpu_count(), "runs": []}
+    with tempfile.TemporaryDirectory() as tmp, base_worktree(base_rev) as base:
         tmp = Path(tmp)
         big, big_cells = mosaic_vrt(args.map_rows, tmp, cols=5)
         small, small_cells = mosaic_vrt(args.forms_rows, tmp, cols=2)
@@ -113,36 +244,26 @@ def main(argv: list[str] | None = None) -> int:
                              "--no-progress"], small_cells),
         }
         now = short_rev("HEAD") + ("+changes" if tree_is_dirty() else "")
-        for what, (words, cells) in commands.items():
-            for label, tree in ((f"{args.base} ({short_rev(args.base)})", base),
-                                (f"this change ({now})", ROOT)):
-                env = dict(os.environ, PYTHONPATH=str(tree))
-                store = tmp / f"{what}.zarr"
-                cmd = [sys.executable, "-m", "ptrmgeo", "-q",
-                       *[w.replace("{store}", str(store)) for w in words]]
-                row = measure(f"{what} {label}", cmd, store, env)
-                row.update({"command": what, "code": label, "cells": cells})
-                results["runs"].append(row)
-    if args.out:
-        args.out.with_suffix(".json").write_text(json.dumps(results, indent=2) + "\n")
-        lines = ["# Resume after a kill: rerun time over a full run", "",
-                 f"`python benchmarks/bench_resume.py --map-rows {args.map_rows} --forms-rows "
-                 f"{args.forms_rows}` ({os.cpu_count()} cores; each command its own process; "
-                 "SIGKILL after the start-up plus the given fraction of the full run's work).",
-                 "",
-                 "*nothing to do* is a rerun of a finished store (start-up, imports, graph); "
-                 "*work* is a run's time beyond it.", "",
-                 "| command | code | full run | nothing to do | killed at | regions marked | "
-                 "rerun | rerun / full | work: rerun / full |",
-                 "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-        for r in results["runs"]:
-            for k in r["kills"]:
-                lines.append(f"| {r['command']} ({r['cells'] / 1e6:.0f} M cells) | {r['code']} "
-                             f"| {r['full_s']:.1f} s | {r['overhead_s']:.1f} s | "
-                             f"{k['killed_at']:.0%} | {k['regions_marked']}/{k['regions']} | "
-                             f"{k['rerun_s']:.1f} s | {k['rerun_over_full']:.0%} | "
-                             f"{k['work_over_full']:.0%} |")
-        args.out.write_text("\n".join(lines) + "\n")
+        trees = ((f"before ({short_rev(base_rev)})", base), (f"now ({now})", ROOT))
+        for _, tree in trees:
+            _warm(tree, tmp)
+        for what in args.commands.split(","):
+            words, cells = commands[what]
+            for sched in args.schedulers.split(","):
+                for label, tree in trees:
+                    env = dict(os.environ, PYTHONPATH=str(tree))
+                    store = tmp / f"{what}.zarr"
+                    cmd = [sys.executable, "-m", "ptrmgeo", "-q",
+                           *[w.replace("{store}", str(store)) for w in words],
+                           *SCHEDULERS[sched]]
+                    row = measure(f"{what} {sched} {label}", cmd, store, env, fractions)
+                    row.update({"command": what, "code": label, "cells": cells,
+                                "scheduler": sched})
+                    results["runs"].append(row)
+                    if args.out:  # as it goes: a long run keeps what it measured
+                        args.out.with_suffix(".json").write_text(
+                            json.dumps(results, indent=2) + "\n")
+                        args.out.write_text("\n".join(_table(results, args)) + "\n")
     return 0
 
 

@@ -262,6 +262,57 @@ def test_regions_complete_in_order(tmp_path):
         assert got == reference, where
 
 
+def test_kill_midway_on_a_local_cluster_keeps_the_finished_regions(tmp_path):
+    """``geomorphons`` to Zarr on a LocalCluster (the default deployment), SIGKILLed once
+    a few regions are marked: the marked regions are the first ones (a kill loses at most
+    the two in flight), and the rerun writes exactly the unmarked regions' markers and
+    chunks, none of the finished ones, ending equal to an uninterrupted run."""
+    import signal
+    import time
+
+    args = ["geomorphons", str(KANG), "{out}", "--search", "12", "--chunks", "64,1201",
+            "--cluster", "local", "--threads-per-worker", "2", "--no-progress"]
+    regions = 19  # 1201 rows in chunk rows of 64, one region each
+    store = tmp_path / "killed.zarr"
+    marks = store / "_ptrmgeo" / "regions_done" / "c"
+
+    def marked() -> set[int]:
+        return {int(p.name) for p in marks.iterdir() if p.name.isdigit()} \
+            if marks.is_dir() else set()
+
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(  # not -q: its log names the deployment
+        [sys.executable, "-m", "ptrmgeo", *[a.replace("{out}", str(store)) for a in args]],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while proc.poll() is None and time.monotonic() < deadline and len(marked()) < 4:
+        time.sleep(0.005)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    _, err = proc.communicate(timeout=30)
+    assert "LocalCluster" in err  # the kill hit a run on the distributed scheduler
+    kept = marked()
+    assert 4 <= len(kept) < regions
+    # in order: below the last marked region at most the two in flight are missing
+    assert len(set(range(max(kept) + 1)) - kept) <= 2, sorted(kept)
+
+    start = time.time_ns()
+    rerun = _ptrmgeo(*[a.replace("{out}", str(store)) for a in args], cwd=tmp_path)
+    _, err = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, err[-2000:]
+    rewritten = {p.relative_to(store).parts for p in store.rglob("*")
+                 if p.is_file() and "c" in p.relative_to(store).parts
+                 and p.stat().st_mtime_ns >= start}
+    redone = {int(parts[-1]) for parts in rewritten if parts[0] == "_ptrmgeo"}
+    assert redone == set(range(regions)) - kept
+    # chunk files written again: only in the unmarked regions' chunk rows (row = region)
+    rows = {int(parts[2]) for parts in rewritten if parts[0] != "_ptrmgeo"}
+    assert rows and rows <= set(range(regions)) - kept, (sorted(rows), sorted(kept))
+    clean = tmp_path / "clean.zarr"
+    assert main(["-q", *[a.replace("{out}", str(clean)) for a in args]]) == 0
+    assert _store_files(store) == _store_files(clean)
+
+
 # --------------------------------------------------------------------------- scripts
 
 

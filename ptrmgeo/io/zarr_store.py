@@ -557,6 +557,8 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Root, todo: list[int]
     from dask.highlevelgraph import HighLevelGraph
     from dask.utils import ensure_dict
 
+    if not todo:  # everything is written: no graph to build
+        return []
     stored = []
     for n in names:
         data = ds[n].data
@@ -568,13 +570,15 @@ def _region_tasks(ds: xr.Dataset, names: list[str], store: Root, todo: list[int]
             store_width=store_width, dtype=np.int64, meta=np.empty((0, 0), np.int64),
             chunks=tuple((1,) * len(c) for c in data.chunks), token=f"store-{n}"))
     # optimised as one graph: the outputs share the kernel's tasks and each input chunk
-    # stays one task (dask.optimize would fuse the shared tasks into every output)
+    # stays one task (dask.optimize would fuse the shared tasks into every output); culled
+    # to the regions to write first, so a resume's graph is the size of the work left
     graph = HighLevelGraph.merge(*(a.__dask_graph__() for a in stored))
     keys = [a.__dask_keys__() for a in stored]  # [row][col] per output
-    graph = dict(ensure_dict(dsa.Array.__dask_optimize__(
-        graph, [k for ks in keys for row in ks for k in row])))
     cy = ds.chunks["y"][0]
     height = ds.sizes["y"]
+    rows_todo = sorted({r for i in todo for r in _chunk_rows(i, rows, cy, height)})
+    graph = dict(ensure_dict(dsa.Array.__dask_optimize__(
+        graph, [k for ks in keys for r in rows_todo for k in ks[r]])))
     run = uuid.uuid4().hex
     marks = []
     for i in todo:
