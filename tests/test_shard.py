@@ -226,6 +226,20 @@ def test_shard_with_overwrite_or_geotiff_is_refused(tmp_path):
     assert main(["map", str(KANG), str(tmp_path / "m.tif"), "--shard", "1/2"]) == 2
 
 
+def test_shard_with_zones_or_an_object_store_is_refused_plainly(tmp_path, capsys):
+    """Not supported yet: one clear error each, before any work (the object store is not
+    reached: no server is needed for the refusal)."""
+    from ptrmgeo.io.zarr_store import write_zarr
+
+    assert main(["map", str(KANG), str(tmp_path / "z.zarr"), "--zones", "2",
+                 "--shard", "1/2"]) == 2
+    assert "--shard cannot go with --zones" in capsys.readouterr().err
+    assert not (tmp_path / "z.zarr").exists()
+    with pytest.raises(ParameterError, match="--shard writes a local"):
+        write_zarr(xr.Dataset({"forms": (("y", "x"), np.ones((4, 4), "u1"))}),
+                   "s3://no-such-bucket/out.zarr", params={}, shard=Shard(1, 2))
+
+
 def test_regions_complete_in_order(tmp_path):
     """At most ``in_flight`` regions run at a time, started in order: region i is marked
     before region i + in_flight starts, on the threaded and on the distributed

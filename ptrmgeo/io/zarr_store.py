@@ -420,6 +420,13 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     "shard"}`` (``done``: regions marked done at the end, by any task).
     """
     store = _root(store)
+    if shard is not None and not isinstance(store, Path):
+        raise ParameterError(f"{store}: --shard writes a local (or shared-filesystem) store "
+                             "for now; object-store outputs take one task")
+    if shard is not None and overwrite:
+        raise ParameterError(f"{store}: --overwrite cannot go with --shard (every task of the "
+                             "array would replace the others' work); remove the store before "
+                             "submitting the array")
     _check_target(store)
     wanted = _normalize(params)
     dsx, enc, (cy, cx) = _prepare(_as_dataset(ds), store_chunks)
@@ -433,13 +440,6 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
 
     dsx.attrs[VERSION_ATTR] = __version__
 
-    if shard is not None and not isinstance(store, Path):
-        raise ParameterError(f"{store}: --shard writes a local (or shared-filesystem) store "
-                             "for now; object-store outputs take one task")
-    if shard is not None and overwrite:
-        raise ParameterError(f"{store}: --overwrite cannot go with --shard (every task of the "
-                             "array would replace the others' work); remove the store before "
-                             "submitting the array")
     markers = _open_existing(store, wanted, layout, overwrite)
     t0 = time.perf_counter()
     if markers is None:  # new store, overwrite, or a template cut short
