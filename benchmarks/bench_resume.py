@@ -27,6 +27,7 @@ small input first (numba compiles into a fresh worktree's ``__pycache__``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import os
@@ -114,7 +115,7 @@ def _run(cmd: list[str], env: dict, store: Path | None = None,
                 at_last = cpu
             if kill_after_cpu is not None and at_template is not None \
                     and cpu >= at_template + kill_after_cpu:
-                proc.send_signal(signal.SIGKILL)
+                os.kill(proc.pid, signal.SIGKILL)  # not Popen.send_signal: it reaps
             time.sleep(0.02)
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
         wall = time.perf_counter() - t0
@@ -221,6 +222,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default=None, help="earlier commit to compare with (default: "
                     "the one before ptrmgeo/ordered.py)")
+    ap.add_argument("--base-tree", type=Path, default=None,
+                    help="a checkout of --base to use (its numba cache kept) instead of a "
+                         "temporary worktree")
     ap.add_argument("--out", type=Path, default=None, help="results .md (and .json beside)")
     ap.add_argument("--map-rows", type=int, default=45,
                     help="tile rows of the map's mosaic (5 columns; 45: 324 M cells)")
@@ -233,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     base_rev = args.base or before_ordered()
     fractions = tuple(float(f) for f in args.fractions.split(","))
     results = {"fractions": fractions, "cores": os.cpu_count(), "runs": []}
-    with tempfile.TemporaryDirectory() as tmp, base_worktree(base_rev) as base:
+    given = contextlib.nullcontext(args.base_tree) if args.base_tree else None
+    with tempfile.TemporaryDirectory() as tmp, given or base_worktree(base_rev) as base:
         tmp = Path(tmp)
         big, big_cells = mosaic_vrt(args.map_rows, tmp, cols=5)
         small, small_cells = mosaic_vrt(args.forms_rows, tmp, cols=2)
