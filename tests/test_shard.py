@@ -226,6 +226,20 @@ def test_shard_with_overwrite_or_geotiff_is_refused(tmp_path):
     assert main(["map", str(KANG), str(tmp_path / "m.tif"), "--shard", "1/2"]) == 2
 
 
+def test_shard_with_zones_or_an_object_store_is_refused_plainly(tmp_path, capsys):
+    """Not supported yet: one clear error each, before any work (the object store is not
+    reached: no server is needed for the refusal)."""
+    from ptrmgeo.io.zarr_store import write_zarr
+
+    assert main(["map", str(KANG), str(tmp_path / "z.zarr"), "--zones", "2",
+                 "--shard", "1/2"]) == 2
+    assert "--shard cannot go with --zones" in capsys.readouterr().err
+    assert not (tmp_path / "z.zarr").exists()
+    with pytest.raises(ParameterError, match="--shard writes a local"):
+        write_zarr(xr.Dataset({"forms": (("y", "x"), np.ones((4, 4), "u1"))}),
+                   "s3://no-such-bucket/out.zarr", params={}, shard=Shard(1, 2))
+
+
 def test_regions_complete_in_order(tmp_path):
     """At most ``in_flight`` regions run at a time, started in order: region i is marked
     before region i + in_flight starts, on the threaded and on the distributed
@@ -260,6 +274,57 @@ def test_regions_complete_in_order(tmp_path):
         assert all(abs(pos - i) <= 2 for pos, i in enumerate(order)), (where, order)
         got = _store_files(store)
         assert got == reference, where
+
+
+def test_kill_midway_on_a_local_cluster_keeps_the_finished_regions(tmp_path):
+    """``geomorphons`` to Zarr on a LocalCluster (the default deployment), SIGKILLed once
+    a few regions are marked: the marked regions are the first ones (a kill loses at most
+    the two in flight), and the rerun writes exactly the unmarked regions' markers and
+    chunks, none of the finished ones, ending equal to an uninterrupted run."""
+    import signal
+    import time
+
+    args = ["geomorphons", str(KANG), "{out}", "--search", "12", "--chunks", "64,1201",
+            "--cluster", "local", "--threads-per-worker", "2", "--no-progress"]
+    regions = 19  # 1201 rows in chunk rows of 64, one region each
+    store = tmp_path / "killed.zarr"
+    marks = store / "_ptrmgeo" / "regions_done" / "c"
+
+    def marked() -> set[int]:
+        return {int(p.name) for p in marks.iterdir() if p.name.isdigit()} \
+            if marks.is_dir() else set()
+
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(  # not -q: its log names the deployment
+        [sys.executable, "-m", "ptrmgeo", *[a.replace("{out}", str(store)) for a in args]],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while proc.poll() is None and time.monotonic() < deadline and len(marked()) < 4:
+        time.sleep(0.005)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    _, err = proc.communicate(timeout=30)
+    assert "LocalCluster" in err  # the kill hit a run on the distributed scheduler
+    kept = marked()
+    assert 4 <= len(kept) < regions
+    # in order: below the last marked region at most the two in flight are missing
+    assert len(set(range(max(kept) + 1)) - kept) <= 2, sorted(kept)
+
+    start = time.time_ns()
+    rerun = _ptrmgeo(*[a.replace("{out}", str(store)) for a in args], cwd=tmp_path)
+    _, err = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, err[-2000:]
+    rewritten = {p.relative_to(store).parts for p in store.rglob("*")
+                 if p.is_file() and "c" in p.relative_to(store).parts
+                 and p.stat().st_mtime_ns >= start}
+    redone = {int(parts[-1]) for parts in rewritten if parts[0] == "_ptrmgeo"}
+    assert redone == set(range(regions)) - kept
+    # chunk files written again: only in the unmarked regions' chunk rows (row = region)
+    rows = {int(parts[2]) for parts in rewritten if parts[0] != "_ptrmgeo"}
+    assert rows and rows <= set(range(regions)) - kept, (sorted(rows), sorted(kept))
+    clean = tmp_path / "clean.zarr"
+    assert main(["-q", *[a.replace("{out}", str(clean)) for a in args]]) == 0
+    assert _store_files(store) == _store_files(clean)
 
 
 # --------------------------------------------------------------------------- scripts
