@@ -82,7 +82,7 @@ def test_uint8_dem_is_not_taken_for_forms(tmp_path, capsys, dems):
 def test_scores_plot(tmp_path):
     import pandas as pd
 
-    from ptrmgeo.plot import plot_scores
+    from ptrmgeo.reports.plot import plot_scores
 
     table = pd.DataFrame({"id": list("abcdef"), "group": ["real"] * 3 + ["synthetic"] * 3,
                           "category": ["RF", "RF", "RG", "SR", "SR", "ST"],
@@ -137,7 +137,7 @@ def _fills_canvas(fig) -> None:
 
 
 def test_forms_figure_labels_units_crs_and_layout(rng):
-    from ptrmgeo.plot import forms_figure
+    from ptrmgeo.reports.plot import forms_figure
 
     fig = forms_figure(_georef_forms(rng, (400, 300), res=30.0), dpi=60)  # 12 x 9 km
     ax = fig.axes[0]
@@ -179,7 +179,7 @@ def _ptrm(values, model="realism-v2"):
 
 
 def test_ptrm_map_figure_scale_colour_bar_and_labels(rng):
-    from ptrmgeo.plot import ptrm_map_figure
+    from ptrmgeo.reports.plot import ptrm_map_figure
 
     uniform = _ptrm(0.981 + 0.017 * rng.random((40, 30)))  # uniformly realistic terrain
     fig = ptrm_map_figure(uniform, dpi=60)
@@ -211,7 +211,7 @@ def test_ptrm_map_figure_scale_colour_bar_and_labels(rng):
 
 
 def test_ptrm_map_outside_the_scale_gets_arrows(rng, caplog):
-    from ptrmgeo.plot import ptrm_map_figure
+    from ptrmgeo.reports.plot import ptrm_map_figure
 
     values = rng.random((10, 10)) * 1.2 - 0.1  # a paper preset: not bounded to 0..1
     fig = ptrm_map_figure(_ptrm(values, model="paper-eq1"), dpi=60)
@@ -225,7 +225,7 @@ def test_ptrm_map_hillshade_under_the_map(tmp_path, dems):
     """The hillshade comes from the DEM, reprojected to the map's grid, drawn underneath."""
     from ptrmgeo.cli import main as cli
     from ptrmgeo.io.zarr_store import open_result
-    from ptrmgeo.plot import hillshade_for, ptrm_map_figure
+    from ptrmgeo.reports.plot import hillshade_for, ptrm_map_figure
 
     dem = dems / "srtm3_jacksboro_fault_tennessee.tif"
     store = tmp_path / "m.zarr"

@@ -23,7 +23,7 @@ def test_gallery_and_realism_read_the_same_root(monkeypatch, tmp_path):
     from rasterio.transform import from_origin
 
     from ptrmgeo.realism import corpus
-    from ptrmgeo.synth import gallery
+    from ptrmgeo.reports import gallery
 
     real = tmp_path / "real"
     real.mkdir()

@@ -164,8 +164,8 @@ def test_window_fractions_skip_mostly_null_windows():
 
 
 def test_train_end_to_end_writes_model_and_report(tiny_corpus, tiny_spec, tmp_path):
-    from ptrmgeo.realism.report import write_report
     from ptrmgeo.realism.train import train
+    from ptrmgeo.reports.realism import write_report
 
     cands = (("search 3", (3,), ()), ("search 3 + 10", (3, 10), ()),
              ("search 3 + 10 + arrangement@3", (3, 10), (3,)))

@@ -11,7 +11,7 @@ from scipy.ndimage import binary_erosion
 
 from ptrmgeo.cli import main
 from ptrmgeo.errors import InputError, ParameterError
-from ptrmgeo.study.render import GRASS, SAND, STONE, RenderSettings, render, write_png
+from ptrmgeo.reports.render import GRASS, SAND, STONE, RenderSettings, render, write_png
 
 SMALL = RenderSettings(width=160, height=120, supersample=2, sky_radius=16)
 
@@ -93,8 +93,8 @@ def test_valleys_are_darker_than_open_plain():
     z[:, 30:34] = 0.0  # deep trench along y
     s = RenderSettings(width=160, height=120, supersample=2, low=0.0001, high=0.9999, steep=89)
     img = render(make_dem(z, cell=100.0), s)
-    from ptrmgeo.study import _raster
-    from ptrmgeo.study.render import normals_and_slope
+    from ptrmgeo.reports import _raster
+    from ptrmgeo.reports.render import normals_and_slope
 
     ze = z * s.exaggeration
     nx, ny, nz, _ = normals_and_slope(ze, 100.0, 100.0)

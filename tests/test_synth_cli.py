@@ -134,7 +134,7 @@ def test_synth_relief_preset_and_sea_nodata(tmp_path, capsys):
 def test_synth_gallery_renders_every_kind(tmp_path, capsys):
     from PIL import Image
 
-    from ptrmgeo.synth.gallery import KIND_ORDER, geomorphon_fractions
+    from ptrmgeo.reports.gallery import KIND_ORDER, geomorphon_fractions
 
     out = tmp_path / "g.png"
     # no shared corpus in this folder: the real row comes from catalogs/dems
@@ -154,7 +154,7 @@ def test_synth_gallery_renders_every_kind(tmp_path, capsys):
 
 def test_synth_gallery_table_has_a_row_per_kind_and_preset(tmp_path):
     from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.synth.gallery import KIND_ORDER, table
+    from ptrmgeo.reports.gallery import KIND_ORDER, table
 
     md = table(seeds=(1,), size=32, presets=("hills",), real_root=tmp_path / "none")
     lines = md.splitlines()
@@ -169,7 +169,7 @@ def test_synth_gallery_table_has_a_row_per_kind_and_preset(tmp_path):
 
 def test_gallery_labels_keep_their_spaces_and_real_tiles_fall_back(tmp_path):
     from ptrmgeo.realdata import bundled_dems
-    from ptrmgeo.synth.gallery import _label, real_tiles
+    from ptrmgeo.reports.gallery import _label, real_tiles
 
     blank = np.full((270, 360, 3), 128, np.uint8)
 
@@ -185,7 +185,7 @@ def test_gallery_labels_keep_their_spaces_and_real_tiles_fall_back(tmp_path):
 
 
 def test_sea_renders_as_water_not_holes():
-    from ptrmgeo.study.render import WATER, RenderSettings, render
+    from ptrmgeo.reports.render import WATER, RenderSettings, render
 
     dem = synth("SC", size=64, seed=1)
     assert np.isnan(dem.values).any()

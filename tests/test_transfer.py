@@ -408,8 +408,8 @@ def test_apply_resample_translates_at_the_training_scale(trained_ckpt, dems, tmp
 
 def test_report_scores_both_dems_with_geomorphons_and_ptrm(trained_ckpt, tmp_path):
     pytest.importorskip("ptrmgeo.geomorphon.api", reason="ptrmgeo.geomorphons not available")
+    from ptrmgeo.reports.transfer import write_report
     from ptrmgeo.transfer.apply import translate_file
-    from ptrmgeo.transfer.report import write_report
 
     src = _write_synthetic(tmp_path / "s.tif", n=96, seed=3)
     dem, out, _ = translate_file(trained_ckpt, src, tmp_path / "o.tif", "s2r", device="cpu")

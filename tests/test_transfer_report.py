@@ -10,7 +10,7 @@ import xarray as xr
 
 def test_report_tables_forms_in_paper_order_and_ptrm_change():
     from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.transfer.report import Side, render_markdown
+    from ptrmgeo.reports.transfer import Side, render_markdown
 
     heights = {"min_m": 0.0, "max_m": 10.0, "mean_m": 5.0, "std_m": 1.0, "mean_slope_deg": 3.0}
     fb = {n: 0.1 for n in PAPER_ORDER}
@@ -27,7 +27,7 @@ def test_report_tables_forms_in_paper_order_and_ptrm_change():
 
 
 def test_height_stats_use_ground_metres_on_latlon_grids():
-    from ptrmgeo.transfer.report import height_stats
+    from ptrmgeo.reports.transfer import height_stats
 
     # a plane rising 1 m per cell eastwards on a 3" lat-lon grid at 60 N: cells are ~46 m
     res = 3 / 3600

@@ -40,7 +40,8 @@ def handler(args: argparse.Namespace) -> int:
 
     from ptrmgeo.errors import InputError
     from ptrmgeo.io.catalog import read_results
-    from ptrmgeo.ptrm.fit import fit_ptrm, model_summary, write_report
+    from ptrmgeo.ptrm.fit import fit_ptrm, model_summary
+    from ptrmgeo.reports.fit import write_report
 
     table = read_results(args.scores)
     out = Path(args.out)

@@ -44,8 +44,8 @@ def register(subparsers: Any) -> None:
 
 
 def _forms(args: argparse.Namespace) -> int:
-    from ptrmgeo.plot import plot_forms
     from ptrmgeo.ptrm.api import open_forms
+    from ptrmgeo.reports.plot import plot_forms
 
     out = plot_forms(open_forms(args.input), args.output, title=args.title, dpi=args.dpi)
     print(f"wrote {out}")
@@ -55,8 +55,8 @@ def _forms(args: argparse.Namespace) -> int:
 def _histogram(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ptrmgeo.plot import plot_histogram
     from ptrmgeo.ptrm.histogram import form_histogram
+    from ptrmgeo.reports.plot import plot_histogram
 
     forms = _forms_of(args.input, args)
     hist = form_histogram(forms)
@@ -102,7 +102,7 @@ def _ptrm_map(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ptrmgeo.errors import InputError
-    from ptrmgeo.plot import plot_ptrm_map
+    from ptrmgeo.reports.plot import plot_ptrm_map
 
     src = Path(args.input)
     if not src.exists():
@@ -165,7 +165,7 @@ def _hillshade_dem(choice: str, data: Any, src: Any) -> Any:
 
 def _scores(args: argparse.Namespace) -> int:
     from ptrmgeo.io.catalog import read_results
-    from ptrmgeo.plot import plot_scores
+    from ptrmgeo.reports.plot import plot_scores
 
     out = plot_scores(read_results(args.input), args.output, column=args.column,
                       title=args.title, dpi=args.dpi)

@@ -97,9 +97,9 @@ def train_handler(args: argparse.Namespace) -> int:
               f"real DEMs >= 0.5: {sh['real_dems_ge_0.5']:.0%}")
     if args.report:
         if args.version == 2:
-            from ptrmgeo.realism.report import write_report
+            from ptrmgeo.reports.realism import write_report
         else:
-            from ptrmgeo.realism.report_v3 import write_report_v3 as write_report
+            from ptrmgeo.reports.realism_v3 import write_report_v3 as write_report
 
         rep = write_report(res, args.report)
         print(f"report -> {rep}")

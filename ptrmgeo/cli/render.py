@@ -21,7 +21,7 @@ _OPTIONS = {
 
 
 def _add_settings(p: argparse.ArgumentParser) -> None:
-    from ptrmgeo.study.settings import RenderSettings
+    from ptrmgeo.reports.render_settings import RenderSettings
 
     d = RenderSettings()
     p.add_argument("--size", default=f"{d.width}x{d.height}",
@@ -33,7 +33,7 @@ def _add_settings(p: argparse.ArgumentParser) -> None:
 
 
 def _settings(args: argparse.Namespace):
-    from ptrmgeo.study.settings import RenderSettings, parse_size
+    from ptrmgeo.reports.render_settings import RenderSettings, parse_size
 
     w, h = parse_size(args.size)
     s = RenderSettings(width=w, height=h, **{n: getattr(args, n) for n in _OPTIONS})
@@ -62,7 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from ptrmgeo.study.render import render_file
+    from ptrmgeo.reports.render import render_file
 
     out = render_file(args.dem, args.out, _settings(args))
     print(out)
@@ -73,8 +73,8 @@ def _render_catalog(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ptrmgeo.errors import PtrmgeoError
+    from ptrmgeo.reports.render import render_file
     from ptrmgeo.study.catalog import read_catalog
-    from ptrmgeo.study.render import render_file
 
     settings = _settings(args)
     cat = read_catalog(args.catalog)

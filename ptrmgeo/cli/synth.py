@@ -179,7 +179,7 @@ def _kinds(args: argparse.Namespace) -> int:
 
 
 def _gallery(args: argparse.Namespace) -> int:
-    from ptrmgeo.synth.gallery import gallery, table
+    from ptrmgeo.reports.gallery import gallery, table
 
     seeds = tuple(args.seeds)
     print(gallery(args.out, seeds=seeds, size=args.size, real_root=args.real))

@@ -141,7 +141,7 @@ def _apply(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} ({out.shape[0]}×{out.shape[1]} cells, {DIRECTIONS[args.direction]}, "
           f"checkpoint epoch {ckpt['epoch']})")
     if args.report:
-        from ptrmgeo.transfer.report import write_report
+        from ptrmgeo.reports.transfer import write_report
 
         meta = {"input": str(args.dem), "output": str(args.out),
                 "direction": f"{args.direction}: {DIRECTIONS[args.direction]}",

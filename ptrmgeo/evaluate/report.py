@@ -5,7 +5,7 @@ Figures: the energy distance of every set to real terrain with its bootstrap int
 (``sets.png``); the physical measures of every DEM over the real DEMs (``measures.png``);
 per DEM (the first ``renders`` of each set) a row of four images: a hillshade as GIS users
 know it (sun from the north-west at 45°, sea blue) and the study-stimulus rendering
-(:func:`ptrmgeo.study.render.render`) of the DEM, then the same of the nearest real DEM
+(:func:`ptrmgeo.reports.render.render`) of the DEM, then the same of the nearest real DEM
 cut to the same extent at 200 m (``renders/<set>_<name>.png``).
 """
 
@@ -86,7 +86,7 @@ def _centre_crop(dem: xr.DataArray, shape: tuple[int, int]) -> xr.DataArray:
 
 def render_pair(dem: xr.DataArray, title: str) -> list[np.ndarray]:
     """[hillshade, stimulus] of a prepared (200 m) DEM, labelled."""
-    from ptrmgeo.study.render import WATER, RenderSettings, render
+    from ptrmgeo.reports.render import WATER, RenderSettings, render
 
     settings = RenderSettings(width=TILE[0], height=TILE[1], supersample=1, sky_directions=8)
     # water where there is sea (masked, or a generator's NaN sea), not for the few NaN

@@ -28,8 +28,8 @@ import pandas as pd
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
-from ptrmgeo.plot import figure, save
 from ptrmgeo.ptrm.model import FRACTION_PREFIX, frac_col
+from ptrmgeo.reports.plot import figure, save
 
 log = logging.getLogger(__name__)
 

@@ -183,7 +183,7 @@ def to_markdown(df: pd.DataFrame, digits: int = 3, index: bool = False) -> str:
 
 def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | Path) -> Path:
     """Box-whisker plot per category, sorted by mean, coloured by role; saved as PNG."""
-    from ptrmgeo.plot import figure, save
+    from ptrmgeo.reports.plot import figure, save
 
     order = list(summary["category"])
     data = [df.loc[df["category"] == c, column].dropna().to_numpy(float) for c in order]

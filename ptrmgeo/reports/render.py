@@ -4,7 +4,7 @@ Paper §8: camera about 45° above one corner, sky-dome light only (50 % grey at
 horizon to white at the zenith), global illumination approximated here by sky
 visibility (horizon-based ambient occlusion), supersampling, and one colour map for all
 terrains (sand yellow = low & flat, grass green = mid & flat, stone grey = high or steep).
-Pure numpy + numba (a z-buffer triangle rasterizer in :mod:`ptrmgeo.study._raster`);
+Pure numpy + numba (a z-buffer triangle rasterizer in :mod:`ptrmgeo.reports._raster`);
 the same DEM and settings always give the same pixels and the same PNG bytes.
 """
 
@@ -19,8 +19,8 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, in_file
 from ptrmgeo.geo import cell_size_m
-from ptrmgeo.study import _raster
-from ptrmgeo.study.settings import RenderSettings, parse_size
+from ptrmgeo.reports import _raster
+from ptrmgeo.reports.render_settings import RenderSettings, parse_size
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
 """Settings of the study stimulus renderer (a light module: the CLI reads its defaults).
 
-See :mod:`ptrmgeo.study.render` for the renderer itself.
+See :mod:`ptrmgeo.reports.render` for the renderer itself.
 """
 
 from __future__ import annotations

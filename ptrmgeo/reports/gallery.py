@@ -1,7 +1,7 @@
 """A gallery of every synthetic kind beside real tiles, and the statistics table of the docs.
 
 ``ptrmgeo synth-gallery OUT.png [--table OUT.md]`` renders every kind at three seeds (rows)
-with the study renderer (:func:`ptrmgeo.study.render.render`) above a row of three real
+with the study renderer (:func:`ptrmgeo.reports.render.render`) above a row of three real
 tiles (alpine, fluvial hills, coast) from the shared real corpus resampled to 200 m, and
 can write the Markdown table of ``docs/synth.md``: per kind and relief preset the slope
 mean and 90th percentile, 5-km relief, closed-depression share, concavity θ, Hack exponent
@@ -10,7 +10,7 @@ flat 1°, the realism model's settings), next to the bands of the real corpus.
 
 Example
 -------
->>> from ptrmgeo.synth.gallery import KIND_ORDER
+>>> from ptrmgeo.reports.gallery import KIND_ORDER
 >>> KIND_ORDER
 ('SP', 'SR', 'SM', 'ST', 'SF', 'SC')
 """
@@ -114,7 +114,7 @@ def gallery(
     Returns the PNG path.  Real tiles missing from ``real_root`` come from the bundled
     catalog (:func:`real_tiles`).  Sea (SC's, and the real coast's) is drawn as water.
     """
-    from ptrmgeo.study.render import WATER, RenderSettings, render, write_png
+    from ptrmgeo.reports.render import WATER, RenderSettings, render, write_png
     from ptrmgeo.synth.api import synth
 
     settings = RenderSettings(width=tile[0], height=tile[1], supersample=2)

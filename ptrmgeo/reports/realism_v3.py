@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ptrmgeo.ptrm.typicality import Stacker, sigmoid
-from ptrmgeo.realism.report import _f, _md, _save
 from ptrmgeo.realism.train_v3 import GROUP_MARGIN, TrainResultV3
+from ptrmgeo.reports.realism import _f, _md, _save
 
 #: held-out targets (issue 27)
 FAMILY_TARGET = 0.25
