@@ -74,7 +74,7 @@ def test_uint8_dem_is_not_taken_for_forms(tmp_path, capsys, dems):
     volcano = dems / "r_volcano_maungawhau.tif"  # a uint8 DEM with heights 94..195
     assert main(["plot", "forms", str(volcano), str(tmp_path / "v.png")]) == 2
     assert "not a forms raster (values up to 195" in capsys.readouterr().err
-    from ptrmgeo.ptrm.api import is_forms_file
+    from ptrmgeo.io.forms import is_forms_file
 
     assert not is_forms_file(volcano)
 
@@ -248,7 +248,7 @@ def test_ptrm_map_hillshade_under_the_map(tmp_path, dems):
 
 def test_plot_forms_of_a_zarr_store_and_histogram_of_a_dem(tmp_path, dems, capsys):
     """The README's 'plot forms mosaic.zarr' and 'plot histogram DEM.tif' (issue 32)."""
-    from ptrmgeo.ptrm.api import open_forms
+    from ptrmgeo.io.forms import open_forms
 
     dem = dems / "srtm3_jacksboro_fault_tennessee.tif"
     store = tmp_path / "g.zarr"

@@ -75,8 +75,8 @@ def handler(args: argparse.Namespace) -> int:
     from ptrmgeo.cli.score import _cluster_requested, load_model, model_setting
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.io import storage
+    from ptrmgeo.io.forms import is_forms_file, open_forms
     from ptrmgeo.pipeline.maps import map_dem, write_map
-    from ptrmgeo.ptrm.api import is_forms_file, open_forms
 
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     if args.shard is not None and storage.suffix(out) != ".zarr":

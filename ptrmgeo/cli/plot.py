@@ -44,7 +44,7 @@ def register(subparsers: Any) -> None:
 
 
 def _forms(args: argparse.Namespace) -> int:
-    from ptrmgeo.ptrm.api import open_forms
+    from ptrmgeo.io.forms import open_forms
     from ptrmgeo.reports.plot import plot_forms
 
     out = plot_forms(open_forms(args.input), args.output, title=args.title, dpi=args.dpi)
@@ -77,7 +77,7 @@ def _forms_of(path: str, args: argparse.Namespace) -> Any:
     from pathlib import Path
 
     from ptrmgeo.cli.geomorphons import geomorphon_setting
-    from ptrmgeo.ptrm.api import is_forms_file, is_zarr_store, open_forms
+    from ptrmgeo.io.forms import is_forms_file, is_zarr_store, open_forms
 
     p = Path(path)
     if is_zarr_store(p) or is_forms_file(p):
