@@ -6,9 +6,7 @@ does not pay for numba, dask or matplotlib until they are used.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from ptrmgeo._lazy import lazy_attributes
 from ptrmgeo.errors import InputError, ParameterError, PtrmgeoError
 
 __version__ = "0.1.0"
@@ -33,14 +31,4 @@ __all__ = ["__version__", "PtrmgeoError", "InputError", "ParameterError", *_LAZY
            *_CALLABLE_PACKAGES]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _CALLABLE_PACKAGES:
-        return importlib.import_module(f"ptrmgeo.{name}")
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ptrmgeo' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, __all__, packages=_CALLABLE_PACKAGES)

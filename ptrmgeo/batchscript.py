@@ -7,7 +7,7 @@ Two ways a scheduled job is written:
   all into the same output; a last run without ``--shard`` (or a resubmission) does what
   a failed task left.
 - ``allocation``: one job of N tasks; the command runs in the batch step with
-  ``--cluster allocation`` (:mod:`ptrmgeo.allocation`): the scheduler there, a Dask worker
+  ``--cluster allocation`` (:mod:`ptrmgeo.parallel.allocation`): the scheduler there, a Dask worker
   on each task.
 
 The script sets the environment the submitting shell had (this Python, its virtual

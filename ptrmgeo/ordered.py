@@ -22,6 +22,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from ptrmgeo.progress import Timer, cpu_count, distributed_client_for
+
 log = logging.getLogger(__name__)
 
 #: regions in flight per worker thread on a distributed cluster
@@ -36,9 +38,7 @@ def regions_in_flight(client: Any = None) -> int:
     """Default regions in flight: one per worker thread of ``client``, or per core on the
     threaded scheduler (one batch), at least :data:`MIN_IN_FLIGHT`."""
     if client is None:
-        from ptrmgeo.parallel import _cpu_count
-
-        return max(MIN_IN_FLIGHT, _cpu_count())
+        return max(MIN_IN_FLIGHT, cpu_count())
     workers = client.scheduler_info().get("workers", {}).values()
     threads = sum(int(w.get("nthreads", 1)) for w in workers)
     return max(MIN_IN_FLIGHT, PER_THREAD * threads)
@@ -52,12 +52,10 @@ def run_in_order(tasks: Sequence[Any], *, description: str, show: bool = True,
     scheduler). Progress is logged (``show``: every :data:`PROGRESS_EVERY_S` seconds, at
     INFO; else only the summary). Returns the results in the order of ``tasks``.
     """
-    from ptrmgeo.parallel import Timer, _distributed_client_for
-
     tasks = list(tasks)
     if not tasks:
         return []
-    client = client or _distributed_client_for(tasks)
+    client = client or distributed_client_for(tasks)
     width = max(1, int(in_flight or regions_in_flight(client)))
     progress = _Progress(description, len(tasks), show)
     with Timer() as timer:

@@ -1,4 +1,5 @@
-"""Dask deployment and progress (ptrmgeo.parallel): real LocalCluster, real job scripts."""
+"""Dask deployment and progress (ptrmgeo.parallel, ptrmgeo.progress): real LocalCluster,
+real job scripts."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from ptrmgeo import parallel
+from ptrmgeo import parallel, progress
 from ptrmgeo.errors import ParameterError, PtrmgeoError
 from ptrmgeo.parallel import ClusterOptions
 
@@ -326,7 +327,7 @@ def test_something_that_is_not_a_scheduler_is_named(tmp_path):
 
 def test_progress_summary_reports_cells_and_rate(client, caplog):
     dem = xr.DataArray(da.ones((300, 400), chunks=100, dtype="float32"), dims=("y", "x"))
-    with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+    with caplog.at_level(logging.INFO, logger="ptrmgeo.progress"):
         result = parallel.run_with_progress(dem * 2, description="forms", client=client,
                                             show=False)
     assert isinstance(result, xr.DataArray) and float(result.sum()) == 2 * 120_000
@@ -338,7 +339,7 @@ def test_progress_summary_reports_cells_and_rate(client, caplog):
 
 def test_progress_with_explicit_cells_and_several_collections(client, caplog):
     a, b = da.ones(10, chunks=5), da.zeros(4, chunks=2)
-    with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+    with caplog.at_level(logging.INFO, logger="ptrmgeo.progress"):
         ra, rb = parallel.run_with_progress((a, b), description="pair", client=client,
                                             show=False, cells=777)
     np.testing.assert_array_equal(ra, np.ones(10))
@@ -349,7 +350,7 @@ def test_progress_with_explicit_cells_and_several_collections(client, caplog):
 def test_dataset_summary_counts_cells_of_the_grid(client, caplog):
     grid = (("y", "x"), da.ones((30, 70), chunks=10))
     ds = xr.Dataset({"forms": grid, "intensity": grid})
-    with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+    with caplog.at_level(logging.INFO, logger="ptrmgeo.progress"):
         parallel.run_with_progress(ds, description="outputs", client=client, show=False)
     assert any(r.getMessage().startswith("outputs: computed 2,100 cells in")
                for r in caplog.records)
@@ -421,14 +422,14 @@ def test_warm_geomorphons_compiles_the_kernels_on_each_worker(client):
 
 
 def test_cluster_none_uses_dasks_threaded_scheduler(caplog, monkeypatch):
-    monkeypatch.setattr(parallel, "PROGRESS_MINIMUM_S", 0.0)
+    monkeypatch.setattr(progress, "PROGRESS_MINIMUM_S", 0.0)
     x = da.ones((200, 50), chunks=50)
     out = io.StringIO()
     with parallel.compute_context(cluster="none", threads_per_worker=2) as c:
         assert c is None
         assert dask.config.get("scheduler") == "threads"
         assert dask.config.get("num_workers") == 2
-        with caplog.at_level(logging.INFO, logger="ptrmgeo.parallel"):
+        with caplog.at_level(logging.INFO, logger="ptrmgeo.progress"):
             doubled = parallel.run_with_progress(x * 2, description="local", stream=out)
         assert parallel.warm_workers(None, lambda: 7) == {"local": 7}
     assert isinstance(doubled, np.ndarray) and float(doubled.sum()) == 20_000
@@ -437,7 +438,7 @@ def test_cluster_none_uses_dasks_threaded_scheduler(caplog, monkeypatch):
 
 
 def test_progress_into_a_log_file_is_a_few_whole_lines(monkeypatch, tmp_path):
-    monkeypatch.setattr(parallel, "PROGRESS_MINIMUM_S", 0.0)
+    monkeypatch.setattr(progress, "PROGRESS_MINIMUM_S", 0.0)
     slow = dask.delayed(time.sleep)(0.6)
     log_path = tmp_path / "job.log"
     with dask.config.set(scheduler="threads"), open(log_path, "w") as log_file:

@@ -133,15 +133,15 @@ def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
     ``shard``: a :class:`ptrmgeo.shard.Shard`, only its share of the regions;
     ``in_flight``: regions at a time, see :func:`ptrmgeo.ordered.run_in_order`), ``.tif``
     as a GeoTIFF (``cog``: Cloud-Optimized). Returns a summary dict."""
-    from ptrmgeo import parallel
     from ptrmgeo.io import storage
+    from ptrmgeo.progress import Timer, run_with_progress
 
     out = storage.output_location(out, (".tif", ".tiff", ".zarr"))
     suffix = storage.suffix(out)
     if isinstance(out, Path):
         out.parent.mkdir(parents=True, exist_ok=True)
     cells = int(result.attrs.get("input_cells", result.size))
-    with parallel.Timer() as timer:
+    with Timer() as timer:
         if suffix == ".zarr":
             from ptrmgeo.io.zarr_store import write_zarr
 
@@ -156,8 +156,8 @@ def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
                                      "OUT.zarr")
             if out.exists() and not overwrite:
                 raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
-            result = parallel.run_with_progress(result, description="ptrm map", client=client,
-                                                show=progress, cells=cells)
+            result = run_with_progress(result, description="ptrm map", client=client,
+                                       show=progress, cells=cells)
             write_geotiff(result, out, cog=cog)
             info = {"store": str(out)}
     info["seconds"] = timer.seconds

@@ -387,7 +387,8 @@ def score_catalog(
     12
     """
     from ptrmgeo.io.catalog import ResultsTable, read_results
-    from ptrmgeo.parallel import _cpu_count, compute_context
+    from ptrmgeo.parallel.deployment import compute_context
+    from ptrmgeo.progress import cpu_count
     from ptrmgeo.ptrm.api import geomorphon_params
     from ptrmgeo.ptrm.model import PTRMModel
 
@@ -437,7 +438,7 @@ def score_catalog(
             rows = _cluster_rows(todo, mdl, options, client)
         else:
             if jobs is None:  # processes pay ~5 s of imports each: only for long catalogs
-                jobs = _cpu_count() if n - skipped >= PARALLEL_FROM else 1
+                jobs = cpu_count() if n - skipped >= PARALLEL_FROM else 1
             rows = _local_rows(todo, mdl, options, jobs)
         for k, row in enumerate(rows, start=skipped + 1):
             row["settings"] = settings

@@ -89,7 +89,7 @@ def _int(env: Mapping[str, str], name: str) -> int | None:
 
 def from_environment(options: Any, env: Mapping[str, str] | None = None) -> Allocation:
     """The :class:`Allocation` of this job, sized by the batch system and ``options``
-    (a :class:`ptrmgeo.parallel.ClusterOptions`)."""
+    (a :class:`ptrmgeo.parallel.options.ClusterOptions`)."""
     env = os.environ if env is None else env
     system = detect(env)
     if system == "slurm":
@@ -156,7 +156,7 @@ def start(options: Any, stack: contextlib.ExitStack, close: Any) -> Any:
     """Scheduler here, workers on the allocation's tasks; all closed by ``stack``.
 
     ``close(obj, what)`` closes a Dask object without hiding the error being raised
-    (:func:`ptrmgeo.parallel._close`). Returns the :class:`distributed.Client`.
+    (:func:`ptrmgeo.parallel.deployment._close`). Returns the :class:`distributed.Client`.
     """
     from distributed import Client, LocalCluster
 
