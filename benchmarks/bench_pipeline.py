@@ -116,7 +116,7 @@ def run(tiles: list[Path], store: Path, search: int, threads: int, chunks: str |
 _COMPUTE_ONLY = """
 import sys, time
 import dask
-from ptrmgeo.cli.geomorphons import DEFAULT_CHUNKS
+from ptrmgeo.pipeline.chunking import DEFAULT_CHUNKS
 from ptrmgeo.geomorphon.api import geomorphons
 from ptrmgeo.io.dem import open_dem
 what, search, threads, tiles = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]

@@ -44,41 +44,6 @@ def geomorphon_setting(args: argparse.Namespace, *inputs: str) -> GeomorphonPara
         raise ParameterError(f"{' '.join(inputs)}: {exc}" if inputs else str(exc)) from None
 
 
-#: dask chunks (rows, cols) for mosaics and Zarr output unless --chunks says otherwise:
-#: wide blocks share the per-row set-up of the kernel (lat-lon distances) over more cells
-#: and borrow fewer halo columns (measured on 2 cores, SRTM 1" lat-lon mosaic, search 10:
-#: 1024 x 8192 ran ~1.5x faster than 1024 x 1024); memory grows with the chunk *rows*
-#: (a Zarr region is one chunk row across the mosaic), not with their width
-DEFAULT_CHUNKS = (1024, 8192)
-#: Zarr chunks written with the default dask chunks: square, for windowed reads
-DEFAULT_STORE_CHUNKS = (1024, 1024)
-#: float32 input cells per band of one chunk row above which the default chunk rows
-#: shrink (in steps of MIN_CHUNK_ROWS): dask holds the next band's input while a band is
-#: computed (its halo), so peak memory follows the band's size. Measured on strips three
-#: SRTM 3" tiles high: 3601 x 120001 cells peaked at 1.76 GB with 1024 rows, 1.06 GB with
-#: 256 (same speed); 3601 x 480001 at 4.69 GB with 1024 rows, 2.62 GB with 256 (138 s
-#: instead of 212 s), 1.73 GB with 128 (126 s)
-BAND_CELLS = 64_000_000
-#: least default chunk rows: 128 where the halo (the search radius) is at most
-#: SMALL_HALO cells, else 256 (the halo's share of each chunk stays small)
-MIN_CHUNK_ROWS = 128
-SMALL_HALO = 16
-
-
-def default_chunks(width: int, *, halo: int | None = None) -> tuple[int, int]:
-    """Dask chunks for a mosaic ``width`` columns wide: DEFAULT_CHUNKS, with fewer rows
-    (a multiple of the least rows, at least that) where one band would exceed BAND_CELLS;
-    ``halo``: the search radius in cells (None: unknown, taken as large).
-
-    >>> default_chunks(43201), default_chunks(120001), default_chunks(480001, halo=3)
-    ((1024, 8192), (512, 8192), (128, 8192))
-    """
-    least = MIN_CHUNK_ROWS if halo is not None and halo <= SMALL_HALO else 2 * MIN_CHUNK_ROWS
-    rows = min(DEFAULT_CHUNKS[0], BAND_CELLS // max(1, width))
-    rows = max(least, rows // least * least)
-    return rows, DEFAULT_CHUNKS[1]
-
-
 def _parse_chunks(text: str | None):
     if text is None:
         return None
@@ -89,13 +54,11 @@ def _parse_chunks(text: str | None):
 
 
 def _run_geomorphons(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from ptrmgeo import parallel
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.geomorphon.api import geomorphons
     from ptrmgeo.io import storage
-    from ptrmgeo.io.dem import open_dem
+    from ptrmgeo.pipeline.chunking import open_chunked
 
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
     outputs = tuple(o.strip() for o in args.outputs.split(",") if o.strip())
@@ -110,23 +73,10 @@ def _run_geomorphons(args: argparse.Namespace) -> int:
 
     announce_compile()
     chunks = _parse_chunks(args.chunks)
-    sources = args.inputs[0] if len(args.inputs) == 1 else list(args.inputs)
-    one_file = (len(args.inputs) == 1 and Path(args.inputs[0]).is_file()
-                and not args.inputs[0].lower().endswith(".vrt"))
-    store_chunks = None
-    if chunks is None and (to_zarr or not one_file):
-        # measured on 2 cores: 512² chunks run 2-3x slower than 1024² (task overhead);
-        # ~4096² "auto" chunks make a Zarr region band (one chunk row) large
-        chunks = DEFAULT_CHUNKS
-        store_chunks = DEFAULT_STORE_CHUNKS
     t0 = time.perf_counter()
-    dem = open_dem(sources, chunks=chunks)
     halo = setting.search if setting.units == "cells" else None
-    if store_chunks is not None and default_chunks(dem.sizes["x"], halo=halo) != chunks:
-        chunks = default_chunks(dem.sizes["x"], halo=halo)  # very wide: shorter bands
-        store_chunks = (chunks[0], DEFAULT_STORE_CHUNKS[1])
-        log.info("%d columns: chunks of %d x %d cells (rows x cols)", dem.sizes["x"], *chunks)
-        dem = open_dem(sources, chunks=chunks)
+    dem, store_chunks = open_chunked(list(args.inputs), chunks=chunks, to_zarr=to_zarr,
+                                     halo=halo)
     for skipped in dem.attrs.get("skipped_tiles", []) or []:
         log.warning("skipped unreadable tile: %s", skipped)
     lazy = hasattr(dem.data, "dask")

@@ -8,7 +8,7 @@ import logging
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from ptrmgeo.params import GeomorphonParams
+    pass
 
 log = logging.getLogger(__name__)
 
@@ -72,10 +72,11 @@ def register(subparsers: Any) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     from ptrmgeo import __version__, parallel
-    from ptrmgeo.cli.score import _cluster_requested, load_model, model_setting
+    from ptrmgeo.cli.score import load_model, model_setting
     from ptrmgeo.errors import ParameterError
     from ptrmgeo.io import storage
     from ptrmgeo.io.forms import is_forms_file, open_forms
+    from ptrmgeo.parallel.options import cluster_requested
     from ptrmgeo.pipeline.maps import map_dem, write_map
 
     out = storage.output_location(args.output, (".tif", ".tiff", ".zarr"))
@@ -105,14 +106,26 @@ def handler(args: argparse.Namespace) -> int:
               "version": __version__}
     # no compute options: dask's threaded scheduler (measured 2x faster than a LocalCluster
     # of threads on a 23 M-cell mosaic, 2 cores); any option: that Dask deployment
-    context = (parallel.compute_context(args) if _cluster_requested(args)
+    context = (parallel.compute_context(args) if cluster_requested(args)
                else contextlib.nullcontext())
     with context as client:
         if args.zones is not None:
             if forms_in:
                 raise ParameterError("--zones reprojects the DEM; give it the DEM, not a "
                                      "forms raster")
-            return _zoned(args, one, model, setting, params, out, client)
+            from ptrmgeo.pipeline.zones import write_zoned_map
+
+            zones = args.zones if args.zones == "auto" else int(args.zones)
+            merged, info = write_zoned_map(
+                one, out, zones=zones, model=model, window=args.window, step=args.step,
+                min_valid=args.min_valid, target_res=args.target_res,
+                sea_level=args.sea_level, keep_sea=args.keep_sea, warp=args.warp,
+                crs=args.crs, geomorphon=setting, params=params,
+                source_name=" ".join(args.inputs), overwrite=args.overwrite,
+                progress=parallel.ClusterOptions.from_any(args).progress, client=client,
+                cog=args.cog)
+            _summary(out, merged.attrs, info)
+            return 0
         source = open_forms(args.inputs[0], chunks=args.chunks or 1024) if forms_in else one
         result = map_dem(source, model=model, window=args.window, step=args.step,
                          min_valid=args.min_valid, target_res=args.target_res,
@@ -128,40 +141,6 @@ def handler(args: argparse.Namespace) -> int:
     else:
         print(f"PTRM map shard {args.shard}: {info['written']} region(s) written, "
               f"{info['regions'] - info['done']} of {info['regions']} still to do -> {out}")
-    return 0
-
-
-def _zoned(args: argparse.Namespace, source: Any, model: Any, setting: GeomorphonParams,
-           params: dict[str, Any], out: Any, client: Any) -> int:
-    """``--zones``: each zone's map to OUT.zones/zoneK.zarr (resumable), merged to OUT."""
-    from ptrmgeo import parallel
-    from ptrmgeo.io import storage
-    from ptrmgeo.io.zarr_store import open_result
-    from ptrmgeo.pipeline.maps import write_map
-    from ptrmgeo.pipeline.zones import map_zones, merge_zones
-    from ptrmgeo.ptrm.window import parse_length
-
-    zones = args.zones if args.zones == "auto" else int(args.zones)
-    progress = parallel.ClusterOptions.from_any(args).progress
-    maps, cores = map_zones(source, zones=zones, model=model, window=args.window,
-                            step=args.step, min_valid=args.min_valid,
-                            target_res=args.target_res, sea_level=args.sea_level,
-                            keep_sea=args.keep_sea, warp=args.warp, crs=args.crs,
-                            geomorphon=setting)
-    done, seconds = [], 0.0
-    for k, m in enumerate(maps):
-        store = storage.join(f"{out}.zones", f"zone{k}.zarr")
-        seconds += write_map(m, store, params={**params, "zones": str(args.zones), "zone": k},
-                             overwrite=args.overwrite, progress=progress,
-                             client=client)["seconds"]
-        done.append(open_result(store)["ptrm"].load())
-    merged = merge_zones(done, cores, step_m=parse_length(args.step)[0])
-    merged.attrs["source"] = " ".join(args.inputs)
-    info = write_map(merged, out, params={**params, "zones": str(args.zones)},
-                     overwrite=args.overwrite, progress=False, client=client, cog=args.cog)
-    info["input_cells"] = merged.attrs["input_cells"]
-    info["seconds"] += seconds
-    _summary(out, merged.attrs, info)
     return 0
 
 

@@ -130,13 +130,9 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=handler)
 
 
-def _cluster_requested(args: argparse.Namespace) -> bool:
-    return bool(getattr(args, "scheduler", None) or getattr(args, "cluster", None)
-                or getattr(args, "workers", None))
-
-
 def handler(args: argparse.Namespace) -> int:
     from ptrmgeo.parallel import ClusterOptions, dry_run
+    from ptrmgeo.parallel.options import cluster_requested
     from ptrmgeo.pipeline.score import score_catalog
 
     if (code := dry_run(args)) is not None:
@@ -151,7 +147,7 @@ def handler(args: argparse.Namespace) -> int:
         geomorphon=model_setting(args, model),
         realism=load_realism(args.realism_model, args.diagnose), diagnose=args.diagnose,
         rescore=args.rescore, jobs=args.jobs,
-        cluster=ClusterOptions.from_any(args) if _cluster_requested(args) else None,
+        cluster=ClusterOptions.from_any(args) if cluster_requested(args) else None,
         shard=args.shard)
     print(summary)
     # out_of_scale is a result (the row says why), not a failure of the run

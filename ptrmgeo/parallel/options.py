@@ -163,3 +163,14 @@ def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
                    help="write Dask's HTML performance report of the run to FILE.html")
     g.add_argument("--no-progress", action="store_true", default=None,
                    help="no progress bar (the summary line is still logged)")
+
+
+def cluster_requested(given: argparse.Namespace | Mapping[str, Any]) -> bool:
+    """Whether any option that picks a deployment was given (``--scheduler``,
+    ``--cluster``, ``--workers``); without one, ``score`` and ``map`` keep to this process.
+
+    >>> cluster_requested({"workers": 2}), cluster_requested({"cluster": None})
+    (True, False)
+    """
+    values = vars(given) if isinstance(given, argparse.Namespace) else given
+    return bool(values.get("scheduler") or values.get("cluster") or values.get("workers"))

@@ -196,3 +196,38 @@ def merge_zones(maps: list[xr.DataArray], cores: list[tuple[float, float]], *,
                                   "projection, merged on a lat-lon grid (nearest window)")
     merged.attrs["input_cells"] = int(sum(m.attrs.get("input_cells", 0) for m in maps))
     return merged
+
+
+def write_zoned_map(source: Any, out: Any, *, zones: int | str, model: Any,
+                    window: int | str, step: int | str, min_valid: float,
+                    target_res: float | None, sea_level: float | None, keep_sea: bool,
+                    warp: str, crs: Any, geomorphon: Any,
+                    params: dict[str, Any], source_name: str, overwrite: bool = False,
+                    progress: bool = True, client: Any = None,
+                    cog: bool = False) -> tuple[xr.DataArray, dict[str, Any]]:
+    """Map ``source`` in ``zones`` (:func:`map_zones`), each zone's map written to
+    ``OUT.zones/zoneK.zarr`` (resumable, ``params`` plus the zone), then merged
+    (:func:`merge_zones`) and written to ``out``. Returns the merged map and the summary
+    of :func:`~ptrmgeo.pipeline.maps.write_map` (seconds: all zones' and the merge's)."""
+    from ptrmgeo.io import storage
+    from ptrmgeo.io.zarr_store import open_result
+    from ptrmgeo.pipeline.maps import write_map
+    from ptrmgeo.ptrm.window import parse_length
+
+    maps, cores = map_zones(source, zones=zones, model=model, window=window, step=step,
+                            min_valid=min_valid, target_res=target_res, sea_level=sea_level,
+                            keep_sea=keep_sea, warp=warp, crs=crs, geomorphon=geomorphon)
+    done, seconds = [], 0.0
+    for k, m in enumerate(maps):
+        store = storage.join(f"{out}.zones", f"zone{k}.zarr")
+        seconds += write_map(m, store, params={**params, "zones": str(zones), "zone": k},
+                             overwrite=overwrite, progress=progress,
+                             client=client)["seconds"]
+        done.append(open_result(store)["ptrm"].load())
+    merged = merge_zones(done, cores, step_m=parse_length(step)[0])
+    merged.attrs["source"] = source_name
+    info = write_map(merged, out, params={**params, "zones": str(zones)},
+                     overwrite=overwrite, progress=False, client=client, cog=cog)
+    info["input_cells"] = merged.attrs["input_cells"]
+    info["seconds"] += seconds
+    return merged, info
