@@ -59,6 +59,15 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, PtrmgeoError
+from ptrmgeo.forms import BY_NAME
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import dem_from_array
+from ptrmgeo.synth._dem import cell_size
+from ptrmgeo.synth.diagnostics import radial_spectrum, slope_tan
+from ptrmgeo.synth.drainage import closed_depression_share as _share
+from ptrmgeo.synth.drainage import route
+from ptrmgeo.synth.relief import median_local_relief
+from ptrmgeo.synth.stats import slope_degrees as _slope
 
 #: channels: cells draining more than this area (m²) for drainage density
 CHANNEL_AREA_M2 = 1.0e6
@@ -93,8 +102,6 @@ class UndefinedMeasure(PtrmgeoError, ValueError):
 def _heights(dem: xr.DataArray | np.ndarray, cell: float | None) -> tuple[np.ndarray, float]:
     """float64 heights (NaN = no data) and the square cell size in metres."""
     if isinstance(dem, xr.DataArray):
-        from ptrmgeo.synth._dem import cell_size
-
         c = cell_size(dem) if cell is None else float(cell)
         z = np.asarray(dem.values, dtype=np.float64)
     else:
@@ -135,10 +142,6 @@ def valley_share(dem: xr.DataArray | np.ndarray, *, cell: float | None = None,
     >>> round(valley_share(v, cell=200.0), 4)           # its 2 axis columns of 64
     0.0312
     """
-    from ptrmgeo.forms import BY_NAME
-    from ptrmgeo.geomorphon.api import geomorphons
-    from ptrmgeo.io.dem import dem_from_array
-
     z, c = _heights(dem, cell)
     land = _check(z, relief=False)
     ny, nx = z.shape
@@ -165,8 +168,6 @@ def closed_depression_share(dem: xr.DataArray | np.ndarray, *, cell: float | Non
     >>> round(closed_depression_share(bowl, cell=200.0), 2)     # pi 20² / 64²
     0.31
     """
-    from ptrmgeo.synth.drainage import closed_depression_share as _share
-
     z, c = _heights(dem, cell)
     _check(z, relief=False)
     return _share(z, c, fill_tol=fill_tol)
@@ -182,8 +183,6 @@ class _Routing:
 
 
 def _route(z: np.ndarray, c: float) -> _Routing:
-    from ptrmgeo.synth.drainage import route
-
     r = route(z, c)
     rec, dist, area, land = r.receivers, r.distance, r.area, r.land
     zf = r.heights
@@ -259,8 +258,6 @@ def _density(r: _Routing, c: float, *, channel_area: float = CHANNEL_AREA_M2) ->
 def slope_degrees(dem: xr.DataArray | np.ndarray, *, cell: float | None = None) -> np.ndarray:
     """Slope per cell (degrees): steepest drop to the 8 neighbours; NaN cells stay NaN and
     are no neighbour (:func:`ptrmgeo.synth.stats.slope_degrees`)."""
-    from ptrmgeo.synth.stats import slope_degrees as _slope
-
     z, c = _heights(dem, cell)
     return _slope(z, c)
 
@@ -279,8 +276,6 @@ def slope_stats(dem: xr.DataArray | np.ndarray, *, cell: float | None = None
 
 def relief_5km(dem: xr.DataArray | np.ndarray, *, cell: float | None = None) -> float:
     """Median over the land of the 5-km local relief (max − min in 5 km windows, m)."""
-    from ptrmgeo.synth.relief import median_local_relief
-
     z, c = _heights(dem, cell)
     _check(z, relief=False)
     return median_local_relief(z, c)
@@ -302,8 +297,6 @@ def slope_at_matched_relief(dem: xr.DataArray | np.ndarray, *, cell: float | Non
     >>> bool(np.isclose(a, slope_at_matched_relief(10 * z, cell=200.0)))
     True
     """
-    from ptrmgeo.synth.diagnostics import slope_tan
-
     z, c = _heights(dem, cell)
     land = _check(z)
     r = relief_5km(z, cell=c)
@@ -343,8 +336,6 @@ def spectral_slope(dem: xr.DataArray | np.ndarray, *, cell: float | None = None,
     >>> abs(spectral_slope(noise, cell=200.0)) < 0.5
     True
     """
-    from ptrmgeo.synth.diagnostics import radial_spectrum
-
     z, c = _heights(dem, cell)
     land = _check(z)
     ny, nx = z.shape

@@ -85,7 +85,8 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_graph_sees_imports():
     graph = import_graph()
-    assert "ptrmgeo.ptrm.reference" in graph["ptrmgeo.ptrm.model"]
+    assert "ptrmgeo.ptrm.defaults" in graph["ptrmgeo.ptrm.model"]
+    assert "ptrmgeo.pipeline.score" in graph["ptrmgeo.cli.score"]  # inside a function
     assert "ptrmgeo.params" in graph["ptrmgeo.ptrm.reference"]
     assert cycles({"a": {"b"}, "b": {"a"}, "c": {"a"}}) == [["a", "b"]]
 

@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import ast
+import importlib.util
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ptrmgeo.ptrm.reference import BUNDLED_DEMS, REFERENCE_FILE, SYNTH_SEEDS
+from ptrmgeo.ptrm.defaults import BUNDLED_DEMS, REFERENCE_FILE, SYNTH_SEEDS
+
+
+def _module_doc(name: str) -> str | None:
+    """A module's docstring, read from its source without importing it (``--help`` stays
+    light: the reference builder loads the geomorphon kernels and the generators)."""
+    spec = importlib.util.find_spec(name)
+    if spec is None or spec.origin is None:
+        return None
+    return ast.get_docstring(ast.parse(Path(spec.origin).read_text()), clean=False)
 
 
 def _packaged() -> Path:
@@ -26,12 +37,10 @@ def _source_tree() -> Path | None:
 
 def register(subparsers: Any) -> None:
     """Add ``reference``."""
-    from ptrmgeo.ptrm import reference
-
     p = subparsers.add_parser(
         "reference",
         help="rebuild the min-max reference of the paper presets (bundled + synthetic DEMs)",
-        description=reference.__doc__,
+        description=_module_doc("ptrmgeo.ptrm.reference"),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(p)

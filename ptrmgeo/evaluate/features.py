@@ -18,6 +18,12 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ptrmgeo import measures
+from ptrmgeo.ptrm.api import ptrm
+from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
+from ptrmgeo.realism.diagnose import diagnose
+
 log = logging.getLogger(__name__)
 
 #: physical measures (ptrmgeo.measures) that enter the feature vector
@@ -38,12 +44,6 @@ def describe(dem: xr.DataArray, *, model: Any = None) -> dict[str, Any]:
     cannot be scored; :func:`ptrmgeo.evaluate.api.evaluate` records those as the row's
     status and reason.
     """
-    from ptrmgeo import measures
-    from ptrmgeo.ptrm.api import ptrm
-    from ptrmgeo.ptrm.model import PTRMModel
-    from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
-    from ptrmgeo.realism.diagnose import diagnose
-
     mdl = PTRMModel.load(model) if model is not None else PTRMModel.load(_default_model())
     z = np.asarray(dem.values, dtype=np.float64)
     finite = z[np.isfinite(z)]
@@ -87,8 +87,6 @@ class ConstantInput(ValueError):
 
 
 def _default_model() -> str:
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL
-
     return DEFAULT_MODEL
 
 

@@ -32,6 +32,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.io.dem import dem_from_array, open_dem
 
 #: file suffixes read as bare arrays (no georeferencing)
 ARRAY_SUFFIXES = (".npy", ".png")
@@ -91,8 +92,6 @@ def _read_npy(path: Path) -> np.ndarray:
 def bare_array(z: np.ndarray, cell_size: float, *, z_scale: float = 1.0,
                source: str = "array") -> xr.DataArray:
     """Heights ``z × z_scale`` (m) on an EPSG:3857 grid of ``cell_size`` m centred on (0, 0)."""
-    from ptrmgeo.io.dem import dem_from_array
-
     z = np.asarray(z)
     if z.ndim == 3 and z.shape[-1] == 1:
         z = z[..., 0]
@@ -125,7 +124,6 @@ def load_height_map(path: str | Path, *, cell_size: float | str | None = None,
         if cell is None:
             raise _no_cell(path)
         return bare_array(z, cell, z_scale=z_scale, source=str(path))
-    from ptrmgeo.io.dem import open_dem
 
     dem = open_dem(str(path))
     if dem.attrs.get("crs_missing") or dem.rio.crs is None:

@@ -24,6 +24,12 @@ from typing import Any
 import pandas as pd
 
 from ptrmgeo.errors import InputError, OutOfScaleError
+from ptrmgeo.evaluate.features import describe
+from ptrmgeo.evaluate.inputs import expand_inputs, load_height_map
+from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
+from ptrmgeo.realdata import bundled_dems
+from ptrmgeo.realdata import data_root as root_of
+from ptrmgeo.realism.corpus import real_entries
 
 log = logging.getLogger(__name__)
 
@@ -39,10 +45,6 @@ def _cache_dir() -> Path:
 def corpus_items(data_root: str | Path | None = None) -> list[dict[str, Any]]:
     """The realism corpus's real DEMs that are readable here: from the shared corpus if
     present, else those of them that ship in ``catalogs/dems``."""
-    from ptrmgeo.realdata import bundled_dems
-    from ptrmgeo.realdata import data_root as root_of
-    from ptrmgeo.realism.corpus import real_entries
-
     root = root_of(data_root)
     out = []
     for e in real_entries():
@@ -56,8 +58,6 @@ def corpus_items(data_root: str | Path | None = None) -> list[dict[str, Any]]:
 
 def folder_items(folder: str | Path) -> list[dict[str, Any]]:
     """Every height map of a folder of real DEMs (with its MANIFEST.csv terrain, if any)."""
-    from ptrmgeo.evaluate.inputs import expand_inputs
-
     folder = Path(folder)
     terrain: dict[str, str] = {}
     manifest = folder / "MANIFEST.csv"
@@ -73,9 +73,6 @@ def folder_items(folder: str | Path) -> list[dict[str, Any]]:
 def build_reference(items: list[dict[str, Any]], *, model: Any = None) -> pd.DataFrame:
     """One :func:`ptrmgeo.evaluate.features.describe` row per real DEM (unscorable ones
     are logged and left out)."""
-    from ptrmgeo.evaluate.features import describe
-    from ptrmgeo.evaluate.inputs import load_height_map
-
     rows = []
     for i, it in enumerate(items, 1):
         try:
@@ -107,8 +104,6 @@ def load_reference(source: str | Path = "catalog", *, model: Any = None,
 
     ``source``: ``"catalog"`` (see the module docstring) or a folder of real DEMs.
     """
-    from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel
-
     mdl = PTRMModel.load(model if model is not None else DEFAULT_MODEL)
     if str(source) == "catalog" and SHIPPED.is_file():
         ref = pd.read_csv(SHIPPED)
@@ -132,9 +127,6 @@ def load_reference(source: str | Path = "catalog", *, model: Any = None,
 def dem_path(row: Any, data_root: str | Path | None = None) -> Path | None:
     """Where a reference row's DEM can be read here (shared corpus, catalogs/dems, or its
     folder), or None."""
-    from ptrmgeo.realdata import bundled_dems
-    from ptrmgeo.realdata import data_root as root_of
-
     for p in (root_of(data_root) / str(row["folder"]) / str(row["file"]),
               bundled_dems() / str(row["file"]), Path(str(row["folder"])) / str(row["file"])):
         if p.is_file():

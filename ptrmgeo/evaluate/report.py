@@ -24,6 +24,10 @@ import xarray as xr
 
 from ptrmgeo.evaluate.api import Evaluation
 from ptrmgeo.evaluate.features import FEATURE_PREFIX, MEASURE_PREFIX
+from ptrmgeo.evaluate.inputs import load_height_map
+from ptrmgeo.evaluate.reference import dem_path
+from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
+from ptrmgeo.reports.render import WATER, RenderSettings, render
 
 log = logging.getLogger(__name__)
 
@@ -71,8 +75,6 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
 
 
 def _prepared(dem: xr.DataArray) -> xr.DataArray:
-    from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScaleWarning)
         return prepare_dem(dem, target_res=200.0, min_cells=16)
@@ -86,8 +88,6 @@ def _centre_crop(dem: xr.DataArray, shape: tuple[int, int]) -> xr.DataArray:
 
 def render_pair(dem: xr.DataArray, title: str) -> list[np.ndarray]:
     """[hillshade, stimulus] of a prepared (200 m) DEM, labelled."""
-    from ptrmgeo.reports.render import WATER, RenderSettings, render
-
     settings = RenderSettings(width=TILE[0], height=TILE[1], supersample=1, sky_directions=8)
     # water where there is sea (masked, or a generator's NaN sea), not for the few NaN
     # corners a reprojected tile has
@@ -110,9 +110,6 @@ def write_png(img: np.ndarray, path: Path) -> Path:
 
 
 def _real_dem(row: pd.Series, cache: dict[str, Any]) -> xr.DataArray | None:
-    from ptrmgeo.evaluate.inputs import load_height_map
-    from ptrmgeo.evaluate.reference import dem_path
-
     key = str(row["id"])
     if key not in cache:
         path = dem_path(row)
@@ -123,8 +120,6 @@ def _real_dem(row: pd.Series, cache: dict[str, Any]) -> xr.DataArray | None:
 def render_rows(ev: Evaluation, out: Path, *, per_set: int = 3,
                 cell_size: Any = None, z_scale: float = 1.0) -> dict[str, str]:
     """Write the side-by-side renders; {file: relative PNG path}."""
-    from ptrmgeo.evaluate.inputs import load_height_map
-
     ref = ev.reference.set_index("id", drop=False)
     cache: dict[str, Any] = {}
     done: dict[str, str] = {}

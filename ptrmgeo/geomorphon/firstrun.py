@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import logging
 
+from ptrmgeo.geomorphon import kernels
+
 #: the first-run compile time of the kernels: about 100 s for 'ptrmgeo score' of the sample
 #: catalog on 2 idle cores (112.7 s cold vs 10.9 s warm; 438 s cold on 2 cores shared with a
 #: load of 8; numba 0.68)
@@ -24,8 +26,6 @@ def kernels_cached() -> bool | None:
     first call); None where it cannot be told (numba's cache layout changed).
     """
     try:
-        from ptrmgeo.geomorphon import kernels
-
         return bool(kernels.geomorphon_block._cache._cache_file._load_index())
     except Exception:  # noqa: BLE001 - private numba API: no answer rather than a failure
         return None

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.geomorphon.geodesy import geodesic
 from ptrmgeo.params import COMPARISONS, GeomorphonParams
 
 #: WGS84, the ellipsoid GRASS uses for an EPSG:4326 location
@@ -184,8 +185,6 @@ def geodesic_distance(lon1: float, lat1: float, lon2: float, lat2: float, a: flo
 
     The series itself is the kernel's (:func:`ptrmgeo.geomorphon.geodesy.geodesic`), so the
     search distance derived here and the ray distances in the kernel are one formula."""
-    from ptrmgeo.geomorphon.geodesy import geodesic
-
     boa = math.sqrt(1.0 - e2)
     f = 1.0 - boa
     beta1 = math.atan(boa * math.tan(_rad(lat1)))

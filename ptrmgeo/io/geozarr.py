@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from ptrmgeo.geo import pyproj_crs
+
 #: the registrations of the two conventions (their published identifiers)
 PROJ_CONVENTION = {
     "schema_url": "https://raw.githubusercontent.com/zarr-conventions/geo-proj/refs/tags/v1/"
@@ -55,8 +57,6 @@ def geozarr_attrs(crs: Any, transform: Any, shape: tuple[int, int]) -> dict[str,
     ys = [t.f, t.f + t.d * cols, t.f + t.e * rows, t.f + t.d * cols + t.e * rows]
     attrs: dict[str, Any] = {"zarr_conventions": [SPATIAL_CONVENTION]}
     if crs is not None:
-        from ptrmgeo.geo import pyproj_crs
-
         c = pyproj_crs(crs)
         auth = c.to_authority(min_confidence=90)
         if auth is not None:

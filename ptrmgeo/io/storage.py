@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-from ptrmgeo.errors import InputError
+from ptrmgeo.errors import InputError, ParameterError
 
 log = logging.getLogger(__name__)
 
@@ -139,8 +139,6 @@ def output_location(location: str | os.PathLike, suffixes: tuple[str, ...]) -> P
     >>> output_location("s3://bucket/run/map.zarr", (".tif", ".zarr"))
     's3://bucket/run/map.zarr'
     """
-    from ptrmgeo.errors import ParameterError
-
     ext = suffix(location)
     if ext not in suffixes:
         raise ParameterError(f"{location}: the output must end in {' or '.join(suffixes)}")

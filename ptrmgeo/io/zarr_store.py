@@ -44,8 +44,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ptrmgeo import __version__
 from ptrmgeo.errors import ParameterError, PtrmgeoError, in_file
 from ptrmgeo.io import storage
+from ptrmgeo.io.geozarr import geozarr_attrs
 from ptrmgeo.io.write import output_encoding
 from ptrmgeo.ordered import run_in_order
 
@@ -179,7 +181,6 @@ def _prepare(ds: xr.Dataset, store_chunks: tuple[int, int] | None = None
             v.attrs["grid_mapping"] = "spatial_ref"
             v.encoding = {"coordinates": "spatial_ref"}
     if "spatial_ref" in new.coords or crs is not None:  # GeoZarr: group and each array
-        from ptrmgeo.io.geozarr import geozarr_attrs
 
         geo = geozarr_attrs(crs, new.rio.transform(), (new.sizes["y"], new.sizes["x"]))
         new.attrs.update(geo)
@@ -429,7 +430,6 @@ def write_zarr(ds: xr.Dataset | xr.DataArray, store: str | os.PathLike, *,
     layout = _layout(dsx, (cy, cx), rows)
     dsx.attrs[PARAMS_ATTR] = wanted
     dsx.attrs[LAYOUT_ATTR] = layout
-    from ptrmgeo import __version__
 
     dsx.attrs[VERSION_ATTR] = __version__
 

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ptrmgeo import geo
 from ptrmgeo.errors import InputError, ParameterError
 
 log = logging.getLogger(__name__)
@@ -154,8 +155,6 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
     from rasterio.crs import CRS
     from rasterio.transform import from_origin
     from rasterio.warp import calculate_default_transform
-
-    from ptrmgeo import geo
 
     if not (isinstance(target_res, int | float) and target_res > 0):
         raise ParameterError(f"target_res must be a positive number of metres, got {target_res!r}")

@@ -20,10 +20,18 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.io import storage
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.io.write import write_geotiff
+from ptrmgeo.io.zarr_store import write_zarr
 from ptrmgeo.params import GeomorphonParams
-from ptrmgeo.pipeline.warp import Warp
+from ptrmgeo.pipeline.grid import TargetGrid, target_grid
+from ptrmgeo.pipeline.sea import overview_shape, sea_overview
+from ptrmgeo.pipeline.warp import Warp, overview, warp_to_grid
+from ptrmgeo.progress import Timer, run_with_progress
 from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.window import Lattice, ptrm_map
 
 log = logging.getLogger(__name__)
 
@@ -80,12 +88,6 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: 
     >>> float(m.max()) > 0  # doctest: +SKIP
     True
     """
-    from ptrmgeo.io.dem import open_dem
-    from ptrmgeo.pipeline.grid import target_grid
-    from ptrmgeo.pipeline.sea import overview_shape, sea_overview
-    from ptrmgeo.pipeline.warp import overview, warp_to_grid
-    from ptrmgeo.ptrm.window import Lattice, ptrm_map
-
     mdl = PTRMModel.load(model)
     res = float(target_res if target_res is not None else mdl.resolution)
     dem = source if isinstance(source, xr.DataArray) else open_dem(source, chunks=SOURCE_CHUNKS)
@@ -97,7 +99,6 @@ def map_dem(source: Any, *, model: PTRMModel | str = DEFAULT_MAP_MODEL, window: 
     else:
         if crs is not None:
             raise ParameterError("--crs reprojects the DEM; it cannot go with --no-resample")
-        from ptrmgeo.pipeline.grid import TargetGrid
 
         grid = TargetGrid(dem.rio.crs, dem.rio.transform(), dem.shape, 0.0,
                           "the DEM's own grid (not resampled)", False)
@@ -133,9 +134,6 @@ def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
     ``shard``: a :class:`ptrmgeo.shard.Shard`, only its share of the regions;
     ``in_flight``: regions at a time, see :func:`ptrmgeo.ordered.run_in_order`), ``.tif``
     as a GeoTIFF (``cog``: Cloud-Optimized). Returns a summary dict."""
-    from ptrmgeo.io import storage
-    from ptrmgeo.progress import Timer, run_with_progress
-
     out = storage.output_location(out, (".tif", ".tiff", ".zarr"))
     suffix = storage.suffix(out)
     if isinstance(out, Path):
@@ -143,14 +141,10 @@ def write_map(result: xr.DataArray, out: str | Path, *, params: dict[str, Any],
     cells = int(result.attrs.get("input_cells", result.size))
     with Timer() as timer:
         if suffix == ".zarr":
-            from ptrmgeo.io.zarr_store import write_zarr
-
             info = write_zarr(result.to_dataset(name="ptrm"), out, params=params,
                               overwrite=overwrite, progress=progress, shard=shard,
                               in_flight=in_flight)
         else:
-            from ptrmgeo.io.write import write_geotiff
-
             if shard is not None:
                 raise ParameterError(f"{out}: --shard writes shares of a Zarr store; give "
                                      "OUT.zarr")

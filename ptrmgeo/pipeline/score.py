@@ -29,8 +29,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError, PtrmgeoError
+from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.io import storage
+from ptrmgeo.io.catalog import (
+    CatalogItem,
+    ResultsTable,
+    dataset_parts,
+    items_from_args,
+    read_results,
+)
+from ptrmgeo.parallel.deployment import compute_context
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.progress import cpu_count
+from ptrmgeo.ptrm.api import geomorphon_params, ptrm
 from ptrmgeo.ptrm.defaults import DEFAULT_MODEL
+from ptrmgeo.ptrm.model import PTRMModel, feat_col, frac_col
+from ptrmgeo.realism.diagnose import diagnose
 
 log = logging.getLogger(__name__)
 
@@ -71,9 +86,6 @@ class CatalogSummary:
 
 def columns() -> list[str]:
     """Column order of a results table."""
-    from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.ptrm.model import feat_col, frac_col
-
     return [
         "id", "path", "group", "category", "score",
         *[frac_col(n) for n in PAPER_ORDER], *[feat_col(n) for n in PAPER_ORDER],
@@ -91,9 +103,6 @@ def score_one(item: Any, model: Any, options: dict[str, Any]) -> dict[str, Any]:
     geomorphon (the :class:`~ptrmgeo.params.GeomorphonParams` to run ``model`` at),
     realism model, diagnose.  Runs in this process or on a worker.
     """
-    from ptrmgeo.errors import OutOfScaleError, PtrmgeoError
-    from ptrmgeo.ptrm.api import ptrm
-
     base = {"id": item.id, "path": item.path, "group": item.group,
             "category": item.category, "score": item.score}
     t0 = time.perf_counter()
@@ -134,7 +143,6 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
     rmodel = options.get("realism")
     if rmodel is None:
         return {}
-    from ptrmgeo.ptrm.api import ptrm
 
     overridden = bool(options.get("overridden"))
     if res.parameters.get("input") == "forms":
@@ -159,8 +167,6 @@ def realism_columns(path: Any, res: Any, options: dict[str, Any],
         fractions, realism = rres.model_inputs(), rres.score
     out: dict[str, Any] = {"realism": realism, "realism_model": rmodel.name}
     if options.get("diagnose"):
-        from ptrmgeo.realism.diagnose import diagnose
-
         out["diagnosis"] = diagnose(fractions, rmodel).attrs["text"]
     return out
 
@@ -240,8 +246,6 @@ def check_settings(table: Any, settings: str, out: Any) -> None:
     ``settings``, naming what differs (rows from before the column: by their model)."""
     import json
 
-    from ptrmgeo.errors import ParameterError
-
     if table.empty:
         return
     now = json.loads(settings)
@@ -271,8 +275,6 @@ def check_settings(table: Any, settings: str, out: Any) -> None:
 
 def results_part(out: Path, shard: Any) -> Path:
     """Where this run's rows go: ``out`` itself, or its part in the dataset folder."""
-    from ptrmgeo.errors import ParameterError
-
     dataset = out.suffix.lower() in (".parquet", ".pq") and out.is_dir()
     if shard is None:
         return out / UNSHARDED_PART if dataset else out
@@ -286,8 +288,6 @@ def results_part(out: Path, shard: Any) -> Path:
 
 
 def _exists(out: Path) -> bool:
-    from ptrmgeo.io.catalog import dataset_parts
-
     if out.is_dir():
         return bool(dataset_parts(out))
     journal = out.with_name(out.name + ".journal.jsonl")
@@ -310,8 +310,6 @@ def _size(path: Any) -> float:
 
 
 def _items(inputs: Any) -> list[Any]:
-    from ptrmgeo.io.catalog import CatalogItem, items_from_args
-
     if isinstance(inputs, str | Path):
         return items_from_args([str(inputs)])
     inputs = list(inputs)
@@ -386,12 +384,6 @@ def score_catalog(
     >>> s.ok  # doctest: +SKIP
     12
     """
-    from ptrmgeo.io.catalog import ResultsTable, read_results
-    from ptrmgeo.parallel.deployment import compute_context
-    from ptrmgeo.progress import cpu_count
-    from ptrmgeo.ptrm.api import geomorphon_params
-    from ptrmgeo.ptrm.model import PTRMModel
-
     mdl = PTRMModel.load(model if model is not None else DEFAULT_MODEL)
     gparams = geomorphon_params(mdl, geomorphon)
     rmodel = None if realism is None or str(realism).lower() == "none" \
@@ -403,8 +395,6 @@ def score_catalog(
                "overridden": gparams != mdl.geomorphon, "realism": rmodel,
                "diagnose": bool(diagnose)}
     settings = run_settings(mdl, options)
-    from ptrmgeo.errors import InputError, ParameterError
-    from ptrmgeo.io import storage
 
     if storage.is_url(out):  # an object: one table, no dataset folder of parts
         if shard is not None:

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ptrmgeo.ptrm.sea import sea_mask
+
 log = logging.getLogger(__name__)
 
 #: most cells of the overview the connectivity is decided on
@@ -81,8 +83,6 @@ def sea_overview(z: np.ndarray, *, shape: tuple[int, int], sea_level: float = 0.
     (True, False)
     """
     from scipy import ndimage
-
-    from ptrmgeo.ptrm.sea import sea_mask
 
     ny, nx = shape
     # the level as z's own float type compares it (sea_mask compares in float64)

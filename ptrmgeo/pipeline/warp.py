@@ -32,6 +32,11 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 import xarray as xr
 
+from ptrmgeo.errors import ParameterError
+from ptrmgeo.geo import cell_size_m
+from ptrmgeo.io.dem import _gdal_path
+from ptrmgeo.io.storage import is_url
+from ptrmgeo.pipeline.boxavg import box_average
 from ptrmgeo.pipeline.grid import TargetGrid
 from ptrmgeo.pipeline.sea import SeaOverview
 
@@ -55,14 +60,11 @@ def _file_window(dem: xr.DataArray) -> FileWindow | None:
     """Where ``dem`` lies in the file it was read from, when it is that file or a window
     of it as read (a zone of a mosaic), else None (an array, a modified DEM)."""
     source = str(dem.attrs.get("source", ""))
-    from ptrmgeo.io.storage import is_url
 
     if not source or not (is_url(source) or os.path.isfile(source)) \
             or not hasattr(dem.data, "dask"):
         return None
     import rasterio
-
-    from ptrmgeo.io.dem import _gdal_path
 
     try:
         path = _gdal_path(source)
@@ -135,8 +137,6 @@ def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transf
     if not np.isfinite(z).any():  # all void: nothing to warp
         return out
     if method == "box":
-        from ptrmgeo.pipeline.boxavg import box_average
-
         return box_average(z, src_transform=src_transform, src_crs=src_crs,
                            dst_transform=dst_transform, dst_crs=dst_crs, shape=shape)
     reproject(z, out, src_transform=src_transform, src_crs=src_crs, src_nodata=np.nan,
@@ -179,8 +179,6 @@ def _source_window(t: Any, dst_crs: Any, src_crs: Any, src_transform: Any, src_s
 def resampling_method(dem: xr.DataArray, target_res: float) -> Any:
     """GDAL resampling for ``dem`` -> ``target_res`` m: average down, bilinear up."""
     from rasterio.enums import Resampling
-
-    from ptrmgeo.geo import cell_size_m
 
     return Resampling.average if target_res >= max(cell_size_m(dem)) else Resampling.bilinear
 
@@ -241,8 +239,6 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
         src_crs, dst_crs = dem.rio.crs or placeholder, grid.crs or placeholder
         src_transform = dem.rio.transform()
         if warp not in WARPS:
-            from ptrmgeo.errors import ParameterError
-
             raise ParameterError(f"warp must be one of {', '.join(WARPS)}, got {warp!r}")
         method = resampling_method(dem, target_res)
         box = warp == "box" and method.name == "average"

@@ -33,7 +33,19 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.geo import cell_size_m, centre_lonlat, centred_aeqd, metres_per_degree
+from ptrmgeo.io import storage
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.io.zarr_store import open_result
+from ptrmgeo.pipeline.grid import (
+    SCALE_ERROR_BOUND,
+    _lonlat_samples,
+    check_extent,
+    worst_scale_error,
+)
+from ptrmgeo.pipeline.maps import SOURCE_CHUNKS, map_dem, write_map
 from ptrmgeo.ptrm.lattice import ATTR as LATTICE_ATTR
+from ptrmgeo.ptrm.window import parse_length
 
 log = logging.getLogger(__name__)
 
@@ -68,9 +80,6 @@ def zone_bounds(dem: xr.DataArray, n: int) -> list[tuple[int, int]]:
 
 
 def _zone_error(dem: xr.DataArray, c0: int, c1: int) -> float:
-    from ptrmgeo.geo import centre_lonlat, centred_aeqd
-    from ptrmgeo.pipeline.grid import _lonlat_samples, worst_scale_error
-
     part = dem.isel(x=slice(c0, c1))
     lon, lat = _lonlat_samples(part)
     return worst_scale_error(centred_aeqd(*centre_lonlat(part, part.rio.crs)), lon, lat)
@@ -79,8 +88,6 @@ def _zone_error(dem: xr.DataArray, c0: int, c1: int) -> float:
 def zone_count(dem: xr.DataArray, *, bound: float | None = None) -> int:
     """Fewest bands (<= :data:`MAX_ZONES`) whose centred projections each keep the worst
     scale error over their band within ``bound`` (default the grid's 2 %)."""
-    from ptrmgeo.pipeline.grid import SCALE_ERROR_BOUND
-
     bound = SCALE_ERROR_BOUND if bound is None else bound
     for n in range(1, MAX_ZONES + 1):
         errs = [_zone_error(dem, a, b) for a, b in zone_bounds(dem, n)]
@@ -100,12 +107,6 @@ def map_zones(source: Any, *, zones: int | str = "auto", window: int | str = "10
     ``kw`` are :func:`~ptrmgeo.pipeline.maps.map_dem`'s options (``crs`` excluded: each
     zone has its own projection).  Lengths must be in metres here (``"100km"``).
     """
-    from ptrmgeo.geo import cell_size_m
-    from ptrmgeo.io.dem import open_dem
-    from ptrmgeo.pipeline.grid import check_extent
-    from ptrmgeo.pipeline.maps import SOURCE_CHUNKS, map_dem
-    from ptrmgeo.ptrm.window import parse_length
-
     if kw.get("crs") is not None:
         raise ParameterError("--zones gives each zone its own projection; it cannot go "
                              "with --crs")
@@ -142,8 +143,6 @@ def merge_zones(maps: list[xr.DataArray], cores: list[tuple[float, float]], *,
     """The zone maps (computed, small) on one lat-lon grid at ``step_m`` spacing: each
     cell the value of its zone's nearest window (see the module's doc)."""
     from pyproj import Transformer
-
-    from ptrmgeo.geo import metres_per_degree
 
     lats = []
     for m in maps:
@@ -209,11 +208,6 @@ def write_zoned_map(source: Any, out: Any, *, zones: int | str, model: Any,
     ``OUT.zones/zoneK.zarr`` (resumable, ``params`` plus the zone), then merged
     (:func:`merge_zones`) and written to ``out``. Returns the merged map and the summary
     of :func:`~ptrmgeo.pipeline.maps.write_map` (seconds: all zones' and the merge's)."""
-    from ptrmgeo.io import storage
-    from ptrmgeo.io.zarr_store import open_result
-    from ptrmgeo.pipeline.maps import write_map
-    from ptrmgeo.ptrm.window import parse_length
-
     maps, cores = map_zones(source, zones=zones, model=model, window=window, step=step,
                             min_valid=min_valid, target_res=target_res, sea_level=sea_level,
                             keep_sea=keep_sea, warp=warp, crs=crs, geomorphon=geomorphon)

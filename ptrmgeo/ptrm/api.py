@@ -16,12 +16,15 @@ import xarray as xr
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.geo import cell_size_m
+from ptrmgeo.io.dem import open_dem
 from ptrmgeo.io.forms import is_forms_file, open_forms
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import adj_col, adjacency_shares, pair_counts
+from ptrmgeo.ptrm.edges import forms_with_edges
 from ptrmgeo.ptrm.histogram import form_counts, histogram_from_counts
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
-from ptrmgeo.ptrm.prepare import ScaleWarning, extent_note, prepare_dem
+from ptrmgeo.ptrm.prepare import ScaleWarning, extent_note, mask_sea, prepare_dem
+from ptrmgeo.ptrm.terrain import col, dem_terrain_features
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +100,6 @@ def _open(dem_or_forms: Any) -> xr.DataArray:
     if isinstance(dem_or_forms, str | Path):
         if is_forms_file(dem_or_forms):
             return open_forms(dem_or_forms)
-        from ptrmgeo.io.dem import open_dem
 
         return open_dem(str(dem_or_forms))
     raise InputError(
@@ -146,8 +148,6 @@ def compute_forms(dem: xr.DataArray, params: GeomorphonParams, *,
                   edges: str = "grass") -> xr.DataArray:
     """Forms of a (prepared) DEM with :func:`ptrmgeo.geomorphons`; ``edges="pad"``
     classifies the outer ring too (:func:`ptrmgeo.ptrm.edges.forms_with_edges`)."""
-    from ptrmgeo.ptrm.edges import forms_with_edges
-
     return forms_with_edges(dem, params, edges=edges)
 
 
@@ -239,8 +239,6 @@ def ptrm(
                                   min_cells=mdl.min_side)
                 params["prepare"] = dem.attrs.get("ptrm_prepare", "")
             else:
-                from ptrmgeo.ptrm.prepare import mask_sea
-
                 dem = arr if keep_sea else mask_sea(
                     arr, 0.0 if sea_level is None else sea_level, auto=sea_level is None)
                 _check_forms_scale(dem, mdl, source)
@@ -319,7 +317,6 @@ def _terrain(dem: xr.DataArray, mdl: PTRMModel, cell: float, source: str) -> pd.
     """The model's terrain features of a prepared DEM (empty for models without)."""
     if not mdl.terrain:
         return pd.Series(dtype=float)
-    from ptrmgeo.ptrm.terrain import col, dem_terrain_features
 
     tf = dem_terrain_features(np.asarray(dem.values, dtype=np.float64), float(cell),
                               sample=mdl.sample, source=source)

@@ -18,6 +18,8 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.geomorphon.api import geomorphons, region_of
+from ptrmgeo.geomorphon.grid import derive_constants, halo_depth
 from ptrmgeo.params import GeomorphonParams
 
 #: edge conventions of :func:`forms_with_edges`
@@ -38,9 +40,6 @@ def pad_width(dem: xr.DataArray,
     >>> pad_width(dem, {"search": 3})
     (4, 4)
     """
-    from ptrmgeo.geomorphon.api import region_of
-    from ptrmgeo.geomorphon.grid import derive_constants, halo_depth
-
     gp = GeomorphonParams.of(params)
     region = region_of(dem, units=gp.units)
     return halo_depth(region, derive_constants(region, gp))
@@ -108,8 +107,6 @@ def forms_with_edges(dem: xr.DataArray, params: GeomorphonParams | Mapping[str, 
     >>> int((grass.values == 0).sum()), int((padded.values == 0).sum())
     (292, 0)
     """
-    from ptrmgeo.geomorphon.api import geomorphons
-
     if edges not in EDGES:
         raise ParameterError(f"edges must be one of {EDGES}, got {edges!r}")
     params = GeomorphonParams.of(params)

@@ -22,6 +22,8 @@ from typing import Literal
 import numba
 import numpy as np
 
+from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS
+
 N_FORMS = 10
 
 
@@ -162,7 +164,6 @@ def window_counts(
     g, n_out, bounds = _lattice_bounds(forms.shape, window, step, k0, n_out, origin)
     if what == "classes":
         return _window_sums(class_histogram(forms, g), bounds, n_out, forms.size)
-    from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS
 
     ny, nx = forms.shape
     hshape = (N_PAIR_LAYERS, -(-ny // g[0]), -(-nx // g[1]))

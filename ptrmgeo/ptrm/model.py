@@ -48,7 +48,10 @@ from ptrmgeo.errors import InputError, ParameterError, in_file
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import ADJACENCY_PREFIX, CLUMP_PREFIX, clumping
-from ptrmgeo.ptrm.defaults import DEFAULT_MODEL  # noqa: F401  (re-exported: one definition)
+from ptrmgeo.ptrm.defaults import (
+    DEFAULT_MODEL,  # noqa: F401  (re-exported: one definition)
+    REFERENCE_FILE,
+)
 from ptrmgeo.ptrm.terrain import NAMES as TERRAIN_NAMES
 from ptrmgeo.ptrm.terrain import TerrainSample
 from ptrmgeo.ptrm.terrain import col as terrain_col
@@ -98,7 +101,6 @@ REALISM_PRESETS = ("realism-v1", "realism-v2", "realism-v3")
 #: geomorphon parameters the presets assume (GRASS defaults; the paper states none)
 #: (a plain dict, as model files store it)
 DEFAULT_GEOMORPHON: dict[str, Any] = GeomorphonParams().to_dict()
-from ptrmgeo.ptrm.reference import REFERENCE_FILE  # noqa: E402  (one source of truth)
 
 FRACTION_PREFIX = "frac_"
 FEATURE_PREFIX = "G_"

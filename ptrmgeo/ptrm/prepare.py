@@ -35,6 +35,7 @@ import xarray as xr
 
 from ptrmgeo import geo
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError, source_name
+from ptrmgeo.ptrm.sea import sea_mask
 
 log = logging.getLogger(__name__)
 
@@ -61,8 +62,6 @@ def mask_sea(dem: xr.DataArray, sea_level: float | None, *, auto: bool = False
     surface at exactly ``sea_level``); ``auto=False`` masks every large edge region at or
     below ``sea_level``.  The masked share of cells is in ``attrs["sea_fraction"]``.
     """
-    from ptrmgeo.ptrm.sea import sea_mask
-
     if sea_level is None:
         return dem
     if not math.isfinite(float(sea_level)):

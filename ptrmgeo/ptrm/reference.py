@@ -43,19 +43,18 @@ import numpy as np
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import open_dem
 from ptrmgeo.params import GeomorphonParams
+from ptrmgeo.ptrm.defaults import BUNDLED_DEMS, SYNTH_KINDS, SYNTH_SEEDS
+from ptrmgeo.ptrm.histogram import form_histogram
+from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
+from ptrmgeo.synth.api import synth
 
 if TYPE_CHECKING:
     import xarray as xr
 
-#: package data file holding the presets' frozen min-max reference (defined here, in a
-#: light module, so that ``ptrmgeo --help`` does not load pandas or xarray)
-REFERENCE_FILE = "ptrm_reference.json"
-
 log = logging.getLogger(__name__)
-
-#: folder of the bundled real DEMs, relative to the repository root (not package data)
-BUNDLED_DEMS = Path("catalogs") / "dems"
 
 #: bundled real DEMs in the default corpus: file -> (category, sea level or None)
 REAL_MEMBERS: dict[str, tuple[str, float | None]] = {
@@ -68,9 +67,6 @@ REAL_MEMBERS: dict[str, tuple[str, float | None]] = {
     "srtmgl3_boulder_creek_colorado.tif": ("RG", None),
     "srtm3_jacksboro_fault_tennessee.tif": ("RF", None),
 }
-#: synthetic categories and seeds in the default corpus (512 x 512 cells of 200 m)
-SYNTH_KINDS: tuple[str, ...] = ("SP", "SR", "SM", "ST", "SF", "SC")
-SYNTH_SEEDS: tuple[int, ...] = (0, 1, 2)
 
 
 @dataclass
@@ -132,8 +128,6 @@ def _sha256(path: str) -> str:
 
 def _load(member: CorpusMember) -> xr.DataArray:
     if member.synth is not None:
-        from ptrmgeo.synth.api import synth
-
         spec = dict(member.synth)
         dem = synth(spec.pop("kind"), **spec)
         dem.attrs["source"] = member.id
@@ -143,7 +137,6 @@ def _load(member: CorpusMember) -> xr.DataArray:
         return dem
     if member.path is None:
         raise ParameterError(f"corpus member {member.id!r} has neither a path nor a synth recipe")
-    from ptrmgeo.io.dem import open_dem
 
     member.sha256 = _sha256(member.path)
     return open_dem(member.path)
@@ -172,8 +165,6 @@ def synth_sea_level(dem: xr.DataArray) -> float | None:
 
 
 def _forms_ptrmgeo(dem: xr.DataArray, params: GeomorphonParams) -> xr.DataArray:
-    from ptrmgeo.geomorphon.api import geomorphons
-
     return geomorphons(dem, params, outputs=("forms",))
 
 
@@ -218,8 +209,6 @@ def build_reference(
     members = list(default_corpus() if corpus is None else corpus)
     if not members:
         raise ParameterError("reference corpus is empty")
-    from ptrmgeo.ptrm.histogram import form_histogram
-    from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
 
     geomorphon = GeomorphonParams.of(geomorphon)
     params = geomorphon.to_dict()

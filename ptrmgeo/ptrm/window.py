@@ -35,12 +35,15 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
+from ptrmgeo.geo import cell_size_m
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS, adjacency_shares
+from ptrmgeo.ptrm.api import compute_forms, geomorphon_params
 from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
 from ptrmgeo.ptrm.lattice import Lattice, parse_length, to_cells
 from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.prepare import ScaleWarning
 
 __all__ = ["Lattice", "check_mappable", "parse_length", "ptrm_map", "to_cells",
            "window_class_counts", "window_pair_counts", "window_scores"]
@@ -277,9 +280,6 @@ def window_scores(counts: list[xr.DataArray], model: PTRMModel, *,
 def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
     import warnings
 
-    from ptrmgeo.geo import cell_size_m
-    from ptrmgeo.ptrm.prepare import ScaleWarning
-
     try:
         res = max(cell_size_m(forms))
     except Exception:  # noqa: BLE001 - no usable georeference: cannot judge the scale
@@ -304,8 +304,6 @@ def check_mappable(model: PTRMModel) -> None:
 def _warn_window(src: str, lat: Lattice, model: PTRMModel) -> None:
     """A ScaleWarning (and a log warning) for windows under the model's valid size."""
     import warnings
-
-    from ptrmgeo.ptrm.prepare import ScaleWarning
 
     window, win = lat.window_length, lat.window
     side = model.min_side
@@ -370,7 +368,6 @@ def ptrm_map(
     mdl = PTRMModel.load(model)
     src = dem_or_forms.attrs.get("source", "raster")
     check_mappable(mdl)
-    from ptrmgeo.ptrm.api import compute_forms, geomorphon_params
 
     if np.issubdtype(dem_or_forms.dtype, np.integer):
         if mdl.stack:

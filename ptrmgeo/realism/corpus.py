@@ -44,9 +44,25 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER, PAPER_ORDER_CODES
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import open_dem
 from ptrmgeo.params import GeomorphonParams
-from ptrmgeo.ptrm.terrain import TerrainSample
+from ptrmgeo.ptrm.adjacency import pair_counts
+from ptrmgeo.ptrm.histogram import form_counts
+from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
+from ptrmgeo.ptrm.reference import synth_sea_level
+from ptrmgeo.ptrm.terrain import (
+    NAMES,
+    TerrainFeatureError,
+    TerrainSample,
+    col,
+    dem_terrain_features,
+)
 from ptrmgeo.realdata import data_root
+from ptrmgeo.synth import constructions
+from ptrmgeo.synth.api import KINDS, synth
+from ptrmgeo.synth.grid import to_dataarray
+from ptrmgeo.synth.relief import PRESETS
 
 log = logging.getLogger(__name__)
 
@@ -246,9 +262,6 @@ def block_counts(forms: np.ndarray) -> dict[str, Any]:
     (:func:`ptrmgeo.ptrm.adjacency.pair_counts`, as ``ptrm()`` and the window maps count
     them).  Returns ``{"n": (10,), "pair": (10,), "pairs": int}`` in paper order.
     """
-    from ptrmgeo.ptrm.adjacency import pair_counts
-    from ptrmgeo.ptrm.histogram import form_counts
-
     forms = np.asarray(forms)
     n = form_counts(forms)
     pc = pair_counts(forms)
@@ -282,8 +295,6 @@ def window_fractions(forms: np.ndarray, window: int, step: int, *, min_valid: fl
 
 
 def _forms(dem: xr.DataArray, search: int) -> np.ndarray:
-    from ptrmgeo.geomorphon.api import geomorphons
-
     params = GeomorphonParams(search=int(search))
     return np.asarray(geomorphons(dem, params, outputs=("forms",)).values, dtype=np.uint8)
 
@@ -302,9 +313,6 @@ def _cached_forms(dem: xr.DataArray, search: int, key: str, cache: str | None) -
 
 def prepared_real(spec: CorpusSpec, entry: RealEntry) -> xr.DataArray:
     """A real DEM of the corpus at ``spec.target_res`` (sea masked as for scoring)."""
-    from ptrmgeo.io.dem import open_dem
-    from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
-
     path = check_entry(entry, spec.data_root)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScaleWarning)
@@ -313,19 +321,11 @@ def prepared_real(spec: CorpusSpec, entry: RealEntry) -> xr.DataArray:
 
 
 def _relief_presets() -> tuple[Any, ...]:
-    """The generators' named relief presets (newer ``ptrmgeo.synth``), else metres."""
-    try:
-        from ptrmgeo.synth.relief import PRESETS
-    except ImportError:
-        return tuple([0.0, r] for r in RELIEF_PRESETS)
+    """The generators' named relief presets."""
     return tuple(PRESETS)
 
 
 def _accepted(kind: str) -> set[str] | None:
-    try:
-        from ptrmgeo.synth.api import KINDS
-    except ImportError:  # pragma: no cover - the generators are part of the package
-        return None
     return {p.name for p in KINDS[kind].params} if kind in KINDS else None
 
 
@@ -421,13 +421,9 @@ def prepared_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
 
 
 def _make_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
-    from ptrmgeo.synth.grid import to_dataarray
-
     rec = synth_recipe(kind, seed)
     n, cell = spec.synth_size, spec.target_res
     if kind in FAMILY_KINDS or kind in TRANSFORM_KINDS:
-        from ptrmgeo.synth import constructions
-
         if kind in FAMILY_KINDS:
             z = constructions.make(kind, n, cell, int(seed))
         else:
@@ -456,7 +452,6 @@ def _make_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
         z = z.astype(np.float32)
         return to_dataarray(z, float(cell), kind=kind, seed=int(seed), params=rec["params"],
                             relief=(float(z.min()), float(z.max())))
-    from ptrmgeo.synth.api import synth
 
     relief = rec["relief"] if isinstance(rec["relief"], str) else tuple(rec["relief"])
     dem = synth(kind, size=n, cell=cell, seed=int(seed), relief=relief, **rec["params"])
@@ -464,8 +459,6 @@ def _make_synth(spec: CorpusSpec, kind: str, seed: int) -> xr.DataArray:
 
 
 def _mask_generator_sea(dem: xr.DataArray) -> xr.DataArray:
-    from ptrmgeo.ptrm.reference import synth_sea_level
-
     level = synth_sea_level(dem)
     if level is None:
         return dem
@@ -508,8 +501,6 @@ def _rows(dem: xr.DataArray, spec: CorpusSpec, step: int, meta: dict[str, Any],
 def _terrain_row(dem: xr.DataArray, r: int, c: int, wy: int, wx: int, cell: float,
                  source: str, sample: TerrainSample | None) -> dict[str, Any]:
     """The terrain features of one box (NaN, with the reason logged, where undefined)."""
-    from ptrmgeo.ptrm.terrain import NAMES, TerrainFeatureError, col, dem_terrain_features
-
     z = np.asarray(dem.values[r:r + wy, c:c + wx], dtype=np.float64)
     try:
         return {col(k): v for k, v in

@@ -9,13 +9,12 @@ from __future__ import annotations
 import xarray as xr
 
 from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.window import ptrm_map
 
 
 def stacked_map(dem: xr.DataArray, model: PTRMModel, *, window: int | str, step: int | str,
                 min_valid: float = 0.5, overrides: dict | None = None) -> xr.DataArray:
     """:func:`ptrmgeo.ptrm.window.ptrm_map` of a (prepared) DEM under ``model``;
     ``overrides``: geomorphon parameters replacing the primary setting's."""
-    from ptrmgeo.ptrm.window import ptrm_map
-
     return ptrm_map(dem, window=window, step=step, model=model, min_valid=min_valid,
                     geomorphon=overrides)

@@ -26,7 +26,14 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError
+from ptrmgeo.forms import BY_CODE, CODES, PAPER_ORDER
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.ptrm.prepare import prepare_dem
 from ptrmgeo.realdata import bundled_dems, data_root
+from ptrmgeo.reports.render import WATER, RenderSettings, render, write_png
+from ptrmgeo.synth.api import synth
+from ptrmgeo.synth.stats import terrain_stats
 
 log = logging.getLogger(__name__)
 
@@ -54,9 +61,6 @@ _SEARCH, _FLAT = 3, 1.0
 
 
 def _prepared(path: Path, sea: float | None) -> xr.DataArray:
-    from ptrmgeo.io.dem import open_dem
-    from ptrmgeo.ptrm.prepare import prepare_dem
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return prepare_dem(open_dem(str(path)), target_res=200.0, sea_level=sea)
@@ -114,9 +118,6 @@ def gallery(
     Returns the PNG path.  Real tiles missing from ``real_root`` come from the bundled
     catalog (:func:`real_tiles`).  Sea (SC's, and the real coast's) is drawn as water.
     """
-    from ptrmgeo.reports.render import WATER, RenderSettings, render, write_png
-    from ptrmgeo.synth.api import synth
-
     settings = RenderSettings(width=tile[0], height=tile[1], supersample=2)
     rows = []
     for kind in KIND_ORDER:
@@ -140,9 +141,6 @@ def gallery(
 
 def geomorphon_fractions(dem: xr.DataArray) -> dict[str, float]:
     """Share of each of the ten geomorphons (paper names) over the valid cells."""
-    from ptrmgeo.forms import BY_CODE, CODES
-    from ptrmgeo.geomorphon.api import geomorphons
-
     forms = np.asarray(geomorphons(dem, search=_SEARCH, flat=_FLAT).values)
     valid = forms[forms > 0]
     if valid.size == 0:
@@ -153,8 +151,6 @@ def geomorphon_fractions(dem: xr.DataArray) -> dict[str, float]:
 
 def dem_row(dem: xr.DataArray) -> dict[str, float]:
     """terrain_stats plus the ten geomorphon fractions of one DEM (200 m cells assumed)."""
-    from ptrmgeo.synth.stats import terrain_stats
-
     cell = abs(float(dem.rio.transform().a))
     return {**terrain_stats(np.asarray(dem.values, dtype=np.float64), cell),
             **geomorphon_fractions(dem)}
@@ -203,9 +199,6 @@ def table(
 ) -> str:
     """Markdown: per kind and preset the means over ``seeds``; per real group min–max."""
     import pandas as pd
-
-    from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.synth.api import synth
 
     head = (["kind / real group", "relief"] + [c[1] for c in _STAT_COLS]
             + [f"{n} %" for n in PAPER_ORDER])

@@ -16,7 +16,10 @@ import pandas as pd
 import xarray as xr
 
 from ptrmgeo.errors import InputError
-from ptrmgeo.forms import BY_CODE, FORMS, PAPER_ORDER
+from ptrmgeo.forms import BY_CODE, BY_NAME, FORMS, PAPER_ORDER
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.ptrm.histogram import form_histogram
+from ptrmgeo.ptrm.model import PTRMModel, fractions_matrix
 
 log = logging.getLogger(__name__)
 
@@ -206,12 +209,9 @@ def forms_figure(forms: Any, *, title: str | None = None,
 
 def _fractions(hist: Any) -> pd.Series:
     """Fractions by paper name from a histogram DataFrame, a Series/dict or a forms raster."""
-    from ptrmgeo.ptrm.model import fractions_matrix
-
     if isinstance(hist, pd.DataFrame | pd.Series | dict):
         mat, _, _ = fractions_matrix(hist)
         return pd.Series(mat[0], index=list(PAPER_ORDER))
-    from ptrmgeo.ptrm.histogram import form_histogram
 
     return form_histogram(hist)["fraction"]
 
@@ -249,8 +249,6 @@ def plot_histogram(
 
 
 def _code(paper_name: str) -> int:
-    from ptrmgeo.forms import BY_NAME
-
     return BY_NAME[paper_name].code
 
 
@@ -265,8 +263,6 @@ def hillshade_for(ptrm_map: Any, dem: Any, *, max_side: int = 800) -> xr.DataArr
     from matplotlib.colors import LightSource
     from rasterio.enums import Resampling
     from rasterio.transform import from_bounds
-
-    from ptrmgeo.io.dem import open_dem
 
     crs = _crs(ptrm_map)
     extent = _extent(ptrm_map)
@@ -293,8 +289,6 @@ def hillshade_for(ptrm_map: Any, dem: Any, *, max_side: int = 800) -> xr.DataArr
 
 def _bounded(model: str) -> bool:
     """Whether the model's score means 0 = like synthetic, 1 = like real (logistic models)."""
-    from ptrmgeo.ptrm.model import PTRMModel
-
     try:
         return bool(model) and PTRMModel.load(model).link == "logistic"
     except Exception:  # noqa: BLE001 - a model file no longer there: claim nothing

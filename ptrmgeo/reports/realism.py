@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ptrmgeo.realism.corpus import ERODED, NOISE_BASED, real_entries
 from ptrmgeo.realism.train import TrainResult
 
 
@@ -83,8 +84,6 @@ def _md(rows: list[list[str]], columns: list[str]) -> list[str]:
 
 def write_report(res: TrainResult, path: str | Path) -> Path:
     """Write ``path`` (.md, the model card's validation page) and its figures beside it."""
-    from ptrmgeo.realism.corpus import ERODED, NOISE_BASED, real_entries
-
     path = Path(path)
     figs = _figures(res, path.parent, path.stem)
     m, prov = res.model, res.model.provenance

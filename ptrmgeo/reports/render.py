@@ -19,6 +19,7 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, in_file
 from ptrmgeo.geo import cell_size_m
+from ptrmgeo.io.dem import open_dem
 from ptrmgeo.reports import _raster
 from ptrmgeo.reports.render_settings import RenderSettings, parse_size
 
@@ -201,26 +202,10 @@ def write_png(image: np.ndarray, path: str | Path) -> Path:
 
 def open_dem_for_render(path: str | Path) -> xr.DataArray:
     """Open a DEM with :func:`ptrmgeo.open_dem` (the project reader), as a numpy-backed array."""
-    import ptrmgeo
-
     path = Path(path)
     if not path.exists():
         raise in_file(path, "file not found")
-    try:
-        open_dem = ptrmgeo.open_dem
-    except (ImportError, AttributeError):  # reader not installed yet: plain rioxarray
-        open_dem = None
-    if open_dem is not None:
-        return open_dem(path)
-    import rioxarray
-
-    try:
-        da = rioxarray.open_rasterio(path, masked=True).squeeze("band", drop=True)
-    except Exception as exc:  # noqa: BLE001 - GDAL errors become one message
-        raise in_file(path, f"cannot read as a raster ({exc})") from None
-    da = da.astype("float32").load()
-    da.attrs["source"] = str(path)
-    return da
+    return open_dem(path)
 
 
 def render_file(dem_path: str | Path, out_png: str | Path, settings: RenderSettings | None = None

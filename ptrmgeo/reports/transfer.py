@@ -20,6 +20,7 @@ import xarray as xr
 from ptrmgeo.errors import PtrmgeoError
 from ptrmgeo.forms import BY_NAME, PAPER_ORDER
 from ptrmgeo.geo import cell_size_m
+from ptrmgeo.ptrm.api import ptrm
 
 log = logging.getLogger(__name__)
 
@@ -55,10 +56,6 @@ class Side:
 def _score(dem: xr.DataArray, model: str) -> tuple[Side, str | None]:
     """Side for one DEM; second value: why histograms/PTRM are missing (None if present)."""
     side = Side(height_stats(dem))
-    try:
-        from ptrmgeo.ptrm.api import ptrm
-    except ImportError as exc:
-        return side, f"PTRM scoring is not available in this installation ({exc})"
     try:
         res = ptrm(dem, model=model)
     except ImportError as exc:

@@ -18,6 +18,7 @@ import pandas as pd
 from scipy import stats as sps
 
 from ptrmgeo.errors import ParameterError
+from ptrmgeo.reports.plot import figure, save
 from ptrmgeo.study.catalog import ROLES
 
 log = logging.getLogger(__name__)
@@ -183,8 +184,6 @@ def to_markdown(df: pd.DataFrame, digits: int = 3, index: bool = False) -> str:
 
 def box_plot(df: pd.DataFrame, summary: pd.DataFrame, column: str, path: str | Path) -> Path:
     """Box-whisker plot per category, sorted by mean, coloured by role; saved as PNG."""
-    from ptrmgeo.reports.plot import figure, save
-
     order = list(summary["category"])
     data = [df.loc[df["category"] == c, column].dropna().to_numpy(float) for c in order]
     palette = {"R": "#4c9a2a", "S": "#c8a040", "R2S": "#3f7fbf", "S2R": "#b05050"}

@@ -6,6 +6,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, source_name
+from ptrmgeo.geo import cell_size_m
 
 
 def cell_size(dem: xr.DataArray) -> float:
@@ -14,8 +15,6 @@ def cell_size(dem: xr.DataArray) -> float:
     InputError for a lat-lon DEM or cells that are not square on the ground.
     """
     import rioxarray  # noqa: F401
-
-    from ptrmgeo.geo import cell_size_m
 
     name = source_name(dem)
     if dem.ndim != 2:

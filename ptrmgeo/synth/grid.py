@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ptrmgeo.errors import in_file
+
 #: CRS of every synthetic DEM
 CRS = "EPSG:3857"
 
@@ -60,8 +62,6 @@ def write_geotiff(dem: xr.DataArray, path: str | Path) -> None:
 
     Raises :class:`ptrmgeo.errors.InputError` naming the file if it cannot be written.
     """
-    from ptrmgeo.errors import in_file
-
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

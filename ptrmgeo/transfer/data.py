@@ -24,6 +24,8 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError, in_file
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.ptrm.prepare import prepare_dem as ptrm_prepare
 
 log = logging.getLogger(__name__)
 
@@ -86,8 +88,6 @@ def read_catalog(path: str | Path) -> list[CatalogItem]:
 
 def load_dem(path: str | Path) -> xr.DataArray:
     """Read a DEM as float32 ("y", "x") with NaN nodata (:func:`ptrmgeo.open_dem`)."""
-    from ptrmgeo.io.dem import open_dem
-
     return open_dem(path)
 
 
@@ -105,8 +105,6 @@ def prepare_dem(dem: xr.DataArray, cell_m: float | None = PTRM_CELL_M,
     :func:`ptrmgeo.ptrm.sea.sea_mask`).  It is applied before resampling, so sea is not
     averaged into the coast.
     """
-    from ptrmgeo.ptrm.prepare import prepare_dem as ptrm_prepare
-
     if sea_level is not None:
         attrs = dict(dem.attrs)
         dem = dem.where(~(dem <= float(sea_level)))

@@ -21,6 +21,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F  # noqa: N812
 
+from ptrmgeo.errors import ParameterError
+
 UPSAMPLE_MODES = ("nearest", "bilinear")
 
 
@@ -36,8 +38,6 @@ class ModelConfig:
     upsample: str = "nearest"  #: resize-convolution mode: "nearest" or "bilinear"
 
     def __post_init__(self) -> None:
-        from ptrmgeo.errors import ParameterError
-
         if self.upsample not in UPSAMPLE_MODES:
             raise ParameterError(f"upsample must be one of {UPSAMPLE_MODES}, not {self.upsample!r}")
         for name in ("channels", "ngf", "ndf", "d_layers"):
@@ -185,7 +185,6 @@ class CycleGAN(nn.Module):
             return self.G_R
         if direction == "r2s":
             return self.G_S
-        from ptrmgeo.errors import ParameterError
 
         raise ParameterError(f"direction must be 'r2s' or 's2r', not {direction!r}")
 
