@@ -220,7 +220,7 @@ def test_parquet_journal_survives_a_kill(tmp_path):
 
 def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatch):
     import ptrmgeo
-    import ptrmgeo.ptrm.api as api
+    import ptrmgeo.pipeline.score as scoring
     from ptrmgeo.errors import OutOfScaleError
 
     paths = [_forms_tif(tmp_path / f"f{i}.tif", 30 + i, size=64) for i in range(5)]
@@ -239,14 +239,14 @@ def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatc
     again = ptrmgeo.score_catalog(cat, tmp_path / "b.parquet", model="paper-eq1", realism=None)
     assert again.skipped == 5 and again.ok == 0 and "5 already done" in str(again)
 
-    real = api.ptrm
+    real = scoring.ptrm
 
     def too_coarse(path, **kw):
         if str(path).endswith("f2.tif"):
             raise OutOfScaleError(f"{path}: cells of 1000 m are coarser than 200 m")
         return real(path, **kw)
 
-    monkeypatch.setattr(api, "ptrm", too_coarse)
+    monkeypatch.setattr(scoring, "ptrm", too_coarse)  # the function score_catalog calls
     s = ptrmgeo.score_catalog(cat, tmp_path / "c.csv", model="paper-eq1", realism=None)
     df = read_results(tmp_path / "c.csv")
     assert s.out_of_scale == 1 and s.failed == 0
