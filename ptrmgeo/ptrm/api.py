@@ -15,7 +15,6 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, OutOfScaleError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER
-from ptrmgeo.geo import cell_size_m
 from ptrmgeo.io.dem import open_dem
 from ptrmgeo.io.forms import is_forms_file, open_forms
 from ptrmgeo.params import GeomorphonParams
@@ -23,7 +22,7 @@ from ptrmgeo.ptrm.adjacency import adj_col, adjacency_shares, pair_counts
 from ptrmgeo.ptrm.edges import forms_with_edges
 from ptrmgeo.ptrm.histogram import form_counts, histogram_from_counts
 from ptrmgeo.ptrm.model import DEFAULT_MODEL, PTRMModel, feat_col, frac_col
-from ptrmgeo.ptrm.prepare import ScaleWarning, extent_note, mask_sea, prepare_dem
+from ptrmgeo.ptrm.prepare import ScaleWarning, cell_scale_note, extent_note, mask_sea, prepare_dem
 from ptrmgeo.ptrm.terrain import col, dem_terrain_features
 
 log = logging.getLogger(__name__)
@@ -356,18 +355,11 @@ def _measure(rasters: dict[str, Any], pairs_of: set[str]
 
 
 def _check_forms_scale(arr: xr.DataArray, model: PTRMModel, source: str) -> None:
-    try:
-        dx, dy = cell_size_m(arr)
-    except Exception:  # noqa: BLE001 - arrays without georeference: cannot judge the scale
+    res, note = cell_scale_note(arr, model)
+    if res is None:
         return
-    res = max(dy, dx)
-    if abs(res - model.resolution) > 0.1 * model.resolution:
-        warnings.warn(
-            f"{source}: cells are about {res:.4g} m but model {model.name!r} is calibrated "
-            f"at {model.resolution:g} m (not resampled)",
-            ScaleWarning,
-            stacklevel=3,
-        )
+    if note:
+        warnings.warn(f"{source}: {note} (not resampled)", ScaleWarning, stacklevel=3)
     note = extent_note(int(arr.shape[1]), int(arr.shape[0]), res)
     if note:
         warnings.warn(f"{source}: {note}", ScaleWarning, stacklevel=3)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import logging
 import math
 import warnings
+from typing import Any
 
 import numpy as np
 import rioxarray  # noqa: F401 - registers the .rio accessor
@@ -233,6 +234,29 @@ def extent_note(width: int, height: int, res: float = CALIBRATED_RES_M) -> str |
         f"{CALIBRATED_CELLS} cells ({CALIBRATED_CELLS * CALIBRATED_RES_M / 1000:.1f} km square): "
         f"{area:.3g}x the calibrated area"
     )
+
+
+def cell_scale_note(arr: xr.DataArray, model: Any) -> tuple[float | None, str | None]:
+    """(cell size in m, a note when it is more than 10 % from the ``model``'s resolution).
+
+    The one scale check of rasters that are not resampled (forms, ``resample=False``, map
+    inputs): ``(None, None)`` for an array without a usable georeference.
+
+    >>> import numpy as np, xarray as xr, types
+    >>> centres = [50.0, 150.0, 250.0, 350.0]  # 100 m cells
+    >>> forms = xr.DataArray(np.ones((4, 4), "uint8"), dims=("y", "x"),
+    ...                      coords={"y": centres[::-1], "x": centres})
+    >>> cell_scale_note(forms, types.SimpleNamespace(name="m", resolution=200.0))
+    (100.0, "cells are about 100 m but model 'm' is calibrated at 200 m")
+    """
+    try:
+        res = max(geo.cell_size_m(arr))
+    except Exception:  # noqa: BLE001 - arrays without georeference: cannot judge the scale
+        return None, None
+    if abs(res - model.resolution) > 0.1 * model.resolution:
+        return res, (f"cells are about {res:.4g} m but model {model.name!r} is calibrated "
+                     f"at {model.resolution:g} m")
+    return res, None
 
 
 def _warn_extent(src_name: str, width: int, height: int, res: float) -> None:

@@ -43,7 +43,7 @@ from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.integral import N_FORMS, lattice, window_counts
 from ptrmgeo.ptrm.lattice import Lattice, parse_length, to_cells
 from ptrmgeo.ptrm.model import PTRMModel
-from ptrmgeo.ptrm.prepare import ScaleWarning
+from ptrmgeo.ptrm.prepare import ScaleWarning, cell_scale_note
 
 __all__ = ["Lattice", "check_mappable", "parse_length", "ptrm_map", "to_cells",
            "window_class_counts", "window_pair_counts", "window_scores"]
@@ -280,13 +280,9 @@ def window_scores(counts: list[xr.DataArray], model: PTRMModel, *,
 def _warn_scale(forms: xr.DataArray, model: PTRMModel) -> None:
     import warnings
 
-    try:
-        res = max(cell_size_m(forms))
-    except Exception:  # noqa: BLE001 - no usable georeference: cannot judge the scale
-        return
-    if abs(res - model.resolution) > 0.1 * model.resolution:
-        msg = (f"{forms.attrs.get('source', 'forms')}: cells are about {res:.4g} m but model "
-               f"{model.name!r} is calibrated at {model.resolution:g} m")
+    _, note = cell_scale_note(forms, model)
+    if note:
+        msg = f"{forms.attrs.get('source', 'forms')}: {note}"
         log.warning("%s", msg)
         warnings.warn(msg, ScaleWarning, stacklevel=3)
 
