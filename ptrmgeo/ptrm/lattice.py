@@ -30,6 +30,7 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.geo import cell_size_m
 
 #: attribute holding the lattice as JSON on window counts and maps (and their stores)
 ATTR = "ptrmgeo_lattice"
@@ -72,7 +73,6 @@ def to_cells(value: int | float | str, forms: xr.DataArray, what: str) -> tuple[
         raise ParameterError(f"{what} must be positive, got {value!r}")
     if unit == "cells":
         return int(number), int(number)
-    from ptrmgeo.geo import cell_size_m
 
     size = cell_size_m(forms)
     return tuple(max(1, int(round(number / c))) for c in (size.y, size.x))  # type: ignore[return-value]

@@ -35,7 +35,6 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.forms import PAPER_ORDER_CODES
-from ptrmgeo.geo import cell_size_m
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.adjacency import N_PAIR_LAYERS, adjacency_shares
 from ptrmgeo.ptrm.api import compute_forms, geomorphon_params
