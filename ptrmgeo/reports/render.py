@@ -4,7 +4,7 @@ Paper §8: camera about 45° above one corner, sky-dome light only (50 % grey at
 horizon to white at the zenith), global illumination approximated here by sky
 visibility (horizon-based ambient occlusion), supersampling, and one colour map for all
 terrains (sand yellow = low & flat, grass green = mid & flat, stone grey = high or steep).
-Pure numpy + numba (a z-buffer triangle rasterizer in :mod:`ptrmgeo.study._raster`);
+Pure numpy + numba (a z-buffer triangle rasterizer in :mod:`ptrmgeo.reports._raster`);
 the same DEM and settings always give the same pixels and the same PNG bytes.
 """
 
@@ -19,8 +19,9 @@ import xarray as xr
 
 from ptrmgeo.errors import InputError, in_file
 from ptrmgeo.geo import cell_size_m
-from ptrmgeo.study import _raster
-from ptrmgeo.study.settings import RenderSettings, parse_size
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.reports import _raster
+from ptrmgeo.reports.render_settings import RenderSettings, parse_size
 
 log = logging.getLogger(__name__)
 
@@ -201,26 +202,10 @@ def write_png(image: np.ndarray, path: str | Path) -> Path:
 
 def open_dem_for_render(path: str | Path) -> xr.DataArray:
     """Open a DEM with :func:`ptrmgeo.open_dem` (the project reader), as a numpy-backed array."""
-    import ptrmgeo
-
     path = Path(path)
     if not path.exists():
         raise in_file(path, "file not found")
-    try:
-        open_dem = ptrmgeo.open_dem
-    except (ImportError, AttributeError):  # reader not installed yet: plain rioxarray
-        open_dem = None
-    if open_dem is not None:
-        return open_dem(path)
-    import rioxarray
-
-    try:
-        da = rioxarray.open_rasterio(path, masked=True).squeeze("band", drop=True)
-    except Exception as exc:  # noqa: BLE001 - GDAL errors become one message
-        raise in_file(path, f"cannot read as a raster ({exc})") from None
-    da = da.astype("float32").load()
-    da.attrs["source"] = str(path)
-    return da
+    return open_dem(path)
 
 
 def render_file(dem_path: str | Path, out_png: str | Path, settings: RenderSettings | None = None

@@ -1,7 +1,7 @@
 """A gallery of every synthetic kind beside real tiles, and the statistics table of the docs.
 
 ``ptrmgeo synth-gallery OUT.png [--table OUT.md]`` renders every kind at three seeds (rows)
-with the study renderer (:func:`ptrmgeo.study.render.render`) above a row of three real
+with the study renderer (:func:`ptrmgeo.reports.render.render`) above a row of three real
 tiles (alpine, fluvial hills, coast) from the shared real corpus resampled to 200 m, and
 can write the Markdown table of ``docs/synth.md``: per kind and relief preset the slope
 mean and 90th percentile, 5-km relief, closed-depression share, concavity θ, Hack exponent
@@ -10,7 +10,7 @@ flat 1°, the realism model's settings), next to the bands of the real corpus.
 
 Example
 -------
->>> from ptrmgeo.synth.gallery import KIND_ORDER
+>>> from ptrmgeo.reports.gallery import KIND_ORDER
 >>> KIND_ORDER
 ('SP', 'SR', 'SM', 'ST', 'SF', 'SC')
 """
@@ -26,7 +26,14 @@ import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import InputError
+from ptrmgeo.forms import BY_CODE, CODES, PAPER_ORDER
+from ptrmgeo.geomorphon.api import geomorphons
+from ptrmgeo.io.dem import open_dem
+from ptrmgeo.ptrm.prepare import prepare_dem
 from ptrmgeo.realdata import bundled_dems, data_root
+from ptrmgeo.reports.render import WATER, RenderSettings, render, write_png
+from ptrmgeo.synth.api import synth
+from ptrmgeo.synth.stats import terrain_stats
 
 log = logging.getLogger(__name__)
 
@@ -54,9 +61,6 @@ _SEARCH, _FLAT = 3, 1.0
 
 
 def _prepared(path: Path, sea: float | None) -> xr.DataArray:
-    from ptrmgeo.io.dem import open_dem
-    from ptrmgeo.ptrm.prepare import prepare_dem
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return prepare_dem(open_dem(str(path)), target_res=200.0, sea_level=sea)
@@ -114,9 +118,6 @@ def gallery(
     Returns the PNG path.  Real tiles missing from ``real_root`` come from the bundled
     catalog (:func:`real_tiles`).  Sea (SC's, and the real coast's) is drawn as water.
     """
-    from ptrmgeo.study.render import WATER, RenderSettings, render, write_png
-    from ptrmgeo.synth.api import synth
-
     settings = RenderSettings(width=tile[0], height=tile[1], supersample=2)
     rows = []
     for kind in KIND_ORDER:
@@ -140,9 +141,6 @@ def gallery(
 
 def geomorphon_fractions(dem: xr.DataArray) -> dict[str, float]:
     """Share of each of the ten geomorphons (paper names) over the valid cells."""
-    from ptrmgeo.forms import BY_CODE, CODES
-    from ptrmgeo.geomorphon.api import geomorphons
-
     forms = np.asarray(geomorphons(dem, search=_SEARCH, flat=_FLAT).values)
     valid = forms[forms > 0]
     if valid.size == 0:
@@ -153,8 +151,6 @@ def geomorphon_fractions(dem: xr.DataArray) -> dict[str, float]:
 
 def dem_row(dem: xr.DataArray) -> dict[str, float]:
     """terrain_stats plus the ten geomorphon fractions of one DEM (200 m cells assumed)."""
-    from ptrmgeo.synth.stats import terrain_stats
-
     cell = abs(float(dem.rio.transform().a))
     return {**terrain_stats(np.asarray(dem.values, dtype=np.float64), cell),
             **geomorphon_fractions(dem)}
@@ -203,9 +199,6 @@ def table(
 ) -> str:
     """Markdown: per kind and preset the means over ``seeds``; per real group min–max."""
     import pandas as pd
-
-    from ptrmgeo.forms import PAPER_ORDER
-    from ptrmgeo.synth.api import synth
 
     head = (["kind / real group", "relief"] + [c[1] for c in _STAT_COLS]
             + [f"{n} %" for n in PAPER_ORDER])
