@@ -292,8 +292,8 @@ def ptrm(
                         model=mdl.name, parameters=params, notes=notes,
                         stack_fractions=stack_fractions, adjacency=adjacency,
                         terrain=terrain, geomorphon=gparams)
-    inputs = result.model_inputs()
-    if mdl.arrangement and not np.isfinite(mdl.fractions_matrix(inputs)[0]).all():
+    inputs = mdl.fractions_matrix(result.model_inputs())[0][0]  # in the model's order, once
+    if mdl.arrangement and not np.isfinite(inputs).all():
         raise OutOfScaleError(f"{source}: no two adjacent valid cells; model {mdl.name!r} "
                               "scores the arrangement of the forms")
     result.features = mdl.features(inputs)
