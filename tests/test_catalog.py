@@ -16,6 +16,7 @@ from ptrmgeo.cli import main
 from ptrmgeo.errors import InputError
 from ptrmgeo.forms import PAPER_ORDER
 from ptrmgeo.io.catalog import ResultsTable, read_catalog, read_results
+from tests.proc_helpers import kill_when
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -255,10 +256,8 @@ def test_score_catalog_library_entry_point_and_out_of_scale(tmp_path, monkeypatc
 
 def test_score_killed_mid_catalog_resumes_to_the_same_table(tmp_path):
     import os
-    import signal
     import subprocess
     import sys
-    import time
 
     paths = [_forms_tif(tmp_path / f"f{i}.tif", 50 + i, size=256) for i in range(40)]
     cat = _catalog(tmp_path, [f"d{i},{p.name},real,RF," for i, p in enumerate(paths)])
@@ -268,13 +267,8 @@ def test_score_killed_mid_catalog_resumes_to_the_same_table(tmp_path):
            "--model", "paper-eq1", "--realism-model", "none", "--jobs", "1"]
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if journal.exists() and journal.read_text().count("\n") >= 3:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_when(proc, lambda: journal.exists() and journal.read_text().count("\n") >= 3,
+              timeout=120, what="score")
     partial = read_results(out)
     assert 3 <= len(partial) < 40  # killed midway, the rows so far readable
     assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0

@@ -5,11 +5,9 @@ from __future__ import annotations
 import json
 import os
 import runpy
-import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import dask.array as dsa
@@ -24,6 +22,7 @@ from ptrmgeo.errors import InputError, ParameterError
 from ptrmgeo.io import zarr_store
 from ptrmgeo.io.dem import dem_from_array, open_dem
 from ptrmgeo.io.zarr_store import open_result, write_zarr
+from tests.proc_helpers import kill_when
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = {"search": 3, "skip": 0, "flat": 1.0, "outputs": ("forms", "ternary", "intensity")}
@@ -323,18 +322,7 @@ def test_sigkill_midway_then_rerun_equals_uninterrupted(tmp_path, monkeypatch, c
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     proc = subprocess.Popen([sys.executable, str(script), str(store), "0.4"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if _n_marked(marks) >= 3:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None, "writer finished before it could be killed"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    kill_when(proc, lambda: _n_marked(marks) >= 3, timeout=60, poll=0.02, what="writer")
     done_before = _n_marked(marks)
     assert 3 <= done_before < 12
     assert open_result(store).attrs["ptrmgeo:complete"] is False

@@ -10,10 +10,8 @@ from __future__ import annotations
 import json
 import os
 import runpy
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +23,7 @@ pytest.importorskip("moto.server", reason="moto[server] (the dev extra) is not i
 pytest.importorskip("obstore", reason="obstore is not installed")
 
 from tests import s3server  # noqa: E402
+from tests.proc_helpers import kill_when  # noqa: E402
 from tests.test_io_zarr import WRITER  # noqa: E402  (the local kill test's job, reused)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -282,18 +281,7 @@ def test_zarr_in_the_bucket_resumes_after_sigkill(s3, tmp_path, monkeypatch):
     env = _env(s3.env)
     proc = subprocess.Popen([sys.executable, str(script), store, "0.4"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if len(_markers(s3, store)) >= 3:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "writer finished before it could be killed"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    kill_when(proc, lambda: len(_markers(s3, store)) >= 3, timeout=120, what="writer")
     done = _markers(s3, store)
     assert 3 <= len(done) < 12
     assert open_result(store).attrs["ptrmgeo:complete"] is False
@@ -322,18 +310,8 @@ def test_score_into_the_bucket_resumes_after_sigkill(s3, tmp_path):
            "--out", out, "--model", "paper-eq1", "--realism-model", "none", "--jobs", "1"]
     env = _env(s3.env)
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 240
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if s3.keys("s3://dems/killscore/scores.parquet.journal/"):
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "score finished before it could be killed"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    kill_when(proc, lambda: bool(s3.keys("s3://dems/killscore/scores.parquet.journal/")),
+              timeout=240, what="score")
     first = read_results(out)
     assert 1 <= len(first) < 3 and (first["status"] == "ok").all()
     rerun = subprocess.run(cmd, env=env, capture_output=True, text=True)

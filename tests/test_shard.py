@@ -18,6 +18,7 @@ from ptrmgeo.cli import main
 from ptrmgeo.errors import ParameterError
 from ptrmgeo.io.catalog import read_results
 from ptrmgeo.shard import Shard, parse_shard, split
+from tests.proc_helpers import kill_when
 
 REPO = Path(__file__).resolve().parents[1]
 DEMS = REPO / "catalogs" / "dems"
@@ -281,7 +282,6 @@ def test_kill_midway_on_a_local_cluster_keeps_the_finished_regions(tmp_path):
     a few regions are marked: the marked regions are the first ones (a kill loses at most
     the two in flight), and the rerun writes exactly the unmarked regions' markers and
     chunks, none of the finished ones, ending equal to an uninterrupted run."""
-    import signal
     import time
 
     args = ["geomorphons", str(KANG), "{out}", "--search", "12", "--chunks", "64,1201",
@@ -298,11 +298,7 @@ def test_kill_midway_on_a_local_cluster_keeps_the_finished_regions(tmp_path):
     proc = subprocess.Popen(  # not -q: its log names the deployment
         [sys.executable, "-m", "ptrmgeo", *[a.replace("{out}", str(store)) for a in args]],
         cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    while proc.poll() is None and time.monotonic() < deadline and len(marked()) < 4:
-        time.sleep(0.005)
-    assert proc.poll() is None, "the run ended before it could be killed"
-    proc.send_signal(signal.SIGKILL)
+    kill_when(proc, lambda: len(marked()) >= 4, timeout=240, poll=0.005, what="the run")
     _, err = proc.communicate(timeout=30)
     assert "LocalCluster" in err  # the kill hit a run on the distributed scheduler
     kept = marked()
