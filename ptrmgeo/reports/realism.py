@@ -16,24 +16,16 @@ def _figures(res: TrainResult, outdir: Path, stem: str) -> dict[str, str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from sklearn.metrics import roc_curve
 
     sub = res.windows
     y, p = sub["real"].to_numpy(), sub["p_oof"].to_numpy()
     ok = np.isfinite(p)
     figs: dict[str, str] = {}
 
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
-    fpr, tpr, _ = roc_curve(y[ok], p[ok])
     chosen = res.model.provenance["cv"]["chosen"]
-    ax.plot(fpr, tpr, label=f"{chosen}, AUC {res.candidates[chosen]['auc_all']:.3f}")
-    ax.plot([0, 1], [0, 1], "k:", lw=0.8)
-    ax.set_xlabel("false positive rate (synthetic called real)")
-    ax.set_ylabel("true positive rate (real called real)")
-    ax.set_title("out-of-fold ROC (grouped nested CV)", fontsize=9)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    figs["roc"] = _save(fig, outdir / f"{stem}_roc.png")
+    figs["roc"] = _roc(y[ok], [(p[ok], f"{chosen}, AUC {res.candidates[chosen]['auc_all']:.3f}")],
+                       outdir / f"{stem}_roc.png", size=4.5, fake="synthetic",
+                       title="out-of-fold ROC (grouped nested CV)")
 
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     bins = np.linspace(0, 1, 6)
@@ -60,6 +52,25 @@ def _figures(res: TrainResult, outdir: Path, stem: str) -> dict[str, str]:
     fig.tight_layout()
     figs["categories"] = _save(fig, outdir / f"{stem}_categories.png")
     return figs
+
+
+def _roc(y: np.ndarray, curves: list[tuple[np.ndarray, str]], path: Path, *, size: float,
+         fake: str, title: str) -> str:
+    """An ROC figure of the scores ``curves`` ((score, label) pairs) against labels ``y``."""
+    import matplotlib.pyplot as plt
+    from sklearn.metrics import roc_curve
+
+    fig, ax = plt.subplots(figsize=(size, size))
+    for q, lab in curves:
+        fpr, tpr, _ = roc_curve(y, q)
+        ax.plot(fpr, tpr, label=lab)
+    ax.plot([0, 1], [0, 1], "k:", lw=0.8)
+    ax.set_xlabel(f"false positive rate ({fake} called real)")
+    ax.set_ylabel("true positive rate (real called real)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def _save(fig, path: Path) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ptrmgeo.ptrm.typicality import Stacker, sigmoid
 from ptrmgeo.realism.train_v3 import GROUP_MARGIN, TrainResultV3
-from ptrmgeo.reports.realism import _f, _md, _save
+from ptrmgeo.reports.realism import _f, _md, _roc, _save
 
 #: held-out targets (issue 27)
 FAMILY_TARGET = 0.25
@@ -34,7 +34,6 @@ def _figures(res: TrainResultV3, outdir: Path, stem: str) -> dict[str, str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from sklearn.metrics import roc_curve
 
     win = res.windows
     y, p = win["real"].to_numpy(), win["p_oof"].to_numpy()
@@ -42,18 +41,10 @@ def _figures(res: TrainResultV3, outdir: Path, stem: str) -> dict[str, str]:
     figs: dict[str, str] = {}
     c = res.extra["shipped"]
 
-    fig, ax = plt.subplots(figsize=(4.6, 4.6))
-    for q, lab in ((p, f"realism-v3, AUC {c['auc_pooled_lofo']:.3f}"),
-                   (disc, f"discriminator alone, AUC {c['auc_discriminator_only']:.3f}")):
-        fpr, tpr, _ = roc_curve(y, q)
-        ax.plot(fpr, tpr, label=lab)
-    ax.plot([0, 1], [0, 1], "k:", lw=0.8)
-    ax.set_xlabel("false positive rate (fake called real)")
-    ax.set_ylabel("true positive rate (real called real)")
-    ax.set_title("held out: real by region, fake by family", fontsize=9)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    figs["roc"] = _save(fig, outdir / f"{stem}_roc.png")
+    figs["roc"] = _roc(y, [(p, f"realism-v3, AUC {c['auc_pooled_lofo']:.3f}"),
+                           (disc, f"discriminator alone, AUC {c['auc_discriminator_only']:.3f}")],
+                       outdir / f"{stem}_roc.png", size=4.6, fake="fake",
+                       title="held out: real by region, fake by family")
 
     fig, ax = plt.subplots(figsize=(4.6, 4.6))
     ax.plot([0, 1], [0, 1], "k:", lw=0.8, label="perfect calibration")
