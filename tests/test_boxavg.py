@@ -1,4 +1,4 @@
-"""The lazy map's fast resampler (ptrmgeo.pipeline.boxavg) computes GDAL's average."""
+"""The lazy map's fast resampler (ptrmgeo.ptrm.boxavg) computes GDAL's average."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from rasterio.vrt import WarpedVRT
 from rasterio.windows import Window
 
 from ptrmgeo.io.dem import open_dem
-from ptrmgeo.pipeline.boxavg import box_average
 from ptrmgeo.pipeline.grid import target_grid
 from ptrmgeo.pipeline.warp import _source_window
+from ptrmgeo.ptrm.boxavg import box_average
 
 
 def test_whole_cell_factors_give_block_means_without_voids():

@@ -1,7 +1,8 @@
 """The grid a PTRM map is computed on: projection chosen for the extent, model resolution.
 
-The choice is the one :func:`ptrmgeo.ptrm.prepare.prepare_dem` makes for a single DEM, so
-the lazy map and the in-memory path share their grid cell for cell:
+The grid is :func:`ptrmgeo.ptrm.prepare.choose_grid`'s, the one
+:func:`ptrmgeo.ptrm.prepare.prepare_dem` uses for a single DEM, so the lazy map and the
+in-memory path share their grid cell for cell:
 
 * a projected CRS whose scale is within 1 % of true at the DEM's centre is kept, with
   square cells of ``target_res`` metres from the top-left corner;
@@ -12,9 +13,10 @@ the lazy map and the in-memory path share their grid cell for cell:
   (points that do not transform, or do not transform back, or a scale off by more than
   :data:`CRS_SCALE_LIMIT` somewhere on the extent) raises :class:`ParameterError`.
 
-The worst scale error over the extent (largest ``|Tissot axis - 1|`` on a 21 x 21 grid of
-points) is logged and stored: windows in metres are measured at the centre, so a window
-at the edge covers ``(1 + e)`` times its nominal side there.  Above
+The map's own here are those checks, the lat-lon extent check (antimeridian, latitudes)
+and the worst scale error over the extent (largest ``|Tissot axis - 1|`` on a 21 x 21
+grid of points), which is logged and stored: windows in metres are measured at the
+centre, so a window at the edge covers ``(1 + e)`` times its nominal side there.  Above
 :data:`SCALE_ERROR_BOUND` the log says so and points to ``--zones auto``
 (:mod:`ptrmgeo.pipeline.zones`: bands of longitude, each in its own centred projection,
 merged on a lat-lon grid) or a ``--crs`` chosen for the region.
@@ -30,8 +32,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ptrmgeo import geo
 from ptrmgeo.errors import InputError, ParameterError
+from ptrmgeo.ptrm.prepare import choose_grid, choose_projection
 
 log = logging.getLogger(__name__)
 
@@ -41,8 +43,6 @@ SCALE_ERROR_BOUND = 0.02
 #: a --crs whose worst scale error over the extent exceeds this cannot represent it: windows
 #: of "100 km" would cover ground 10 % larger or smaller than that
 CRS_SCALE_LIMIT = 0.10
-#: a projected CRS is kept when its scale at the centre is within this of true
-KEEP_CRS_TOLERANCE = 0.01
 #: sample points per axis for the scale error and the CRS check
 SAMPLES = 21
 
@@ -149,69 +149,58 @@ def _check_crs(dst: Any, lon: np.ndarray, lat: np.ndarray, label: str) -> None:
 def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> TargetGrid:
     """The grid of the map for ``dem`` (lazy or not; only its georeference is read).
 
-    Same rules and cells as :func:`ptrmgeo.ptrm.prepare.prepare_dem`; ``crs`` overrides the
-    projection (any pyproj/rasterio CRS spelling, e.g. ``"EPSG:3035"``).
+    The grid :func:`ptrmgeo.ptrm.prepare.choose_grid` chooses (the rules of
+    :func:`~ptrmgeo.ptrm.prepare.prepare_dem`), after the map's checks (a lat-lon extent,
+    ``crs``); ``crs`` overrides the projection (any pyproj/rasterio CRS spelling, e.g.
+    ``"EPSG:3035"``).
     """
     from rasterio.crs import CRS
-    from rasterio.transform import from_origin
-    from rasterio.warp import calculate_default_transform
 
     if not (isinstance(target_res, int | float) and target_res > 0):
         raise ParameterError(f"target_res must be a positive number of metres, got {target_res!r}")
     check_extent(dem)
     src_crs = dem.rio.crs
-    ny, nx = dem.shape
-    left, bottom, right, top = dem.rio.bounds()
-    dx, dy = geo.cell_size_m(dem)
+    given = None
     if src_crs is None:
         if crs is not None:
             raise ParameterError(f"{dem.attrs.get('source', 'DEM')}: has no CRS, so --crs "
                                  "cannot reproject it")
-        dst, err, why = None, 0.0, "no CRS: map units taken as metres"
     else:
         lon, lat = _lonlat_samples(dem)
         if crs is not None:
             try:
-                dst = CRS.from_user_input(crs)
+                given = CRS.from_user_input(crs)
             except Exception as exc:  # noqa: BLE001 - rasterio's CRSError and friends
                 raise ParameterError(f"--crs {crs!r} is not a CRS ({exc})") from None
-            if dst.is_geographic:
+            if given.is_geographic:
                 raise ParameterError(f"--crs {crs!r} is geographic; PTRM maps need a "
                                      "projected CRS in metres")
-            _check_crs(dst, lon, lat, str(crs))
-            why = f"--crs {crs}"
-        else:
-            clon, clat = geo.centre_lonlat(dem, src_crs)
-            centre_err = 0.0 if src_crs.is_geographic else geo.scale_error(src_crs, clon, clat)
-            if src_crs.is_geographic or centre_err > KEEP_CRS_TOLERANCE:
-                dst = CRS.from_proj4(geo.centred_aeqd(clon, clat))
-                why = f"azimuthal equidistant at {clat:.4f},{clon:.4f}"
-            else:
-                dst, why = src_crs, "kept the DEM's CRS"
-        err = worst_scale_error(dst, lon, lat)
+            _check_crs(given, lon, lat, str(crs))
+    proj = choose_projection(dem, given)
+    err = 0.0
+    if src_crs is not None:
+        err = worst_scale_error(proj.crs, lon, lat)
         if crs is not None and not err <= CRS_SCALE_LIMIT:
             raise ParameterError(
                 f"--crs {crs} cannot represent the extent (lon {lon.min():.3f}.."
                 f"{lon.max():.3f}, lat {lat.min():.3f}..{lat.max():.3f}) at true scale: its "
                 f"scale is off by up to {err:.0%} there (limit {CRS_SCALE_LIMIT:.0%}); choose "
                 "a CRS made for the region, or leave --crs out")
-    same_res = (dst is None or dst == src_crs) and abs(dy - target_res) <= 0.01 * target_res \
-        and abs(dx - target_res) <= 0.01 * target_res and crs is None
-    if same_res:
-        transform, shape, resample = dem.rio.transform(), (ny, nx), False
-        why += f"; kept {dx:.4g} x {dy:.4g} m cells"
-    elif dst is None or dst == src_crs:
-        ux = target_res * (right - left) / (nx * dx)
-        uy = target_res * (top - bottom) / (ny * dy)
-        w, h = max(1, int(round((right - left) / ux))), max(1, int(round((top - bottom) / uy)))
-        transform, shape, resample = from_origin(left, top, ux, uy), (h, w), True
+    grid = choose_grid(dem, target_res=target_res, projection=proj)
+    if proj.reason == "no CRS":
+        why = "no CRS: map units taken as metres"
+    elif proj.reason == "given":
+        why = f"--crs {crs}"
+    elif proj.kept:
+        why = "kept the DEM's CRS"
     else:
-        transform, w, h = calculate_default_transform(src_crs, dst, nx, ny, left, bottom,
-                                                      right, top, resolution=target_res)
-        shape, resample = (int(h), int(w)), True
+        clon, clat = proj.centre
+        why = f"azimuthal equidistant at {clat:.4f},{clon:.4f}"
+    if not grid.resample:
+        why += f"; kept {grid.cell.x:.4g} x {grid.cell.y:.4g} m cells"
+    shape = grid.shape
     note = f"{why}; {shape[0]} x {shape[1]} cells (rows x cols) of {target_res:g} m; " \
-           f"worst scale error " \
-           f"over the extent {err:.3%}"
+           f"worst scale error over the extent {err:.3%}"
     src = dem.attrs.get("source", "DEM")
     log.info("%s: %s", src, note)
     if err > SCALE_ERROR_BOUND:
@@ -220,5 +209,5 @@ def target_grid(dem: xr.DataArray, *, target_res: float, crs: Any = None) -> Tar
                     "--zones auto maps it in bands of longitude, each in its own centred "
                     "projection, merged on a lat-lon grid (or give a --crs made for the "
                     "region)", src, 100 * err, 100 * SCALE_ERROR_BOUND)
-    return TargetGrid(crs=dst, transform=transform, shape=shape, scale_error=err, note=note,
-                      resample=resample)
+    return TargetGrid(crs=proj.crs, transform=grid.transform, shape=shape, scale_error=err,
+                      note=note, resample=grid.resample)

@@ -27,10 +27,11 @@ from ptrmgeo.io.zarr_store import write_zarr
 from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.pipeline.grid import TargetGrid, target_grid
 from ptrmgeo.pipeline.sea import overview_shape, sea_overview
-from ptrmgeo.pipeline.warp import Warp, overview, warp_to_grid
+from ptrmgeo.pipeline.warp import overview, warp_to_grid
 from ptrmgeo.progress import Timer, run_with_progress
 from ptrmgeo.ptrm.defaults import DEFAULT_MAP_MODEL
 from ptrmgeo.ptrm.model import PTRMModel
+from ptrmgeo.ptrm.prepare import Warp
 from ptrmgeo.ptrm.window import Lattice, ptrm_map
 
 log = logging.getLogger(__name__)

@@ -2,20 +2,20 @@
 
 The rule is :func:`ptrmgeo.ptrm.sea.sea_mask`'s: a cell at or below ``sea_level`` is sea
 when it lies in a *large* connected region of such cells that *touches the extent's edge*;
-inland depressions (the Dead Sea, a polder, a quarry) stay land.  It is called with
-other settings than ``prepare_dem``'s default, kept as the lazy map has always used them
-so that maps do not change: no flat water surface is required (``require_flat=False``),
-regions are 4-neighbour (``diagonal=False``, not 8) and the least region share is
-:data:`MIN_REGION_FRACTION` (0.1 %, not 0.5 %).  Out of core the connectivity is decided
-on an overview of at most :data:`OVERVIEW_CELLS` cells (every k-th cell, read decimated
-by GDAL, or strided from a dask array): an overview cell is *low* when its sample is at
-or below the level; low regions touching the overview's edge with at least
-:data:`MIN_REGION_FRACTION` of the overview are sea, grown by one overview cell so that
-the coast is covered.  A full
-resolution cell is then sea when it is at or below the level and its overview cell is
-sea.  Here the grid is the map's (200 m) grid, the overview read from it decimated.
-The approximation: connections narrower than the overview's spacing (a lagoon's
-outlet) are not seen, so such a water body stays land unless it is large on its own.
+inland depressions (the Dead Sea, a polder, a quarry) stay land.  Its settings are the
+``"overview"`` :func:`ptrmgeo.ptrm.prepare.sea_rule`, not ``prepare_dem``'s ``"source"``
+one, kept as the lazy map has always used them so that maps do not change: no flat water
+surface is required (``require_flat=False``), regions are 4-neighbour (``diagonal=False``,
+not 8) and the least region share is :data:`~ptrmgeo.ptrm.prepare.OVERVIEW_MIN_SHARE`
+(0.1 %, not 0.5 %).  Out of core the connectivity is decided on an overview of at most
+:data:`OVERVIEW_CELLS` cells (every k-th cell, read decimated by GDAL, or strided from a
+dask array): an overview cell is *low* when its sample is at or below the level; low
+regions touching the overview's edge with at least that share of the overview are sea,
+grown by one overview cell so that the coast is covered.  A full resolution cell is then
+sea when it is at or below the level and its overview cell is sea.  Here the grid is the
+map's (200 m) grid, the overview read from it decimated.  The approximation: connections
+narrower than the overview's spacing (a lagoon's outlet) are not seen, so such a water
+body stays land unless it is large on its own.
 """
 
 from __future__ import annotations
@@ -26,14 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ptrmgeo.ptrm.sea import sea_mask
+from ptrmgeo.ptrm.prepare import sea_rule
 
 log = logging.getLogger(__name__)
 
 #: most cells of the overview the connectivity is decided on
 OVERVIEW_CELLS = 2**22
-#: least share of the overview a low region touching the edge must cover to be sea
-MIN_REGION_FRACTION = 0.001
 
 
 @dataclass(frozen=True)
@@ -87,8 +85,7 @@ def sea_overview(z: np.ndarray, *, shape: tuple[int, int], sea_level: float = 0.
     ny, nx = shape
     # the level as z's own float type compares it (sea_mask compares in float64)
     level = float(z.dtype.type(sea_level)) if z.dtype.kind == "f" else float(sea_level)
-    low = sea_mask(z, sea_level=level, require_flat=False, min_share=MIN_REGION_FRACTION,
-                   diagonal=False)
+    low = sea_rule("overview", sea_level).mask(z, level=level)
     if not low.any():
         return None
     mask = ndimage.binary_dilation(low, iterations=1)

@@ -6,7 +6,7 @@ Two resamplers (``warp=``, ``ptrmgeo map --warp``):
 
 * ``"box"`` (default; average only, bilinear goes to ``"gdal"``): the window of the
   source under the block's footprint (plus a margin) is read as it is and averaged by
-  :func:`ptrmgeo.pipeline.boxavg.box_average`, GDAL's average kernel with corners
+  :func:`ptrmgeo.ptrm.boxavg.box_average`, GDAL's average kernel with corners
   projected exactly (to 1e-4 px); about 4x faster than GDAL's warper on SRTM mosaics.
   It equals GDAL's average with an exact transformer to 0.07 m rms on Himalayan relief;
   ``prepare_dem``'s warp uses GDAL's *approximate* transformer (0.125 px), which moves
@@ -27,24 +27,20 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
 
 from ptrmgeo.errors import ParameterError
-from ptrmgeo.geo import cell_size_m
 from ptrmgeo.io.dem import _gdal_path
 from ptrmgeo.io.storage import is_url
-from ptrmgeo.pipeline.boxavg import box_average
 from ptrmgeo.pipeline.grid import TargetGrid
 from ptrmgeo.pipeline.sea import SeaOverview
+from ptrmgeo.ptrm.prepare import WARPS, Warp, resampling_method, warp_array
 
 #: source cells added around a block's footprint (covers bilinear's neighbours)
 MARGIN = 3
-#: the resamplers of :func:`warp_to_grid`
-Warp = Literal["box", "gdal"]
-WARPS: tuple[str, ...] = ("box", "gdal")
 
 
 class FileWindow(NamedTuple):
@@ -111,7 +107,7 @@ def _read_box(path: str, *, window: tuple[int, int, int, int], src_transform: An
     """Source rows r0:r1, columns c0:c1 of ``path`` (nodata as NaN) box-averaged onto
     the block at ``dst_transform``."""
     import rasterio
-    from rasterio.enums import MaskFlags
+    from rasterio.enums import MaskFlags, Resampling
     from rasterio.windows import Window
 
     r0, r1, c0, c1 = window
@@ -124,25 +120,9 @@ def _read_box(path: str, *, window: tuple[int, int, int, int], src_transform: An
                 z[z == np.float32(src.nodata)] = np.nan
         else:  # an explicit mask band or alpha: let GDAL apply it
             z = np.ma.filled(src.read(1, window=win, masked=True).astype(np.float32), np.nan)
-    return _warp_block(z, src_transform=src_transform, src_crs=src_crs,
-                       dst_transform=dst_transform, dst_crs=dst_crs, shape=shape, method="box")
-
-
-def _warp_block(src: np.ndarray, *, src_transform: Any, src_crs: Any, dst_transform: Any,
-                dst_crs: Any, shape: tuple[int, int], method: Any) -> np.ndarray:
-    from rasterio.warp import reproject
-
-    out = np.full(shape, np.nan, dtype=np.float32)
-    z = np.asarray(src, dtype=np.float32)
-    if not np.isfinite(z).any():  # all void: nothing to warp
-        return out
-    if method == "box":
-        return box_average(z, src_transform=src_transform, src_crs=src_crs,
-                           dst_transform=dst_transform, dst_crs=dst_crs, shape=shape)
-    reproject(z, out, src_transform=src_transform, src_crs=src_crs, src_nodata=np.nan,
-              dst_transform=dst_transform, dst_crs=dst_crs, dst_nodata=np.nan,
-              resampling=method)
-    return out
+    return warp_array(z, src_transform=src_transform, src_crs=src_crs,
+                      dst_transform=dst_transform, dst_crs=dst_crs, shape=shape,
+                      method=Resampling.average, warp="box")
 
 
 def _mask_block(z: np.ndarray, *, sea: SeaOverview, block_info: Any = None) -> np.ndarray:
@@ -174,13 +154,6 @@ def _source_window(t: Any, dst_crs: Any, src_crs: Any, src_transform: Any, src_s
     if row0 >= row1 or col0 >= col1:
         return None
     return row0, row1, col0, col1
-
-
-def resampling_method(dem: xr.DataArray, target_res: float) -> Any:
-    """GDAL resampling for ``dem`` -> ``target_res`` m: average down, bilinear up."""
-    from rasterio.enums import Resampling
-
-    return Resampling.average if target_res >= max(cell_size_m(dem)) else Resampling.bilinear
 
 
 def overview(dem: xr.DataArray, grid: TargetGrid, shape: tuple[int, int], *,
@@ -270,8 +243,8 @@ def warp_to_grid(dem: xr.DataArray, grid: TargetGrid, *, target_res: float, chun
                     block = dask.delayed(_read_warped, pure=True)(
                         path, grid=grid, method=method, window=(*r, *c))
                 else:
-                    block = dask.delayed(_warp_block, pure=True)(
-                        data[r0:r1, c0:c1], method="box" if box else method, **at)
+                    block = dask.delayed(warp_array, pure=True)(
+                        data[r0:r1, c0:c1], method=method, warp=warp, **at)
                 line.append(da.from_delayed(block, shape, dtype=np.float32,
                                             meta=np.empty((0, 0), np.float32)))
             blocks.append(line)
