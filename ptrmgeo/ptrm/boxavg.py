@@ -1,4 +1,5 @@
-"""GDAL's *average* warp of one block, in numba: the fast resampler of the lazy map.
+"""GDAL's *average* warp of one block, in numba: the ``"box"`` resampler (the lazy map's
+default, :data:`ptrmgeo.ptrm.prepare.Warp`).
 
 :func:`box_average` computes what GDAL's ``GWKAverageOrModeThread`` computes for the
 *average* method: each destination cell's top-left and bottom-right corners are taken to
