@@ -310,7 +310,6 @@ def prepare_dem(
     grid = choose_grid(dem, target_res=target_res)
     proj = grid.projection
     src = np.asarray(dem.values, dtype=np.float32)
-    transform = dem.rio.transform()
     ny, nx = src.shape
     placeholder = CRS.from_epsg(3857)
     if crs is None:
@@ -326,7 +325,8 @@ def prepare_dem(
         steps.append(f"kept {dx:.4g} x {dy:.4g} m cells (within 1% of {target_res:g} m)")
     else:
         h, w = grid.shape
-        out = warp_array(src, src_transform=transform, src_crs=placeholder if crs is None else crs,
+        out = warp_array(src, src_transform=dem.rio.transform(),
+                         src_crs=placeholder if crs is None else crs,
                          dst_transform=dst_transform,
                          dst_crs=placeholder if proj.crs is None else proj.crs,
                          shape=(h, w), method=grid.method, warp=warp)
