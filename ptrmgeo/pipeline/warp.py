@@ -2,7 +2,8 @@
 
 One task per block of the target grid, *average* when the target cells are coarser than
 the source's, *bilinear* when finer, as :func:`ptrmgeo.ptrm.prepare.prepare_dem`.
-Two resamplers (``warp=``, ``ptrmgeo map --warp``):
+Two resamplers (``warp=``, ``ptrmgeo map --warp``: :data:`ptrmgeo.ptrm.prepare.Warp`, each
+block resampled by :func:`ptrmgeo.ptrm.prepare.warp_array`, as ``prepare_dem`` does):
 
 * ``"box"`` (default; average only, bilinear goes to ``"gdal"``): the window of the
   source under the block's footprint (plus a margin) is read as it is and averaged by
