@@ -64,17 +64,12 @@ MEMO_SIZE = 1 << 14
 
 def _ternary_table() -> np.ndarray:
     """Canonical (rotation/mirror-minimal) ternary code for each of the 3^8 raw codes."""
-    table = np.empty(6561, dtype=np.uint16)
-    for value in range(6561):
-        digits = [(value // 3**i) % 3 for i in range(8)]
-        rev = digits[::-1]
-        best = 10**6
-        for seq in (digits, rev):
-            for j in range(8):
-                rot = seq[-j:] + seq[:-j] if j else seq
-                best = min(best, sum(d * 3**i for i, d in enumerate(rot)))
-        table[value] = best
-    return table
+    powers = 3 ** np.arange(8, dtype=np.int64)
+    digits = (np.arange(6561, dtype=np.int64)[:, None] // powers) % 3  # digit i: 3**i
+    # every rotation of the digits and of their mirror, as codes; the least of the 16
+    codes = [np.roll(seq, j, axis=1) @ powers for seq in (digits, digits[:, ::-1])
+             for j in range(8)]
+    return np.min(codes, axis=0).astype(np.uint16)
 
 
 def _rotate8_table() -> np.ndarray:

@@ -71,9 +71,11 @@ class TargetGrid:
 
         out = xr.DataArray(np.broadcast_to(np.float32(np.nan), tuple(self.shape)),
                            dims=("y", "x"), coords=self.coords())
+        # in place: a copy would be deep, and make the broadcast NaN a full array (1 CPU s
+        # and 4 bytes a cell of the grid, at every start of a 216 M-cell map)
         if self.crs is not None:
-            out = out.rio.write_crs(self.crs)
-        return out.rio.write_transform(self.transform)
+            out.rio.write_crs(self.crs, inplace=True)
+        return out.rio.write_transform(self.transform, inplace=True)
 
     def attrs(self) -> dict[str, Any]:
         """Metadata stored with the map."""
