@@ -89,21 +89,34 @@ def _total(store: Path) -> int:
     return int(meta["shape"][0])
 
 
+def _marks(store: Path) -> int:
+    """Region markers written in ``store`` (one chunk file each; a listing, not a walk)."""
+    try:
+        return sum(1 for e in os.scandir(store / MARKERS) if not e.name.endswith(".partial"))
+    except FileNotFoundError:
+        return 0
+
+
 def _run(cmd: list[str], env: dict, store: Path | None = None,
-         kill_after_cpu: float | None = None) -> dict:
-    """Run ``cmd``: wall and CPU seconds, and, watching ``store``, the CPU seconds used when
-    its template appeared (the start of the compute phase: ``write_zarr`` makes it just
-    before computing) and when its markers were all set. With
-    ``kill_after_cpu``: SIGKILL once the process has used that many CPU seconds beyond
-    the template's appearance (the start-up, however long, is not counted)."""
+         kill_after_cpu: float | None = None, *, from_start: bool = False,
+         poll: float = 0.02) -> dict:
+    """Run ``cmd`` in its own process group: wall and CPU seconds, and, watching
+    ``store``, the CPU seconds used when its template appeared (the start of the compute
+    phase: ``write_zarr`` makes it just before computing) and when its markers were all
+    set. With ``kill_after_cpu``: SIGKILL to the process group once the process has used
+    that many CPU seconds beyond the template's appearance (the start-up, however long,
+    is not counted), or since it started (``from_start``); the CPU and wall seconds at
+    the kill are returned."""
     import psutil
 
     with tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, text=True)
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, text=True,
+                                start_new_session=True)
         ps = psutil.Process(proc.pid)
-        at_template = at_last = None
+        at_template = at_last = killed = None
         regions = 0
+        timeline: list[tuple[float, float, int]] = []  # (wall, CPU, markers) at each change
         pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
         while pid == 0:
             c = ps.cpu_times()  # a zombie's too, until it is reaped
@@ -111,12 +124,18 @@ def _run(cmd: list[str], env: dict, store: Path | None = None,
             if store is not None and at_template is None and (store / "zarr.json").exists():
                 at_template = cpu
                 regions = _total(store)
-            if regions and at_last is None and _split(_files(store))[0] >= regions:
-                at_last = cpu
-            if kill_after_cpu is not None and at_template is not None \
-                    and cpu >= at_template + kill_after_cpu:
-                os.kill(proc.pid, signal.SIGKILL)  # not Popen.send_signal: it reaps
-            time.sleep(0.02)
+            if regions and at_last is None:
+                marks = _marks(store)
+                if not timeline or marks != timeline[-1][2]:
+                    timeline.append((round(time.perf_counter() - t0, 2), round(cpu, 2), marks))
+                if marks >= regions:
+                    at_last = cpu
+            start = 0.0 if from_start else at_template
+            if kill_after_cpu is not None and killed is None and start is not None \
+                    and cpu >= start + kill_after_cpu:
+                os.killpg(proc.pid, signal.SIGKILL)  # not Popen.send_signal: it reaps
+                killed = (cpu, time.perf_counter() - t0)
+            time.sleep(poll)
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
         wall = time.perf_counter() - t0
         proc.returncode = code = os.waitstatus_to_exitcode(status)
@@ -126,7 +145,8 @@ def _run(cmd: list[str], env: dict, store: Path | None = None,
             err.seek(0)
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{err.read()[-2000:]}")
     return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "at_template": at_template,
-            "at_last": at_last}
+            "at_last": at_last, "kill_cpu": killed and killed[0],
+            "kill_wall": killed and killed[1], "timeline": timeline}
 
 
 def _load() -> str:
@@ -134,46 +154,75 @@ def _load() -> str:
 
 
 def measure(name: str, cmd: list[str], store: Path, env: dict,
-            fractions: tuple[float, ...] = FRACTIONS) -> dict:
+            fractions: tuple[float, ...] = FRACTIONS, *, of_run: bool = False,
+            poll: float = 0.02) -> dict:
     """A full run (watched: the CPU seconds of its compute phase, from the template's
     appearance to the last region's marker) and a run with nothing to do; then for each
     fraction x, a fresh run killed once it has used x of that compute phase's CPU
-    seconds beyond its own template's appearance, and its rerun."""
+    seconds beyond its own template's appearance (``of_run``: x of the full run's CPU
+    seconds since its start), and its rerun.
+
+    The rerun's cost beside the ideal ``1 - x`` (x: the killed run's CPU at the kill over
+    the full run's) is split in full-run CPU shares: *start-up* (the run with nothing to
+    do), *in flight* (the killed run's CPU seconds since its last marker: work lost) and
+    the rest. Each run's markers are followed (``timeline``: wall, CPU, markers)."""
     load = _load()
     shutil.rmtree(store, ignore_errors=True)
-    full = _run(cmd, env, store)
+    full = _run(cmd, env, store, poll=poll)
     reference = _digests(store)
     regions, chunks = _split(_files(store))
     work = full["at_last"] - full["at_template"]
     # the fixed cost of a run: start-up, imports, graph, finding every region done
-    idle = _run(cmd, env)
+    idle = _run(cmd, env, poll=poll)
     rows = []
     for x in fractions:
         shutil.rmtree(store, ignore_errors=True)
-        _run(cmd, env, store, kill_after_cpu=x * work)
+        load_kill = _load()
+        kill = _run(cmd, env, store, kill_after_cpu=x * (full["cpu"] if of_run else work),
+                    from_start=of_run, poll=poll)
         marked, written = _split(_files(store))
         start = time.time_ns()
-        rerun = _run(cmd, env)
+        rerun = _run(cmd, env, store, poll=poll)
         redone, rechunks = _split(_files(store, start))
         same = _digests(store) == reference
-        rows.append({
+        row = {
             "killed_at": x, "regions_marked": marked, "chunks_at_kill": written,
             "regions_rerun": redone, "chunks_rerun": rechunks, "identical": same,
             "rerun_s": round(rerun["wall"], 2), "rerun_cpu_s": round(rerun["cpu"], 2),
             "rerun_over_full": round(rerun["wall"] / full["wall"], 3),
             "cpu_over_full": round(rerun["cpu"] / full["cpu"], 3),
-            "cpu_work_over_full": round((rerun["cpu"] - idle["cpu"]) / work, 3)})
-        print(f"{name}: killed at {x:.0%} of the compute: {marked}/{regions} regions marked "
-              f"({written}/{chunks} chunk files); the rerun recomputed {redone}/{regions} "
-              f"regions ({rechunks} chunk files), {rerun['wall']:.1f} s = "
-              f"{rows[-1]['rerun_over_full']:.0%} of {full['wall']:.1f} s, CPU "
-              f"{rows[-1]['cpu_over_full']:.0%} (beyond a run with nothing to do: "
-              f"{rows[-1]['cpu_work_over_full']:.0%} of the compute); identical: {same}",
-              flush=True)
+            "cpu_work_over_full": round((rerun["cpu"] - idle["cpu"]) / work, 3),
+            "load_at_kill": load_kill, "timeline": kill["timeline"],
+            "rerun_timeline": rerun["timeline"]}
+        if kill["kill_cpu"] is not None:
+            x_cpu = kill["kill_cpu"] / full["cpu"]
+            # share of the compute done at the kill (its template's CPU: its start-up)
+            # the killed run's CPU since its last marker (or its template): work lost
+            last = kill["timeline"][-1][1] if kill["timeline"] and kill["timeline"][-1][2] \
+                else kill["at_template"]
+            lost = 0.0 if last is None else kill["kill_cpu"] - last
+            row.update({
+                "x_regions": round(marked / regions, 3), "x_cpu": round(x_cpu, 3),
+                "x_wall": round(kill["kill_wall"] / full["wall"], 3),
+                "ideal": round(1 - x_cpu, 3),
+                "startup_share": round(idle["cpu"] / full["cpu"], 3),
+                "in_flight_share": round(lost / full["cpu"], 3)})
+            row["rest_share"] = round(row["cpu_over_full"] - row["ideal"]
+                                      - row["startup_share"] - row["in_flight_share"], 3)
+        rows.append(row)
+        print(f"{name}: killed at {x:.0%}: {marked}/{regions} regions marked "
+              f"({written}/{chunks} chunk files; CPU {row.get('x_cpu', 0):.0%}, wall "
+              f"{row.get('x_wall', 0):.0%} of the full run's); the rerun recomputed "
+              f"{redone}/{regions} regions ({rechunks} chunk files), {rerun['wall']:.1f} s = "
+              f"{row['rerun_over_full']:.0%} of {full['wall']:.1f} s, CPU "
+              f"{row['cpu_over_full']:.0%} (ideal {row.get('ideal', 0):.0%}; beyond a run "
+              f"with nothing to do: {row['cpu_work_over_full']:.0%} of the compute); "
+              f"identical: {same}", flush=True)
     return {"name": name, "full_s": round(full["wall"], 2), "full_cpu_s": round(full["cpu"], 2),
-            "compute_cpu_s": round(work, 2),
+            "compute_cpu_s": round(work, 2), "startup_cpu_s": round(full["at_template"], 2),
             "idle_s": round(idle["wall"], 2), "idle_cpu_s": round(idle["cpu"], 2),
-            "regions": regions, "chunks": chunks, "load": load, "kills": rows}
+            "regions": regions, "chunks": chunks, "load": load, "kills": rows,
+            "timeline": full["timeline"]}
 
 
 def _warm(tree: Path, tmp: Path) -> None:
@@ -218,6 +267,55 @@ def _table(results: dict, args: argparse.Namespace) -> list[str]:
     return lines
 
 
+def _imports_cpu(env: dict) -> float:
+    """CPU seconds of a process that only imports what ``map`` / ``geomorphons`` load."""
+    mods = ("ptrmgeo.cli, ptrmgeo.pipeline.maps, ptrmgeo.io.forms, ptrmgeo.io.zarr_store, "
+            "ptrmgeo.ordered, distributed.system")
+    return _run([sys.executable, "-c", f"import {mods}"], env)["cpu"]
+
+
+def _large_table(results: dict, args: argparse.Namespace) -> list[str]:
+    lines = ["# Resume after a kill on large mosaics: rerun time against 1 - x", "",
+             f"`python benchmarks/bench_resume.py --large --map-rows {args.map_rows} "
+             f"--map-cols {args.map_cols} --forms-rows {args.forms_rows} --forms-cols "
+             f"{args.forms_cols}` ({os.cpu_count()} cores; each command its own process, "
+             "under `nice`; SIGKILL to its process group once it has used x of the full "
+             "run's CPU seconds).", "",
+             "*x*: the killed run's share of the full run at the kill, in regions marked, "
+             "CPU seconds and wall seconds. *ideal*: 1 - x (CPU). *rerun CPU / full*: the "
+             "rerun's CPU seconds (process and children) over the full run's; the "
+             "difference from the ideal split into *start-up* (a run with nothing to do, "
+             "over the full run: imports, sea overview, store open, graph), *in flight* "
+             "(the killed run's CPU seconds since its last region marker: work lost) and "
+             "*rest* (what is left: the rerun's first regions recompute the halo input "
+             "they share with the regions before them; speed changes with the load). "
+             "*identical*: every output chunk file and region marker of the rerun's store "
+             "equals the full run's byte for byte.", "",
+             "| command | full run wall (CPU; start-up before the compute; compute) | "
+             "nothing to do wall (CPU; of which imports) | load at the full run / the kill "
+             "| killed at | x: regions marked | x: CPU | x: wall | regions rerun | "
+             "rerun wall / full | rerun CPU / full | ideal 1 - x | start-up | in flight | "
+             "rest | identical |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+             "| --- | --- | --- |"]
+    for r in results["runs"]:
+        for k in r["kills"]:
+            if "x_cpu" not in k:
+                continue
+            lines.append(
+                f"| {r['command']} ({r['cells'] / 1e6:.0f} M cells) | {r['full_s']:.0f} s "
+                f"({r['full_cpu_s']:.0f} s; {r['startup_cpu_s']:.1f} s; "
+                f"{r['compute_cpu_s']:.0f} s) | {r['idle_s']:.0f} s ({r['idle_cpu_s']:.1f} "
+                f"s; {r['imports_cpu_s']:.1f} s) | {r['load']} / {k['load_at_kill']} | "
+                f"{k['killed_at']:.0%} | {k['regions_marked']}/{r['regions']} = "
+                f"{k['x_regions']:.0%} | {k['x_cpu']:.0%} | {k['x_wall']:.0%} | "
+                f"{k['regions_rerun']}/{r['regions']} | {k['rerun_over_full']:.0%} | "
+                f"{k['cpu_over_full']:.0%} | {k['ideal']:.0%} | {k['startup_share']:.1%} | "
+                f"{k['in_flight_share']:.1%} | {k['rest_share']:+.1%} | "
+                f"{'yes' if k['identical'] else 'NO'} |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default=None, help="earlier commit to compare with (default: "
@@ -226,22 +324,39 @@ def main(argv: list[str] | None = None) -> int:
                     help="a checkout of --base to use (its numba cache kept) instead of a "
                          "temporary worktree")
     ap.add_argument("--out", type=Path, default=None, help="results .md (and .json beside)")
-    ap.add_argument("--map-rows", type=int, default=45,
-                    help="tile rows of the map's mosaic (5 columns; 45: 324 M cells)")
-    ap.add_argument("--forms-rows", type=int, default=36,
-                    help="tile rows of the geomorphons mosaic (2 columns; 36: 104 M cells)")
+    ap.add_argument("--large", action="store_true",
+                    help="large mosaics, this tree only, the threaded scheduler, kills at 50 "
+                         "and 85 %% of the full run's CPU seconds: rerun time against 1 - x")
+    ap.add_argument("--map-rows", type=int, default=None,
+                    help="tile rows of the map's mosaic (default 45; --large: 60)")
+    ap.add_argument("--map-cols", type=int, default=None,
+                    help="tile columns of the map's mosaic (default 5: 324 M cells with 45 "
+                         "rows; --large: 30, 2.6 G cells)")
+    ap.add_argument("--forms-rows", type=int, default=None,
+                    help="tile rows of the geomorphons mosaic (default 36; --large: 60)")
+    ap.add_argument("--forms-cols", type=int, default=None,
+                    help="tile columns of the geomorphons mosaic (default 2: 104 M cells "
+                         "with 36 rows; --large: 20, 1.7 G cells)")
     ap.add_argument("--commands", default="map,geomorphons")
-    ap.add_argument("--schedulers", default=",".join(SCHEDULERS))
-    ap.add_argument("--fractions", default=",".join(str(f) for f in FRACTIONS))
+    ap.add_argument("--schedulers", default=None,
+                    help=f"default {','.join(SCHEDULERS)}; --large: threaded")
+    ap.add_argument("--fractions", default=None,
+                    help=f"default {','.join(str(f) for f in FRACTIONS)}; --large: 0.5,0.85")
     args = ap.parse_args(argv)
+    for name, small, large in (("map_rows", 45, 60), ("map_cols", 5, 30), ("forms_rows", 36, 60),
+                               ("forms_cols", 2, 20),
+                               ("schedulers", ",".join(SCHEDULERS), "threaded"),
+                               ("fractions", ",".join(str(f) for f in FRACTIONS), "0.5,0.85")):
+        if getattr(args, name) is None:
+            setattr(args, name, large if args.large else small)
     base_rev = args.base or before_ordered()
     fractions = tuple(float(f) for f in args.fractions.split(","))
     results = {"fractions": fractions, "cores": os.cpu_count(), "runs": []}
-    given = contextlib.nullcontext(args.base_tree) if args.base_tree else None
+    given = contextlib.nullcontext(args.base_tree) if args.base_tree or args.large else None
     with tempfile.TemporaryDirectory() as tmp, given or base_worktree(base_rev) as base:
         tmp = Path(tmp)
-        big, big_cells = mosaic_vrt(args.map_rows, tmp, cols=5)
-        small, small_cells = mosaic_vrt(args.forms_rows, tmp, cols=2)
+        big, big_cells = mosaic_vrt(args.map_rows, tmp, cols=args.map_cols)
+        small, small_cells = mosaic_vrt(args.forms_rows, tmp, cols=args.forms_cols)
         commands = {
             "map": (["map", str(big), "{store}", "--window", "40km", "--step", "10km",
                      "--no-progress"], big_cells),
@@ -249,9 +364,11 @@ def main(argv: list[str] | None = None) -> int:
                              "--no-progress"], small_cells),
         }
         now = short_rev("HEAD") + ("+changes" if tree_is_dirty() else "")
-        trees = ((f"before ({short_rev(base_rev)})", base), (f"now ({now})", ROOT))
+        trees = ((f"now ({now})", ROOT),) if args.large else (
+            (f"before ({short_rev(base_rev)})", base), (f"now ({now})", ROOT))
         for _, tree in trees:
             _warm(tree, tmp)
+        table = _large_table if args.large else _table
         for what in args.commands.split(","):
             words, cells = commands[what]
             for sched in args.schedulers.split(","):
@@ -261,14 +378,17 @@ def main(argv: list[str] | None = None) -> int:
                     cmd = [sys.executable, "-m", "ptrmgeo", "-q",
                            *[w.replace("{store}", str(store)) for w in words],
                            *SCHEDULERS[sched]]
-                    row = measure(f"{what} {sched} {label}", cmd, store, env, fractions)
+                    if args.large:
+                        cmd = ["nice", *cmd]
+                    row = measure(f"{what} {sched} {label}", cmd, store, env, fractions,
+                                  of_run=args.large, poll=0.1 if args.large else 0.02)
                     row.update({"command": what, "code": label, "cells": cells,
-                                "scheduler": sched})
+                                "scheduler": sched, "imports_cpu_s": _imports_cpu(env)})
                     results["runs"].append(row)
                     if args.out:  # as it goes: a long run keeps what it measured
                         args.out.with_suffix(".json").write_text(
                             json.dumps(results, indent=2) + "\n")
-                        args.out.write_text("\n".join(_table(results, args)) + "\n")
+                        args.out.write_text("\n".join(table(results, args)) + "\n")
     return 0
 
 
