@@ -289,19 +289,25 @@ def _large_table(results: dict, args: argparse.Namespace) -> list[str]:
              "(the killed run's CPU seconds since its last region marker: work lost) and "
              "*rest* (what is left: the rerun's first regions recompute the halo input "
              "they share with the regions before them; speed changes with the load). "
+             "*left, in the full run*: the full run's CPU seconds after it had set as many "
+             "markers as the killed run (to its end), over its total: what the regions "
+             "left cost there; *beyond*: the rerun's CPU share less that (start-up, the "
+             "first regions' halo input, speed). "
              "*identical*: every output chunk file and region marker of the rerun's store "
              "equals the full run's byte for byte.", "",
              "| command | full run wall (CPU; start-up before the compute; compute) | "
              "nothing to do wall (CPU; of which imports) | load at the full run / the kill "
              "| killed at | x: regions marked | x: CPU | x: wall | regions rerun | "
              "rerun wall / full | rerun CPU / full | ideal 1 - x | start-up | in flight | "
-             "rest | identical |",
+             "rest | left, in the full run | beyond | identical |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
-             "| --- | --- | --- |"]
+             "| --- | --- | --- | --- | --- |"]
     for r in results["runs"]:
         for k in r["kills"]:
             if "x_cpu" not in k:
                 continue
+            at = {m: c for _, c, m in r["timeline"]}
+            left = (r["full_cpu_s"] - at[k["regions_marked"]]) / r["full_cpu_s"]
             lines.append(
                 f"| {r['command']} ({r['cells'] / 1e6:.0f} M cells) | {r['full_s']:.0f} s "
                 f"({r['full_cpu_s']:.0f} s; {r['startup_cpu_s']:.1f} s; "
@@ -311,8 +317,8 @@ def _large_table(results: dict, args: argparse.Namespace) -> list[str]:
                 f"{k['x_regions']:.0%} | {k['x_cpu']:.0%} | {k['x_wall']:.0%} | "
                 f"{k['regions_rerun']}/{r['regions']} | {k['rerun_over_full']:.0%} | "
                 f"{k['cpu_over_full']:.0%} | {k['ideal']:.0%} | {k['startup_share']:.1%} | "
-                f"{k['in_flight_share']:.1%} | {k['rest_share']:+.1%} | "
-                f"{'yes' if k['identical'] else 'NO'} |")
+                f"{k['in_flight_share']:.1%} | {k['rest_share']:+.1%} | {left:.1%} | "
+                f"{k['cpu_over_full'] - left:+.1%} | {'yes' if k['identical'] else 'NO'} |")
     return lines
 
 
