@@ -22,6 +22,13 @@ Every command runs in its own process, as a user's would; each tree is run once 
 small input first (numba compiles into a fresh worktree's ``__pycache__``).
 
     python benchmarks/bench_resume.py --out benchmarks/results/resume.md
+
+``--large``: this tree only, on mosaics big enough that the start-up is a small share of a
+run (2.6 G cells for the map, 1.7 G for geomorphons; a full run is minutes), killed at 50
+and 85 % of the full run's CPU seconds; the rerun's CPU and wall against 1 - x, the
+difference split in start-up, work in flight and the rest:
+
+    python benchmarks/bench_resume.py --large --out benchmarks/results/resume_large.md
 """
 
 from __future__ import annotations
