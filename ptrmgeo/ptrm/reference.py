@@ -49,7 +49,7 @@ from ptrmgeo.params import GeomorphonParams
 from ptrmgeo.ptrm.defaults import BUNDLED_DEMS, SYNTH_KINDS, SYNTH_SEEDS
 from ptrmgeo.ptrm.histogram import form_histogram
 from ptrmgeo.ptrm.prepare import ScaleWarning, prepare_dem
-from ptrmgeo.synth.api import synth
+from ptrmgeo.synth.api import LEGACY_TALUS_PARAMS, synth
 from ptrmgeo.synth.lem import LEGACY_LEM_PARAMS
 
 if TYPE_CHECKING:
@@ -69,7 +69,8 @@ REAL_MEMBERS: dict[str, tuple[str, float | None]] = {
     "srtm3_jacksboro_fault_tennessee.tif": ("RF", None),
 }
 #: landscape-evolution categories: their members give the LEM parameters they were made with
-#: (:data:`ptrmgeo.synth.lem.LEGACY_LEM_PARAMS`), not today's defaults
+#: (:data:`ptrmgeo.synth.lem.LEGACY_LEM_PARAMS`; ST also its talus transport's,
+#: :data:`ptrmgeo.synth.api.LEGACY_TALUS_PARAMS`), not today's defaults
 LEM_KINDS: tuple[str, ...] = ("ST", "SF", "SC")
 
 
@@ -114,7 +115,8 @@ def default_corpus(dems: str | Path = BUNDLED_DEMS, *, seeds: int = len(SYNTH_SE
     if synthetic:
         members += [CorpusMember(id=f"{kind}-{seed}", group="synthetic", category=kind,
                                  synth={"kind": kind, "size": 512, "cell": 200.0, "seed": seed,
-                                        **(LEGACY_LEM_PARAMS if kind in LEM_KINDS else {})})
+                                        **(LEGACY_LEM_PARAMS if kind in LEM_KINDS else {}),
+                                        **(LEGACY_TALUS_PARAMS if kind == "ST" else {})})
                     for kind in SYNTH_KINDS for seed in range(seeds)]
     return members
 

@@ -27,7 +27,7 @@ import json
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import xarray as xr
@@ -77,7 +77,18 @@ _TALUS = (
           lo_open=True),
 )
 _SF = (*_SP, *lem.LEM_PARAMS)
-_ST = (*_SF, *_TALUS)
+#: ST's own defaults (issue 28): glaciated high mountains, broader and less dissected
+#: valleys than SF's — a lower area exponent m and a higher erodibility k (fewer, longer
+#: valleys, concavity θ inside the real glacial range), a more uniform uplift (broad
+#: massifs), and a lower angle of repose worked for longer (talus aprons and debris on
+#: the valley floors).  Measured with ``ptrmgeo evaluate`` (docs/synth.md)
+ST_DEFAULTS: dict[str, float | int] = {"m": 0.4, "k": 2e-4, "uplift_contrast": 0.6,
+                                       "talus": 27.0, "iterations": 600}
+#: ST's talus transport defaults before issue 28 (the PTRM reference's ST members give
+#: them, with ``lem.LEGACY_LEM_PARAMS``, so that they do not change with ST's defaults)
+LEGACY_TALUS_PARAMS: dict[str, float | int] = {"talus": 33.0, "iterations": 300, "rate": 0.5}
+_ST = tuple(replace(p, default=ST_DEFAULTS[p.name]) if p.name in ST_DEFAULTS else p
+            for p in (*_SF, *_TALUS))
 _COAST = (
     Param("sea_share", 0.35, 0.05, 0.9, "",
           "share of the grid that is sea while the landscape evolves (where uplift is lowest)"),
@@ -159,9 +170,9 @@ def _sm(shape, cell, seed, relief, p):
 
 
 def _evolve(shape, cell, seed, p, sea_share=None):
-    """The LEM on the grid plus a margin of lem.MARGIN cells, cropped: the tile is a window
-    of a larger landscape, not an island whose border is at base level."""
-    m = lem.MARGIN
+    """The LEM on the grid plus a margin of :func:`lem.margin` cells, cropped: the tile is a
+    window of a larger landscape, not an island whose border is at base level."""
+    m = lem.margin(p)
     big = (shape[0] + 2 * m, shape[1] + 2 * m)
     init = _perlin(big, cell, seed, p)
     init = (init - init.min()) * (p["init_relief"] / max(1e-12, float(np.ptp(init))))

@@ -34,15 +34,15 @@ low-frequency fBm field (``uplift_wavelength``), which gives massifs and lower
 valleys/basins instead of one dome.
 
 Base level: every border node of the model grid is a fixed-value (0 m) outlet — water
-leaves on all four sides.  :func:`ptrmgeo.synth.synth` runs the model on the requested
-grid plus :data:`MARGIN` cells on every side and crops them, so the tile's own edges are
-not at base level (rivers leave it as they leave a window of a real DEM).  For SC the
-sea nodes are fixed-value outlets too, so the land drains to the coast: the sea is where
-``w`` plus the initial surface's detail (weight :data:`COAST_ROUGHNESS`) is below its
-``sea_share`` quantile, which gives a fractal coastline; on land ``w`` is re-ramped from 0
-at the coast, so the coast rises inland.  After the run a sea-level rise (SC's
-``sea_rise``) drowns the lowest valley mouths into embayments (rias).  Wave erosion is not
-modelled.
+leaves on all four sides. :func:`ptrmgeo.synth.synth` runs the model on the requested grid
+plus :func:`margin` cells on every side (32 with multiple flow directions, 8 with D8) and
+crops them, so the tile's own edges are not at base level (rivers leave it as they leave a
+window of a real DEM). For SC the sea nodes are fixed-value outlets too, so the land
+drains to the coast: the sea is where ``w`` plus the initial surface's detail (weight
+:data:`COAST_ROUGHNESS`) is below its ``sea_share`` quantile, which gives a fractal
+coastline; on land ``w`` is re-ramped from 0 at the coast, so the coast rises inland.
+After the run a sea-level rise (SC's ``sea_rise``) drowns the lowest valley mouths into
+embayments (rias). Wave erosion is not modelled.
 """
 
 from __future__ import annotations
@@ -60,8 +60,16 @@ log = logging.getLogger(__name__)
 _STREAM_UPLIFT = 3  # SeedSequence key of the uplift field
 #: weight of the initial surface's detail in the coastline (SC), against the uplift field's 1
 COAST_ROUGHNESS = 0.6
-#: cells added on every side of the requested grid and cropped after the run (ptrmgeo.synth.api)
+#: cells added on every side of the requested grid and cropped after the run
+#: (:func:`margin`, ptrmgeo.synth.api) with D8 routing: the realism models' fakes and the
+#: PTRM reference's members (``LEGACY_LEM_PARAMS``, D8) were made with it
 MARGIN = 8
+#: the same with multiple flow directions (the defaults since issue 28): with 8 cells the
+#: fixed base level pulls the tile's outer ~25 cells down (mean height at the tile edge
+#: 37 % of the interior's, SF 256², seed 1) and cuts short valleys straight to the border,
+#: which show as a sawtooth along the tile edge; 32 cells (6.4 km at 200 m) move the
+#: base level out of the tile
+MARGIN_MFD = 32
 #: smallest side (cells) the LEM accepts: a drainage network needs room
 MIN_LEM_SIDE = 32
 
@@ -95,6 +103,13 @@ LEGACY_LEM_PARAMS: dict[str, float | int] = {
     "uplift": 1e-3, "uplift_contrast": 0.9, "uplift_wavelength": 51200.0, "k": 1e-4,
     "m": 0.45, "n": 1.0, "diffusivity": 0.5, "flow_exponent": 0.0, "duration": 4e6,
     "steps": 30, "init_relief": 50.0}
+
+
+def margin(p: dict) -> int:
+    """Cells of model grid added on every side of the requested tile for the parameters
+    ``p``: :data:`MARGIN_MFD` with multiple flow directions (``flow_exponent`` > 0 and
+    n = 1), :data:`MARGIN` with D8."""
+    return MARGIN_MFD if p["flow_exponent"] > 0 and p["n"] == 1.0 else MARGIN
 
 
 def _uplift_field(shape: tuple[int, int], cell: float, seed: int, wavelength: float) -> np.ndarray:
