@@ -83,7 +83,7 @@ def test_kind_codes_case_insensitive_and_listed():
     assert list(KINDS) == ["SP", "SR", "SM", "ST", "SF", "SC"]
     assert synth("sm", size=32).attrs["kind"] == "SM"
     text = KINDS["ST"].describe()
-    assert "talus" in text and "default 33" in text and "m/yr" in text
+    assert "talus" in text and "default 27" in text and "m/yr" in text  # ST: 27° since issue 28
 
 
 @pytest.mark.parametrize(

@@ -145,3 +145,25 @@ def test_landscape_evolution_defaults_lie_in_real_fluvial_ranges(kind, size,
     assert 0.02 <= m["valley_share"] <= real_fluvial_valley_share, m
     assert m["closed_depression_share"] <= 0.06, m
     assert m["concavity"] >= 0.25, m
+
+
+def test_st_defaults_lie_in_real_glacial_ranges():
+    """ST (glaciated high mountains, its own defaults since issue 28: m 0.4, k 2e-4, uplift
+    contrast 0.6, talus 27° for 600 iterations) has its slope at matched relief, valley
+    share and concavity inside the range of the real glacial DEMs of the evaluate
+    reference, measured by the code of ``ptrmgeo evaluate`` (seeds 1-2, 128²).  With the
+    parameters it had before (SF's, talus 33° for 300 iterations) the slope at 700 m
+    relief is 14.2-14.8° here, above the glacial maximum 13.8°, and θ 0.47-0.48."""
+    import pandas as pd
+
+    from ptrmgeo.evaluate.api import real_ranges
+    from ptrmgeo.evaluate.reference import SHIPPED
+    from ptrmgeo.measures import terrain_measures
+
+    ranges = real_ranges(pd.read_csv(SHIPPED), "glacial")
+    for seed in (1, 2):
+        m = terrain_measures(synth("ST", size=128, seed=seed)).values
+        for name in ("slope_at_matched_relief", "valley_share", "concavity"):
+            lo, hi = ranges[name]
+            assert lo <= m[name] <= hi, (seed, name, m[name], ranges[name])
+        assert m["closed_depression_share"] <= 0.06, m

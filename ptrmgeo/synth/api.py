@@ -6,7 +6,8 @@ code   generator
 SP     Perlin gradient noise summed over octaves (fBm of Perlin noise)
 SR     Musgrave ridged multifractal of Perlin noise
 SM     Musgrave hybrid multifractal of Perlin noise
-ST     thermal weathering to a talus angle (default 33°) of an SF landscape
+ST     glaciated high mountains: thermal weathering to a talus angle (default 27°) of a
+       landscape-evolution run with ST's own defaults
 SF     fluvial landscape evolution: uplift, stream power, hillslope diffusion (fastscapelib)
 SC     coastal: the SF model with the sea as base level, then a sea-level rise (rias)
 =====  =====================================================================
