@@ -78,11 +78,12 @@ _TALUS = (
           lo_open=True),
 )
 _SF = (*_SP, *lem.LEM_PARAMS)
-#: ST's own defaults (issue 28): glaciated high mountains, broader and less dissected
-#: valleys than SF's — a lower area exponent m and a higher erodibility k (fewer, longer
-#: valleys, concavity θ inside the real glacial range), a more uniform uplift (broad
-#: massifs), and a lower angle of repose worked for longer (talus aprons and debris on
-#: the valley floors).  Measured with ``ptrmgeo evaluate`` (docs/synth.md)
+#: ST's own defaults (issue 28 item 3): glaciated high mountains, broader and less
+#: dissected valleys than SF's — a lower area exponent m and a higher erodibility k (fewer,
+#: longer valleys; concavity θ inside the real glacial range), a more uniform uplift (broad
+#: massifs), and a lower angle of repose worked for longer (talus aprons below the faces).
+#: Chosen with ``ptrmgeo evaluate`` against the real glacial DEMs (docs/synth.md, "ST as
+#: glaciated high mountains")
 ST_DEFAULTS: dict[str, float | int] = {"m": 0.4, "k": 2e-4, "uplift_contrast": 0.6,
                                        "talus": 27.0, "iterations": 600}
 #: ST's talus transport defaults before issue 28 (the PTRM reference's ST members give
