@@ -5,8 +5,9 @@ both trees on real int16 SRTM tiles (``../shared/data/real``): forms, forms with
 ``dist=3``, single outputs and all twelve, search 10, one thread, each case the best of
 ``--repeats`` runs by thread CPU time (the kernel runs in the calling thread, so other
 load on the machine counts less than in wall time).  The two trees run in alternating
-subprocesses, ``--rounds`` times, and the best of all rounds counts, so both see the same
-machine.  Writes ``benchmarks/results/kernel_ab.{json,md}``.
+subprocesses, ``--rounds`` times (the order swapped every round), and the best of all
+rounds counts, so both see the same machine.  Writes
+``benchmarks/results/kernel_ab.{json,md}``.
 
     python benchmarks/bench_kernel_ab.py --base f00d6b3
     python benchmarks/bench_kernel_ab.py --base HEAD~3 --rounds 3 --repeats 7
@@ -95,7 +96,9 @@ def main() -> int:
     with base_worktree(base_rev) as wt:
         for r in range(args.rounds):
             per_round.append({})
-            for key, tree in (("base", wt), ("now", ROOT)):
+            trees = (("base", wt), ("now", ROOT))
+            # the order swapped every round: neither tree always runs first
+            for key, tree in trees if r % 2 == 0 else trees[::-1]:
                 res = run_tree(tree, tiles, args.repeats)
                 per_round[-1][key] = res
                 for tile, cases in res.items():

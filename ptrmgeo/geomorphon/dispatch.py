@@ -7,7 +7,12 @@ arguments, and a small dispatcher tests them at run time and calls the loop with
 constants, once per combination of their values.  :data:`TABLE` lists the dispatchers;
 :func:`source` writes each one's nested tests and calls, which are compiled under this
 module's file name so that numba caches them as any function of the file
-(``python -m ptrmgeo.geomorphon.dispatch`` prints them).
+(``python -m ptrmgeo.geomorphon.dispatch`` prints them).  The dispatchers compile
+without NRT reference counts (``jit_noref``; the loops allocate nothing): their loops
+take the :class:`.Ray` named tuple, six arrays, and read its fields and a row view of
+its block, and with reference counts each of those cost an atomic increment and a
+decrement call per dispatcher call, eight calls per row (the compiled ``_classify_fd``
+held 51 call instructions with them, 4 without).
 
 Every combination is one more inlined copy of its loop to compile (numba's first call):
 a combination that cannot occur is left out, and a flag left with one value under the
@@ -23,7 +28,7 @@ from itertools import product
 from typing import NamedTuple
 
 from ptrmgeo.geomorphon.classify import _classify_cols
-from ptrmgeo.geomorphon.jit import jit as _jit
+from ptrmgeo.geomorphon.jit import jit_noref as _jit_noref
 from ptrmgeo.geomorphon.steps import _classify_fd_cols, _classify_steps_cols
 
 __all__ = ["TABLE", "_classify", "_classify_fd", "_classify_steps", "source"]
@@ -139,7 +144,7 @@ def _build(sp: Specialised):
     exec(compile(source(sp), __file__, "exec"), ns)  # noqa: S102  (our own table)
     fn = ns[sp.name]
     fn.__doc__ = sp.doc
-    return _jit(fn)
+    return _jit_noref(fn)
 
 
 _classify = _build(TABLE[0])
