@@ -51,3 +51,13 @@ def test_the_dispatch_table_compiles_one_loop_copy_per_combination_that_occurs()
     assert steps.count("if use_fd:") == 1 and steps.index("if not want_sel:") < steps.index(
         "if use_fd:")
     assert all(hasattr(getattr(dispatch, sp.name), "py_func") for sp in dispatch.TABLE)
+
+
+def test_the_dispatchers_compile_without_reference_counts():
+    """Their loops read the arrays of a Ray and a row view of its block: with NRT each is an
+    atomic increment and a decrement call per dispatcher call (8 per row)."""
+    from ptrmgeo.geomorphon import dispatch
+
+    for sp in dispatch.TABLE:
+        opts = getattr(dispatch, sp.name).targetoptions
+        assert opts.get("_nrt") is False and opts.get("nogil") is True, sp.name
