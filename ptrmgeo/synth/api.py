@@ -245,7 +245,7 @@ def _cost_drop(n: int, p: dict) -> float:
 
 
 def _cost_lem(n: int, p: dict) -> float:
-    per_step = _S_LEM_MFD if p["flow_exponent"] > 0 and p["n"] == 1.0 else _S_LEM
+    per_step = _S_LEM_MFD if lem.multiple_flow(p) else _S_LEM
     return _cost_sp(n, p) + per_step * n * p["steps"]
 
 

@@ -105,11 +105,18 @@ LEGACY_LEM_PARAMS: dict[str, float | int] = {
     "steps": 30, "init_relief": 50.0}
 
 
+def multiple_flow(p: dict) -> bool:
+    """Whether the parameters ``p`` route by multiple flow directions: ``flow_exponent``
+    > 0 and n = 1 (fastscapelib's implicit stream power takes them for n = 1 only, so
+    another n routes by D8)."""
+    return p["flow_exponent"] > 0 and p["n"] == 1.0
+
+
 def margin(p: dict) -> int:
     """Cells of model grid added on every side of the requested tile for the parameters
-    ``p``: :data:`MARGIN_MFD` with multiple flow directions (``flow_exponent`` > 0 and
-    n = 1), :data:`MARGIN` with D8."""
-    return MARGIN_MFD if p["flow_exponent"] > 0 and p["n"] == 1.0 else MARGIN
+    ``p``: :data:`MARGIN_MFD` with multiple flow directions (:func:`multiple_flow`),
+    :data:`MARGIN` with D8."""
+    return MARGIN_MFD if multiple_flow(p) else MARGIN
 
 
 def _uplift_field(shape: tuple[int, int], cell: float, seed: int, wavelength: float) -> np.ndarray:
@@ -165,7 +172,7 @@ def evolve(
         # base level: the sea's nodes next to land (all of them with multiple flow
         # directions, which cannot share flow over the flat sea floor)
         ring = sea & ndimage.binary_dilation(~sea, structure=np.ones((3, 3), bool))
-        outlets = sea if p["flow_exponent"] > 0 and p["n"] == 1.0 else ring
+        outlets = sea if multiple_flow(p) else ring
         status = {(int(i), int(j)): fs.NodeStatus.FIXED_VALUE
                   for i, j in np.argwhere(outlets)}
     uplift = p["uplift"] * (1.0 - c + c * w)
@@ -177,9 +184,8 @@ def evolve(
 
     grid = fs.RasterGrid(list(shape), [cell, cell], fs.NodeStatus.FIXED_VALUE, status)
     routing = [fs.SingleFlowRouter(), fs.MSTSinkResolver()]
-    # shares the flow once the depressions are resolved; fastscapelib's implicit stream
-    # power takes multiple flow directions for n = 1 only, so another n routes by D8
-    multiple = p["flow_exponent"] > 0 and p["n"] == 1.0
+    # shares the flow once the depressions are resolved (multiple_flow: n = 1 only)
+    multiple = multiple_flow(p)
     p["flow_routing"] = "multiple" if multiple else "D8"
     if multiple:
         routing.append(fs.MultiFlowRouter(p["flow_exponent"]))
